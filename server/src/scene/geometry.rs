@@ -1,0 +1,170 @@
+//! Geometric questions about the current world, answered with Rapier's query pipeline and
+//! parry's shapes: object bounds and gaps, overlaps at a hypothetical pose, free spots for
+//! placing, what an object rests on, and whether a point is inside a container.
+
+use rapier3d::parry::bounding_volume::{Aabb, BoundingVolume};
+use rapier3d::prelude::*;
+
+use super::catalog::{ObjectId, Region};
+use super::shapes::object_parts;
+use super::world::{yaw_rotation, Scene};
+
+/// Grid step of the free-spot search, metres.
+const SPOT_STEP: f32 = 0.05;
+/// A placed object is released this far above the surface and falls onto it.
+pub const RELEASE_HEIGHT: f32 = 0.005;
+/// How far below an object's bottom the sole probe reaches when asking what it rests on.
+const SOLE_DEPTH: f32 = 0.015;
+
+impl Scene {
+    /// The AABB of an object's enabled colliders (both bodies of an enclosure); for the dirt,
+    /// its stain. `None` for nothing enabled (a held object).
+    pub fn aabb(&self, o: ObjectId) -> Option<Aabb> {
+        let bodies = self.bodies[o.0 as usize];
+        let mut result: Option<Aabb> = None;
+        for h in [bodies.main, bodies.door].into_iter().flatten() {
+            let body = &self.physics.bodies[h];
+            if !body.is_enabled() {
+                continue;
+            }
+            for &c in body.colliders() {
+                let aabb = self.physics.colliders[c].compute_aabb();
+                result = Some(result.map_or(aabb, |r| r.merged(&aabb)));
+            }
+        }
+        if bodies.main.is_none() && bodies.door.is_none() {
+            let half = o.spec().half_extents();
+            let p = self.position(o);
+            let h = Vector::new(half[0], half[1], half[2]);
+            result = Some(Aabb::new(p - h, p + h));
+        }
+        result
+    }
+
+    /// The first object whose colliders would overlap `o`'s parts placed at `pose`, ignoring
+    /// `o` itself and disabled colliders.
+    pub(crate) fn first_overlap(&self, o: ObjectId, pose: &Pose) -> Option<ObjectId> {
+        let skip = o.0 as u128;
+        let keep = move |_: ColliderHandle, c: &Collider| c.is_enabled() && c.user_data != skip;
+        let filter = QueryFilter::default().predicate(&keep);
+        object_parts(o).iter().find_map(|(local, shape)| {
+            let at = *pose * *local;
+            self.physics.intersect_shape(at, shape.as_ref(), filter).next().map(|(_, c)| ObjectId(c.user_data as u8))
+        })
+    }
+
+    /// A free spot for `o` on or in `t`: the first grid point, nearest the region centre first,
+    /// where `o` released just above the surface touches nothing. Regions are tried in catalog
+    /// order; `max_surface_z` excludes regions out of the robot's reach.
+    pub(crate) fn free_spot(&self, o: ObjectId, t: ObjectId, max_surface_z: f32) -> Result<Pose, SpotError> {
+        let t_pose = self.pose(t);
+        if (t_pose.rotation * Vector::Z).z < 0.95 {
+            return Err(SpotError::NoFreeSpot); // the surface is not level (a tilted or stuck paper)
+        }
+        let half = o.spec().half_extents();
+        let mut reachable = false;
+        for region in t.spec().supports {
+            let surface = t_pose * Vector::new(region.centre[0], region.centre[1], region.centre[2]);
+            if surface.z > max_surface_z {
+                continue;
+            }
+            reachable = true;
+            if 2.0 * half[2] > region.clearance {
+                continue;
+            }
+            for turned in [false, true] {
+                let (hx, hy) = if turned { (half[1], half[0]) } else { (half[0], half[1]) };
+                if let Some(pose) = self.spot_in_region(o, &t_pose, region, hx, hy, half[2], turned) {
+                    return Ok(pose);
+                }
+            }
+        }
+        Err(if reachable { SpotError::NoFreeSpot } else { SpotError::OutOfReach })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn spot_in_region(&self, o: ObjectId, t_pose: &Pose, region: &Region, hx: f32, hy: f32, hz: f32, turned: bool) -> Option<Pose> {
+        let (ax, ay) = (region.half[0] - hx, region.half[1] - hy);
+        if ax < 0.0 || ay < 0.0 {
+            return None;
+        }
+        let grid = |a: f32| -> Vec<f32> {
+            let n = (a / SPOT_STEP) as i32;
+            let mut v: Vec<f32> = (-n..=n).map(|i| i as f32 * SPOT_STEP).collect();
+            v.sort_by(|p, q| p.abs().total_cmp(&q.abs()));
+            v
+        };
+        let (xs, ys) = (grid(ax), grid(ay));
+        let mut offsets: Vec<(f32, f32)> = xs.iter().flat_map(|&x| ys.iter().map(move |&y| (x, y))).collect();
+        offsets.sort_by(|p, q| (p.0 * p.0 + p.1 * p.1).total_cmp(&(q.0 * q.0 + q.1 * q.1)));
+        let yaw = if turned { core::f32::consts::FRAC_PI_2 } else { 0.0 };
+        let rotation = t_pose.rotation * yaw_rotation(yaw);
+        offsets.into_iter().find_map(|(dx, dy)| {
+            let local = Vector::new(region.centre[0] + dx, region.centre[1] + dy, region.centre[2] + hz + RELEASE_HEIGHT);
+            let pose = Pose::from_parts(*t_pose * local, rotation);
+            self.first_overlap(o, &pose).is_none().then_some(pose)
+        })
+    }
+
+    /// What `o` rests on: the objects touched by a thin probe just under the middle of its
+    /// bottom face (half its footprint, reaching 1.5 cm down). Empty for held objects.
+    pub fn supports_of(&self, o: ObjectId) -> Vec<ObjectId> {
+        let Some(body) = self.main_body(o) else { return Vec::new() };
+        if !self.physics.bodies[body].is_enabled() {
+            return Vec::new();
+        }
+        let Some(aabb) = self.aabb(o) else { return Vec::new() };
+        let half = aabb.half_extents();
+        let centre = aabb.center();
+        let sole = Cuboid::new(Vector::new(half.x * 0.5, half.y * 0.5, SOLE_DEPTH * 0.5));
+        let at = Pose::from_translation(Vector::new(centre.x, centre.y, aabb.mins.z - SOLE_DEPTH * 0.5 + 0.002));
+        let skip = o.0 as u128;
+        let keep = move |_: ColliderHandle, c: &Collider| c.is_enabled() && c.user_data != skip;
+        let mut found: Vec<ObjectId> = self
+            .physics
+            .intersect_shape(at, &sole, QueryFilter::default().predicate(&keep))
+            .map(|(_, c)| ObjectId(c.user_data as u8))
+            .collect();
+        found.sort();
+        found.dedup();
+        found
+    }
+
+    /// Whether a point is inside one of the container's interior regions (its support regions,
+    /// extruded up by their clearance) at the container's current pose.
+    pub fn point_inside(&self, point: Vector, container: ObjectId) -> bool {
+        let pose = self.pose(container);
+        let local = pose.inverse_transform_point(point);
+        container.spec().supports.iter().any(|r| {
+            (local.x - r.centre[0]).abs() <= r.half[0]
+                && (local.y - r.centre[1]).abs() <= r.half[1]
+                && local.z >= r.centre[2]
+                && local.z <= r.centre[2] + r.clearance
+        })
+    }
+}
+
+/// Why no spot was found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum SpotError {
+    /// Every reachable region is full.
+    NoFreeSpot,
+    /// Every region is higher than the robot reaches.
+    OutOfReach,
+}
+
+/// Horizontal gap between two AABBs (0 when their footprints overlap).
+pub fn xy_gap(a: &Aabb, b: &Aabb) -> f32 {
+    let dx = (a.mins.x - b.maxs.x).max(b.mins.x - a.maxs.x).max(0.0);
+    let dy = (a.mins.y - b.maxs.y).max(b.mins.y - a.maxs.y).max(0.0);
+    libm::sqrtf(dx * dx + dy * dy)
+}
+
+/// 3-D gap between two AABBs (0 when they overlap).
+pub fn gap(a: &Aabb, b: &Aabb) -> f32 {
+    let d = |lo1: f32, hi1: f32, lo2: f32, hi2: f32| (lo1 - hi2).max(lo2 - hi1).max(0.0);
+    let dx = d(a.mins.x, a.maxs.x, b.mins.x, b.maxs.x);
+    let dy = d(a.mins.y, a.maxs.y, b.mins.y, b.maxs.y);
+    let dz = d(a.mins.z, a.maxs.z, b.mins.z, b.maxs.z);
+    libm::sqrtf(dx * dx + dy * dy + dz * dz)
+}

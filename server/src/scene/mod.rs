@@ -1,0 +1,35 @@
+//! The house scene: the 35 objects and the robot of design.md §3, simulated with Rapier3d.
+//! Nothing here knows about networking.
+//!
+//! - [`catalog`]: the object table (sizes, masses, affordances, places, support regions).
+//! - [`Scene`] (`world.rs`): one instance; reset, clone, settle. `spawn.rs`: seeded noise.
+//! - [`Action`] and [`ActionSpace`] (`action.rs`): names, typed parameters, text, ids.
+//! - `execute.rs`: the 11 actions' preconditions and effects; [`Failure`]: why one failed.
+//! - `geometry.rs`: bounds, overlaps, free spots, supports, interiors.
+//! - [`SceneGraph`] (`graph.rs`): the observation. [`Goal`] (`goal.rs`): the goal check.
+//! - `snapshot.rs`: versioned, checksummed bytes of a whole instance.
+
+pub mod action;
+pub mod catalog;
+mod execute;
+pub mod failure;
+mod geometry;
+pub mod goal;
+pub mod graph;
+pub mod random_walk;
+pub mod rng;
+mod shapes;
+pub mod snapshot;
+mod spawn;
+pub mod states;
+mod world;
+
+pub use action::{Action, ActionKind, ActionSpace, Param, ParseActionError, TargetState};
+pub use catalog::{ObjectId, ROBOT_NAME};
+pub use execute::StepOutcome;
+pub use failure::Failure;
+pub use goal::{goal_reached, Goal, GoalReport, Mismatch};
+pub use graph::{Edge, Node, SceneGraph};
+pub use snapshot::SnapshotError;
+pub use states::{Relation, State, STATE_NAMES};
+pub use world::{RobotPose, Scene, SymbolicState, SETTLE_CAP, TICK_SECONDS};

@@ -1,0 +1,1 @@
+//! Random walks over the house (placeholder while building).
