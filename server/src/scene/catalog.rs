@@ -309,7 +309,8 @@ pub static OBJECTS: [ObjectSpec; 35] = [
     obj("bottle_blue", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.0, -4.0, 0.26]).mass(1.03).noisy().upright(),
     obj("bottle_gray", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.2, -4.0, 0.26]).mass(1.03).noisy().upright(),
     obj("bottle_red", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.4, -4.0, 0.26]).mass(1.03).noisy().upright(),
-    // Chair: seat at 0.47 m on four legs, backrest on its +x side; TANGO's mass of 0.1 kg.
+    // Chair: seat at 0.47 m on four legs, backrest on its +x side. 5 kg, not TANGO's 0.1 kg: at
+    // 0.1 kg anything placed on it (20x heavier) makes the contact solver jitter.
     obj("chair", BodyKind::Dynamic, MOVABLE | SURFACE, &[
         cub(0.0, 0.0, -0.1, 0.34, 0.365, 0.025),
         cub(0.31, 0.335, -0.335, 0.025, 0.025, 0.21),
@@ -317,7 +318,7 @@ pub static OBJECTS: [ObjectSpec; 35] = [
         cub(0.31, -0.335, -0.335, 0.025, 0.025, 0.21),
         cub(-0.31, -0.335, -0.335, 0.025, 0.025, 0.21),
         cub(0.315, 0.0, 0.235, 0.025, 0.365, 0.31),
-    ], [1.2, 4.5, 0.545]).mass(0.1).standoff(1.2).noisy().upright().supports(&[reg(-0.025, 0.0, -0.075, 0.315, 0.365, OPEN_TOP)]),
+    ], [1.2, 4.5, 0.545]).mass(5.0).standoff(1.2).noisy().upright().supports(&[reg(-0.025, 0.0, -0.075, 0.315, 0.365, OPEN_TOP)]),
     // The stick is a 1 m rod lying on the floor.
     obj("stick", BodyKind::Dynamic, MOVABLE, &[cub(0.0, 0.0, 0.0, 0.5, 0.02, 0.02)], [2.7, 0.0, 0.02]).mass(1.0).standoff(1.3),
     // Box: an open-top 0.5 x 0.5 x 0.4 bin with 2 cm walls.

@@ -32,15 +32,15 @@ const ROBOT_BOUNDS: [f32; 4] = [-3.0, 3.0, -4.4, 4.4];
 /// Inner face of the east wall: beyond it is outside.
 pub const EAST_WALL: f32 = 3.4;
 /// Pushing speed and acceleration (gentle enough that friction carries what rests on top).
-const PUSH_SPEED: f32 = 1.5;
-const PUSH_ACCEL: f32 = 3.0;
+const PUSH_SPEED: f32 = 3.0;
+const PUSH_ACCEL: f32 = 6.0;
 /// A push has arrived when the pushed object's footprint is this close to the target's.
 pub const PUSH_ARRIVED: f32 = 0.05;
 /// A push that gains less than this over [`PUSH_WINDOW`] ticks is blocked.
 const PUSH_PROGRESS: f32 = 0.01;
-const PUSH_WINDOW: u32 = 20;
-/// At most this many ticks of pushing (8 s).
-const PUSH_CAP: u32 = 480;
+const PUSH_WINDOW: u32 = 12;
+/// At most this many ticks of pushing (5 s).
+const PUSH_CAP: u32 = 300;
 /// Ticks a door takes to swing.
 const DOOR_TICKS: u32 = 30;
 /// Where a stuck paper hangs: on the west wall's inner face (TANGO's stuck pose (-3, 3, 1)).
@@ -58,6 +58,8 @@ pub struct StepOutcome {
     pub ticks: u32,
     /// Objects that ended outside the world box.
     pub escaped: Vec<ObjectId>,
+    /// Whether the world ended still (settling did not run into its cap).
+    pub still: bool,
 }
 
 fn serialize_result<S: serde::Serializer>(r: &Result<(), Failure>, s: S) -> Result<S::Ok, S::Error> {
@@ -72,10 +74,11 @@ impl Scene {
     /// a push that is blocked on its way (the world is rolled back).
     pub fn step(&mut self, action: &Action) -> StepOutcome {
         let ticks_before = self.state.ticks;
+        self.settled = true;
         let result = action.static_check().and_then(|()| self.execute(action));
         self.state.actions += 1;
         let ticks = (self.state.ticks - ticks_before) as u32;
-        StepOutcome { action: *action, result, ticks, escaped: self.escaped() }
+        StepOutcome { action: *action, result, ticks, escaped: self.escaped(), still: self.settled }
     }
 
     fn execute(&mut self, a: &Action) -> Result<(), Failure> {
@@ -378,9 +381,9 @@ impl Scene {
         let short_by = xy_gap(&own, &target_box);
         if !arrived && short_by > PUSH_ARRIVED {
             let blocked_by = self.blocker(o, goal);
-            let ticks = self.state.ticks;
+            let (ticks, settled) = (self.state.ticks, self.settled);
             *self = saved;
-            self.state.ticks = ticks; // the simulated time was spent, even if rolled back
+            (self.state.ticks, self.settled) = (ticks, settled); // the simulated time was spent, even if rolled back
             return Err(Failure::Blocked { object: o, target: t, blocked_by, short_by });
         }
         self.move_to(o);

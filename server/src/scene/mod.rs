@@ -13,7 +13,7 @@ pub mod action;
 pub mod catalog;
 mod execute;
 pub mod failure;
-mod geometry;
+pub mod geometry;
 pub mod goal;
 pub mod graph;
 pub mod random_walk;

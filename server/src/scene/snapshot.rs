@@ -137,7 +137,7 @@ impl Scene {
         let mut physics = payload.physics;
         // Scratch parts are skipped by serde; fresh ones are equivalent (env-server-anchors §4.1).
         physics.physics_pipeline = Default::default();
-        Ok(Scene { physics, bodies: payload.bodies, state: payload.state })
+        Ok(Scene { physics, bodies: payload.bodies, state: payload.state, settled: true })
     }
 
     /// Replaces this instance with the snapshot; on error this instance is unchanged.

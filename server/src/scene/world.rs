@@ -76,6 +76,9 @@ pub struct Scene {
     pub(crate) physics: PhysicsWorld,
     pub(crate) bodies: Vec<ObjectBodies>,
     pub(crate) state: SymbolicState,
+    /// Whether every settle since the last step began ended still (not at the cap). Scratch,
+    /// not part of a snapshot.
+    pub(crate) settled: bool,
 }
 
 impl Clone for Scene {
@@ -98,14 +101,14 @@ impl Clone for Scene {
             soft_bodies: p.soft_bodies.clone(),
             ccd_solver: CCDSolver::new(),
         };
-        Scene { physics, bodies: self.bodies.clone(), state: self.state.clone() }
+        Scene { physics, bodies: self.bodies.clone(), state: self.state.clone(), settled: self.settled }
     }
 }
 
 impl Scene {
     /// A fresh house, reset with `seed`.
     pub fn new(seed: u64) -> Scene {
-        let mut scene = Scene { physics: PhysicsWorld::new(), bodies: Vec::new(), state: initial_state(seed) };
+        let mut scene = Scene { physics: PhysicsWorld::new(), bodies: Vec::new(), state: initial_state(seed), settled: true };
         scene.reset(seed);
         scene
     }
@@ -124,7 +127,7 @@ impl Scene {
             .enumerate()
             .map(|(i, (spec, position))| insert_object(&mut physics, ObjectId(i as u8), spec.body, position))
             .collect();
-        *self = Scene { physics, bodies, state };
+        *self = Scene { physics, bodies, state, settled: true };
         let ticks = self.settle();
         self.state.ticks = 0;
         ticks
@@ -194,10 +197,11 @@ impl Scene {
                 None => false,
             });
             if still {
-                break;
+                return ticks;
             }
             before = now;
         }
+        self.settled &= before.is_empty();
         ticks
     }
 
@@ -208,6 +212,14 @@ impl Scene {
             .filter(|(_, b)| b.is_dynamic() && b.is_enabled() && !b.is_sleeping())
             .map(|(h, b)| (h, *b.position()))
             .collect()
+    }
+
+
+    /// Wakes every body and steps once: the benchmark's baseline cost of a physics tick.
+    #[doc(hidden)]
+    pub fn bench_tick_all_awake(&mut self) {
+        self.physics.wake_up_all(true);
+        self.physics.step();
     }
 
     /// Objects whose origin is outside the world box, or not finite.
@@ -272,7 +284,9 @@ fn insert_object(physics: &mut PhysicsWorld, o: ObjectId, kind: BodyKind, positi
         BodyKind::Ghost | BodyKind::Door(_) => None,
         BodyKind::Fixed | BodyKind::Enclosure(_) => Some(RigidBodyBuilder::fixed()),
         BodyKind::Dynamic => {
-            let b = RigidBodyBuilder::dynamic().ccd_enabled(true).angular_damping(1.0).linear_damping(0.1);
+            // CCD only for the thin objects that could tunnel through a 2 cm plate in one tick.
+            let thin = spec.half_extents().iter().any(|&h| h < 0.03);
+            let b = RigidBodyBuilder::dynamic().ccd_enabled(thin).angular_damping(1.0).linear_damping(0.1);
             Some(if spec.upright { b.lock_rotations() } else { b })
         }
     };
