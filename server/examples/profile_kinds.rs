@@ -3,8 +3,8 @@
 
 use std::collections::BTreeMap;
 use std::time::Instant;
-use tal_server::scene::{ActionSpace, Scene};
 use tal_server::scene::rng::SceneRng;
+use tal_server::scene::{ActionSpace, Scene};
 fn main() {
     let space = ActionSpace::new();
     let ex = space.executable();
@@ -14,18 +14,39 @@ fn main() {
     let mut stats: BTreeMap<String, (usize, f64, u64)> = BTreeMap::new();
     let mut notstill: BTreeMap<String, usize> = BTreeMap::new();
     for _ in 0..3000 {
-        if rng.uniform() < 0.2 { scene = pool[rng.below(pool.len())].clone(); }
+        if rng.uniform() < 0.2 {
+            scene = pool[rng.below(pool.len())].clone();
+        }
         let a = space.get(ex[rng.below(ex.len())]).unwrap();
         let t = Instant::now();
         let o = scene.step(&a);
         let dt = t.elapsed().as_secs_f64();
-        let key = format!("{:?}/{}", a.kind, if o.result.is_ok() {"ok".to_string()} else {o.result.as_ref().unwrap_err().code().to_string()});
-        let e = stats.entry(key).or_default(); e.0 += 1; e.1 += dt; e.2 += o.ticks as u64;
-        if !o.still { for (_, b) in scene.physics().bodies.iter() { if b.is_dynamic() && b.is_enabled() && !b.is_sleeping() && b.linvel().length() >= 0.05 { *notstill.entry(format!("{}", b.user_data)).or_default() += 1; } } }
-        if o.result.is_ok() && pool.len() < 256 { pool.push(scene.clone()); }
+        let key =
+            format!("{:?}/{}", a.kind, if o.result.is_ok() { "ok".to_string() } else { o.result.as_ref().unwrap_err().code().to_string() });
+        let e = stats.entry(key).or_default();
+        e.0 += 1;
+        e.1 += dt;
+        e.2 += o.ticks as u64;
+        if !o.still {
+            for (_, b) in scene.physics().bodies.iter() {
+                if b.is_dynamic() && b.is_enabled() && !b.is_sleeping() && b.linvel().length() >= 0.05 {
+                    *notstill.entry(format!("{}", b.user_data)).or_default() += 1;
+                }
+            }
+        }
+        if o.result.is_ok() && pool.len() < 256 {
+            pool.push(scene.clone());
+        }
     }
     let total: f64 = stats.values().map(|v| v.1).sum();
-    for (k, (n, t, ticks)) in &stats { println!("{k:40} n={n:5} mean={:8.1}us share={:5.1}% ticks={:.0}", t / *n as f64 * 1e6, t / total * 100.0, *ticks as f64 / *n as f64); }
-    println!("total {:.2}s => {:.0}/s", total, 3000.0/total);
+    for (k, (n, t, ticks)) in &stats {
+        println!(
+            "{k:40} n={n:5} mean={:8.1}us share={:5.1}% ticks={:.0}",
+            t / *n as f64 * 1e6,
+            t / total * 100.0,
+            *ticks as f64 / *n as f64
+        );
+    }
+    println!("total {:.2}s => {:.0}/s", total, 3000.0 / total);
     println!("not still objects: {notstill:?}");
 }

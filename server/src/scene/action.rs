@@ -2,7 +2,7 @@
 //! parser, the rules that make an action impossible in every state, and the enumerated action
 //! space with stable ids.
 
-use super::catalog::{self, affordance::*, ObjectId, OBJECTS};
+use super::catalog::{self, OBJECTS, ObjectId, affordance::*};
 use super::failure::Failure;
 
 /// The 11 action names of the paper, in its order.
@@ -229,9 +229,9 @@ impl Action {
         let second = match kind.signature() {
             Signature::Object => Param::None,
             Signature::ObjectObject => Param::Object(object_at(2)?),
-            Signature::ObjectState => Param::State(
-                TargetState::from_name(args[1]).ok_or_else(|| ParseActionError::UnknownState { name: args[1].to_string() })?,
-            ),
+            Signature::ObjectState => {
+                Param::State(TargetState::from_name(args[1]).ok_or_else(|| ParseActionError::UnknownState { name: args[1].to_string() })?)
+            }
         };
         Ok(Action { kind, object, second })
     }
@@ -278,10 +278,18 @@ impl Action {
                 Ok(())
             }
             ActionKind::ClimbUp | ActionKind::ClimbDown => {
-                if o == catalog::id("stool") { Ok(()) } else { Err(Failure::NotClimbable(o)) }
+                if o == catalog::id("stool") {
+                    Ok(())
+                } else {
+                    Err(Failure::NotClimbable(o))
+                }
             }
             ActionKind::Clean => {
-                if o.has(IS_DIRTY) { Ok(()) } else { Err(Failure::NotCleanable(o)) }
+                if o.has(IS_DIRTY) {
+                    Ok(())
+                } else {
+                    Err(Failure::NotCleanable(o))
+                }
             }
             ActionKind::ChangeState => {
                 let Param::State(s) = self.second else { unreachable!("changeState has a state") };
@@ -348,9 +356,7 @@ impl ActionSpace {
                 match kind.signature() {
                     Signature::Object => all.push(Action::one(kind, o)),
                     Signature::ObjectObject => all.extend(ObjectId::all().map(|t| Action::two(kind, o, t))),
-                    Signature::ObjectState => {
-                        all.extend(TargetState::ALL.map(|s| Action { kind, object: o, second: Param::State(s) }))
-                    }
+                    Signature::ObjectState => all.extend(TargetState::ALL.map(|s| Action { kind, object: o, second: Param::State(s) })),
                 }
             }
         }

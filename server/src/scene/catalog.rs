@@ -238,60 +238,88 @@ const BOTTLE_PARTS: &[Part] = &[Part::Cylinder { half_height: 0.26, radius: 0.07
 /// Fruit are balls of about TANGO's measured 0.1 m.
 const FRUIT_PARTS: &[Part] = &[Part::Ball { radius: 0.05 }];
 
-const DOOR_SPEC: DoorSpec = DoorSpec { half: [0.04, 0.5, 0.8], closed_centre: [3.45, 4.0, 0.8], hinge: [3.45, 4.5], open_yaw: core::f32::consts::FRAC_PI_2 };
-const FRIDGE_DOOR: DoorSpec = DoorSpec { half: [0.36, 0.02, 0.54], closed_centre: [-2.5, 4.28, 0.54], hinge: [-2.86, 4.28], open_yaw: -core::f32::consts::FRAC_PI_2 };
-const CUPBOARD_DOOR: DoorSpec = DoorSpec { half: [0.5, 0.02, 0.75], closed_centre: [-2.5, -4.18, 0.75], hinge: [-3.0, -4.18], open_yaw: core::f32::consts::FRAC_PI_2 };
+const DOOR_SPEC: DoorSpec =
+    DoorSpec { half: [0.04, 0.5, 0.8], closed_centre: [3.45, 4.0, 0.8], hinge: [3.45, 4.5], open_yaw: core::f32::consts::FRAC_PI_2 };
+const FRIDGE_DOOR: DoorSpec =
+    DoorSpec { half: [0.36, 0.02, 0.54], closed_centre: [-2.5, 4.28, 0.54], hinge: [-2.86, 4.28], open_yaw: -core::f32::consts::FRAC_PI_2 };
+const CUPBOARD_DOOR: DoorSpec =
+    DoorSpec { half: [0.5, 0.02, 0.75], closed_centre: [-2.5, -4.18, 0.75], hinge: [-3.0, -4.18], open_yaw: core::f32::consts::FRAC_PI_2 };
 
 /// The 35 objects, in the paper's order (Table I).
 pub static OBJECTS: [ObjectSpec; 35] = [
     // Floor slab: top at z = 0, reaching out through the doorway to the dumpster area.
     obj("floor", BodyKind::Fixed, 0, &[cub(0.0, 0.0, 0.0, 4.5, 5.0, 0.1)], [1.0, 0.0, -0.1]),
     // House shell: 0.1 m walls, 2 m high, the doorway in the east wall at y 3.5..4.5, z < 1.6.
-    obj("walls", BodyKind::Fixed, SURFACE, &[
-        cub(-3.45, 0.0, 0.0, 0.05, 5.0, 1.0),
-        cub(3.45, -0.75, 0.0, 0.05, 4.25, 1.0),
-        cub(3.45, 4.75, 0.0, 0.05, 0.25, 1.0),
-        cub(3.45, 4.0, 0.8, 0.05, 0.5, 0.2),
-        cub(0.0, 4.95, 0.0, 3.4, 0.05, 1.0),
-        cub(0.0, -4.95, 0.0, 3.4, 0.05, 1.0),
-    ], [0.0, 0.0, 1.0]),
+    obj(
+        "walls",
+        BodyKind::Fixed,
+        SURFACE,
+        &[
+            cub(-3.45, 0.0, 0.0, 0.05, 5.0, 1.0),
+            cub(3.45, -0.75, 0.0, 0.05, 4.25, 1.0),
+            cub(3.45, 4.75, 0.0, 0.05, 0.25, 1.0),
+            cub(3.45, 4.0, 0.8, 0.05, 0.5, 0.2),
+            cub(0.0, 4.95, 0.0, 3.4, 0.05, 1.0),
+            cub(0.0, -4.95, 0.0, 3.4, 0.05, 1.0),
+        ],
+        [0.0, 0.0, 1.0],
+    ),
     obj("door", BodyKind::Door(DOOR_SPEC), CAN_OPEN, &[], DOOR_SPEC.closed_centre),
     // Fridge shell: x -2.86..-2.14, y 4.30..4.70, z 0..1.08, opening facing -y, shelf at 0.41.
-    obj("fridge", BodyKind::Enclosure(FRIDGE_DOOR), CONTAINER | CAN_OPEN, &[
-        cub(0.0, 0.175, 0.0, 0.36, 0.025, 0.54),
-        cub(-0.335, 0.0, 0.0, 0.025, 0.2, 0.54),
-        cub(0.335, 0.0, 0.0, 0.025, 0.2, 0.54),
-        cub(0.0, 0.0, -0.515, 0.36, 0.2, 0.025),
-        cub(0.0, 0.0, 0.515, 0.36, 0.2, 0.025),
-        cub(0.0, -0.025, -0.115, 0.31, 0.175, 0.015),
-    ], [-2.5, 4.5, 0.54]).standoff(1.1).supports(&[
-        reg(0.0, -0.025, -0.49, 0.31, 0.175, 0.36),
-        reg(0.0, -0.025, -0.10, 0.31, 0.175, 0.59),
-    ]),
+    obj(
+        "fridge",
+        BodyKind::Enclosure(FRIDGE_DOOR),
+        CONTAINER | CAN_OPEN,
+        &[
+            cub(0.0, 0.175, 0.0, 0.36, 0.025, 0.54),
+            cub(-0.335, 0.0, 0.0, 0.025, 0.2, 0.54),
+            cub(0.335, 0.0, 0.0, 0.025, 0.2, 0.54),
+            cub(0.0, 0.0, -0.515, 0.36, 0.2, 0.025),
+            cub(0.0, 0.0, 0.515, 0.36, 0.2, 0.025),
+            cub(0.0, -0.025, -0.115, 0.31, 0.175, 0.015),
+        ],
+        [-2.5, 4.5, 0.54],
+    )
+    .standoff(1.1)
+    .supports(&[reg(0.0, -0.025, -0.49, 0.31, 0.175, 0.36), reg(0.0, -0.025, -0.10, 0.31, 0.175, 0.59)]),
     // Cupboard shell: x -3.0..-2.0, y -4.70..-4.20, z 0..1.5, opening facing +y, shelf at 0.55.
-    obj("cupboard", BodyKind::Enclosure(CUPBOARD_DOOR), CONTAINER | CAN_OPEN, &[
-        cub(0.0, -0.225, 0.0, 0.5, 0.025, 0.75),
-        cub(-0.475, 0.0, 0.0, 0.025, 0.25, 0.75),
-        cub(0.475, 0.0, 0.0, 0.025, 0.25, 0.75),
-        cub(0.0, 0.0, -0.725, 0.5, 0.25, 0.025),
-        cub(0.0, 0.0, 0.725, 0.5, 0.25, 0.025),
-        cub(0.0, 0.025, -0.18, 0.45, 0.225, 0.02),
-    ], [-2.5, -4.45, 0.75]).standoff(1.2).supports(&[
-        reg(0.0, 0.025, -0.70, 0.45, 0.225, 0.50),
-        reg(0.0, 0.025, -0.16, 0.45, 0.225, 0.86),
-    ]),
+    obj(
+        "cupboard",
+        BodyKind::Enclosure(CUPBOARD_DOOR),
+        CONTAINER | CAN_OPEN,
+        &[
+            cub(0.0, -0.225, 0.0, 0.5, 0.025, 0.75),
+            cub(-0.475, 0.0, 0.0, 0.025, 0.25, 0.75),
+            cub(0.475, 0.0, 0.0, 0.025, 0.25, 0.75),
+            cub(0.0, 0.0, -0.725, 0.5, 0.25, 0.025),
+            cub(0.0, 0.0, 0.725, 0.5, 0.25, 0.025),
+            cub(0.0, 0.025, -0.18, 0.45, 0.225, 0.02),
+        ],
+        [-2.5, -4.45, 0.75],
+    )
+    .standoff(1.2)
+    .supports(&[reg(0.0, 0.025, -0.70, 0.45, 0.225, 0.50), reg(0.0, 0.025, -0.16, 0.45, 0.225, 0.86)]),
     // Tables: 1.5 x 1.0 tops at z 0.625, moved 0.1 m off the walls they overlapped in TANGO.
     obj("table", BodyKind::Fixed, SURFACE, TABLE_PARTS, [0.0, 4.4, 0.3125]).standoff(1.5).supports(TABLE_TOP),
     obj("table2", BodyKind::Fixed, SURFACE, TABLE_PARTS, [-1.0, -4.4, 0.3125]).supports(TABLE_TOP),
     // Couch: a seat at 0.45 m and a backrest on the wall side, x 1.98..3.0, y -4.2..-1.8.
-    obj("couch", BodyKind::Fixed, SURFACE, &[
-        cub(-0.1, 0.0, -0.245, 0.41, 1.2, 0.225),
-        cub(0.41, 0.0, 0.0, 0.1, 1.2, 0.47),
-    ], [2.49, -3.0, 0.47]).supports(&[reg(-0.1, 0.0, -0.02, 0.41, 1.2, OPEN_TOP)]),
+    obj(
+        "couch",
+        BodyKind::Fixed,
+        SURFACE,
+        &[cub(-0.1, 0.0, -0.245, 0.41, 1.2, 0.225), cub(0.41, 0.0, 0.0, 0.1, 1.2, 0.47)],
+        [2.49, -3.0, 0.47],
+    )
+    .supports(&[reg(-0.1, 0.0, -0.02, 0.41, 1.2, OPEN_TOP)]),
     obj("book", BodyKind::Dynamic, MOVABLE | SURFACE, &[cub(0.0, 0.0, 0.0, 0.11, 0.125, 0.02)], [0.0, 4.2, 0.645])
-        .mass(2.0).standoff(1.2).noisy().upright().supports(&[reg(0.0, 0.0, 0.02, 0.11, 0.125, OPEN_TOP)]),
+        .mass(2.0)
+        .standoff(1.2)
+        .noisy()
+        .upright()
+        .supports(&[reg(0.0, 0.0, 0.02, 0.11, 0.125, OPEN_TOP)]),
     obj("paper", BodyKind::Dynamic, MOVABLE | SURFACE | STICKABLE, &[cub(0.0, 0.0, 0.0, 0.185, 0.255, 0.01)], [-1.4, -4.4, 0.635])
-        .mass(0.7).supports(&[reg(0.0, 0.0, 0.01, 0.185, 0.255, OPEN_TOP)]),
+        .mass(0.7)
+        .supports(&[reg(0.0, 0.0, 0.01, 0.185, 0.255, OPEN_TOP)]),
     obj("cube_gray", BodyKind::Dynamic, MOVABLE | SURFACE, CUBE_PARTS, [-0.5, 4.2, 0.6625]).mass(2.0).noisy().upright().supports(CUBE_TOP),
     obj("cube_green", BodyKind::Dynamic, MOVABLE | SURFACE, CUBE_PARTS, [-0.5, 4.3, 0.6625]).mass(1.0).noisy().upright().supports(CUBE_TOP),
     obj("cube_red", BodyKind::Dynamic, MOVABLE | SURFACE, CUBE_PARTS, [-0.5, 4.4, 0.6625]).mass(1.0).noisy().upright().supports(CUBE_TOP),
@@ -299,72 +327,133 @@ pub static OBJECTS: [ObjectSpec; 35] = [
     obj("tray", BodyKind::Dynamic, MOVABLE | SURFACE, TRAY_PARTS, [0.5, 4.5, 0.645]).mass(2.18).noisy().upright().supports(TRAY_TOP),
     obj("tray2", BodyKind::Dynamic, MOVABLE | SURFACE, TRAY_PARTS, [-0.5, -4.5, 0.645]).mass(2.18).noisy().upright().supports(TRAY_TOP),
     // big-tray is not movable in TANGO: a fixed 0.6 m plate with rims on the floor.
-    obj("big-tray", BodyKind::Fixed, SURFACE, &[
-        cub(0.0, 0.0, -0.05, 0.3, 0.3, 0.02),
-        cub(0.29, 0.0, 0.0, 0.01, 0.3, 0.07),
-        cub(-0.29, 0.0, 0.0, 0.01, 0.3, 0.07),
-        cub(0.0, 0.29, 0.0, 0.3, 0.01, 0.07),
-        cub(0.0, -0.29, 0.0, 0.3, 0.01, 0.07),
-    ], [2.5, 1.2, 0.07]).supports(&[reg(0.0, 0.0, -0.03, 0.28, 0.28, OPEN_TOP)]),
+    obj(
+        "big-tray",
+        BodyKind::Fixed,
+        SURFACE,
+        &[
+            cub(0.0, 0.0, -0.05, 0.3, 0.3, 0.02),
+            cub(0.29, 0.0, 0.0, 0.01, 0.3, 0.07),
+            cub(-0.29, 0.0, 0.0, 0.01, 0.3, 0.07),
+            cub(0.0, 0.29, 0.0, 0.3, 0.01, 0.07),
+            cub(0.0, -0.29, 0.0, 0.3, 0.01, 0.07),
+        ],
+        [2.5, 1.2, 0.07],
+    )
+    .supports(&[reg(0.0, 0.0, -0.03, 0.28, 0.28, OPEN_TOP)]),
     obj("bottle_blue", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.0, -4.0, 0.26]).mass(1.03).noisy().upright(),
     obj("bottle_gray", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.2, -4.0, 0.26]).mass(1.03).noisy().upright(),
     obj("bottle_red", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.4, -4.0, 0.26]).mass(1.03).noisy().upright(),
     // Chair: seat at 0.47 m on four legs, backrest on its +x side. 5 kg, not TANGO's 0.1 kg: at
     // 0.1 kg anything placed on it (20x heavier) makes the contact solver jitter.
-    obj("chair", BodyKind::Dynamic, MOVABLE | SURFACE, &[
-        cub(0.0, 0.0, -0.1, 0.34, 0.365, 0.025),
-        cub(0.31, 0.335, -0.335, 0.025, 0.025, 0.21),
-        cub(-0.31, 0.335, -0.335, 0.025, 0.025, 0.21),
-        cub(0.31, -0.335, -0.335, 0.025, 0.025, 0.21),
-        cub(-0.31, -0.335, -0.335, 0.025, 0.025, 0.21),
-        cub(0.315, 0.0, 0.235, 0.025, 0.365, 0.31),
-    ], [1.2, 4.5, 0.545]).mass(5.0).standoff(1.2).noisy().upright().supports(&[reg(-0.025, 0.0, -0.075, 0.315, 0.365, OPEN_TOP)]),
+    obj(
+        "chair",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        &[
+            cub(0.0, 0.0, -0.1, 0.34, 0.365, 0.025),
+            cub(0.31, 0.335, -0.335, 0.025, 0.025, 0.21),
+            cub(-0.31, 0.335, -0.335, 0.025, 0.025, 0.21),
+            cub(0.31, -0.335, -0.335, 0.025, 0.025, 0.21),
+            cub(-0.31, -0.335, -0.335, 0.025, 0.025, 0.21),
+            cub(0.315, 0.0, 0.235, 0.025, 0.365, 0.31),
+        ],
+        [1.2, 4.5, 0.545],
+    )
+    .mass(5.0)
+    .standoff(1.2)
+    .noisy()
+    .upright()
+    .supports(&[reg(-0.025, 0.0, -0.075, 0.315, 0.365, OPEN_TOP)]),
     // The stick is a 1 m rod lying on the floor.
     obj("stick", BodyKind::Dynamic, MOVABLE, &[cub(0.0, 0.0, 0.0, 0.5, 0.02, 0.02)], [2.7, 0.0, 0.02]).mass(1.0).standoff(1.3),
     // Box: an open-top 0.5 x 0.5 x 0.4 bin with 2 cm walls.
-    obj("box", BodyKind::Dynamic, MOVABLE | CONTAINER, &[
-        cub(0.0, 0.0, -0.19, 0.25, 0.25, 0.01),
-        cub(0.24, 0.0, 0.0, 0.01, 0.25, 0.2),
-        cub(-0.24, 0.0, 0.0, 0.01, 0.25, 0.2),
-        cub(0.0, 0.24, 0.0, 0.25, 0.01, 0.2),
-        cub(0.0, -0.24, 0.0, 0.25, 0.01, 0.2),
-    ], [-3.0, 0.0, 0.2]).mass(1.99).noisy().upright().supports(&[reg(0.0, 0.0, -0.18, 0.23, 0.23, 0.38)]),
+    obj(
+        "box",
+        BodyKind::Dynamic,
+        MOVABLE | CONTAINER,
+        &[
+            cub(0.0, 0.0, -0.19, 0.25, 0.25, 0.01),
+            cub(0.24, 0.0, 0.0, 0.01, 0.25, 0.2),
+            cub(-0.24, 0.0, 0.0, 0.01, 0.25, 0.2),
+            cub(0.0, 0.24, 0.0, 0.25, 0.01, 0.2),
+            cub(0.0, -0.24, 0.0, 0.25, 0.01, 0.2),
+        ],
+        [-3.0, 0.0, 0.2],
+    )
+    .mass(1.99)
+    .noisy()
+    .upright()
+    .supports(&[reg(0.0, 0.0, -0.18, 0.23, 0.23, 0.38)]),
     obj("apple", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, FRUIT_PARTS, [-1.0, -4.5, 0.675]).mass(5.0).standoff(1.2).noisy(),
     obj("orange", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, FRUIT_PARTS, [-1.0, -4.7, 0.675]).mass(5.0).standoff(1.4).noisy(),
     // Dumpster: outside the house, an open bin x 4.05..4.96, y 3.14..4.46, 0.64 m high.
-    obj("dumpster", BodyKind::Fixed, CONTAINER, &[
-        cub(0.0, 0.0, -0.305, 0.455, 0.66, 0.015),
-        cub(0.44, 0.0, 0.0, 0.015, 0.66, 0.32),
-        cub(-0.44, 0.0, 0.0, 0.015, 0.66, 0.32),
-        cub(0.0, 0.645, 0.0, 0.455, 0.015, 0.32),
-        cub(0.0, -0.645, 0.0, 0.455, 0.015, 0.32),
-    ], [4.505, 3.8, 0.32]).standoff(0.5).supports(&[reg(0.0, 0.0, -0.29, 0.425, 0.63, 0.61)]),
+    obj(
+        "dumpster",
+        BodyKind::Fixed,
+        CONTAINER,
+        &[
+            cub(0.0, 0.0, -0.305, 0.455, 0.66, 0.015),
+            cub(0.44, 0.0, 0.0, 0.015, 0.66, 0.32),
+            cub(-0.44, 0.0, 0.0, 0.015, 0.66, 0.32),
+            cub(0.0, 0.645, 0.0, 0.455, 0.015, 0.32),
+            cub(0.0, -0.645, 0.0, 0.455, 0.015, 0.32),
+        ],
+        [4.505, 3.8, 0.32],
+    )
+    .standoff(0.5)
+    .supports(&[reg(0.0, 0.0, -0.29, 0.425, 0.63, 0.61)]),
     obj("light", BodyKind::Fixed, SWITCHABLE, &[cub(0.0, 0.0, 0.0, 0.08, 0.03, 0.145)], [2.0, 4.87, 0.67]).standoff(1.5),
     obj("milk", BodyKind::Dynamic, MOVABLE, &[cub(0.0, 0.0, 0.0, 0.05, 0.05, 0.15)], [-2.5, 4.5, 1.23]).mass(5.0).noisy().upright(),
     // Shelf: a plinth, a middle board and a top board between side panels, open towards -x.
-    obj("shelf", BodyKind::Fixed, SURFACE, &[
-        cub(0.0, 0.0, -0.525, 0.19, 0.6, 0.075),
-        cub(-0.0175, 0.0, 0.015, 0.1725, 0.57, 0.015),
-        cub(0.0, 0.0, 0.585, 0.19, 0.6, 0.015),
-        cub(0.0, 0.585, 0.0, 0.19, 0.015, 0.6),
-        cub(0.0, -0.585, 0.0, 0.19, 0.015, 0.6),
-        cub(0.175, 0.0, 0.0, 0.015, 0.57, 0.6),
-    ], [3.08, 2.4, 0.6]).supports(&[
+    obj(
+        "shelf",
+        BodyKind::Fixed,
+        SURFACE,
+        &[
+            cub(0.0, 0.0, -0.525, 0.19, 0.6, 0.075),
+            cub(-0.0175, 0.0, 0.015, 0.1725, 0.57, 0.015),
+            cub(0.0, 0.0, 0.585, 0.19, 0.6, 0.015),
+            cub(0.0, 0.585, 0.0, 0.19, 0.015, 0.6),
+            cub(0.0, -0.585, 0.0, 0.19, 0.015, 0.6),
+            cub(0.175, 0.0, 0.0, 0.015, 0.57, 0.6),
+        ],
+        [3.08, 2.4, 0.6],
+    )
+    .supports(&[
         reg(-0.0175, 0.0, -0.45, 0.1725, 0.57, 0.45),
         reg(-0.0175, 0.0, 0.03, 0.1725, 0.57, 0.54),
         reg(0.0, 0.0, 0.6, 0.19, 0.6, OPEN_TOP),
     ]),
     obj("glue", BodyKind::Dynamic, MOVABLE | CAN_APPLY, &[cub(0.0, 0.0, 0.0, 0.035, 0.03, 0.07)], [0.7, 4.4, 0.695]).mass(5.0).noisy(),
-    obj("tape", BodyKind::Dynamic, MOVABLE | CAN_APPLY, &[cub(0.0, 0.0, 0.0, 0.06, 0.06, 0.015)], [0.2, 4.4, 0.64]).mass(5.0).standoff(1.2).noisy(),
+    obj("tape", BodyKind::Dynamic, MOVABLE | CAN_APPLY, &[cub(0.0, 0.0, 0.0, 0.06, 0.06, 0.015)], [0.2, 4.4, 0.64])
+        .mass(5.0)
+        .standoff(1.2)
+        .noisy(),
     obj("stool", BodyKind::Dynamic, MOVABLE | SURFACE, &[cub(0.0, 0.0, 0.0, 0.135, 0.135, 0.2)], [0.2, -4.4, 0.2])
-        .mass(1.99).upright().supports(&[reg(0.0, 0.0, 0.2, 0.135, 0.135, OPEN_TOP)]),
+        .mass(1.99)
+        .upright()
+        .supports(&[reg(0.0, 0.0, 0.2, 0.135, 0.135, OPEN_TOP)]),
     // Mop: a head on the floor and a 1.2 m handle, standing.
-    obj("mop", BodyKind::Dynamic, MOVABLE | CLEANING_AGENT, &[
-        cub(0.0, 0.0, -0.6, 0.15, 0.05, 0.025),
-        cub(0.0, 0.0, 0.025, 0.015, 0.015, 0.6),
-    ], [-1.5, 4.0, 0.625]).mass(0.2).upright(),
-    obj("sponge", BodyKind::Dynamic, MOVABLE | CLEANING_AGENT, &[cub(0.0, 0.0, 0.0, 0.05, 0.03, 0.02)], [2.5, 1.2, 0.06]).mass(0.99).standoff(0.8).noisy().upright(),
-    obj("vacuum", BodyKind::Dynamic, MOVABLE | CLEANING_AGENT, &[cub(0.0, 0.0, 0.0, 0.14, 0.56, 0.175)], [2.5, -0.8, 0.175]).mass(0.99).standoff(0.8).noisy().upright(),
+    obj(
+        "mop",
+        BodyKind::Dynamic,
+        MOVABLE | CLEANING_AGENT,
+        &[cub(0.0, 0.0, -0.6, 0.15, 0.05, 0.025), cub(0.0, 0.0, 0.025, 0.015, 0.015, 0.6)],
+        [-1.5, 4.0, 0.625],
+    )
+    .mass(0.2)
+    .upright(),
+    obj("sponge", BodyKind::Dynamic, MOVABLE | CLEANING_AGENT, &[cub(0.0, 0.0, 0.0, 0.05, 0.03, 0.02)], [2.5, 1.2, 0.06])
+        .mass(0.99)
+        .standoff(0.8)
+        .noisy()
+        .upright(),
+    obj("vacuum", BodyKind::Dynamic, MOVABLE | CLEANING_AGENT, &[cub(0.0, 0.0, 0.0, 0.14, 0.56, 0.175)], [2.5, -0.8, 0.175])
+        .mass(0.99)
+        .standoff(0.8)
+        .noisy()
+        .upright(),
     // The dirt stain has no collider (as in TANGO); it is a 1 m patch on the floor.
     obj("dirt", BodyKind::Ghost, IS_DIRTY, &[], [-2.5, -0.8, 0.005]).standoff(1.5),
 ];

@@ -10,10 +10,10 @@ use rapier3d::prelude::*;
 use serde::Serialize;
 
 use super::action::{Action, ActionKind, Param, TargetState};
-use super::catalog::{self, affordance::*, ObjectId};
+use super::catalog::{self, ObjectId, affordance::*};
 use super::failure::Failure;
-use super::geometry::{xy_gap, SpotError};
-use super::world::{door_pose, door_spec, yaw_rotation, RobotPose, Scene};
+use super::geometry::{SpotError, xy_gap};
+use super::world::{RobotPose, Scene, door_pose, door_spec, yaw_rotation};
 
 /// Horizontal reach of the arm from the base, metres.
 pub const REACH: f32 = 2.0;
@@ -182,10 +182,7 @@ impl Scene {
     /// The closed fridge or cupboard whose interior holds `o`'s centre, if any.
     fn closed_enclosure_around(&self, o: ObjectId) -> Option<ObjectId> {
         let p = self.position(o);
-        ["fridge", "cupboard"]
-            .map(catalog::id)
-            .into_iter()
-            .find(|&e| e != o && self.is_closed(e) == Some(true) && self.point_inside(p, e))
+        ["fridge", "cupboard"].map(catalog::id).into_iter().find(|&e| e != o && self.is_closed(e) == Some(true) && self.point_inside(p, e))
     }
 
     /// Things outside the house are reached through the door only when it is open.
@@ -276,11 +273,8 @@ impl Scene {
     fn wake_around(&mut self, o: ObjectId) {
         let Some(aabb) = self.aabb(o) else { return };
         let probe = aabb.loosened(0.05);
-        let bodies: Vec<RigidBodyHandle> = self
-            .physics
-            .intersect_aabb_conservative(probe, QueryFilter::only_dynamic())
-            .filter_map(|(_, c)| c.parent())
-            .collect();
+        let bodies: Vec<RigidBodyHandle> =
+            self.physics.intersect_aabb_conservative(probe, QueryFilter::only_dynamic()).filter_map(|(_, c)| c.parent()).collect();
         for h in bodies {
             self.physics.bodies[h].wake_up(true);
         }
@@ -319,9 +313,7 @@ impl Scene {
         let reach = self.state.robot.position[2] + MOVE_HEIGHT + if self.holding_stick() { STICK_BONUS } else { 0.0 };
         let spot = self.free_spot(o, t, reach).map_err(|e| match e {
             SpotError::NoFreeSpot => Failure::NoFreeSpot(t),
-            SpotError::OutOfReach => {
-                Failure::TooHigh { object: t, height: self.position(t).z - self.state.robot.position[2] }
-            }
+            SpotError::OutOfReach => Failure::TooHigh { object: t, height: self.position(t).z - self.state.robot.position[2] },
         })?;
         self.fetch(o);
         self.move_to(t);
@@ -522,10 +514,8 @@ impl Scene {
             return Err(Failure::OnStool(catalog::id("walls")));
         }
         self.check_fetch(p)?;
-        let pose = Pose::from_parts(
-            Vector::new(STUCK_AT[0], STUCK_AT[1], STUCK_AT[2]),
-            Rotation::from_rotation_y(core::f32::consts::FRAC_PI_2),
-        );
+        let pose =
+            Pose::from_parts(Vector::new(STUCK_AT[0], STUCK_AT[1], STUCK_AT[2]), Rotation::from_rotation_y(core::f32::consts::FRAC_PI_2));
         if let Some(blocked_by) = self.first_overlap(p, &pose) {
             return Err(Failure::NoRoomToDrop { object: p, blocked_by });
         }

@@ -7,7 +7,7 @@ use rapier3d::prelude::*;
 
 use super::catalog::{ObjectId, Region};
 use super::shapes::object_parts;
-use super::world::{yaw_rotation, Scene};
+use super::world::{Scene, yaw_rotation};
 
 /// Grid step of the free-spot search, metres.
 const SPOT_STEP: f32 = 0.05;

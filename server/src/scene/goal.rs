@@ -15,8 +15,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::graph::{SceneGraph, ROBOT_NODE};
-use super::states::{Relation, State, STATE_NAMES};
+use super::graph::{ROBOT_NODE, SceneGraph};
+use super::states::{Relation, STATE_NAMES, State};
 
 /// A node counts as moved when its position changed more than this between start and goal.
 pub const MOVED: f32 = 0.05;

@@ -22,10 +22,10 @@ use std::collections::BTreeSet;
 
 use serde::{Deserialize, Serialize};
 
-use super::catalog::{self, affordance::*, ObjectId, ROBOT_NAME, ROBOT_SIZE};
+use super::catalog::{self, ObjectId, ROBOT_NAME, ROBOT_SIZE, affordance::*};
 use super::execute::{EAST_WALL, REACH};
 use super::geometry::gap;
-use super::states::{Relation, State, STATE_NAMES};
+use super::states::{Relation, STATE_NAMES, State};
 use super::world::Scene;
 
 /// Two objects are Close when their AABBs are within this distance, metres.
@@ -84,11 +84,8 @@ impl SceneGraph {
     /// The graph as readable facts: `book On table2` for edges, `fridge is Open` for the
     /// states that can change (Same/Different_Height and the constant ones are left out).
     pub fn facts(&self) -> BTreeSet<String> {
-        let mut facts: BTreeSet<String> = self
-            .edges
-            .iter()
-            .map(|e| format!("{} {} {}", self.nodes[e.from].name, e.relation.name(), self.nodes[e.to].name))
-            .collect();
+        let mut facts: BTreeSet<String> =
+            self.edges.iter().map(|e| format!("{} {} {}", self.nodes[e.from].name, e.relation.name(), self.nodes[e.to].name)).collect();
         for node in &self.nodes {
             for (i, &on) in node.states.iter().enumerate() {
                 if on && !matches!(i, 26 | 27) {
@@ -114,11 +111,11 @@ impl Scene {
                 if skip_close.contains(&a) || skip_close.contains(&b) {
                     continue;
                 }
-                if let (Some(x), Some(y)) = (&boxes[a.0 as usize], &boxes[b.0 as usize]) {
-                    if gap(x, y) <= CLOSE_GAP {
-                        edges.push(Edge { from: a.0 as usize, to: b.0 as usize, relation: Relation::Close });
-                        edges.push(Edge { from: b.0 as usize, to: a.0 as usize, relation: Relation::Close });
-                    }
+                if let (Some(x), Some(y)) = (&boxes[a.0 as usize], &boxes[b.0 as usize])
+                    && gap(x, y) <= CLOSE_GAP
+                {
+                    edges.push(Edge { from: a.0 as usize, to: b.0 as usize, relation: Relation::Close });
+                    edges.push(Edge { from: b.0 as usize, to: a.0 as usize, relation: Relation::Close });
                 }
             }
         }

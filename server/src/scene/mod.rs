@@ -28,8 +28,8 @@ pub use action::{Action, ActionKind, ActionSpace, Param, ParseActionError, Targe
 pub use catalog::{ObjectId, ROBOT_NAME};
 pub use execute::StepOutcome;
 pub use failure::Failure;
-pub use goal::{goal_reached, Goal, GoalReport, Mismatch};
+pub use goal::{Goal, GoalReport, Mismatch, goal_reached};
 pub use graph::{Edge, Node, SceneGraph};
 pub use snapshot::SnapshotError;
-pub use states::{Relation, State, STATE_NAMES};
-pub use world::{RobotPose, Scene, SymbolicState, SETTLE_CAP, TICK_SECONDS};
+pub use states::{Relation, STATE_NAMES, State};
+pub use world::{RobotPose, SETTLE_CAP, Scene, SymbolicState, TICK_SECONDS};

@@ -5,7 +5,7 @@ use std::sync::LazyLock;
 
 use rapier3d::prelude::*;
 
-use super::catalog::{DoorSpec, ObjectId, Part, OBJECTS};
+use super::catalog::{DoorSpec, OBJECTS, ObjectId, Part};
 
 /// An object's parts as (pose in the body frame, shape).
 pub type PartShapes = Vec<(Pose, SharedShape)>;
@@ -38,9 +38,8 @@ fn part_shape(part: &Part) -> (Pose, SharedShape) {
         }
         Part::Ball { radius } => (Pose::IDENTITY, SharedShape::ball(radius)),
         // Rapier's cylinders stand along y; turn them to stand along z.
-        Part::Cylinder { half_height, radius } => (
-            Pose::from_rotation(Rotation::from_rotation_x(core::f32::consts::FRAC_PI_2)),
-            SharedShape::cylinder(half_height, radius),
-        ),
+        Part::Cylinder { half_height, radius } => {
+            (Pose::from_rotation(Rotation::from_rotation_x(core::f32::consts::FRAC_PI_2)), SharedShape::cylinder(half_height, radius))
+        }
     }
 }

@@ -10,7 +10,7 @@ use std::sync::LazyLock;
 use rapier3d::prelude::PhysicsWorld;
 use serde::{Deserialize, Serialize};
 
-use super::catalog::{ObjectId, OBJECTS};
+use super::catalog::{OBJECTS, ObjectId};
 use super::world::{ObjectBodies, Scene, SymbolicState};
 
 /// The first eight bytes of every snapshot.
@@ -161,10 +161,10 @@ fn validate(p: &Payload) -> Result<(), SnapshotError> {
             }
         }
     }
-    if let Some(ObjectId(i)) = p.state.held {
-        if i as usize >= OBJECTS.len() || p.bodies[i as usize].main.is_none() {
-            return bad(format!("held object {i} does not exist"));
-        }
+    if let Some(ObjectId(i)) = p.state.held
+        && (i as usize >= OBJECTS.len() || p.bodies[i as usize].main.is_none())
+    {
+        return bad(format!("held object {i} does not exist"));
     }
     let finite = p.physics.bodies.iter().all(|(_, b)| b.position().is_finite()) && p.state.robot.position.iter().all(|v| v.is_finite());
     if !finite {

@@ -5,7 +5,7 @@
 
 use rapier3d::prelude::Vector;
 
-use super::catalog::{part_bounds, BodyKind, ObjectId, OBJECTS};
+use super::catalog::{BodyKind, OBJECTS, ObjectId, part_bounds};
 use super::rng::SceneRng;
 use super::world::vec3;
 
@@ -25,9 +25,7 @@ pub fn noisy_positions(rng: &mut SceneRng) -> Vec<Vector> {
         let support = support_part(o, nominal, &positions);
         for _ in 0..TRIES {
             let candidate = nominal + Vector::new(rng.normal(SPAWN_NOISE), rng.normal(SPAWN_NOISE), 0.0);
-            let supported = support.is_none_or(|(lo, hi)| {
-                (0..2).all(|k| candidate[k] > lo[k] + 0.02 && candidate[k] < hi[k] - 0.02)
-            });
+            let supported = support.is_none_or(|(lo, hi)| (0..2).all(|k| candidate[k] > lo[k] + 0.02 && candidate[k] < hi[k] - 0.02));
             if supported && !overlaps_any(o, candidate, &positions) {
                 positions[o.0 as usize] = candidate;
                 break;
@@ -44,11 +42,25 @@ fn part_aabbs(o: ObjectId, at: Vector) -> Vec<Aabb> {
         BodyKind::Ghost => Vec::new(),
         BodyKind::Door(door) => vec![aabb(vec3(door.closed_centre), door.half)],
         BodyKind::Enclosure(door) => {
-            let mut boxes: Vec<Aabb> = spec.parts.iter().map(|p| { let (c, h) = part_bounds(p); aabb(at + vec3(c), h) }).collect();
+            let mut boxes: Vec<Aabb> = spec
+                .parts
+                .iter()
+                .map(|p| {
+                    let (c, h) = part_bounds(p);
+                    aabb(at + vec3(c), h)
+                })
+                .collect();
             boxes.push(aabb(vec3(door.closed_centre), door.half));
             boxes
         }
-        _ => spec.parts.iter().map(|p| { let (c, h) = part_bounds(p); aabb(at + vec3(c), h) }).collect(),
+        _ => spec
+            .parts
+            .iter()
+            .map(|p| {
+                let (c, h) = part_bounds(p);
+                aabb(at + vec3(c), h)
+            })
+            .collect(),
     }
 }
 
@@ -61,9 +73,9 @@ fn aabb(centre: Vector, half: [f32; 3]) -> Aabb {
 fn overlaps_any(o: ObjectId, at: Vector, positions: &[Vector]) -> bool {
     let mine = part_aabbs(o, at);
     ObjectId::all().filter(|&other| other != o).any(|other| {
-        part_aabbs(other, positions[other.0 as usize]).iter().any(|b| {
-            mine.iter().any(|m| (0..3).all(|k| m.0[k] < b.1[k] + GAP && b.0[k] < m.1[k] + GAP) && !resting_on(m, b))
-        })
+        part_aabbs(other, positions[other.0 as usize])
+            .iter()
+            .any(|b| mine.iter().any(|m| (0..3).all(|k| m.0[k] < b.1[k] + GAP && b.0[k] < m.1[k] + GAP) && !resting_on(m, b)))
     })
 }
 

@@ -4,7 +4,7 @@
 use rapier3d::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::catalog::{BodyKind, DoorSpec, ObjectId, OBJECTS, ROBOT_START};
+use super::catalog::{BodyKind, DoorSpec, OBJECTS, ObjectId, ROBOT_START};
 use super::rng::SceneRng;
 use super::shapes::{door_shape, object_parts};
 
@@ -214,7 +214,6 @@ impl Scene {
             .collect()
     }
 
-
     /// Wakes every body and steps once: the benchmark's baseline cost of a physics tick.
     #[doc(hidden)]
     pub fn bench_tick_all_awake(&mut self) {
@@ -284,9 +283,11 @@ fn insert_object(physics: &mut PhysicsWorld, o: ObjectId, kind: BodyKind, positi
         BodyKind::Ghost | BodyKind::Door(_) => None,
         BodyKind::Fixed | BodyKind::Enclosure(_) => Some(RigidBodyBuilder::fixed()),
         BodyKind::Dynamic => {
+            // Rapier has no rolling resistance: angular damping stands in for it, so a pushed
+            // apple stops rolling within seconds instead of crossing the house.
             // CCD only for the thin objects that could tunnel through a 2 cm plate in one tick.
             let thin = spec.half_extents().iter().any(|&h| h < 0.03);
-            let b = RigidBodyBuilder::dynamic().ccd_enabled(thin).angular_damping(1.0).linear_damping(0.1);
+            let b = RigidBodyBuilder::dynamic().ccd_enabled(thin).angular_damping(3.0).linear_damping(0.1);
             Some(if spec.upright { b.lock_rotations() } else { b })
         }
     };
@@ -308,7 +309,11 @@ fn insert_object(physics: &mut PhysicsWorld, o: ObjectId, kind: BodyKind, positi
         let body = RigidBodyBuilder::kinematic_position_based().pose(door_pose(&door, 0.0)).user_data(tag).build();
         let handle = physics.bodies.insert(body);
         let (local, shape) = door_shape(&door);
-        physics.colliders.insert_with_parent(ColliderBuilder::new(shape).position(local).friction(0.7).user_data(tag), handle, &mut physics.bodies);
+        physics.colliders.insert_with_parent(
+            ColliderBuilder::new(shape).position(local).friction(0.7).user_data(tag),
+            handle,
+            &mut physics.bodies,
+        );
         if matches!(kind, BodyKind::Door(_)) {
             bodies.main = Some(handle);
         }

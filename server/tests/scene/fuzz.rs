@@ -1,7 +1,7 @@
 //! Thousands of random actions from random states: no panic, no NaN, everything stays in the
 //! world or is reported, every action ends still, and determinism holds on a sample.
 
-use tal_server::scene::random_walk::{random_walk, WalkConfig};
+use tal_server::scene::random_walk::{WalkConfig, random_walk};
 
 #[test]
 fn random_actions_from_random_states_stay_sane() {

@@ -22,7 +22,12 @@ fn plan_reaches_its_goal_and_the_start_does_not() {
     assert!(!report.reached);
     let text: Vec<String> = report.mismatches.iter().map(|m| m.to_string()).collect();
     assert!(text.iter().any(|m| m.contains("book") && m.contains("table2")), "{text:?}");
-    assert!(report.mismatches.iter().any(|m| matches!(m, Mismatch::State { object, state, expected: true } if object == "light" && state == "Off")));
+    assert!(
+        report
+            .mismatches
+            .iter()
+            .any(|m| matches!(m, Mismatch::State { object, state, expected: true } if object == "light" && state == "Off"))
+    );
 
     // The same plan from another seed reaches the same goal: placement is compared against
     // the reference object with a threshold, not to the millimetre.

@@ -9,17 +9,41 @@ fn initial_graph_holds_the_reference_layout() {
     assert_eq!(g.nodes.len(), 36);
     assert_eq!(g.nodes[35].name, "robot");
     for fact in [
-        "book On table", "cube_gray On table", "cube_green On table", "cube_red On table", "tray On table",
-        "glue On table", "tape On table", "paper On table2", "apple On table2", "orange On table2", "tray2 On table2",
-        "milk On fridge", "sponge On big-tray", "box On floor", "stool On floor", "bottle_red On floor",
-        "chair On floor", "vacuum On floor", "mop On floor", "stick On floor",
-        "fridge is Close", "cupboard is Close", "door is Close", "light is On", "dirt is Dirty",
-        "paper is Non_Sticky", "dumpster is Outside", "book is Inside", "robot is Down", "book is Free",
+        "book On table",
+        "cube_gray On table",
+        "cube_green On table",
+        "cube_red On table",
+        "tray On table",
+        "glue On table",
+        "tape On table",
+        "paper On table2",
+        "apple On table2",
+        "orange On table2",
+        "tray2 On table2",
+        "milk On fridge",
+        "sponge On big-tray",
+        "box On floor",
+        "stool On floor",
+        "bottle_red On floor",
+        "chair On floor",
+        "vacuum On floor",
+        "mop On floor",
+        "stick On floor",
+        "fridge is Close",
+        "cupboard is Close",
+        "door is Close",
+        "light is On",
+        "dirt is Dirty",
+        "paper is Non_Sticky",
+        "dumpster is Outside",
+        "book is Inside",
+        "robot is Down",
+        "book is Free",
     ] {
         assert!(has(&g, fact), "missing `{fact}`");
     }
     assert!(!has(&g, "milk Inside fridge"), "the milk starts on top of the fridge");
-    assert!(has(&g, "robot Close book") == false, "the book is 4.2 m from the robot");
+    assert!(!has(&g, "robot Close book"), "the book is 4.2 m from the robot");
     // Things on tables rest on the 0.625 m top.
     let scene = Scene::new(0);
     for name in ["book", "cube_red", "tray", "paper"] {

@@ -5,8 +5,14 @@ use super::*;
 use tal_server::scene::SnapshotError;
 
 const PLAN: [&str; 8] = [
-    "pickNplaceAonB(cube_red, box)", "pushTo(box, stick)", "changeState(fridge, open)", "moveTo(tray)",
-    "pick(tray)", "drop(tray)", "pushTo(apple, couch)", "pickNplaceAonB(book, chair)",
+    "pickNplaceAonB(cube_red, box)",
+    "pushTo(box, stick)",
+    "changeState(fridge, open)",
+    "moveTo(tray)",
+    "pick(tray)",
+    "drop(tray)",
+    "pushTo(apple, couch)",
+    "pickNplaceAonB(book, chair)",
 ];
 
 #[test]
@@ -43,7 +49,8 @@ fn corrupt_truncated_and_foreign_bytes_are_refused_and_change_nothing() {
     foreign_version[8] = 9;
     let mut foreign_house = good.clone();
     foreign_house[10] ^= 1;
-    let cases: Vec<(&str, Vec<u8>, fn(&SnapshotError) -> bool)> = vec![
+    type Case = (&'static str, Vec<u8>, fn(&SnapshotError) -> bool);
+    let cases: Vec<Case> = vec![
         ("empty", vec![], |e| matches!(e, SnapshotError::Truncated { .. })),
         ("truncated header", good[..12].to_vec(), |e| matches!(e, SnapshotError::Truncated { .. })),
         ("truncated payload", good[..good.len() / 2].to_vec(), |e| matches!(e, SnapshotError::Length { .. })),

@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use serde_json::json;
-use tal_server::scene::random_walk::{random_walk, WalkConfig};
+use tal_server::scene::random_walk::{WalkConfig, random_walk};
 use tal_server::scene::{Action, Scene};
 
 fn median(mut xs: Vec<f64>) -> f64 {

@@ -8,8 +8,8 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use serde_json::json;
-use tal_server::scene::random_walk::{random_walk, WalkConfig};
-use tal_server::scene::{Action, ActionKind, ActionSpace, ObjectId, Scene, ROBOT_NAME, STATE_NAMES};
+use tal_server::scene::random_walk::{WalkConfig, random_walk};
+use tal_server::scene::{Action, ActionKind, ActionSpace, ObjectId, ROBOT_NAME, STATE_NAMES, Scene};
 
 #[derive(Parser)]
 #[command(name = "tal-scene", version, about = "The TAL house (Rapier3d) on the command line: inspect, act, walk, benchmark")]

@@ -1,0 +1,28 @@
+//! Prints the actions of a random walk that did not end still, with the bodies still moving:
+//! `cargo run --release -p tal-server --example not_still -- SEED ACTIONS`.
+use tal_server::scene::ObjectId;
+use tal_server::scene::random_walk::{WalkConfig, random_walk};
+fn main() {
+    let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("numbers")).collect();
+    let cfg = WalkConfig {
+        seed: args.first().copied().unwrap_or(1),
+        actions: args.get(1).copied().unwrap_or(2000) as usize,
+        check_every: 0,
+        ..WalkConfig::default()
+    };
+    random_walk(&cfg, |scene, outcome| {
+        if !outcome.still {
+            println!("{} -> {:?}, {} ticks", outcome.action, outcome.result.as_ref().err().map(|f| f.code()), outcome.ticks);
+            for (_, b) in scene.physics().bodies.iter().filter(|(_, b)| b.is_dynamic() && b.is_enabled() && !b.is_sleeping()) {
+                let o = ObjectId(b.user_data as u8);
+                println!(
+                    "   {} at {:?} moving {:?} on {:?}",
+                    o.name(),
+                    b.translation(),
+                    b.linvel(),
+                    scene.supports_of(o).iter().map(|s| s.name()).collect::<Vec<_>>()
+                );
+            }
+        }
+    });
+}
