@@ -21,8 +21,11 @@ fn main() {
         let t = Instant::now();
         let o = scene.step(&a);
         let dt = t.elapsed().as_secs_f64();
-        let key =
-            format!("{:?}/{}", a.kind, if o.result.is_ok() { "ok".to_string() } else { o.result.as_ref().unwrap_err().code().to_string() });
+        let outcome_name = match &o.result {
+            Ok(()) => "ok",
+            Err(f) => f.code(),
+        };
+        let key = format!("{:?}/{outcome_name}", a.kind);
         let e = stats.entry(key).or_default();
         e.0 += 1;
         e.1 += dt;
