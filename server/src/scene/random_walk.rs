@@ -51,6 +51,8 @@ pub struct WalkReport {
     pub determinism_checks: usize,
     /// Checks where the original, the restored and the cloned scene disagreed.
     pub determinism_failures: usize,
+    /// Checked actions that failed yet left a different world behind (must be 0).
+    pub failures_that_changed_the_world: usize,
     /// Actions after which an object was outside the world box.
     pub escapes: usize,
     /// Actions after which the world was not still.
@@ -92,6 +94,9 @@ pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcom
             let same = from_restore == outcome && from_clone == outcome && restored.snapshot() == after && clone.snapshot() == after;
             if !same {
                 report.determinism_failures += 1;
+            }
+            if outcome.result.is_err() && !scene.same_world(&Scene::from_snapshot(&bytes).expect("our own snapshots restore")) {
+                report.failures_that_changed_the_world += 1;
             }
         }
         report.actions += 1;

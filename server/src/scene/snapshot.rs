@@ -99,6 +99,17 @@ impl Scene {
         out
     }
 
+    /// Whether two scenes hold the same world: the same bytes but for the action and tick
+    /// counters. A failed action must leave the world the same in this sense.
+    pub fn same_world(&self, other: &Scene) -> bool {
+        let bytes = |scene: &Scene| {
+            let state = SymbolicState { actions: 0, ticks: 0, ..scene.state.clone() };
+            let payload = PayloadRef { physics: &scene.physics, bodies: &scene.bodies, state: &state };
+            bincode::serde::encode_to_vec(&payload, config()).expect("scene state always serializes")
+        };
+        bytes(self) == bytes(other)
+    }
+
     /// Decodes a snapshot into a new scene.
     pub fn from_snapshot(bytes: &[u8]) -> Result<Scene, SnapshotError> {
         if bytes.len() < HEADER_LEN {

@@ -38,29 +38,14 @@ pub fn noisy_positions(rng: &mut SceneRng) -> Vec<Vector> {
 /// World AABBs of an object's parts with its origin at `at` (identity rotation, as spawned).
 fn part_aabbs(o: ObjectId, at: Vector) -> Vec<Aabb> {
     let spec = o.spec();
+    let parts = spec.parts.iter().map(|p| {
+        let (c, h) = part_bounds(p);
+        aabb(at + vec3(c), h)
+    });
     match spec.body {
         BodyKind::Ghost => Vec::new(),
-        BodyKind::Door(door) => vec![aabb(vec3(door.closed_centre), door.half)],
-        BodyKind::Enclosure(door) => {
-            let mut boxes: Vec<Aabb> = spec
-                .parts
-                .iter()
-                .map(|p| {
-                    let (c, h) = part_bounds(p);
-                    aabb(at + vec3(c), h)
-                })
-                .collect();
-            boxes.push(aabb(vec3(door.closed_centre), door.half));
-            boxes
-        }
-        _ => spec
-            .parts
-            .iter()
-            .map(|p| {
-                let (c, h) = part_bounds(p);
-                aabb(at + vec3(c), h)
-            })
-            .collect(),
+        BodyKind::Door(door) | BodyKind::Enclosure(door) => parts.chain([aabb(vec3(door.closed_centre), door.half)]).collect(),
+        BodyKind::Fixed | BodyKind::Dynamic => parts.collect(),
     }
 }
 

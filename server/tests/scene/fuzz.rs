@@ -24,5 +24,6 @@ fn random_actions_from_random_states_stay_sane() {
         assert_eq!(escaped_reported, 0);
         assert_eq!(report.determinism_checks, 100);
         assert_eq!(report.determinism_failures, 0);
+        assert_eq!(report.failures_that_changed_the_world, 0, "a failed action leaves the world as it was");
     }
 }

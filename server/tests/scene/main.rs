@@ -34,11 +34,13 @@ pub fn ok(scene: &mut Scene, texts: &[&str]) {
 pub fn fails(scene: &mut Scene, text: &str, code: &str) {
     let before = scene.observe();
     let state_before = without_counters(scene);
+    let world_before = scene.clone();
     let outcome = act(scene, text);
     let reason = outcome.result.as_ref().err().map(|f| f.code());
     assert_eq!(reason, Some(code), "{text}: expected {code}, got {:?}", outcome.result);
     assert_eq!(scene.observe(), before, "{text} failed but changed the scene graph");
     assert_eq!(without_counters(scene), state_before, "{text} failed but changed the symbolic state");
+    assert!(scene.same_world(&world_before), "{text} failed but changed the physics world");
 }
 
 fn without_counters(scene: &Scene) -> tal_server::scene::SymbolicState {
