@@ -14,7 +14,7 @@ fn main() {
         if !outcome.still {
             println!("{} -> {:?}, {} ticks", outcome.action, outcome.result.as_ref().err().map(|f| f.code()), outcome.ticks);
             for (_, b) in scene.physics().bodies.iter().filter(|(_, b)| b.is_dynamic() && b.is_enabled() && !b.is_sleeping()) {
-                let o = ObjectId(b.user_data as u8);
+                let o = ObjectId::from_index(b.user_data as usize).expect("bodies are tagged with their object");
                 println!(
                     "   {} at {:?} moving {:?} on {:?}",
                     o.name(),

@@ -8,9 +8,17 @@
 
 /// Index of one of the 35 objects, in the paper's vocabulary order (see [`OBJECTS`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
-pub struct ObjectId(pub u8);
+pub struct ObjectId(pub(crate) u8);
 
 impl ObjectId {
+    /// The object at this index of the table (its node index), if there is one.
+    pub fn from_index(index: usize) -> Option<ObjectId> {
+        (index < OBJECTS.len()).then_some(ObjectId(index as u8))
+    }
+    /// The object's index in the table, which is also its scene-graph node index.
+    pub fn index(self) -> usize {
+        self.0 as usize
+    }
     /// The object's spec in the table.
     pub fn spec(self) -> &'static ObjectSpec {
         &OBJECTS[self.0 as usize]

@@ -49,7 +49,7 @@ fn initial_graph_holds_the_reference_layout() {
     for name in ["book", "cube_red", "tray", "paper"] {
         assert!((bottom(&scene, name) - 0.625).abs() < 0.01, "{name} bottom at {}", bottom(&scene, name));
     }
-    assert!(g.state(id("milk").0 as usize, tal_server::scene::State::DifferentHeight), "milk at 1.2 m is out of the robot's height");
+    assert!(g.state(id("milk").index(), tal_server::scene::State::DifferentHeight), "milk at 1.2 m is out of the robot's height");
 }
 
 #[test]

@@ -8,7 +8,7 @@ fn placed_book_rests_on_table2() {
     let mut s = Scene::new(0);
     ok(&mut s, &["pickNplaceAonB(book, table2)"]);
     assert!((bottom(&s, "book") - 0.625).abs() < 0.01, "book bottom at {}", bottom(&s, "book"));
-    let body = &s.physics().bodies[s.physics().bodies.iter().find(|(_, b)| b.user_data == id("book").0 as u128).unwrap().0];
+    let body = &s.physics().bodies[s.physics().bodies.iter().find(|(_, b)| b.user_data == id("book").index() as u128).unwrap().0];
     assert!(body.linvel().length() < 0.01, "the book is at rest");
     let g = s.observe();
     assert!(has(&g, "book On table2") && !has(&g, "book On table"));
@@ -43,7 +43,7 @@ fn pushed_box_carries_the_cube_inside_it() {
     assert!(bottom(&s, "cube_red") - bottom(&s, "box") < 0.03, "the cube lies on the box floor");
     let g = s.observe();
     assert!(has(&g, "cube_red Inside box"), "the graph says the cube is in the box");
-    assert!(g.has(id("box").0 as usize, Relation::On, 0), "the box is on the floor");
+    assert!(g.has(id("box").index(), Relation::On, 0), "the box is on the floor");
 }
 
 #[test]
