@@ -6,7 +6,7 @@ use super::catalog::{self, OBJECTS, ObjectId, affordance::*};
 use super::failure::Failure;
 
 /// The 11 action names of the paper, in its order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
 pub enum ActionKind {
     /// Push an object along its support until it is next to the target.
     PushTo,
@@ -91,7 +91,7 @@ impl ActionKind {
 }
 
 /// The states `changeState` can set.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
 pub enum TargetState {
     /// Open a door.
     Open,
@@ -123,7 +123,7 @@ impl TargetState {
 }
 
 /// The second parameter of an action.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
 pub enum Param {
     /// No second parameter.
     None,
@@ -134,7 +134,7 @@ pub enum Param {
 }
 
 /// One action: a name plus one or two parameters.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
 pub struct Action {
     /// The action name.
     pub kind: ActionKind,

@@ -6,24 +6,11 @@
 //! in the README. All lengths are metres, masses kilograms; z points up. An object's pose is the
 //! pose of its body origin, which is the centre of its collision AABB in world 0.
 
-/// Index of one of the 35 objects, in the paper's vocabulary order (see [`OBJECTS`]).
+/// Index of one of the 35 objects, in the paper's vocabulary order (see [`OBJECTS`]). Ids come
+/// from names, [`ObjectId::from_index`] or the catalog, so they are always in range; the one
+/// place they are deserialized, a snapshot's symbolic state, is checked on restore.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(try_from = "u8", into = "u8")]
 pub struct ObjectId(pub(crate) u8);
-
-impl TryFrom<u8> for ObjectId {
-    type Error = String;
-    /// Deserializing checks the range, so no decoded id can index past the table.
-    fn try_from(index: u8) -> Result<ObjectId, String> {
-        ObjectId::from_index(index as usize).ok_or_else(|| format!("object index {index} is out of range (0..{})", OBJECTS.len()))
-    }
-}
-
-impl From<ObjectId> for u8 {
-    fn from(id: ObjectId) -> u8 {
-        id.0
-    }
-}
 
 impl ObjectId {
     /// The object at this index of the table (its node index), if there is one.
