@@ -10,7 +10,7 @@ fn main() {
         check_every: 0,
         ..WalkConfig::default()
     };
-    random_walk(&cfg, |scene, outcome| {
+    random_walk(&cfg, |scene, outcome, _| {
         if !outcome.still {
             println!("{} -> {:?}, {} ticks", outcome.action, outcome.result.as_ref().err().map(|f| f.code()), outcome.ticks);
             for (_, b) in scene.physics().bodies.iter().filter(|(_, b)| b.is_dynamic() && b.is_enabled() && !b.is_sleeping()) {

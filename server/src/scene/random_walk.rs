@@ -63,8 +63,8 @@ pub struct WalkReport {
     pub restores: usize,
 }
 
-/// Runs a walk; `observe` sees every scene after its step.
-pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcome)) -> WalkReport {
+/// Runs a walk; `observe` sees every scene after its step, with the time the step took.
+pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcome, Duration)) -> WalkReport {
     let space = ActionSpace::new();
     let executable = space.executable();
     let mut rng = SceneRng::new(cfg.seed ^ 0x7A1_5CE4E);
@@ -84,7 +84,8 @@ pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcom
         let twins = check.then(|| (scene.snapshot(), scene.clone()));
         let started = Instant::now();
         let outcome = scene.step(&action);
-        stepping += started.elapsed();
+        let took = started.elapsed();
+        stepping += took;
         if let Some((bytes, mut clone)) = twins {
             report.determinism_checks += 1;
             let mut restored = Scene::from_snapshot(&bytes).expect("our own snapshots restore");
@@ -116,7 +117,7 @@ pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcom
         report.escapes += usize::from(!outcome.escaped.is_empty());
         report.not_still += usize::from(!outcome.still);
         report.non_finite += usize::from(!scene.physics().bodies.iter().all(|(_, b)| b.position().is_finite()));
-        observe(&scene, &outcome);
+        observe(&scene, &outcome, took);
     }
     ticks.sort_unstable();
     let pct = |q: f64| ticks.get(((ticks.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0);

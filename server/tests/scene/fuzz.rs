@@ -8,7 +8,7 @@ fn random_actions_from_random_states_stay_sane() {
     for seed in [11, 12] {
         let cfg = WalkConfig { seed, actions: 2500, check_every: 25, ..WalkConfig::default() };
         let mut escaped_reported = 0;
-        let report = random_walk(&cfg, |scene, outcome| {
+        let report = random_walk(&cfg, |scene, outcome, _| {
             let escaped = scene.escaped();
             assert_eq!(escaped, outcome.escaped, "escapes are reported in the outcome");
             escaped_reported += escaped.len();

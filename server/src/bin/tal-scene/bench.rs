@@ -31,7 +31,7 @@ pub fn run(rounds: usize, actions: usize, repeats: usize, json: bool) -> Result<
     let per_round: Vec<f64> = (0..rounds)
         .map(|r| {
             let cfg = WalkConfig { seed: 1000 + r as u64, actions, check_every: 0, ..WalkConfig::default() };
-            random_walk(&cfg, |_, _| {}).actions_per_sec
+            random_walk(&cfg, |_, _, _| {}).actions_per_sec
         })
         .collect();
     let actions_per_sec = median(per_round.clone());

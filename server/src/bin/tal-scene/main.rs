@@ -123,7 +123,7 @@ fn run(cli: Cli) -> Result<()> {
                 anyhow::bail!("--restore-probability must be between 0 and 1, got {restore_probability}");
             }
             let cfg = WalkConfig { seed, actions, check_every, restore_probability, ..WalkConfig::default() };
-            let report = random_walk(&cfg, |_, _| {});
+            let report = random_walk(&cfg, |_, _, _| {});
             if json {
                 println!("{}", serde_json::to_string(&report)?);
             } else {
