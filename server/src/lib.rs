@@ -2,6 +2,8 @@
 //!
 //! [`scene`] is the physics-simulated indoor scene (Rapier3d): reset with a seed, step with
 //! symbolic [`scene::Action`]s, observe a [`scene::SceneGraph`], snapshot, restore and clone.
+//! [`service`] hosts many scenes behind the `tal.v1` gRPC contract; the `tal-server` binary
+//! runs it.
 //!
 //! ```
 //! use tal_server::scene::{Action, Scene};
@@ -13,3 +15,4 @@
 #![deny(missing_docs)]
 
 pub mod scene;
+pub mod service;

@@ -96,6 +96,15 @@ pub enum Mismatch {
     },
 }
 
+impl Mismatch {
+    /// The object that does not match.
+    pub fn object(&self) -> &str {
+        match self {
+            Mismatch::State { object, .. } | Mismatch::Relation { object, .. } | Mismatch::Distance { object, .. } => object,
+        }
+    }
+}
+
 /// The result of a goal check.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GoalReport {

@@ -1,0 +1,151 @@
+//! `tal-server`: serves many instances of the house over gRPC (`tal.v1.House`, plus health and
+//! reflection). With `--addr 127.0.0.1:0` it picks a free port; the bound address is always the
+//! first line on stdout, so scripts and tests can find it. Logs go to stderr.
+
+mod bench;
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Args, Parser, Subcommand};
+use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown};
+
+#[derive(Parser)]
+#[command(version, about = "Serves the TAL house over gRPC (tal.v1.House, grpc.health.v1, server reflection)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    serve: ServeArgs,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Measures unary step latency over loopback against in-process, and batch-step throughput
+    /// over 64 instances against one core in-process; prints the figures.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(Args)]
+struct ServeArgs {
+    /// Address to listen on. Port 0 picks a free port; the bound address is printed first on stdout.
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    addr: SocketAddr,
+    /// Most live instances; creating or cloning beyond it gets RESOURCE_EXHAUSTED.
+    #[arg(long, default_value_t = Limits::default().max_instances)]
+    max_instances: usize,
+    /// Most server-side snapshots; snapshotting or importing beyond it gets RESOURCE_EXHAUSTED.
+    #[arg(long, default_value_t = Limits::default().max_snapshots)]
+    max_snapshots: usize,
+    /// Instances and snapshots unused for this long are evicted: `90`, `90s`, `15m`, `2h`; `0` never evicts.
+    #[arg(long, default_value = "30m", value_parser = parse_duration)]
+    idle_ttl: Duration,
+    /// Largest request or response message in bytes, both directions.
+    #[arg(long, default_value_t = Limits::default().max_message_bytes)]
+    max_message_bytes: usize,
+    /// Most steps in one BatchStep.
+    #[arg(long, default_value_t = Limits::default().max_batch)]
+    max_batch: usize,
+    /// Threads that run physics; 0 means one per core.
+    #[arg(long, default_value_t = 0)]
+    physics_threads: usize,
+    /// File holding the bearer token every call must carry (`authorization: Bearer <token>`).
+    /// Without it, the TAL_TOKEN environment variable is used if set; with neither, no token is needed.
+    #[arg(long)]
+    token_file: Option<PathBuf>,
+    /// On SIGINT or SIGTERM, how long to wait for calls and streams in flight before closing them.
+    #[arg(long, default_value = "10s", value_parser = parse_duration)]
+    shutdown_grace: Duration,
+    /// Log format on stderr: `text` or `json` (one object per line). Levels come from RUST_LOG (default `info`).
+    #[arg(long, default_value = "text", value_parser = ["text", "json"])]
+    log_format: String,
+}
+
+fn parse_duration(text: &str) -> Result<Duration, String> {
+    let (number, unit) = text.find(|c: char| !c.is_ascii_digit()).map_or((text, ""), |i| text.split_at(i));
+    let n: u64 = number.parse().map_err(|_| format!("{text:?} is not a duration: use seconds (`90`) or a unit (`90s`, `15m`, `2h`)"))?;
+    let secs = match unit {
+        "" | "s" => n,
+        "m" => n * 60,
+        "h" => n * 3600,
+        _ => return Err(format!("{text:?}: unknown unit {unit:?}; use s, m or h")),
+    };
+    Ok(Duration::from_secs(secs))
+}
+
+fn init_logs(format: &str) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let logs = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    if format == "json" { logs.json().init() } else { logs.init() }
+}
+
+fn read_token(args: &ServeArgs) -> Result<Option<String>, String> {
+    let token = match &args.token_file {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("--token-file {}: {e}", path.display()))?;
+            Some((text.trim().to_string(), format!("--token-file {}", path.display())))
+        }
+        None => std::env::var("TAL_TOKEN").ok().map(|t| (t.trim().to_string(), "TAL_TOKEN".to_string())),
+    };
+    match token {
+        Some((t, from)) if t.is_empty() => Err(format!("{from} is empty: give a token, or neither --token-file nor TAL_TOKEN")),
+        Some((t, from)) if t.chars().any(|c| c.is_whitespace() || c.is_control()) => {
+            Err(format!("{from}: the token must be one word of visible characters"))
+        }
+        Some((t, _)) => Ok(Some(t)),
+        None => Ok(None),
+    }
+}
+
+async fn shutdown_signal() {
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => tracing::info!("SIGINT received"),
+        _ = term.recv() => tracing::info!("SIGTERM received"),
+    }
+}
+
+async fn serve(args: ServeArgs) -> Result<(), String> {
+    let config = ServerConfig {
+        addr: args.addr,
+        limits: Limits {
+            max_instances: args.max_instances,
+            max_snapshots: args.max_snapshots,
+            idle_ttl: (!args.idle_ttl.is_zero()).then_some(args.idle_ttl),
+            max_message_bytes: args.max_message_bytes,
+            max_batch: args.max_batch,
+        },
+        token: read_token(&args)?,
+        physics_threads: args.physics_threads,
+        shutdown_grace: args.shutdown_grace,
+    };
+    let server = RunningServer::start(config).await.map_err(|e| format!("--addr {}: {e}", args.addr))?;
+    println!("{}", server.addr());
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    shutdown_signal().await;
+    if server.shutdown().await == Shutdown::Forced {
+        tracing::warn!("some connections did not close within --shutdown-grace");
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Some(Command::Bench(args)) => bench::run(args).map_err(|e| format!("{e:#}")),
+        None => {
+            init_logs(&cli.serve.log_format);
+            tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the runtime: {e}")).and_then(|rt| rt.block_on(serve(cli.serve)))
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("tal-server: {message}");
+            ExitCode::from(2)
+        }
+    }
+}

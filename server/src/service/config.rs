@@ -1,0 +1,67 @@
+//! What a server is started with: its address, limits, token and threads. The `tal-server`
+//! binary fills this from flags; in-process users (tests, the agent's embedded server) build
+//! it directly, usually from `ServerConfig::default()`.
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+/// The server's limits.
+#[derive(Clone, Debug)]
+pub struct Limits {
+    /// Most live instances.
+    pub max_instances: usize,
+    /// Most server-side snapshots.
+    pub max_snapshots: usize,
+    /// Instances and snapshots unused for this long are evicted; `None`: never.
+    pub idle_ttl: Option<Duration>,
+    /// Largest request or response message, bytes.
+    pub max_message_bytes: usize,
+    /// Most steps in one BatchStep.
+    pub max_batch: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_instances: 1024,
+            max_snapshots: 16384,
+            idle_ttl: Some(Duration::from_secs(30 * 60)),
+            max_message_bytes: 64 << 20,
+            max_batch: 4096,
+        }
+    }
+}
+
+/// Everything a server is started with.
+#[derive(Clone, Debug)]
+pub struct ServerConfig {
+    /// Where to listen; port 0 picks a free port (the bound address is then in `RunningServer::addr`).
+    pub addr: SocketAddr,
+    /// The limits.
+    pub limits: Limits,
+    /// When set, every call must carry `authorization: Bearer <token>`.
+    pub token: Option<String>,
+    /// Threads that run physics (0: one per core).
+    pub physics_threads: usize,
+    /// How long a shutdown waits for open calls and streams before it closes them.
+    pub shutdown_grace: Duration,
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        ServerConfig {
+            addr: SocketAddr::from(([127, 0, 0, 1], 50051)),
+            limits: Limits::default(),
+            token: None,
+            physics_threads: 0,
+            shutdown_grace: Duration::from_secs(10),
+        }
+    }
+}
+
+impl ServerConfig {
+    /// The default configuration on a free loopback port: what tests and embedded servers use.
+    pub fn local() -> ServerConfig {
+        ServerConfig { addr: SocketAddr::from(([127, 0, 0, 1], 0)), ..ServerConfig::default() }
+    }
+}

@@ -1,0 +1,411 @@
+//! The service's operations, independent of the transport: the unary RPCs (`grpc.rs`) and the
+//! Session stream (`session.rs`) both call these, so each operation exists once.
+//!
+//! Concurrency: an instance is a `tokio::sync::Mutex`, so one request at a time works on it
+//! (waiting requests queue in arrival order without holding a thread), and independent
+//! instances run in parallel on the physics pool. Every refusal happens before the instance
+//! is touched, and every change is made whole or not at all, so a refused request leaves the
+//! instance as it was.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use tal_proto::v1 as pb;
+use tokio::sync::{Mutex, OwnedMutexGuard};
+
+use super::config::{Limits, ServerConfig};
+use super::convert::{action_from_proto, action_info, goal_status, graph_from_proto, graph_to_proto, outcome_to_proto};
+use super::error::ServiceError;
+use super::pool::PhysicsPool;
+use super::registry::Registry;
+use crate::scene::snapshot::{FORMAT_VERSION, SCENE_FINGERPRINT};
+use crate::scene::{Action, ActionKind, ActionSpace, Goal, ObjectId, ROBOT_NAME, STATE_NAMES, Scene, SceneGraph};
+
+/// One hosted instance: its world and, once set, its goal.
+#[derive(Clone)]
+pub struct Instance {
+    scene: Scene,
+    goal: Option<ActiveGoal>,
+}
+
+#[derive(Clone)]
+struct ActiveGoal {
+    goal: Goal,
+    task_objects: Vec<String>,
+}
+
+impl ActiveGoal {
+    fn new(start: &SceneGraph, goal: &SceneGraph) -> ActiveGoal {
+        let goal = Goal::new(start, goal);
+        let task_objects = goal.objects.iter().map(|o| o.name.clone()).collect();
+        ActiveGoal { goal, task_objects }
+    }
+
+    fn status(&self, current: &SceneGraph) -> pb::GoalStatus {
+        goal_status(&self.goal.check(current), &self.task_objects)
+    }
+}
+
+type InstanceCell = Mutex<Instance>;
+type Locked = OwnedMutexGuard<Instance>;
+
+/// The hosted instances and snapshots, and the operations on them.
+pub struct HouseCore {
+    instances: Registry<InstanceCell>,
+    snapshots: Registry<Scene>,
+    space: Arc<ActionSpace>,
+    pool: PhysicsPool,
+    limits: Limits,
+    auth_required: bool,
+}
+
+fn observation(scene: &Scene, omit: bool) -> Option<pb::SceneGraph> {
+    (!omit).then(|| graph_to_proto(&scene.observe()))
+}
+
+impl HouseCore {
+    /// The service state for a configuration.
+    pub fn new(config: &ServerConfig) -> std::io::Result<HouseCore> {
+        Ok(HouseCore {
+            instances: Registry::new(config.limits.max_instances),
+            snapshots: Registry::new(config.limits.max_snapshots),
+            space: Arc::new(ActionSpace::new()),
+            pool: PhysicsPool::new(config.physics_threads)?,
+            limits: config.limits.clone(),
+            auth_required: config.token.is_some(),
+        })
+    }
+
+    /// Live instances.
+    pub fn live_instances(&self) -> usize {
+        self.instances.len()
+    }
+
+    /// Live server-side snapshots.
+    pub fn live_snapshots(&self) -> usize {
+        self.snapshots.len()
+    }
+
+    /// Evicts instances and snapshots idle for longer than the TTL; returns how many of each.
+    pub fn evict_idle(&self) -> (usize, usize) {
+        let Some(ttl) = self.limits.idle_ttl else { return (0, 0) };
+        let (instances, snapshots) = (self.instances.evict_idle(ttl), self.snapshots.evict_idle(ttl));
+        if !instances.is_empty() || !snapshots.is_empty() {
+            tracing::info!(?instances, ?snapshots, ttl_secs = ttl.as_secs_f64(), "evicted idle");
+        }
+        (instances.len(), snapshots.len())
+    }
+
+    fn cell(&self, id: u64) -> Result<Arc<InstanceCell>, ServiceError> {
+        self.instances.get(id).ok_or(ServiceError::UnknownInstance(id))
+    }
+
+    async fn lock(&self, id: u64) -> Result<Locked, ServiceError> {
+        Ok(self.cell(id)?.lock_owned().await)
+    }
+
+    fn snapshot(&self, id: u64) -> Result<Arc<Scene>, ServiceError> {
+        self.snapshots.get(id).ok_or(ServiceError::UnknownSnapshot(id))
+    }
+
+    fn add_instance(&self, instance: Instance) -> Result<u64, ServiceError> {
+        self.instances.insert(Mutex::new(instance)).map_err(|_| ServiceError::TooManyInstances { max: self.instances.limit() })
+    }
+
+    fn add_snapshot(&self, scene: Scene) -> Result<u64, ServiceError> {
+        self.snapshots.insert(scene).map_err(|_| ServiceError::TooManySnapshots { max: self.snapshots.limit() })
+    }
+
+    fn check_instance_room(&self) -> Result<(), ServiceError> {
+        if self.instances.len() >= self.instances.limit() {
+            return Err(ServiceError::TooManyInstances { max: self.instances.limit() });
+        }
+        Ok(())
+    }
+
+    /// CreateInstance.
+    pub async fn create_instance(&self, req: pb::CreateInstanceRequest) -> Result<pb::CreateInstanceResponse, ServiceError> {
+        self.check_instance_room()?;
+        let (scene, observation) = self
+            .pool
+            .run(move || {
+                let scene = Scene::new(req.seed);
+                let observation = observation(&scene, req.omit_observation);
+                (scene, observation)
+            })
+            .await?;
+        let instance_id = self.add_instance(Instance { scene, goal: None })?;
+        tracing::info!(instance_id, seed = req.seed, "created instance");
+        Ok(pb::CreateInstanceResponse { instance_id, observation })
+    }
+
+    /// CloneInstance.
+    pub async fn clone_instance(&self, req: pb::CloneInstanceRequest) -> Result<pb::CloneInstanceResponse, ServiceError> {
+        let source = self.lock(req.instance_id).await?;
+        self.check_instance_room()?;
+        let copy = source.clone();
+        drop(source);
+        let instance_id = self.add_instance(copy)?;
+        tracing::debug!(instance_id, source = req.instance_id, "cloned instance");
+        Ok(pb::CloneInstanceResponse { instance_id })
+    }
+
+    /// DestroyInstance.
+    pub async fn destroy_instance(&self, req: pb::DestroyInstanceRequest) -> Result<pb::DestroyInstanceResponse, ServiceError> {
+        if !self.instances.remove(req.instance_id) {
+            return Err(ServiceError::UnknownInstance(req.instance_id));
+        }
+        tracing::info!(instance_id = req.instance_id, "destroyed instance");
+        Ok(pb::DestroyInstanceResponse {})
+    }
+
+    /// Reset.
+    pub async fn reset(&self, req: pb::ResetRequest) -> Result<pb::ResetResponse, ServiceError> {
+        let mut instance = self.lock(req.instance_id).await?;
+        self.pool
+            .run(move || {
+                let settle_ticks = instance.scene.reset(req.seed);
+                instance.goal = None;
+                pb::ResetResponse { observation: observation(&instance.scene, req.omit_observation), settle_ticks }
+            })
+            .await
+    }
+
+    /// Step.
+    pub async fn step(&self, req: pb::StepRequest) -> Result<pb::StepResponse, ServiceError> {
+        let action = action_from_proto(&self.space, req.action.as_ref())?;
+        let mut instance = self.lock(req.instance_id).await?;
+        let space = self.space.clone();
+        self.pool.run(move || step_instance(&space, &mut instance, &action, req.omit_observation)).await
+    }
+
+    /// BatchStep: every item is validated and every instance locked (in id order, so two
+    /// batches never wait on each other in a cycle) before any step runs.
+    pub async fn batch_step(&self, req: pb::BatchStepRequest) -> Result<pb::BatchStepResponse, ServiceError> {
+        if req.steps.len() > self.limits.max_batch {
+            return Err(ServiceError::BatchTooLarge { len: req.steps.len(), max: self.limits.max_batch });
+        }
+        let mut first_item: HashMap<u64, usize> = HashMap::new();
+        let mut items = Vec::with_capacity(req.steps.len());
+        for (index, step) in req.steps.iter().enumerate() {
+            let item = |error| ServiceError::BatchItem { index, error: Box::new(error) };
+            if let Some(&first) = first_item.get(&step.instance_id) {
+                return Err(ServiceError::DuplicateInBatch { instance: step.instance_id, first, second: index });
+            }
+            first_item.insert(step.instance_id, index);
+            let action = action_from_proto(&self.space, step.action.as_ref()).map_err(item)?;
+            let cell = self.cell(step.instance_id).map_err(item)?;
+            items.push((index, step.instance_id, cell, action, step.omit_observation));
+        }
+        items.sort_by_key(|&(_, id, ..)| id);
+        let mut locked = Vec::with_capacity(items.len());
+        for (index, _, cell, action, omit) in items {
+            locked.push((index, cell.lock_owned().await, action, omit));
+        }
+        let space = self.space.clone();
+        let mut results = self
+            .pool
+            .run(move || {
+                locked
+                    .par_iter_mut()
+                    .map(|(index, instance, action, omit)| (*index, step_instance(&space, instance, action, *omit)))
+                    .collect::<Vec<_>>()
+            })
+            .await?;
+        results.sort_by_key(|&(index, _)| index);
+        Ok(pb::BatchStepResponse { results: results.into_iter().map(|(_, r)| r).collect() })
+    }
+
+    /// Observe.
+    pub async fn observe(&self, req: pb::ObserveRequest) -> Result<pb::ObserveResponse, ServiceError> {
+        let instance = self.lock(req.instance_id).await?;
+        self.pool
+            .run(move || {
+                let s = instance.scene.state();
+                pb::ObserveResponse { observation: observation(&instance.scene, false), actions: s.actions, ticks: s.ticks, seed: s.seed }
+            })
+            .await
+    }
+
+    /// CreateSnapshot: an in-memory copy; bytes are made only on export.
+    pub async fn create_snapshot(&self, req: pb::CreateSnapshotRequest) -> Result<pb::CreateSnapshotResponse, ServiceError> {
+        let instance = self.lock(req.instance_id).await?;
+        if self.snapshots.len() >= self.snapshots.limit() {
+            return Err(ServiceError::TooManySnapshots { max: self.snapshots.limit() });
+        }
+        let scene = instance.scene.clone();
+        drop(instance);
+        Ok(pb::CreateSnapshotResponse { snapshot_id: self.add_snapshot(scene)? })
+    }
+
+    /// ExportSnapshot.
+    pub async fn export_snapshot(&self, req: pb::ExportSnapshotRequest) -> Result<pb::ExportSnapshotResponse, ServiceError> {
+        let scene = self.snapshot(req.snapshot_id)?;
+        let data = self.pool.run(move || scene.snapshot()).await?;
+        Ok(pb::ExportSnapshotResponse { data: data.into() })
+    }
+
+    /// ImportSnapshot.
+    pub async fn import_snapshot(&self, req: pb::ImportSnapshotRequest) -> Result<pb::ImportSnapshotResponse, ServiceError> {
+        if self.snapshots.len() >= self.snapshots.limit() {
+            return Err(ServiceError::TooManySnapshots { max: self.snapshots.limit() });
+        }
+        let scene = self.pool.run(move || Scene::from_snapshot(&req.data)).await??;
+        Ok(pb::ImportSnapshotResponse { snapshot_id: self.add_snapshot(scene)? })
+    }
+
+    /// DeleteSnapshot.
+    pub async fn delete_snapshot(&self, req: pb::DeleteSnapshotRequest) -> Result<pb::DeleteSnapshotResponse, ServiceError> {
+        if !self.snapshots.remove(req.snapshot_id) {
+            return Err(ServiceError::UnknownSnapshot(req.snapshot_id));
+        }
+        Ok(pb::DeleteSnapshotResponse {})
+    }
+
+    /// Restore: the instance's world is replaced only once the source has been found and decoded.
+    pub async fn restore(&self, req: pb::RestoreRequest) -> Result<pb::RestoreResponse, ServiceError> {
+        use pb::restore_request::Source;
+        let omit = req.omit_observation;
+        match req.source {
+            None => Err(ServiceError::MissingField("source (a snapshot_id or data)")),
+            Some(Source::SnapshotId(snapshot_id)) => {
+                let scene = self.snapshot(snapshot_id)?;
+                let mut instance = self.lock(req.instance_id).await?;
+                instance.scene = (*scene).clone();
+                Ok(pb::RestoreResponse { observation: self.pool.run(move || observation(&instance.scene, omit)).await? })
+            }
+            Some(Source::Data(data)) => {
+                let mut instance = self.lock(req.instance_id).await?;
+                self.pool
+                    .run(move || {
+                        instance.scene.restore(&data)?;
+                        Ok(pb::RestoreResponse { observation: observation(&instance.scene, omit) })
+                    })
+                    .await?
+            }
+        }
+    }
+
+    /// The scene graph of a goal given by snapshot id, bytes or observation.
+    async fn goal_graph(&self, goal: Option<pb::set_goal_request::Goal>) -> Result<SceneGraph, ServiceError> {
+        use pb::set_goal_request::Goal as Source;
+        match goal {
+            None => Err(ServiceError::MissingField("goal (a goal_snapshot_id, goal_snapshot_data or goal_observation)")),
+            Some(Source::GoalSnapshotId(id)) => {
+                let scene = self.snapshot(id)?;
+                self.pool.run(move || scene.observe()).await
+            }
+            Some(Source::GoalSnapshotData(data)) => self.pool.run(move || Scene::from_snapshot(&data).map(|s| s.observe())).await?.map_err(Into::into),
+            Some(Source::GoalObservation(graph)) => graph_from_proto("goal_observation", &graph),
+        }
+    }
+
+    /// SetGoal.
+    pub async fn set_goal(&self, req: pb::SetGoalRequest) -> Result<pb::SetGoalResponse, ServiceError> {
+        // Validate everything before waiting for the instance.
+        self.cell(req.instance_id)?;
+        let goal = self.goal_graph(req.goal).await?;
+        let start = req.start_observation.as_ref().map(|g| graph_from_proto("start_observation", g)).transpose()?;
+        let mut instance = self.lock(req.instance_id).await?;
+        self.pool
+            .run(move || {
+                let current = instance.scene.observe();
+                let active = ActiveGoal::new(start.as_ref().unwrap_or(&current), &goal);
+                let status = active.status(&current);
+                instance.goal = Some(active);
+                pb::SetGoalResponse { status: Some(status) }
+            })
+            .await
+    }
+
+    /// CheckGoal.
+    pub async fn check_goal(&self, req: pb::CheckGoalRequest) -> Result<pb::CheckGoalResponse, ServiceError> {
+        let instance = self.lock(req.instance_id).await?;
+        if instance.goal.is_none() {
+            return Err(ServiceError::NoGoal(req.instance_id));
+        }
+        self.pool
+            .run(move || {
+                let status = instance.goal.as_ref().map(|g| g.status(&instance.scene.observe()));
+                pb::CheckGoalResponse { status }
+            })
+            .await
+    }
+
+    /// ClearGoal.
+    pub async fn clear_goal(&self, req: pb::ClearGoalRequest) -> Result<pb::ClearGoalResponse, ServiceError> {
+        self.lock(req.instance_id).await?.goal = None;
+        Ok(pb::ClearGoalResponse {})
+    }
+
+    /// GetActionSpace.
+    pub fn action_space(&self, req: pb::GetActionSpaceRequest) -> pb::GetActionSpaceResponse {
+        let ids: Vec<u32> = if req.include_all { (0..self.space.enumerated() as u32).collect() } else { self.space.executable().to_vec() };
+        pb::GetActionSpaceResponse {
+            enumerated: self.space.enumerated() as u32,
+            executable: self.space.executable().len() as u32,
+            actions: ids.into_iter().map(|id| action_info(&self.space, id)).collect(),
+        }
+    }
+
+    /// GetServerInfo.
+    pub fn server_info(&self) -> pb::GetServerInfoResponse {
+        let l = &self.limits;
+        pb::GetServerInfoResponse {
+            server_version: env!("CARGO_PKG_VERSION").to_string(),
+            protocol: "tal.v1".to_string(),
+            snapshot_format_version: FORMAT_VERSION as u32,
+            scene_fingerprint: *SCENE_FINGERPRINT,
+            limits: Some(pb::Limits {
+                max_instances: l.max_instances as u32,
+                max_snapshots: l.max_snapshots as u32,
+                idle_ttl_secs: l.idle_ttl.map_or(0, |t| t.as_secs()),
+                max_message_bytes: l.max_message_bytes as u64,
+                physics_threads: self.pool.threads() as u32,
+                max_batch: l.max_batch as u32,
+            }),
+            live_instances: self.instances.len() as u32,
+            live_snapshots: self.snapshots.len() as u32,
+            node_names: ObjectId::all().map(|o| o.name().to_string()).chain([ROBOT_NAME.to_string()]).collect(),
+            state_names: STATE_NAMES.iter().map(|s| s.to_string()).collect(),
+            action_names: ActionKind::ALL.iter().map(|k| k.name().to_string()).collect(),
+            auth_required: self.auth_required,
+        }
+    }
+
+    /// One Session request, answered by the same operation as its unary RPC.
+    pub async fn dispatch(&self, request: pb::session_request::Request) -> Result<pb::session_response::Response, ServiceError> {
+        use pb::session_request::Request as Q;
+        use pb::session_response::Response as A;
+        Ok(match request {
+            Q::CreateInstance(r) => A::CreateInstance(self.create_instance(r).await?),
+            Q::CloneInstance(r) => A::CloneInstance(self.clone_instance(r).await?),
+            Q::DestroyInstance(r) => A::DestroyInstance(self.destroy_instance(r).await?),
+            Q::Reset(r) => A::Reset(self.reset(r).await?),
+            Q::Step(r) => A::Step(self.step(r).await?),
+            Q::BatchStep(r) => A::BatchStep(self.batch_step(r).await?),
+            Q::Observe(r) => A::Observe(self.observe(r).await?),
+            Q::CreateSnapshot(r) => A::CreateSnapshot(self.create_snapshot(r).await?),
+            Q::ExportSnapshot(r) => A::ExportSnapshot(self.export_snapshot(r).await?),
+            Q::ImportSnapshot(r) => A::ImportSnapshot(self.import_snapshot(r).await?),
+            Q::DeleteSnapshot(r) => A::DeleteSnapshot(self.delete_snapshot(r).await?),
+            Q::Restore(r) => A::Restore(self.restore(r).await?),
+            Q::SetGoal(r) => A::SetGoal(self.set_goal(r).await?),
+            Q::CheckGoal(r) => A::CheckGoal(self.check_goal(r).await?),
+            Q::ClearGoal(r) => A::ClearGoal(self.clear_goal(r).await?),
+        })
+    }
+}
+
+/// One step of one locked instance: the action, the observation, the goal status.
+fn step_instance(space: &ActionSpace, instance: &mut Instance, action: &Action, omit_observation: bool) -> pb::StepResponse {
+    let outcome = instance.scene.step(action);
+    let graph = (!omit_observation || instance.goal.is_some()).then(|| instance.scene.observe());
+    let goal = instance.goal.as_ref().zip(graph.as_ref()).map(|(g, current)| g.status(current));
+    pb::StepResponse {
+        outcome: Some(outcome_to_proto(space, &outcome)),
+        observation: graph.filter(|_| !omit_observation).map(|g| graph_to_proto(&g)),
+        goal,
+    }
+}
