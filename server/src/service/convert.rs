@@ -13,26 +13,30 @@ use crate::scene::{
 /// Nodes in every scene graph: the 35 objects, then the robot.
 const NODES: usize = 36;
 
-/// The scene graph as a message.
+/// The scene graph as a message (packed columns, node names implied by the order).
 pub fn graph_to_proto(graph: &SceneGraph) -> pb::SceneGraph {
-    pb::SceneGraph {
-        nodes: graph
-            .nodes
-            .iter()
-            .map(|n| pb::Node {
-                name: n.name.clone(),
-                state_bits: n.states.iter().enumerate().fold(0, |bits, (i, &on)| bits | ((on as u32) << i)),
-                size: n.size.to_vec(),
-                position: n.position.to_vec(),
-                orientation: n.orientation.to_vec(),
-            })
-            .collect(),
-        edges: graph
-            .edges
-            .iter()
-            .map(|e| pb::Edge { from: e.from as u32, to: e.to as u32, relation: relation_to_proto(e.relation) as i32 })
-            .collect(),
+    let n = graph.nodes.len();
+    let mut g = pb::SceneGraph {
+        state_bits: Vec::with_capacity(n),
+        sizes: Vec::with_capacity(3 * n),
+        positions: Vec::with_capacity(3 * n),
+        orientations: Vec::with_capacity(4 * n),
+        edge_from: Vec::with_capacity(graph.edges.len()),
+        edge_to: Vec::with_capacity(graph.edges.len()),
+        edge_relation: Vec::with_capacity(graph.edges.len()),
+    };
+    for node in &graph.nodes {
+        g.state_bits.push(node.states.iter().enumerate().fold(0, |bits, (i, &on)| bits | ((on as u32) << i)));
+        g.sizes.extend(node.size);
+        g.positions.extend(node.position);
+        g.orientations.extend(node.orientation);
     }
+    for e in &graph.edges {
+        g.edge_from.push(e.from as u32);
+        g.edge_to.push(e.to as u32);
+        g.edge_relation.push(relation_to_proto(e.relation) as i32);
+    }
+    g
 }
 
 fn relation_to_proto(r: Relation) -> pb::Relation {
@@ -48,53 +52,67 @@ fn node_name(index: usize) -> &'static str {
     ObjectId::from_index(index).map_or(ROBOT_NAME, ObjectId::name)
 }
 
-fn floats<const N: usize>(field: &'static str, node: usize, what: &str, values: &[f32]) -> Result<[f32; N], ServiceError> {
-    let array: [f32; N] = values.try_into().map_err(|_| ServiceError::BadObservation {
-        field,
-        problem: format!("node {node} ({}): {what} has {} values, expected {N}", node_name(node), values.len()),
-    })?;
-    if let Some(v) = array.iter().find(|v| !v.is_finite()) {
-        return Err(ServiceError::BadObservation { field, problem: format!("node {node} ({}): {what} has {v}", node_name(node)) });
-    }
-    Ok(array)
-}
-
-/// A scene graph from a message, checked to be a graph of this house: 36 nodes with the
-/// catalog's names in order, 3/3/4 finite floats each, known states, edges between nodes.
+/// A scene graph from a message, checked to be a graph of this house: 36 nodes with 3/3/4
+/// finite floats each and known states, edges of known relations between nodes.
 pub fn graph_from_proto(field: &'static str, graph: &pb::SceneGraph) -> Result<SceneGraph, ServiceError> {
     let bad = |problem: String| ServiceError::BadObservation { field, problem };
-    if graph.nodes.len() != NODES {
-        return Err(bad(format!("has {} nodes; a scene graph of the house has {NODES} (35 objects, then the robot)", graph.nodes.len())));
+    let columns = [
+        ("state_bits", graph.state_bits.len(), 1),
+        ("sizes", graph.sizes.len(), 3),
+        ("positions", graph.positions.len(), 3),
+        ("orientations", graph.orientations.len(), 4),
+    ];
+    for (name, len, per_node) in columns {
+        if len != NODES * per_node {
+            return Err(bad(format!(
+                "{name} has {len} values; a scene graph of the house has {NODES} nodes (35 objects, then the robot) with {per_node} each"
+            )));
+        }
     }
+    let finite = |name: &str, values: &[f32], per_node: usize| match values.iter().position(|v| !v.is_finite()) {
+        Some(k) => Err(bad(format!("{name}: node {} ({}) has {}", k / per_node, node_name(k / per_node), values[k]))),
+        None => Ok(()),
+    };
+    finite("sizes", &graph.sizes, 3)?;
+    finite("positions", &graph.positions, 3)?;
+    finite("orientations", &graph.orientations, 4)?;
     let mut nodes = Vec::with_capacity(NODES);
-    for (i, n) in graph.nodes.iter().enumerate() {
-        if n.name != node_name(i) {
-            return Err(bad(format!("node {i} is named {:?}; node {i} of the house is {:?}", n.name, node_name(i))));
+    for (i, &bits) in graph.state_bits.iter().enumerate() {
+        if bits >> STATE_NAMES.len() != 0 {
+            return Err(bad(format!("state_bits of node {i} ({}) is {bits:#x}, which sets bits above the 28 states", node_name(i))));
         }
-        if n.state_bits >> STATE_NAMES.len() != 0 {
-            return Err(bad(format!("node {i} ({}): state_bits {:#x} sets bits above the 28 states", n.name, n.state_bits)));
-        }
+        let column = |values: &[f32], per_node: usize, k: usize| values[per_node * i + k];
         nodes.push(Node {
-            name: n.name.clone(),
-            states: std::array::from_fn(|s| n.state_bits & (1 << s) != 0),
-            size: floats(field, i, "size", &n.size)?,
-            position: floats(field, i, "position", &n.position)?,
-            orientation: floats(field, i, "orientation", &n.orientation)?,
+            name: node_name(i).to_string(),
+            states: std::array::from_fn(|s| bits & (1 << s) != 0),
+            size: std::array::from_fn(|k| column(&graph.sizes, 3, k)),
+            position: std::array::from_fn(|k| column(&graph.positions, 3, k)),
+            orientation: std::array::from_fn(|k| column(&graph.orientations, 4, k)),
         });
     }
-    let mut edges = Vec::with_capacity(graph.edges.len());
-    for (k, e) in graph.edges.iter().enumerate() {
-        let relation = match pb::Relation::try_from(e.relation) {
+    let edges_len = graph.edge_from.len();
+    if graph.edge_to.len() != edges_len || graph.edge_relation.len() != edges_len {
+        return Err(bad(format!(
+            "edge_from, edge_to and edge_relation must have one value per edge; they have {}, {} and {}",
+            edges_len,
+            graph.edge_to.len(),
+            graph.edge_relation.len()
+        )));
+    }
+    let mut edges = Vec::with_capacity(edges_len);
+    for k in 0..edges_len {
+        let (from, to, relation) = (graph.edge_from[k] as usize, graph.edge_to[k] as usize, graph.edge_relation[k]);
+        let relation = match pb::Relation::try_from(relation) {
             Ok(pb::Relation::Close) => Relation::Close,
             Ok(pb::Relation::Inside) => Relation::Inside,
             Ok(pb::Relation::On) => Relation::On,
             Ok(pb::Relation::Stuck) => Relation::Stuck,
-            Ok(pb::Relation::Unspecified) | Err(_) => return Err(bad(format!("edge {k} has relation {}, not CLOSE/INSIDE/ON/STUCK", e.relation))),
+            Ok(pb::Relation::Unspecified) | Err(_) => return Err(bad(format!("edge {k} has relation {relation}, not CLOSE/INSIDE/ON/STUCK"))),
         };
-        if e.from as usize >= NODES || e.to as usize >= NODES {
-            return Err(bad(format!("edge {k} goes from node {} to node {}; nodes run from 0 to {}", e.from, e.to, NODES - 1)));
+        if from >= NODES || to >= NODES {
+            return Err(bad(format!("edge {k} goes from node {from} to node {to}; nodes run from 0 to {}", NODES - 1)));
         }
-        edges.push(Edge { from: e.from as usize, to: e.to as usize, relation });
+        edges.push(Edge { from, to, relation });
     }
     edges.sort();
     edges.dedup();
@@ -182,25 +200,31 @@ mod tests {
     #[test]
     fn foreign_graphs_are_refused_with_the_bad_part_named() {
         let good = graph_to_proto(&Scene::new(3).observe());
-        let mut g = good.clone();
-        g.nodes.pop();
-        assert!(graph_from_proto("goal", &g).unwrap_err().to_string().contains("has 35 nodes"));
-        let mut g = good.clone();
-        g.nodes[4].name = "unicorn".into();
-        let e = graph_from_proto("goal", &g).unwrap_err().to_string();
-        assert!(e.starts_with("goal: node 4 is named \"unicorn\"") && e.contains("\"paper\""), "{e}");
-        let mut g = good.clone();
-        g.nodes[2].position = vec![0.0, f32::NAN, 0.0];
-        assert!(graph_from_proto("goal", &g).unwrap_err().to_string().contains("position has NaN"));
-        let mut g = good.clone();
-        g.nodes[2].orientation.pop();
-        assert!(graph_from_proto("goal", &g).unwrap_err().to_string().contains("orientation has 3 values, expected 4"));
-        let mut g = good.clone();
-        g.edges[0].to = 99;
-        assert!(graph_from_proto("goal", &g).unwrap_err().to_string().contains("to node 99"));
-        let mut g = good;
-        g.edges[0].relation = 0;
-        assert!(graph_from_proto("goal", &g).unwrap_err().to_string().contains("relation 0"));
+        let refusal = |edit: &dyn Fn(&mut pb::SceneGraph)| {
+            let mut g = good.clone();
+            edit(&mut g);
+            graph_from_proto("goal", &g).unwrap_err().to_string()
+        };
+        let e = refusal(&|g| {
+            g.state_bits.pop();
+        });
+        assert!(e.starts_with("goal: state_bits has 35 values") && e.contains("36 nodes"), "{e}");
+        let e = refusal(&|g| g.positions[7] = f32::NAN);
+        assert!(e.contains("positions: node 2 (door) has NaN"), "{e}");
+        let e = refusal(&|g| {
+            g.orientations.pop();
+        });
+        assert!(e.contains("orientations has 143 values"), "{e}");
+        let e = refusal(&|g| g.state_bits[4] = 1 << 30);
+        assert!(e.contains("node 4 (paper)") && e.contains("above the 28 states"), "{e}");
+        let e = refusal(&|g| g.edge_to[0] = 99);
+        assert!(e.contains("to node 99"), "{e}");
+        let e = refusal(&|g| g.edge_relation[0] = 0);
+        assert!(e.contains("relation 0"), "{e}");
+        let e = refusal(&|g| {
+            g.edge_to.pop();
+        });
+        assert!(e.contains("one value per edge"), "{e}");
     }
 
     #[test]

@@ -3,14 +3,13 @@
 //!
 //! Concurrency: an instance is a `tokio::sync::Mutex`, so one request at a time works on it
 //! (waiting requests queue in arrival order without holding a thread), and independent
-//! instances run in parallel on the physics pool. Every refusal happens before the instance
+//! instances run in parallel on the physics pool (a batch too: one job per instance). Every refusal happens before the instance
 //! is touched, and every change is made whole or not at all, so a refused request leaves the
 //! instance as it was.
 
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use rayon::prelude::*;
 use tal_proto::v1 as pb;
 use tokio::sync::{Mutex, OwnedMutexGuard};
 
@@ -203,16 +202,16 @@ impl HouseCore {
         for (index, _, cell, action, omit) in items {
             locked.push((index, cell.lock_owned().await, action, omit));
         }
-        let space = self.space.clone();
-        let mut results = self
-            .pool
-            .run(move || {
-                locked
-                    .par_iter_mut()
-                    .map(|(index, instance, action, omit)| (*index, step_instance(&space, instance, action, *omit)))
-                    .collect::<Vec<_>>()
+        // The pushes are the long steps: start them first so the short ones fill in around them.
+        locked.sort_by_key(|(_, _, action, _)| action.kind != ActionKind::PushTo);
+        let jobs = locked
+            .into_iter()
+            .map(|(index, mut instance, action, omit)| {
+                let space = self.space.clone();
+                move || (index, step_instance(&space, &mut instance, &action, omit))
             })
-            .await?;
+            .collect();
+        let mut results = self.pool.run_all(jobs).await?;
         results.sort_by_key(|&(index, _)| index);
         Ok(pb::BatchStepResponse { results: results.into_iter().map(|(_, r)| r).collect() })
     }

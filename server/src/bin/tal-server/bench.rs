@@ -15,7 +15,7 @@ use tal_proto::client;
 use tal_proto::v1 as pb;
 use tal_server::scene::rng::SceneRng;
 use tal_server::scene::{Action, ActionSpace, Scene};
-use tal_server::service::{RunningServer, ServerConfig};
+use tal_server::service::{HouseCore, RunningServer, ServerConfig};
 
 /// Flags of `tal-server bench`.
 #[derive(Args)]
@@ -32,6 +32,9 @@ pub struct BenchArgs {
     /// Repeat the batch comparison this many times and report the median ratio.
     #[arg(long, default_value_t = 3)]
     repeats: usize,
+    /// Benchmark this server instead of starting one (`http://host:port`).
+    #[arg(long)]
+    server: Option<String>,
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
@@ -56,6 +59,20 @@ fn latency(mut samples: Vec<f64>) -> (f64, f64) {
     (percentile(&samples, 0.5), percentile(&samples, 0.99))
 }
 
+/// Calls timed before the measured ones, to warm caches and connections.
+const WARM_UP: usize = 100;
+
+/// Per-call times in µs of `n` calls after the warm-up calls.
+fn time_calls(n: usize, mut call: impl FnMut(usize) -> Result<()>) -> Result<Vec<f64>> {
+    let mut times = Vec::with_capacity(n + WARM_UP);
+    for i in 0..n + WARM_UP {
+        let t = Instant::now();
+        call(i)?;
+        times.push(micros(t.elapsed()));
+    }
+    Ok(times)
+}
+
 fn ping_pong(i: usize) -> &'static str {
     if i % 2 == 0 { "moveTo(table)" } else { "moveTo(couch)" }
 }
@@ -68,6 +85,16 @@ fn text_step(instance_id: u64, text: &str) -> pb::StepRequest {
     }
 }
 
+/// The batch of one round: each instance's action of that round, by id.
+fn batch_request(ids: &[u64], plans: &[Vec<u32>], round: usize) -> pb::BatchStepRequest {
+    let step = |(&instance_id, plan): (&u64, &Vec<u32>)| pb::StepRequest {
+        instance_id,
+        action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(plan[round])) }),
+        omit_observation: false,
+    };
+    pb::BatchStepRequest { steps: ids.iter().zip(plans).map(step).collect() }
+}
+
 /// The seeded random action sequence of one batch instance.
 fn random_actions(space: &ActionSpace, seed: u64, rounds: usize) -> Vec<u32> {
     let mut rng = SceneRng::new(seed ^ 0xBE7C);
@@ -78,41 +105,51 @@ pub fn run(args: BenchArgs) -> Result<()> {
     ensure!(args.unary_steps > 0 && args.rounds > 0 && args.instances > 0 && args.repeats > 0, "every count must be at least 1");
     let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
     runtime.block_on(async {
-        let server = RunningServer::start(ServerConfig::local()).await?;
-        let mut c = client::connect(&server.url(), None).await?;
-        let threads = server.core().server_info().limits.map_or(0, |l| l.physics_threads);
+        let server = match &args.server { Some(_) => None, None => Some(RunningServer::start(ServerConfig::local()).await?) };
+        let url = args.server.clone().unwrap_or_else(|| server.as_ref().unwrap().url());
+        let mut c = client::connect(&url, None).await?;
+        let threads = c.get_server_info(pb::GetServerInfoRequest {}).await?.into_inner().limits.map_or(0, |l| l.physics_threads);
 
-        // Unary latency, in-process then over loopback.
+        // Unary latency of the same steps by three paths: the scene called directly, the
+        // service's own step in-process (same pool, same messages, no gRPC), and a Step RPC.
         let mut scene = Scene::new(0);
         let actions: Vec<Action> = (0..2).map(|i| Action::parse(ping_pong(i)).unwrap()).collect();
-        let mut inproc = Vec::with_capacity(args.unary_steps);
-        for i in 0..args.unary_steps + 100 {
-            let t = Instant::now();
+        let direct = time_calls(args.unary_steps, |i| {
             let outcome = scene.step(&actions[i % 2]);
             std::hint::black_box(scene.observe());
             ensure!(outcome.result.is_ok(), "the latency workload must succeed: {:?}", outcome.result);
-            if i >= 100 {
-                inproc.push(micros(t.elapsed()));
-            }
+            Ok(())
+        })?;
+        let core = HouseCore::new(&ServerConfig::local())?;
+        let local_id = core.create_instance(pb::CreateInstanceRequest { seed: 0, omit_observation: true }).await?.instance_id;
+        let mut in_process = Vec::new();
+        for i in 0..args.unary_steps + WARM_UP {
+            let t = Instant::now();
+            let r = core.step(text_step(local_id, ping_pong(i))).await?;
+            ensure!(r.outcome.is_some_and(|o| o.ok) && r.observation.is_some(), "the latency workload must succeed");
+            in_process.push(micros(t.elapsed()));
         }
         let id = c.create_instance(pb::CreateInstanceRequest { seed: 0, omit_observation: true }).await?.into_inner().instance_id;
-        let mut rpc = Vec::with_capacity(args.unary_steps);
-        for i in 0..args.unary_steps + 100 {
+        let mut rpc = Vec::new();
+        for i in 0..args.unary_steps + WARM_UP {
             let t = Instant::now();
             let r = c.step(text_step(id, ping_pong(i))).await?.into_inner();
-            if i >= 100 {
-                rpc.push(micros(t.elapsed()));
-            }
+            rpc.push(micros(t.elapsed()));
             ensure!(r.outcome.is_some_and(|o| o.ok) && r.observation.is_some(), "the latency workload must succeed");
         }
-        let (in_p50, in_p99) = latency(inproc);
-        let (rpc_p50, rpc_p99) = latency(rpc);
+        let mut noop = Vec::new();
+        for _ in 0..args.unary_steps + WARM_UP {
+            let t = Instant::now();
+            c.clear_goal(pb::ClearGoalRequest { instance_id: id }).await?;
+            noop.push(micros(t.elapsed()));
+        }
+        let [direct, in_process, rpc, noop] = [direct, in_process, rpc, noop].map(|mut v| latency(v.split_off(WARM_UP)));
 
         // Batch throughput: one core in-process against BatchStep over loopback.
         let space = ActionSpace::new();
         let plans: Vec<Vec<u32>> = (0..args.instances).map(|i| random_actions(&space, i as u64, args.rounds)).collect();
         let steps = (args.instances * args.rounds) as f64;
-        let (mut serial_rates, mut batch_rates, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut serial_rates, mut core_rates, mut batch_rates, mut ratios) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for _ in 0..args.repeats {
             let mut scenes: Vec<Scene> = (0..args.instances).map(|i| Scene::new(i as u64)).collect();
             let t = Instant::now();
@@ -124,27 +161,31 @@ pub fn run(args: BenchArgs) -> Result<()> {
             }
             let serial = steps / t.elapsed().as_secs_f64();
 
+            let mut local_ids = Vec::new();
+            for i in 0..args.instances {
+                local_ids.push(core.create_instance(pb::CreateInstanceRequest { seed: i as u64, omit_observation: true }).await?.instance_id);
+            }
+            let t = Instant::now();
+            for round in 0..args.rounds {
+                let results = core.batch_step(batch_request(&local_ids, &plans, round)).await?.results;
+                ensure!(results.len() == local_ids.len(), "one result per item");
+            }
+            let core_batched = steps / t.elapsed().as_secs_f64();
+            for instance_id in local_ids {
+                core.destroy_instance(pb::DestroyInstanceRequest { instance_id }).await?;
+            }
+
             let mut ids = Vec::new();
             for i in 0..args.instances {
                 ids.push(c.create_instance(pb::CreateInstanceRequest { seed: i as u64, omit_observation: true }).await?.into_inner().instance_id);
             }
             let t = Instant::now();
             for round in 0..args.rounds {
-                let batch = pb::BatchStepRequest {
-                    steps: ids
-                        .iter()
-                        .zip(&plans)
-                        .map(|(&instance_id, plan)| pb::StepRequest {
-                            instance_id,
-                            action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(plan[round])) }),
-                            omit_observation: false,
-                        })
-                        .collect(),
-                };
-                let results = c.batch_step(batch).await?.into_inner().results;
+                let results = c.batch_step(batch_request(&ids, &plans, round)).await?.into_inner().results;
                 ensure!(results.len() == ids.len(), "one result per item");
             }
             let batched = steps / t.elapsed().as_secs_f64();
+            core_rates.push(core_batched);
             for instance_id in ids {
                 c.destroy_instance(pb::DestroyInstanceRequest { instance_id }).await?;
             }
@@ -152,32 +193,39 @@ pub fn run(args: BenchArgs) -> Result<()> {
             batch_rates.push(batched);
             ratios.push(batched / serial);
         }
-        server.shutdown().await;
+        if let Some(server) = server { server.shutdown().await; }
 
-        let (serial, batched, ratio) = (median(serial_rates), median(batch_rates), median(ratios));
+        let (serial, core_batched, batched, ratio) = (median(serial_rates), median(core_rates), median(batch_rates), median(ratios));
+        let overhead = rpc.0 - in_process.0;
         if args.json {
             let report = serde_json::json!({
                 "unary_steps": args.unary_steps,
-                "inprocess_step_p50_us": in_p50, "inprocess_step_p99_us": in_p99,
-                "rpc_step_p50_us": rpc_p50, "rpc_step_p99_us": rpc_p99,
-                "rpc_overhead_p50_us": rpc_p50 - in_p50,
+                "scene_step_p50_us": direct.0, "scene_step_p99_us": direct.1,
+                "inprocess_step_p50_us": in_process.0, "inprocess_step_p99_us": in_process.1,
+                "rpc_step_p50_us": rpc.0, "rpc_step_p99_us": rpc.1,
+                "rpc_noop_p50_us": noop.0, "rpc_noop_p99_us": noop.1,
+                "rpc_overhead_p50_us": overhead,
                 "batch_instances": args.instances, "batch_rounds": args.rounds, "physics_threads": threads,
-                "inprocess_one_core_steps_per_sec": serial, "batch_rpc_steps_per_sec": batched,
+                "inprocess_one_core_steps_per_sec": serial, "inprocess_batch_steps_per_sec": core_batched, "batch_rpc_steps_per_sec": batched,
                 "batch_speedup": ratio,
             });
             println!("{report}");
         } else {
-            println!("unary step (moveTo back and forth, with observation), {} steps:", args.unary_steps);
-            println!("  in-process      p50 {in_p50:8.1} µs   p99 {in_p99:8.1} µs");
-            println!("  gRPC loopback   p50 {rpc_p50:8.1} µs   p99 {rpc_p99:8.1} µs");
-            println!("  overhead        p50 {:8.1} µs   (target ≤ 150)", rpc_p50 - in_p50);
+            println!("unary step (moveTo back and forth, with observation), {} steps, µs:", args.unary_steps);
+            println!("                                       p50      p99");
+            println!("  Scene::step + observe, direct   {:8.1} {:8.1}", direct.0, direct.1);
+            println!("  service step in-process         {:8.1} {:8.1}", in_process.0, in_process.1);
+            println!("  Step RPC over loopback          {:8.1} {:8.1}", rpc.0, rpc.1);
+            println!("  no-op RPC (ClearGoal)           {:8.1} {:8.1}", noop.0, noop.1);
+            println!("  gRPC overhead (RPC - in-process) p50 {overhead:.1} µs (target ≤ 150)");
             println!(
                 "batch step ({} instances × {} rounds of random executable actions, median of {}):",
                 args.instances, args.rounds, args.repeats
             );
-            println!("  in-process, one core        {serial:8.0} steps/s");
-            println!("  BatchStep over gRPC ({threads} thr) {batched:8.0} steps/s");
-            println!("  speedup                     {ratio:8.2}×   (target ≥ 1.6)");
+            println!("  in-process, one core            {serial:8.0} steps/s");
+            println!("  service batch in-process        {core_batched:8.0} steps/s");
+            println!("  BatchStep over gRPC, {threads} threads {batched:8.0} steps/s");
+            println!("  speedup                         {ratio:8.2}×  (target ≥ 1.6)");
         }
         Ok(())
     })
