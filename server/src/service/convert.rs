@@ -1,6 +1,7 @@
 //! Conversions between the scene library's types and the `tal.v1` messages. Scene graphs that
 //! come in from clients (goals, task starts) are validated here, so the rest of the service
-//! only ever sees graphs of this house.
+//! only ever sees graphs of this house. Rust clients use [`graph_from_proto`] to get the
+//! scene library's [`SceneGraph`] (with its `facts()`) back from an observation.
 
 use tal_proto::v1 as pb;
 
@@ -216,7 +217,7 @@ mod tests {
         });
         assert!(e.contains("orientations has 143 values"), "{e}");
         let e = refusal(&|g| g.state_bits[4] = 1 << 30);
-        assert!(e.contains("node 4 (paper)") && e.contains("above the 28 states"), "{e}");
+        assert!(e.contains("node 4 (cupboard)") && e.contains("above the 28 states"), "{e}");
         let e = refusal(&|g| g.edge_to[0] = 99);
         assert!(e.contains("to node 99"), "{e}");
         let e = refusal(&|g| g.edge_relation[0] = 0);

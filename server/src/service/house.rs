@@ -86,6 +86,11 @@ impl HouseCore {
         self.snapshots.len()
     }
 
+    /// Physics jobs queued or running now (steps, resets, observations, encodings).
+    pub fn physics_jobs_in_flight(&self) -> usize {
+        self.pool.in_flight()
+    }
+
     /// Evicts instances and snapshots idle for longer than the TTL; returns how many of each.
     pub fn evict_idle(&self) -> (usize, usize) {
         let Some(ttl) = self.limits.idle_ttl else { return (0, 0) };

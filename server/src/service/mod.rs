@@ -21,7 +21,7 @@
 
 mod auth;
 mod config;
-mod convert;
+pub mod convert;
 mod error;
 mod grpc;
 mod house;

@@ -21,6 +21,7 @@ type Job = Box<dyn FnOnce() + Send>;
 pub struct PhysicsPool {
     queue: mpsc::Sender<Job>,
     threads: usize,
+    in_flight: Arc<AtomicUsize>,
 }
 
 impl PhysicsPool {
@@ -45,7 +46,7 @@ impl PhysicsPool {
                 }
             })?;
         }
-        Ok(PhysicsPool { queue, threads })
+        Ok(PhysicsPool { queue, threads, in_flight: Arc::new(AtomicUsize::new(0)) })
     }
 
     /// How many threads it has.
@@ -53,13 +54,27 @@ impl PhysicsPool {
         self.threads
     }
 
+    /// Jobs queued or running now.
+    pub fn in_flight(&self) -> usize {
+        self.in_flight.load(Ordering::Acquire)
+    }
+
+    /// Queues a job. It is counted in `in_flight` from now until it drops its [`Counted`],
+    /// which it does before it hands its result over.
+    fn enqueue(&self, job: impl FnOnce(Counted) + Send + 'static) {
+        self.in_flight.fetch_add(1, Ordering::AcqRel);
+        let counted = Counted(self.in_flight.clone());
+        // Sending fails only when every worker is gone; the caller's receiver then reports it.
+        let _ = self.queue.send(Box::new(move || job(counted)));
+    }
+
     fn submit<R: Send + 'static>(&self, job: impl FnOnce() -> R + Send + 'static) -> oneshot::Receiver<std::thread::Result<R>> {
         let (done, result) = oneshot::channel();
-        let job: Job = Box::new(move || {
-            let _ = done.send(catch_unwind(AssertUnwindSafe(job)));
+        self.enqueue(move |counted| {
+            let result = catch_unwind(AssertUnwindSafe(job));
+            drop(counted);
+            let _ = done.send(result);
         });
-        // Sending fails only when every worker is gone; the receiver then reports it below.
-        let _ = self.queue.send(job);
         result
     }
 
@@ -90,8 +105,9 @@ impl PhysicsPool {
         });
         for (i, job) in jobs.into_iter().enumerate() {
             let batch = batch.clone();
-            let job: Job = Box::new(move || {
+            self.enqueue(move |counted| {
                 let result = catch_unwind(AssertUnwindSafe(job));
+                drop(counted);
                 lock(&batch.results)[i] = Some(result);
                 if batch.remaining.fetch_sub(1, Ordering::AcqRel) == 1
                     && let Some(done) = lock(&batch.done).take()
@@ -99,13 +115,21 @@ impl PhysicsPool {
                     let _ = done.send(());
                 }
             });
-            let _ = self.queue.send(job);
         }
         if finished.await.is_err() {
             return Err(ServiceError::Internal("the physics pool is gone".to_string()));
         }
         let results = std::mem::take(&mut *lock(&batch.results));
         results.into_iter().map(|r| collect(r.ok_or(Missing))).collect()
+    }
+}
+
+/// One job's share of the in-flight count, released on drop (also when the job panics).
+struct Counted(Arc<AtomicUsize>);
+
+impl Drop for Counted {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
     }
 }
 
