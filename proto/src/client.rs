@@ -63,17 +63,14 @@ impl std::error::Error for ConnectError {}
 /// A channel to `url` (`http://host:port`), connected within `timeout`.
 pub async fn channel(url: &str, timeout: Duration) -> Result<Channel, ConnectError> {
     let endpoint = Endpoint::from_shared(url.to_string()).map_err(|_| ConnectError::BadUrl(url.to_string()))?;
-    endpoint
-        .connect_timeout(timeout)
-        .tcp_nodelay(true)
-        .connect()
-        .await
-        .map_err(|e| ConnectError::Unreachable(url.to_string(), e))
+    endpoint.connect_timeout(timeout).tcp_nodelay(true).connect().await.map_err(|e| ConnectError::Unreachable(url.to_string(), e))
 }
 
 /// A `House` client for the server at `url`, sending `token` when given.
 pub async fn connect(url: &str, token: Option<&str>) -> Result<Client, ConnectError> {
     let bearer = Bearer::new(token)?;
     let channel = channel(url, Duration::from_secs(5)).await?;
-    Ok(HouseClient::with_interceptor(channel, bearer).max_decoding_message_size(MAX_MESSAGE_BYTES).max_encoding_message_size(MAX_MESSAGE_BYTES))
+    Ok(HouseClient::with_interceptor(channel, bearer)
+        .max_decoding_message_size(MAX_MESSAGE_BYTES)
+        .max_encoding_message_size(MAX_MESSAGE_BYTES))
 }

@@ -7,8 +7,7 @@ use tal_proto::v1 as pb;
 
 use super::error::ServiceError;
 use crate::scene::{
-    Action, ActionSpace, Edge, GoalReport, Node, ObjectId, Param, ROBOT_NAME, Relation, STATE_NAMES, SceneGraph, StepOutcome,
-    TargetState,
+    Action, ActionSpace, Edge, GoalReport, Node, ObjectId, Param, ROBOT_NAME, Relation, STATE_NAMES, SceneGraph, StepOutcome, TargetState,
 };
 
 /// Nodes in every scene graph: the 35 objects, then the robot.
@@ -108,7 +107,9 @@ pub fn graph_from_proto(field: &'static str, graph: &pb::SceneGraph) -> Result<S
             Ok(pb::Relation::Inside) => Relation::Inside,
             Ok(pb::Relation::On) => Relation::On,
             Ok(pb::Relation::Stuck) => Relation::Stuck,
-            Ok(pb::Relation::Unspecified) | Err(_) => return Err(bad(format!("edge {k} has relation {relation}, not CLOSE/INSIDE/ON/STUCK"))),
+            Ok(pb::Relation::Unspecified) | Err(_) => {
+                return Err(bad(format!("edge {k} has relation {relation}, not CLOSE/INSIDE/ON/STUCK")));
+            }
         };
         if from >= NODES || to >= NODES {
             return Err(bad(format!("edge {k} goes from node {from} to node {to}; nodes run from 0 to {}", NODES - 1)));

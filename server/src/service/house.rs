@@ -300,7 +300,9 @@ impl HouseCore {
                 let scene = self.snapshot(id)?;
                 self.pool.run(move || scene.observe()).await
             }
-            Some(Source::GoalSnapshotData(data)) => self.pool.run(move || Scene::from_snapshot(&data).map(|s| s.observe())).await?.map_err(Into::into),
+            Some(Source::GoalSnapshotData(data)) => {
+                self.pool.run(move || Scene::from_snapshot(&data).map(|s| s.observe())).await?.map_err(Into::into)
+            }
             Some(Source::GoalObservation(graph)) => graph_from_proto("goal_observation", &graph),
         }
     }

@@ -47,7 +47,8 @@ fn terminate(mut child: Child) -> (bool, String) {
 async fn serves_on_a_free_port_with_a_token_file_and_stops_on_sigterm() {
     let token_file = std::env::temp_dir().join(format!("tal-token-{}", std::process::id()));
     std::fs::write(&token_file, "  tok-123\n").unwrap();
-    let (child, url) = spawn(tal_server(&["--addr", "127.0.0.1:0", "--token-file", token_file.to_str().unwrap()]).env("TAL_TOKEN", "ignored"));
+    let (child, url) =
+        spawn(tal_server(&["--addr", "127.0.0.1:0", "--token-file", token_file.to_str().unwrap()]).env("TAL_TOKEN", "ignored"));
     let mut anonymous = client::connect(&url, None).await.unwrap();
     assert_refused(anonymous.get_server_info(pb::GetServerInfoRequest {}).await, Code::Unauthenticated, &["token"]);
     let mut c = client::connect(&url, Some("tok-123")).await.unwrap();

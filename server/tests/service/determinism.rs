@@ -38,18 +38,13 @@ async fn clones_and_restores_continue_bit_identically() {
     let exported = c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id }).await.unwrap().into_inner().data;
     let clone = c.clone_instance(pb::CloneInstanceRequest { instance_id: original }).await.unwrap().into_inner().instance_id;
     let by_id = create(&mut c, 99).await;
-    c.restore(pb::RestoreRequest { instance_id: by_id, source: Some(pb::restore_request::Source::SnapshotId(snapshot_id)), omit_observation: true })
-        .await
-        .unwrap();
+    use pb::restore_request::Source;
+    restore(&mut c, by_id, Source::SnapshotId(snapshot_id)).await.unwrap();
     let by_bytes = create(&mut c, 98).await;
-    c.restore(pb::RestoreRequest { instance_id: by_bytes, source: Some(pb::restore_request::Source::Data(exported.clone())), omit_observation: true })
-        .await
-        .unwrap();
+    restore(&mut c, by_bytes, Source::Data(exported.clone())).await.unwrap();
     let imported = c.import_snapshot(pb::ImportSnapshotRequest { data: exported }).await.unwrap().into_inner().snapshot_id;
     let by_import = create(&mut c, 97).await;
-    c.restore(pb::RestoreRequest { instance_id: by_import, source: Some(pb::restore_request::Source::SnapshotId(imported)), omit_observation: true })
-        .await
-        .unwrap();
+    restore(&mut c, by_import, Source::SnapshotId(imported)).await.unwrap();
 
     let reference = continue_with(&mut c, original).await;
     assert!(reference.iter().filter(|r| r.outcome.as_ref().unwrap().ok).count() >= 5, "the continuation must do real work");
@@ -62,6 +57,7 @@ async fn clones_and_restores_continue_bit_identically() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[allow(clippy::needless_range_loop)] // rounds index every plan at once
 async fn a_batch_step_equals_the_same_steps_one_by_one() {
     let (server, mut c) = start().await;
     let n = 8;

@@ -25,9 +25,11 @@ async fn unknown_instances_and_snapshots_are_not_found() {
     let words = &["snapshot 424242", "does not exist"];
     assert_refused(c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id: MISSING }).await, Code::NotFound, words);
     assert_refused(c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id: MISSING }).await, Code::NotFound, words);
-    let restore = pb::RestoreRequest { instance_id: id, source: Some(pb::restore_request::Source::SnapshotId(MISSING)), omit_observation: true };
+    let restore =
+        pb::RestoreRequest { instance_id: id, source: Some(pb::restore_request::Source::SnapshotId(MISSING)), omit_observation: true };
     assert_refused(c.restore(restore).await, Code::NotFound, words);
-    let goal = pb::SetGoalRequest { instance_id: id, goal: Some(pb::set_goal_request::Goal::GoalSnapshotId(MISSING)), start_observation: None };
+    let goal =
+        pb::SetGoalRequest { instance_id: id, goal: Some(pb::set_goal_request::Goal::GoalSnapshotId(MISSING)), start_observation: None };
     assert_refused(c.set_goal(goal).await, Code::NotFound, words);
     // A destroyed instance is gone for good; its id is not reused.
     c.destroy_instance(pb::DestroyInstanceRequest { instance_id: id }).await.unwrap();
@@ -78,12 +80,18 @@ async fn corrupt_or_foreign_snapshot_bytes_are_refused_everywhere() {
         (vec![], &["snapshot bytes", "truncated"]),
     ];
     for (bytes, words) in cases {
-        let restore =
-            pb::RestoreRequest { instance_id: other, source: Some(pb::restore_request::Source::Data(bytes.clone().into())), omit_observation: true };
+        let restore = pb::RestoreRequest {
+            instance_id: other,
+            source: Some(pb::restore_request::Source::Data(bytes.clone().into())),
+            omit_observation: true,
+        };
         assert_refused(c.restore(restore).await, Code::InvalidArgument, words);
         assert_refused(c.import_snapshot(pb::ImportSnapshotRequest { data: bytes.clone().into() }).await, Code::InvalidArgument, words);
-        let goal =
-            pb::SetGoalRequest { instance_id: other, goal: Some(pb::set_goal_request::Goal::GoalSnapshotData(bytes.into())), start_observation: None };
+        let goal = pb::SetGoalRequest {
+            instance_id: other,
+            goal: Some(pb::set_goal_request::Goal::GoalSnapshotData(bytes.into())),
+            start_observation: None,
+        };
         assert_refused(c.set_goal(goal).await, Code::InvalidArgument, words);
     }
     assert_eq!(bytes_of(&mut c, other).await, before, "refused restores leave the instance as it was");
@@ -99,7 +107,8 @@ async fn bad_goal_observations_name_the_field_and_the_problem() {
     let good = c.observe(pb::ObserveRequest { instance_id: id }).await.unwrap().into_inner().observation.unwrap();
     let mut short = good.clone();
     short.positions.truncate(10);
-    let goal = pb::SetGoalRequest { instance_id: id, goal: Some(pb::set_goal_request::Goal::GoalObservation(short)), start_observation: None };
+    let goal =
+        pb::SetGoalRequest { instance_id: id, goal: Some(pb::set_goal_request::Goal::GoalObservation(short)), start_observation: None };
     assert_refused(c.set_goal(goal).await, Code::InvalidArgument, &["goal_observation", "positions has 10 values"]);
     let mut bad_edge = good.clone();
     bad_edge.edge_from[0] = 77;

@@ -42,7 +42,11 @@ pub async fn create(c: &mut Client, seed: u64) -> u64 {
 
 /// A step request naming the action by text.
 pub fn by_text(instance_id: u64, text: &str) -> pb::StepRequest {
-    pb::StepRequest { instance_id, action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Text(text.into())) }), omit_observation: false }
+    pb::StepRequest {
+        instance_id,
+        action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Text(text.into())) }),
+        omit_observation: false,
+    }
 }
 
 /// A step request naming the action by id.
@@ -53,6 +57,11 @@ pub fn by_id(instance_id: u64, id: u32) -> pb::StepRequest {
 /// Steps by text and returns the response.
 pub async fn step(c: &mut Client, instance_id: u64, text: &str) -> pb::StepResponse {
     c.step(by_text(instance_id, text)).await.unwrap_or_else(|s| panic!("{text}: {s}")).into_inner()
+}
+
+/// Restores an instance from a snapshot id or bytes, without asking for the observation.
+pub async fn restore(c: &mut Client, instance_id: u64, source: pb::restore_request::Source) -> Result<(), tonic::Status> {
+    c.restore(pb::RestoreRequest { instance_id, source: Some(source), omit_observation: true }).await.map(|_| ())
 }
 
 /// The instance's whole state as snapshot bytes (through a temporary server-side snapshot).

@@ -51,7 +51,8 @@ async fn reflection_lists_the_services_and_describes_their_methods() {
     for expected in ["tal.v1.House", "grpc.health.v1.Health", "grpc.reflection.v1.ServerReflection"] {
         assert!(names.contains(&expected.to_string()), "{expected} missing from {names:?}");
     }
-    let MessageResponse::FileDescriptorResponse(files) = reflect(&server.url(), MessageRequest::FileContainingSymbol("tal.v1.House".into())).await
+    let MessageResponse::FileDescriptorResponse(files) =
+        reflect(&server.url(), MessageRequest::FileContainingSymbol("tal.v1.House".into())).await
     else {
         panic!("file descriptors")
     };

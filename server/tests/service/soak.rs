@@ -35,7 +35,9 @@ async fn client_loop(url: String, seed: u64, until: Instant) -> usize {
         let pick = |rng: &mut SceneRng, ids: &Vec<u64>| ids[rng.below(ids.len())];
         match rng.below(12) {
             0 | 1 if instances.len() < OWN_INSTANCES => {
-                let r = c.create_instance(pb::CreateInstanceRequest { seed: rng.below(1000) as u64, omit_observation: rng.below(2) == 0 }).await;
+                let r = c
+                    .create_instance(pb::CreateInstanceRequest { seed: rng.below(1000) as u64, omit_observation: rng.below(2) == 0 })
+                    .await;
                 if let Ok(r) = &r {
                     instances.push(r.get_ref().instance_id);
                 }

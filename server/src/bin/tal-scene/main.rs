@@ -11,6 +11,10 @@ use serde_json::json;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
 use tal_server::scene::{Action, ActionKind, ActionSpace, ObjectId, ROBOT_NAME, STATE_NAMES, Scene};
 
+/// mimalloc rather than glibc's allocator: see the workspace Cargo.toml.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(name = "tal-scene", version, about = "The TAL house (Rapier3d) on the command line: inspect, act, walk, benchmark")]
 struct Cli {

@@ -2,7 +2,8 @@
 //! in-process baselines on the same machine.
 //!
 //! - Unary latency: the same two cheap, always-successful steps (`moveTo` back and forth)
-//!   through a Step RPC over loopback and through `Scene::step` + `observe` in-process.
+//!   through a Step RPC over loopback, through the service's step in-process (no gRPC), and
+//!   through `Scene::step` + `observe` directly; a no-op RPC shows the transport's floor.
 //! - Batch throughput: 64 instances (seeds 0..63) each take the same seeded random executable
 //!   actions, once through BatchStep (64 steps per call, in parallel on the server) and once
 //!   one after another on one core in-process. Determinism makes both do identical work.
@@ -20,7 +21,7 @@ use tal_server::service::{HouseCore, RunningServer, ServerConfig};
 /// Flags of `tal-server bench`.
 #[derive(Args)]
 pub struct BenchArgs {
-    /// Unary steps timed per path (after 100 warm-up steps).
+    /// Unary steps timed per path (in 5 rounds, each after 100 warm-up steps).
     #[arg(long, default_value_t = 2000)]
     unary_steps: usize,
     /// Batch rounds (each steps every instance once).
@@ -62,19 +63,18 @@ fn latency(mut samples: Vec<f64>) -> (f64, f64) {
 /// Calls timed before the measured ones, to warm caches and connections.
 const WARM_UP: usize = 100;
 
-/// Per-call times in µs of `n` calls after the warm-up calls.
-fn time_calls(n: usize, mut call: impl FnMut(usize) -> Result<()>) -> Result<Vec<f64>> {
-    let mut times = Vec::with_capacity(n + WARM_UP);
-    for i in 0..n + WARM_UP {
-        let t = Instant::now();
-        call(i)?;
-        times.push(micros(t.elapsed()));
+/// The unary paths take turns this many times.
+const UNARY_ROUNDS: usize = 5;
+
+/// Keeps the time since `start` of call `i` unless it was a warm-up call.
+fn record(times: &mut Vec<f64>, i: usize, start: Instant) {
+    if i >= WARM_UP {
+        times.push(micros(start.elapsed()));
     }
-    Ok(times)
 }
 
 fn ping_pong(i: usize) -> &'static str {
-    if i % 2 == 0 { "moveTo(table)" } else { "moveTo(couch)" }
+    if i.is_multiple_of(2) { "moveTo(table)" } else { "moveTo(couch)" }
 }
 
 fn text_step(instance_id: u64, text: &str) -> pb::StepRequest {
@@ -103,47 +103,65 @@ fn random_actions(space: &ActionSpace, seed: u64, rounds: usize) -> Vec<u32> {
 
 pub fn run(args: BenchArgs) -> Result<()> {
     ensure!(args.unary_steps > 0 && args.rounds > 0 && args.instances > 0 && args.repeats > 0, "every count must be at least 1");
-    let runtime = tokio::runtime::Runtime::new().context("starting the runtime")?;
-    runtime.block_on(async {
-        let server = match &args.server { Some(_) => None, None => Some(RunningServer::start(ServerConfig::local()).await?) };
-        let url = args.server.clone().unwrap_or_else(|| server.as_ref().unwrap().url());
-        let mut c = client::connect(&url, None).await?;
+    // The server runs on its own multi-threaded runtime, as in the binary; the client on a
+    // single-threaded one in this thread, as a typical client would.
+    let server_runtime = tokio::runtime::Runtime::new().context("starting the server's runtime")?;
+    let server = match &args.server {
+        Some(_) => None,
+        None => Some(server_runtime.block_on(RunningServer::start(ServerConfig::local()))?),
+    };
+    let url = args.server.clone().unwrap_or_else(|| server.as_ref().map(RunningServer::url).unwrap_or_default());
+    let client_runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting the client's runtime")?;
+    let result = client_runtime.block_on(measure(&args, &url));
+    if let Some(server) = server {
+        server_runtime.block_on(server.shutdown());
+    }
+    result
+}
+
+async fn measure(args: &BenchArgs, url: &str) -> Result<()> {
+    {
+        let mut c = client::connect(url, None).await?;
         let threads = c.get_server_info(pb::GetServerInfoRequest {}).await?.into_inner().limits.map_or(0, |l| l.physics_threads);
 
         // Unary latency of the same steps by three paths: the scene called directly, the
-        // service's own step in-process (same pool, same messages, no gRPC), and a Step RPC.
+        // service's own step in-process (same physics threads, same messages, no gRPC), and a
+        // Step RPC; plus a no-op RPC as the transport's floor. The paths take turns in rounds,
+        // so that drift on a shared machine hits them alike.
         let mut scene = Scene::new(0);
         let actions: Vec<Action> = (0..2).map(|i| Action::parse(ping_pong(i)).unwrap()).collect();
-        let direct = time_calls(args.unary_steps, |i| {
-            let outcome = scene.step(&actions[i % 2]);
-            std::hint::black_box(scene.observe());
-            ensure!(outcome.result.is_ok(), "the latency workload must succeed: {:?}", outcome.result);
-            Ok(())
-        })?;
         let core = HouseCore::new(&ServerConfig::local())?;
         let local_id = core.create_instance(pb::CreateInstanceRequest { seed: 0, omit_observation: true }).await?.instance_id;
-        let mut in_process = Vec::new();
-        for i in 0..args.unary_steps + WARM_UP {
-            let t = Instant::now();
-            let r = core.step(text_step(local_id, ping_pong(i))).await?;
-            ensure!(r.outcome.is_some_and(|o| o.ok) && r.observation.is_some(), "the latency workload must succeed");
-            in_process.push(micros(t.elapsed()));
-        }
         let id = c.create_instance(pb::CreateInstanceRequest { seed: 0, omit_observation: true }).await?.into_inner().instance_id;
-        let mut rpc = Vec::new();
-        for i in 0..args.unary_steps + WARM_UP {
-            let t = Instant::now();
-            let r = c.step(text_step(id, ping_pong(i))).await?.into_inner();
-            rpc.push(micros(t.elapsed()));
-            ensure!(r.outcome.is_some_and(|o| o.ok) && r.observation.is_some(), "the latency workload must succeed");
+        let [mut direct, mut in_process, mut rpc, mut noop] = [(); 4].map(|_| Vec::new());
+        let per_round = args.unary_steps.div_ceil(UNARY_ROUNDS);
+        for _ in 0..UNARY_ROUNDS {
+            for i in 0..per_round + WARM_UP {
+                let t = Instant::now();
+                let outcome = scene.step(&actions[i % 2]);
+                std::hint::black_box(scene.observe());
+                record(&mut direct, i, t);
+                ensure!(outcome.result.is_ok(), "the latency workload must succeed: {:?}", outcome.result);
+            }
+            for i in 0..per_round + WARM_UP {
+                let t = Instant::now();
+                let r = core.step(text_step(local_id, ping_pong(i))).await?;
+                record(&mut in_process, i, t);
+                ensure!(r.outcome.is_some_and(|o| o.ok) && r.observation.is_some(), "the latency workload must succeed");
+            }
+            for i in 0..per_round + WARM_UP {
+                let t = Instant::now();
+                let r = c.step(text_step(id, ping_pong(i))).await?.into_inner();
+                record(&mut rpc, i, t);
+                ensure!(r.outcome.is_some_and(|o| o.ok) && r.observation.is_some(), "the latency workload must succeed");
+            }
+            for i in 0..per_round + WARM_UP {
+                let t = Instant::now();
+                c.clear_goal(pb::ClearGoalRequest { instance_id: id }).await?;
+                record(&mut noop, i, t);
+            }
         }
-        let mut noop = Vec::new();
-        for _ in 0..args.unary_steps + WARM_UP {
-            let t = Instant::now();
-            c.clear_goal(pb::ClearGoalRequest { instance_id: id }).await?;
-            noop.push(micros(t.elapsed()));
-        }
-        let [direct, in_process, rpc, noop] = [direct, in_process, rpc, noop].map(|mut v| latency(v.split_off(WARM_UP)));
+        let [direct, in_process, rpc, noop] = [direct, in_process, rpc, noop].map(latency);
 
         // Batch throughput: one core in-process against BatchStep over loopback.
         let space = ActionSpace::new();
@@ -163,7 +181,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
 
             let mut local_ids = Vec::new();
             for i in 0..args.instances {
-                local_ids.push(core.create_instance(pb::CreateInstanceRequest { seed: i as u64, omit_observation: true }).await?.instance_id);
+                local_ids
+                    .push(core.create_instance(pb::CreateInstanceRequest { seed: i as u64, omit_observation: true }).await?.instance_id);
             }
             let t = Instant::now();
             for round in 0..args.rounds {
@@ -177,7 +196,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
 
             let mut ids = Vec::new();
             for i in 0..args.instances {
-                ids.push(c.create_instance(pb::CreateInstanceRequest { seed: i as u64, omit_observation: true }).await?.into_inner().instance_id);
+                ids.push(
+                    c.create_instance(pb::CreateInstanceRequest { seed: i as u64, omit_observation: true }).await?.into_inner().instance_id,
+                );
             }
             let t = Instant::now();
             for round in 0..args.rounds {
@@ -193,7 +214,6 @@ pub fn run(args: BenchArgs) -> Result<()> {
             batch_rates.push(batched);
             ratios.push(batched / serial);
         }
-        if let Some(server) = server { server.shutdown().await; }
 
         let (serial, core_batched, batched, ratio) = (median(serial_rates), median(core_rates), median(batch_rates), median(ratios));
         let overhead = rpc.0 - in_process.0;
@@ -228,5 +248,5 @@ pub fn run(args: BenchArgs) -> Result<()> {
             println!("  speedup                         {ratio:8.2}×  (target ≥ 1.6)");
         }
         Ok(())
-    })
+    }
 }

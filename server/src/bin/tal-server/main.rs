@@ -12,6 +12,10 @@ use std::time::Duration;
 use clap::{Args, Parser, Subcommand};
 use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown};
 
+/// mimalloc rather than glibc's allocator: see the workspace Cargo.toml.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[derive(Parser)]
 #[command(version, about = "Serves the TAL house over gRPC (tal.v1.House, grpc.health.v1, server reflection)")]
 struct Cli {
@@ -138,7 +142,9 @@ fn main() -> ExitCode {
         Some(Command::Bench(args)) => bench::run(args).map_err(|e| format!("{e:#}")),
         None => {
             init_logs(&cli.serve.log_format);
-            tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the runtime: {e}")).and_then(|rt| rt.block_on(serve(cli.serve)))
+            tokio::runtime::Runtime::new()
+                .map_err(|e| format!("cannot start the runtime: {e}"))
+                .and_then(|rt| rt.block_on(serve(cli.serve)))
         }
     };
     match result {
@@ -147,5 +153,23 @@ fn main() -> ExitCode {
             eprintln!("tal-server: {message}");
             ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_duration;
+    use std::time::Duration;
+
+    #[test]
+    fn durations_take_seconds_or_a_unit() {
+        assert_eq!(parse_duration("90"), Ok(Duration::from_secs(90)));
+        assert_eq!(parse_duration("90s"), Ok(Duration::from_secs(90)));
+        assert_eq!(parse_duration("15m"), Ok(Duration::from_secs(900)));
+        assert_eq!(parse_duration("2h"), Ok(Duration::from_secs(7200)));
+        assert_eq!(parse_duration("0"), Ok(Duration::ZERO));
+        assert!(parse_duration("5x").unwrap_err().contains("unknown unit"));
+        assert!(parse_duration("m").unwrap_err().contains("not a duration"));
+        assert!(parse_duration("").unwrap_err().contains("not a duration"));
     }
 }
