@@ -114,10 +114,19 @@ impl ServiceError {
             ServiceError::Internal(_) => Code::Internal,
         }
     }
+
+    /// Logs a refusal: client mistakes at debug level, server faults as errors.
+    pub fn log(&self) {
+        match self.code() {
+            Code::Internal => tracing::error!(error = %self, "request failed"),
+            code => tracing::debug!(?code, error = %self, "request refused"),
+        }
+    }
 }
 
 impl From<ServiceError> for Status {
     fn from(error: ServiceError) -> Status {
+        error.log();
         Status::new(error.code(), error.to_string())
     }
 }

@@ -89,8 +89,8 @@ impl RunningServer {
         let serving = tokio::spawn(router.serve_with_incoming_shutdown(incoming, async move {
             let _ = signal.wait_for(|&closing| closing).await;
         }));
-        if config.limits.idle_ttl.is_some() {
-            tokio::spawn(sweep_idle(core.clone(), config.limits.idle_ttl.unwrap_or_default(), shutting_down));
+        if let Some(ttl) = config.limits.idle_ttl {
+            tokio::spawn(sweep_idle(core.clone(), ttl, shutting_down));
         }
         tracing::info!(%addr, physics_threads = core.server_info().limits.map_or(0, |l| l.physics_threads), auth = config.token.is_some(), "serving tal.v1.House");
         Ok(RunningServer { addr, core, closing, serving, health, grace: config.shutdown_grace })

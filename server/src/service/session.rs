@@ -48,7 +48,10 @@ pub fn serve(core: Arc<HouseCore>, mut requests: Streaming<pb::SessionRequest>, 
             };
             let response = match response {
                 Ok(payload) => payload,
-                Err(e) => pb::session_response::Response::Error(pb::Status { code: e.code() as i32, message: e.to_string() }),
+                Err(e) => {
+                    e.log();
+                    pb::session_response::Response::Error(pb::Status { code: e.code() as i32, message: e.to_string() })
+                }
             };
             if responses.send(Ok(pb::SessionResponse { tag: request.tag, response: Some(response) })).await.is_err() {
                 break;
