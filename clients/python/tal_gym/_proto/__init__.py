@@ -1,0 +1,1 @@
+"""Generated from proto/tal/v1 by scripts/gen-python-stubs; do not edit."""

@@ -1,0 +1,223 @@
+"""``TalHouseEnv``: one instance of the house on a tal-server, as a ``gymnasium.Env``.
+
+- Actions: ``Discrete(n)`` over the server's executable actions (``action_text(i)``,
+  ``action_id(text)`` translate); an index outside ``0..n-1`` is a ``ValueError``.
+- Observations: the scene graph as fixed-shape arrays (see ``tal_gym.observation``).
+- Reward: 1.0 on the step that reaches the goal (set with ``reset(options={"goal": ...})``),
+  else 0.0. Without a goal the reward is always 0.0.
+- ``terminated``: the goal is reached, or (with ``terminate_on_failure=True``) an action failed.
+  ``truncated``: the step limit (60 by default, the paper's) was reached.
+- ``info``: ``ok``, ``failure`` (the server's reason code, ``""`` when ok), ``message``,
+  ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached``, ``mismatches``. Nothing in
+  it changes between identical runs.
+- Seeding: ``reset(seed=s)`` resets the server instance with seed ``s`` (the same world as the
+  Rust ``Scene::new(s)``); ``reset()`` draws the server seed from ``self.np_random``.
+- ``clone()``, ``snapshot() -> bytes``, ``restore(bytes)``: exact copies of the instance.
+"""
+
+from __future__ import annotations
+
+import base64
+import copy
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from ._proto import house_pb2 as pb
+from ._proto import scene_pb2
+from .connection import CONNECT_TIMEOUT_S, Connection
+from .observation import observation_space, to_arrays
+
+#: The paper's step limit.
+DEFAULT_STEP_LIMIT = 60
+RESET_OPTIONS = ("goal", "start", "step_limit", "task")
+
+
+def draw_server_seed(rng: np.random.Generator) -> int:
+    """The server seed of a reset without a seed: drawn from the env's RNG, so it reproduces."""
+    return int(rng.integers(0, 2**63 - 1))
+
+
+def _snapshot_bytes(value, what: str) -> bytes:
+    if isinstance(value, (bytes, bytearray, memoryview)):
+        return bytes(value)
+    if isinstance(value, str):
+        try:
+            return base64.b64decode(value, validate=True)
+        except ValueError:
+            raise ValueError(f"{what} is a string but not base64 snapshot bytes") from None
+    raise ValueError(f"{what} must be snapshot bytes (or base64 of them), not {type(value).__name__}")
+
+
+class Episode:
+    """One server instance and its episode's bookkeeping (steps, limit, goal). The single env
+    and the vector env both drive instances through this, so they behave the same."""
+
+    def __init__(self, connection: Connection, step_limit: int, terminate_on_failure: bool):
+        if step_limit < 1:
+            raise ValueError(f"step_limit must be at least 1, not {step_limit}")
+        self.connection = connection
+        self.default_step_limit = step_limit
+        self.step_limit = step_limit
+        self.terminate_on_failure = terminate_on_failure
+        self.instance_id: int | None = None
+        self.steps = 0
+        self.has_goal = False
+
+    def reset(self, server_seed: int, options: dict | None) -> tuple[dict, dict]:
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset options {unknown}; known: {', '.join(RESET_OPTIONS)}")
+        task = options.pop("task", None) or {}
+        if not isinstance(task, dict):
+            raise ValueError("options['task'] must be a dict with 'start' and/or 'goal' snapshots")
+        start = options.get("start", task.get("start"))
+        goal = options.get("goal", task.get("goal"))
+        step_limit = int(options.get("step_limit", task.get("step_limit", self.default_step_limit)))
+        if step_limit < 1:
+            raise ValueError(f"options['step_limit'] must be at least 1, not {step_limit}")
+        call = self.connection.call
+        if self.instance_id is None:
+            created = call("CreateInstance", pb.CreateInstanceRequest(seed=server_seed))
+            self.instance_id, graph = created.instance_id, created.observation
+        else:
+            graph = call("Reset", pb.ResetRequest(instance_id=self.instance_id, seed=server_seed)).observation
+        if start is not None:
+            data = _snapshot_bytes(start, "the start snapshot")
+            graph = call("Restore", pb.RestoreRequest(instance_id=self.instance_id, data=data)).observation
+        status = None
+        if goal is not None:
+            request = pb.SetGoalRequest(instance_id=self.instance_id, goal_snapshot_data=_snapshot_bytes(goal, "the goal snapshot"))
+            status = call("SetGoal", request).status
+        self.step_limit, self.steps, self.has_goal = step_limit, 0, goal is not None
+        info = {"has_goal": self.has_goal, "goal_reached": bool(status and status.reached)}
+        if status is not None:
+            info["task_objects"] = tuple(status.task_objects)
+        return to_arrays(graph), info
+
+    def step_request(self, action_id: int) -> pb.StepRequest:
+        if self.instance_id is None:
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        return pb.StepRequest(instance_id=self.instance_id, action=scene_pb2.ActionRef(id=action_id))
+
+    def transition(self, response: pb.StepResponse) -> tuple[dict, float, bool, bool, dict]:
+        self.steps += 1
+        o = response.outcome
+        reached = response.HasField("goal") and response.goal.reached
+        info = {
+            "ok": o.ok,
+            "failure": o.failure_code,
+            "message": o.failure_message,
+            "action": o.action_text,
+            "settle_ticks": o.settle_ticks,
+            "has_goal": self.has_goal,
+            "goal_reached": reached,
+            "mismatches": tuple(m.message for m in response.goal.mismatches) if response.HasField("goal") else (),
+        }
+        terminated = reached or (self.terminate_on_failure and not o.ok)
+        truncated = not terminated and self.steps >= self.step_limit
+        return to_arrays(response.observation), 1.0 if reached else 0.0, terminated, truncated, info
+
+    def destroy(self) -> None:
+        if self.instance_id is not None:
+            try:
+                self.connection.call("DestroyInstance", pb.DestroyInstanceRequest(instance_id=self.instance_id))
+            except Exception:  # the server may be gone already; closing must not fail
+                pass
+            self.instance_id = None
+
+
+def check_action(action, n: int) -> int:
+    """The action as an index, or a ValueError naming the valid range."""
+    index = int(action)
+    if index != action or not 0 <= index < n:
+        raise ValueError(f"action {action!r} is out of range: valid actions are 0..{n - 1} (Discrete({n}))")
+    return index
+
+
+class TalHouseEnv(gymnasium.Env):
+    """The house as a Gymnasium env. ``address`` (``host:port``) and ``token`` connect to a
+    running tal-server; without ``address`` a local ``tal-server`` is started (``TAL_SERVER_BIN``
+    or the PATH) and stopped on ``close()``. A server that does not answer within
+    ``connect_timeout_s`` is a ``ConnectionError`` naming the address."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        address: str | None = None,
+        token: str | None = None,
+        step_limit: int = DEFAULT_STEP_LIMIT,
+        terminate_on_failure: bool = False,
+        render_mode: str | None = None,
+        connection: Connection | None = None,
+        connect_timeout_s: float = CONNECT_TIMEOUT_S,
+    ):
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not supported: the house has no renderer")
+        self._connection = (connection or Connection(address, token, connect_timeout_s)).acquire()
+        self._episode = Episode(self._connection, step_limit, terminate_on_failure)
+        self.observation_space = observation_space()
+        self.action_space = spaces.Discrete(len(self._connection.actions))
+        self._closed = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        server_seed = seed if seed is not None else draw_server_seed(self.np_random)
+        return self._episode.reset(server_seed, options)
+
+    def step(self, action):
+        index = check_action(action, self.action_space.n)
+        request = self._episode.step_request(self._connection.action_ids[index])
+        return self._episode.transition(self._connection.call("Step", request))
+
+    def action_text(self, index: int) -> str:
+        """The text of action ``index``, e.g. ``pickNplaceAonB(book, table2)``."""
+        return self._connection.actions[check_action(index, self.action_space.n)].text
+
+    def action_id(self, text: str) -> int:
+        """The index of an action given as text; a ValueError for text that is not an executable action."""
+        index = self._connection.index_of_text.get(text)
+        if index is None:
+            raise ValueError(f"{text!r} is not an executable action (see action_text(i) for i in 0..{self.action_space.n - 1})")
+        return index
+
+    def snapshot(self) -> bytes:
+        """The instance's whole state as versioned, checksummed bytes."""
+        call = self._connection.call
+        snapshot_id = call("CreateSnapshot", pb.CreateSnapshotRequest(instance_id=self._require_instance())).snapshot_id
+        try:
+            return call("ExportSnapshot", pb.ExportSnapshotRequest(snapshot_id=snapshot_id)).data
+        finally:
+            call("DeleteSnapshot", pb.DeleteSnapshotRequest(snapshot_id=snapshot_id))
+
+    def restore(self, data: bytes) -> dict:
+        """Replaces the instance's world by a snapshot; returns the observation. The episode's
+        step count and goal are kept."""
+        request = pb.RestoreRequest(instance_id=self._require_instance(), data=_snapshot_bytes(data, "the snapshot"))
+        return to_arrays(self._connection.call("Restore", request).observation)
+
+    def clone(self) -> "TalHouseEnv":
+        """A new env on the same server whose instance is an exact copy of this one (world, goal,
+        step count and RNG); stepping both the same way gives the same results."""
+        copy_id = self._connection.call("CloneInstance", pb.CloneInstanceRequest(instance_id=self._require_instance())).instance_id
+        twin = TalHouseEnv(step_limit=self._episode.default_step_limit, terminate_on_failure=self._episode.terminate_on_failure, connection=self._connection)
+        episode = twin._episode
+        episode.instance_id, episode.steps, episode.step_limit, episode.has_goal = copy_id, self._episode.steps, self._episode.step_limit, self._episode.has_goal
+        twin._np_random = copy.deepcopy(self._np_random)
+        twin._np_random_seed = self._np_random_seed
+        return twin
+
+    def _require_instance(self) -> int:
+        if self._episode.instance_id is None:
+            raise gymnasium.error.ResetNeeded("call reset() first")
+        return self._episode.instance_id
+
+    def close(self):
+        if self._closed:
+            return
+        self._closed = True
+        self._episode.destroy()
+        self._connection.release()
