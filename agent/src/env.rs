@@ -1,0 +1,211 @@
+//! The one interface the agent drives an environment through, with its two implementations:
+//! a gRPC client of a running tal-server ([`RemoteEnv`]), and a tal-server started in-process
+//! ([`EmbeddedEnv`], the default, so no command needs a server started by hand).
+//!
+//! The agent is synchronous (loops, rayon later); each implementation owns a small tokio
+//! runtime and blocks on its calls.
+
+use anyhow::{Context, Result, anyhow};
+use tal_proto::client::{self, Client};
+use tal_proto::v1 as pb;
+use tal_server::scene::SceneGraph;
+use tal_server::service::convert::graph_from_proto;
+use tal_server::service::{RunningServer, ServerConfig};
+
+/// One executable action of the environment's action space.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActionEntry {
+    /// Stable id.
+    pub id: u32,
+    /// Action name (`pushTo`, ...).
+    pub name: String,
+    /// First parameter.
+    pub object: String,
+    /// Second parameter: an object or a state, empty when there is none.
+    pub second: String,
+    /// Canonical text.
+    pub text: String,
+}
+
+/// What one step did.
+#[derive(Clone, Debug)]
+pub struct StepResult {
+    /// The action succeeded.
+    pub ok: bool,
+    /// The failure's reason code, empty when ok.
+    pub failure: String,
+    /// The observation after the step (unchanged world when it failed).
+    pub observation: SceneGraph,
+    /// The observation as the wire message (what the knowledge graph stores).
+    pub message: pb::SceneGraph,
+}
+
+/// An environment the agent can drive: instances of the house by id.
+pub trait Environment {
+    /// Every executable action, by ascending id.
+    fn actions(&self) -> &[ActionEntry];
+    /// A new instance reset with `seed`, and its first observation.
+    fn create(&mut self, seed: u64) -> Result<(u64, pb::SceneGraph)>;
+    /// Executes an action.
+    fn step(&mut self, instance: u64, action_id: u32) -> Result<StepResult>;
+    /// The instance's whole state as bytes.
+    fn snapshot(&mut self, instance: u64) -> Result<Vec<u8>>;
+    /// Replaces the instance's world by snapshot bytes.
+    fn restore(&mut self, instance: u64, bytes: &[u8]) -> Result<()>;
+    /// Frees an instance.
+    fn destroy(&mut self, instance: u64) -> Result<()>;
+    /// Where it runs, for logs and reports.
+    fn describe(&self) -> String;
+}
+
+/// A running tal-server reached over gRPC.
+pub struct RemoteEnv {
+    runtime: tokio::runtime::Runtime,
+    client: Client,
+    actions: Vec<ActionEntry>,
+    url: String,
+}
+
+impl RemoteEnv {
+    /// Connects to `url` (`http://host:port`), sending `token` when given.
+    pub fn connect(url: &str, token: Option<&str>) -> Result<RemoteEnv> {
+        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting the client runtime")?;
+        let mut client = runtime.block_on(client::connect(url, token)).with_context(|| format!("--server {url}"))?;
+        let space = runtime
+            .block_on(client.get_action_space(pb::GetActionSpaceRequest { include_all: false }))
+            .map_err(|s| anyhow!("{url}: GetActionSpace: {}", s.message()))?
+            .into_inner();
+        let actions = space
+            .actions
+            .into_iter()
+            .map(|a| {
+                let second = if !a.target.is_empty() {
+                    a.target
+                } else {
+                    pb::TargetState::try_from(a.state).map_or(String::new(), |s| match s {
+                        pb::TargetState::Unspecified => String::new(),
+                        s => s.as_str_name().trim_start_matches("TARGET_STATE_").to_ascii_lowercase(),
+                    })
+                };
+                ActionEntry { id: a.id, name: a.name, object: a.object, second, text: a.text }
+            })
+            .collect();
+        Ok(RemoteEnv { runtime, client, actions, url: url.to_string() })
+    }
+
+    fn call<T>(&mut self, what: &str, f: impl AsyncFnOnce(&mut Client) -> Result<tonic::Response<T>, tonic::Status>) -> Result<T> {
+        let Self { runtime, client, url, .. } = self;
+        runtime.block_on(f(client)).map(tonic::Response::into_inner).map_err(|s| anyhow!("{url}: {what}: {:?}: {}", s.code(), s.message()))
+    }
+}
+
+impl Environment for RemoteEnv {
+    fn actions(&self) -> &[ActionEntry] {
+        &self.actions
+    }
+
+    fn create(&mut self, seed: u64) -> Result<(u64, pb::SceneGraph)> {
+        let r =
+            self.call("CreateInstance", async |c| c.create_instance(pb::CreateInstanceRequest { seed, omit_observation: false }).await)?;
+        Ok((r.instance_id, r.observation.context("CreateInstance returned no observation")?))
+    }
+
+    fn step(&mut self, instance_id: u64, action_id: u32) -> Result<StepResult> {
+        let request = pb::StepRequest {
+            instance_id,
+            action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(action_id)) }),
+            omit_observation: false,
+        };
+        let r = self.call("Step", async |c| c.step(request).await)?;
+        let outcome = r.outcome.context("Step returned no outcome")?;
+        let message = r.observation.context("Step returned no observation")?;
+        let observation = graph_from_proto("observation", &message)?;
+        Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, message })
+    }
+
+    fn snapshot(&mut self, instance_id: u64) -> Result<Vec<u8>> {
+        let id = self.call("CreateSnapshot", async |c| c.create_snapshot(pb::CreateSnapshotRequest { instance_id }).await)?.snapshot_id;
+        let data = self.call("ExportSnapshot", async |c| c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id: id }).await)?.data;
+        self.call("DeleteSnapshot", async |c| c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id: id }).await)?;
+        Ok(data.to_vec())
+    }
+
+    fn restore(&mut self, instance_id: u64, bytes: &[u8]) -> Result<()> {
+        let source = Some(pb::restore_request::Source::Data(bytes.to_vec().into()));
+        self.call("Restore", async |c| c.restore(pb::RestoreRequest { instance_id, source, omit_observation: true }).await)?;
+        Ok(())
+    }
+
+    fn destroy(&mut self, instance_id: u64) -> Result<()> {
+        self.call("DestroyInstance", async |c| c.destroy_instance(pb::DestroyInstanceRequest { instance_id }).await)?;
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        format!("tal-server at {}", self.url)
+    }
+}
+
+/// A tal-server started in this process on a free loopback port, driven over gRPC like a
+/// remote one (so both paths run the same code), and stopped when dropped.
+pub struct EmbeddedEnv {
+    remote: Option<RemoteEnv>,
+    server: Option<RunningServer>,
+    server_runtime: tokio::runtime::Runtime,
+}
+
+impl EmbeddedEnv {
+    /// Starts the embedded server and connects to it.
+    pub fn start() -> Result<EmbeddedEnv> {
+        let server_runtime = tokio::runtime::Runtime::new().context("starting the embedded server's runtime")?;
+        let server = server_runtime.block_on(RunningServer::start(ServerConfig::local())).context("starting the embedded tal-server")?;
+        let remote = RemoteEnv::connect(&server.url(), None)?;
+        tracing::info!(addr = %server.addr(), "embedded tal-server started");
+        Ok(EmbeddedEnv { remote: Some(remote), server: Some(server), server_runtime })
+    }
+
+    fn remote(&mut self) -> &mut RemoteEnv {
+        self.remote.as_mut().expect("connected until dropped")
+    }
+}
+
+impl Drop for EmbeddedEnv {
+    fn drop(&mut self) {
+        self.remote = None;
+        if let Some(server) = self.server.take() {
+            self.server_runtime.block_on(server.shutdown());
+        }
+    }
+}
+
+impl Environment for EmbeddedEnv {
+    fn actions(&self) -> &[ActionEntry] {
+        self.remote.as_ref().expect("connected until dropped").actions()
+    }
+    fn create(&mut self, seed: u64) -> Result<(u64, pb::SceneGraph)> {
+        self.remote().create(seed)
+    }
+    fn step(&mut self, instance: u64, action_id: u32) -> Result<StepResult> {
+        self.remote().step(instance, action_id)
+    }
+    fn snapshot(&mut self, instance: u64) -> Result<Vec<u8>> {
+        self.remote().snapshot(instance)
+    }
+    fn restore(&mut self, instance: u64, bytes: &[u8]) -> Result<()> {
+        self.remote().restore(instance, bytes)
+    }
+    fn destroy(&mut self, instance: u64) -> Result<()> {
+        self.remote().destroy(instance)
+    }
+    fn describe(&self) -> String {
+        "an embedded tal-server".to_string()
+    }
+}
+
+/// The environment a command asked for: `--server URL` (with `TAL_TOKEN`), or an embedded server.
+pub fn open(server: Option<&str>) -> Result<Box<dyn Environment>> {
+    match server {
+        Some(url) => Ok(Box::new(RemoteEnv::connect(url, std::env::var("TAL_TOKEN").ok().as_deref())?)),
+        None => Ok(Box::new(EmbeddedEnv::start()?)),
+    }
+}

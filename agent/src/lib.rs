@@ -1,0 +1,12 @@
+//! tal-agent: the method of the paper against tal-server.
+//!
+//! - [`env`]: the one interface to an environment (a remote tal-server, or an embedded one).
+//! - [`kg`]: the knowledge graph in SQLite; [`explore`]: Algorithm 1 into it.
+//! - [`stats`]: what an exploration reached, with plots; [`export`]: DOT and GraphML.
+
+pub mod env;
+pub mod explore;
+pub mod export;
+pub mod files;
+pub mod kg;
+pub mod stats;

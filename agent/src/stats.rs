@@ -1,0 +1,146 @@
+//! What an exploration reached: states, edges, distinct actions, counts per action name and per
+//! object, failures by reason, wall time; saved as JSON and drawn as bar charts (paper Fig. 9).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use anyhow::{Result, anyhow};
+use plotters::prelude::*;
+use serde::Serialize;
+
+use crate::files::{write_atomic, write_atomic_with};
+use crate::kg::KnowledgeGraph;
+
+/// The statistics of a knowledge graph.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExploreStats {
+    /// Nodes (reached states, the initial one included).
+    pub states: i64,
+    /// Edges (successful actions).
+    pub edges: usize,
+    /// Different actions among the edges.
+    pub distinct_actions: usize,
+    /// Rounds finished.
+    pub rounds: u32,
+    /// Wall time of the rounds, seconds.
+    pub wall_secs: f64,
+    /// Edges per action name.
+    pub by_action: BTreeMap<String, u64>,
+    /// Edges per object (each object parameter of the action counts).
+    pub by_object: BTreeMap<String, u64>,
+    /// Failed attempts per reason code.
+    pub failures_by_reason: BTreeMap<String, u64>,
+}
+
+/// An action text's name and object parameters: `pushTo(box, stick)` → (`pushTo`, [box, stick]);
+/// the state of `changeState(fridge, open)` is not an object.
+pub fn parse_text(text: &str) -> (&str, Vec<&str>) {
+    let (name, rest) = text.split_once('(').unwrap_or((text, ""));
+    let params: Vec<&str> = rest.trim_end_matches(')').split(',').map(str::trim).filter(|p| !p.is_empty()).collect();
+    let objects = if name == "changeState" { params.into_iter().take(1).collect() } else { params };
+    (name, objects)
+}
+
+impl ExploreStats {
+    /// Computes them from the knowledge graph.
+    pub fn of(kg: &KnowledgeGraph) -> Result<ExploreStats> {
+        let edges = kg.edges()?;
+        let mut by_action = BTreeMap::new();
+        let mut by_object = BTreeMap::new();
+        for e in &edges {
+            let (name, objects) = parse_text(&e.action);
+            *by_action.entry(name.to_string()).or_insert(0) += 1;
+            for o in objects {
+                *by_object.entry(o.to_string()).or_insert(0) += 1;
+            }
+        }
+        Ok(ExploreStats {
+            states: kg.node_count()?,
+            edges: edges.len(),
+            distinct_actions: edges.iter().map(|e| e.action_id).collect::<BTreeSet<_>>().len(),
+            rounds: kg.finished_rounds()?,
+            wall_secs: kg.explore_secs()?,
+            by_action,
+            by_object,
+            failures_by_reason: kg.failures_by_reason()?,
+        })
+    }
+
+    /// Writes `stats.json`, `actions.svg` and `objects.svg` into `dir`.
+    pub fn save(&self, dir: &Path) -> Result<()> {
+        write_atomic(&dir.join("stats.json"), serde_json::to_string_pretty(self)?.as_bytes())?;
+        bar_chart(&dir.join("actions.svg"), "Successful actions per action name", &self.by_action)?;
+        bar_chart(&dir.join("objects.svg"), "Interactions per object", &self.by_object)?;
+        Ok(())
+    }
+
+    /// A readable summary.
+    pub fn summary(&self) -> String {
+        let top = |m: &BTreeMap<String, u64>, n: usize| {
+            let mut v: Vec<_> = m.iter().collect();
+            v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+            v.into_iter().take(n).map(|(k, c)| format!("{k} {c}")).collect::<Vec<_>>().join(", ")
+        };
+        format!(
+            "{} states, {} edges, {} distinct actions, {} rounds in {:.1} s\nactions: {}\nobjects (top 10): {}\nfailures (top 6): {}",
+            self.states,
+            self.edges,
+            self.distinct_actions,
+            self.rounds,
+            self.wall_secs,
+            top(&self.by_action, 11),
+            top(&self.by_object, 10),
+            top(&self.failures_by_reason, 6)
+        )
+    }
+}
+
+/// A horizontal bar chart of counts, largest first, as SVG.
+fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Result<()> {
+    let mut bars: Vec<(&String, u64)> = counts.iter().map(|(k, &v)| (k, v)).collect();
+    bars.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
+    let max = bars.first().map_or(1, |b| b.1).max(1);
+    let height = 80 + 22 * bars.len().max(1) as u32;
+    write_atomic_with(path, |tmp| {
+        let root = SVGBackend::new(tmp, (760, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(12)
+            .x_label_area_size(30)
+            .y_label_area_size(140)
+            .build_cartesian_2d(0u64..max + max / 10 + 1, (0..bars.len().max(1)).into_segmented())
+            .map_err(|e| anyhow!("{e}"))?;
+        let names: Vec<String> = bars.iter().map(|b| b.0.clone()).collect();
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(bars.len().max(1))
+            .y_label_formatter(&|v| match v {
+                SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
+                _ => String::new(),
+            })
+            .x_desc("count")
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
+                Rectangle::new([(0, SegmentValue::Exact(i)), (*v, SegmentValue::Exact(i + 1))], RGBColor(70, 110, 180).filled())
+            }))
+            .map_err(|e| anyhow!("{e}"))?;
+        root.present().map_err(|e| anyhow!("{e}"))?;
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_text;
+
+    #[test]
+    fn action_texts_give_their_name_and_objects() {
+        assert_eq!(parse_text("pushTo(box, stick)"), ("pushTo", vec!["box", "stick"]));
+        assert_eq!(parse_text("changeState(fridge, open)"), ("changeState", vec!["fridge"]));
+        assert_eq!(parse_text("climbUp(stool)"), ("climbUp", vec!["stool"]));
+    }
+}
