@@ -38,6 +38,8 @@ pub struct StepResult {
     pub observation: SceneGraph,
     /// The observation as the wire message (what the knowledge graph stores).
     pub message: pb::SceneGraph,
+    /// Whether the goal is reached, when the instance has one.
+    pub goal_reached: Option<bool>,
 }
 
 /// An environment the agent can drive: instances of the house by id.
@@ -52,6 +54,8 @@ pub trait Environment {
     fn snapshot(&mut self, instance: u64) -> Result<Vec<u8>>;
     /// Replaces the instance's world by snapshot bytes.
     fn restore(&mut self, instance: u64, bytes: &[u8]) -> Result<()>;
+    /// Sets the instance's goal to the state in snapshot bytes (the task starts from the current state).
+    fn set_goal(&mut self, instance: u64, goal_snapshot: &[u8]) -> Result<()>;
     /// Frees an instance.
     fn destroy(&mut self, instance: u64) -> Result<()>;
     /// Where it runs, for logs and reports.
@@ -120,7 +124,7 @@ impl Environment for RemoteEnv {
         let outcome = r.outcome.context("Step returned no outcome")?;
         let message = r.observation.context("Step returned no observation")?;
         let observation = graph_from_proto("observation", &message)?;
-        Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, message })
+        Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, message, goal_reached: r.goal.map(|g| g.reached) })
     }
 
     fn snapshot(&mut self, instance_id: u64) -> Result<Vec<u8>> {
@@ -133,6 +137,12 @@ impl Environment for RemoteEnv {
     fn restore(&mut self, instance_id: u64, bytes: &[u8]) -> Result<()> {
         let source = Some(pb::restore_request::Source::Data(bytes.to_vec().into()));
         self.call("Restore", async |c| c.restore(pb::RestoreRequest { instance_id, source, omit_observation: true }).await)?;
+        Ok(())
+    }
+
+    fn set_goal(&mut self, instance_id: u64, goal_snapshot: &[u8]) -> Result<()> {
+        let goal = Some(pb::set_goal_request::Goal::GoalSnapshotData(goal_snapshot.to_vec().into()));
+        self.call("SetGoal", async |c| c.set_goal(pb::SetGoalRequest { instance_id, goal, start_observation: None }).await)?;
         Ok(())
     }
 
@@ -193,6 +203,9 @@ impl Environment for EmbeddedEnv {
     }
     fn restore(&mut self, instance: u64, bytes: &[u8]) -> Result<()> {
         self.remote().restore(instance, bytes)
+    }
+    fn set_goal(&mut self, instance: u64, goal_snapshot: &[u8]) -> Result<()> {
+        self.remote().set_goal(instance, goal_snapshot)
     }
     fn destroy(&mut self, instance: u64) -> Result<()> {
         self.remote().destroy(instance)

@@ -91,11 +91,12 @@ impl KnowledgeGraph {
     /// that it was made by this format and the same `config` (JSON of the flags that must not
     /// change on resume).
     pub fn create_or_resume(path: &Path, config: &str, initial: impl FnOnce() -> Result<NewNode>) -> Result<KnowledgeGraph> {
-        let exists = path.exists();
         let mut db = Connection::open(path).with_context(|| format!("opening {}", path.display()))?;
         db.pragma_update(None, "journal_mode", "WAL")?;
         db.pragma_update(None, "synchronous", "NORMAL")?;
-        if exists {
+        // A run killed while creating the database leaves a file without the schema: start over.
+        let initialised: bool = db.query_row("SELECT COUNT(*) > 0 FROM sqlite_master WHERE name = 'meta'", [], |r| r.get(0))?;
+        if initialised {
             let kg = KnowledgeGraph { db };
             kg.check_version(path)?;
             let stored = kg.meta("config")?.unwrap_or_default();

@@ -3,10 +3,15 @@
 //! - [`env`]: the one interface to an environment (a remote tal-server, or an embedded one).
 //! - [`kg`]: the knowledge graph in SQLite; [`explore`]: Algorithm 1 into it.
 //! - [`stats`]: what an exploration reached, with plots; [`export`]: DOT and GraphML.
+//! - [`dataset`]: Datasets I and II sampled from the graph; [`samples`]: what learning derives from them.
+//! - [`files`]: atomic writes.
 
+pub mod dataset;
 pub mod env;
 pub mod explore;
 pub mod export;
 pub mod files;
 pub mod kg;
+pub mod replay;
+pub mod samples;
 pub mod stats;

@@ -7,10 +7,12 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use tal_agent::dataset::{self, DatasetSpec};
 use tal_agent::explore::{ExploreConfig, explore, open_kg};
 use tal_agent::export::{Format, export};
 use tal_agent::files::write_atomic;
 use tal_agent::kg::KnowledgeGraph;
+use tal_agent::replay::replay;
 use tal_agent::stats::ExploreStats;
 
 /// mimalloc rather than glibc's allocator, as in tal-server (see the workspace Cargo.toml).
@@ -19,6 +21,9 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[derive(Parser)]
 #[command(version, about = "TAL: task-agnostic exploration into a knowledge graph, and the datasets sampled from it")]
+#[command(
+    after_help = "Typical use:\n  tal-agent explore --out runs/a\n  tal-agent dataset --run runs/a --kind 1\n  tal-agent dataset --run runs/a --kind 2\n  tal-agent check-dataset --run runs/a --dataset I --split test"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -29,6 +34,23 @@ enum Command {
     /// Explores the house without a task (Algorithm 1) into RUN_DIR/kg.sqlite. Killed and started
     /// again with the same flags, it resumes where it stopped.
     Explore(ExploreArgs),
+    /// Samples Dataset-I or Dataset-II from RUN_DIR's knowledge graph into RUN_DIR/datasets/NAME.
+    Dataset(DatasetArgs),
+    /// Replays every task of a dataset split in the environment and checks that it reaches its goal.
+    CheckDataset {
+        /// The run folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// The dataset's name (`I`, `II`, or the --name it was sampled with).
+        #[arg(long)]
+        dataset: String,
+        /// The split.
+        #[arg(long, default_value = "test", value_parser = ["train", "val", "test"])]
+        split: String,
+        /// Use the tal-server at this URL instead of an embedded one.
+        #[arg(long)]
+        server: Option<String>,
+    },
     /// Works with an existing knowledge graph.
     Kg {
         #[command(subcommand)]
@@ -80,6 +102,116 @@ struct ExploreArgs {
     json: bool,
 }
 
+#[derive(Args)]
+struct DatasetArgs {
+    /// The run folder (holding kg.sqlite).
+    #[arg(long)]
+    run: PathBuf,
+    /// 1: Dataset-I (the same count for every length, split 6:2:2); 2: Dataset-II (short
+    /// lengths for training, long ones for validation and test).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    kind: u8,
+    /// The dataset's folder name under RUN_DIR/datasets (default: I or II).
+    #[arg(long)]
+    name: Option<String>,
+    /// Dataset-I: tasks per length, over all splits (paper: 300).
+    #[arg(long, default_value_t = 300)]
+    per_length: usize,
+    /// Dataset-II: training tasks per short length (paper: 800).
+    #[arg(long, default_value_t = 800)]
+    train_per_length: usize,
+    /// Dataset-II: validation tasks, and as many test tasks, per long length (paper: 500).
+    #[arg(long, default_value_t = 500)]
+    eval_per_length: usize,
+    /// Shortest plan length.
+    #[arg(long, default_value_t = 1)]
+    min_length: usize,
+    /// Longest plan length (paper: 10).
+    #[arg(long, default_value_t = 10)]
+    max_length: usize,
+    /// Dataset-II: the longest length used for training; longer ones are validation and test (paper: 3).
+    #[arg(long, default_value_t = 3)]
+    train_max_length: usize,
+    /// Seeds the sampling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Only paths that start at the initial node (the exploration's tree rarely branches there, so few exist).
+    #[arg(long)]
+    from_root: bool,
+    /// Print the counts as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn run_dataset(args: DatasetArgs) -> Result<()> {
+    anyhow::ensure!(args.min_length >= 1 && args.min_length <= args.max_length, "--min-length must be at least 1 and at most --max-length");
+    let kg = KnowledgeGraph::open(&args.run.join("kg.sqlite"))?;
+    let spec = if args.kind == 1 {
+        DatasetSpec::one(args.per_length, args.min_length..=args.max_length, args.seed, args.from_root)
+    } else {
+        anyhow::ensure!(
+            (args.min_length..args.max_length).contains(&args.train_max_length),
+            "--train-max-length must leave lengths for training and for evaluation within --min-length..--max-length"
+        );
+        DatasetSpec::two(
+            args.train_per_length,
+            args.min_length..=args.train_max_length,
+            args.eval_per_length,
+            args.train_max_length + 1..=args.max_length,
+            args.seed,
+            args.from_root,
+        )
+    };
+    let name = args.name.unwrap_or_else(|| spec.name.clone());
+    let data = dataset::sample(&dataset::tree_of(&kg)?, &spec)?;
+    let dir = dataset::save(&args.run, &name, &data)?;
+    let counts = dataset::counts(&data);
+    for (length, asked, found) in &data.short {
+        eprintln!("length {length}: {asked} tasks asked, only {found} distinct paths exist");
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&counts)?);
+    } else {
+        for (split, per) in &counts {
+            let total: usize = per.values().sum::<usize>();
+            let mut per: Vec<(usize, usize)> = per.iter().map(|(l, &n)| (l.parse().unwrap_or(0), n)).collect();
+            per.sort();
+            let cells: Vec<String> = per.iter().map(|(l, n)| format!("{l}:{n}")).collect();
+            println!("{split:>5}: {total:5} tasks  (length:count {})", cells.join(" "));
+        }
+        println!("wrote {}/{{train,val,test}}.jsonl", dir.display());
+    }
+    Ok(())
+}
+
+fn run_check(run: PathBuf, name: String, split: String, server: Option<String>) -> Result<()> {
+    let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
+    let tasks = dataset::load(&run, &name, &split)?;
+    let mut env = tal_agent::env::open(server.as_deref())?;
+    let (instance, _) = env.create(0)?;
+    let bar = ProgressBar::new(tasks.len() as u64);
+    let mut failed = Vec::new();
+    for task in &tasks {
+        let r = replay(env.as_mut(), &kg, instance, task)?;
+        if !r.reached {
+            failed.push(r);
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    env.destroy(instance)?;
+    println!("{}/{} tasks of {name}/{split} reach their goal when replayed", tasks.len() - failed.len(), tasks.len());
+    for r in failed.iter().take(10) {
+        println!(
+            "  {}: {}",
+            r.id,
+            r.failed.as_ref().map_or("the goal check fails at the end".to_string(), |(a, why)| format!("{a} failed ({why})"))
+        );
+    }
+    anyhow::ensure!(failed.is_empty(), "{} tasks did not replay to their goal", failed.len());
+    Ok(())
+}
+
 fn run_explore(args: ExploreArgs) -> Result<()> {
     let cfg =
         ExploreConfig { seed: args.seed, rounds: args.rounds, first_steps: args.first_steps, steps: args.steps, attempts: args.attempts };
@@ -101,6 +233,7 @@ fn run_explore(args: ExploreArgs) -> Result<()> {
         bar.set_message(format!("{nodes} states"));
     })?;
     bar.finish_and_clear();
+    env.destroy(instance)?;
     let stats = ExploreStats::of(&kg)?;
     stats.save(&args.out)?;
     if args.json {
@@ -128,6 +261,8 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
     let result = match Cli::parse().command {
         Command::Explore(args) => run_explore(args),
+        Command::Dataset(args) => run_dataset(args),
+        Command::CheckDataset { run, dataset, split, server } => run_check(run, dataset, split, server),
         Command::Kg { command } => run_kg(command),
     };
     match result {

@@ -1,0 +1,103 @@
+//! The training samples that learning derives from a dataset's tasks (paper §III-B, §III-D):
+//! triplets [s1, a12, s2, a23, s3] of consecutive actions for the Action Feature Extractor, and
+//! (s_i, s_g) → a_i for the Action Proposal Network. States are knowledge-graph node ids; the
+//! graphs come from the knowledge graph.
+
+use serde::{Deserialize, Serialize};
+
+use crate::dataset::Task;
+
+/// Two consecutive actions and the three states around them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Triplet {
+    /// The state before the first action.
+    pub s1: i64,
+    /// The first action.
+    pub a12: u32,
+    /// The state between them.
+    pub s2: i64,
+    /// The second action.
+    pub a23: u32,
+    /// The state after the second action.
+    pub s3: i64,
+}
+
+/// A state on the way to a goal and the action the plan takes there.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ProposalSample {
+    /// The current state.
+    pub current: i64,
+    /// The task's goal state.
+    pub goal: i64,
+    /// The action the plan takes in the current state.
+    pub action: u32,
+}
+
+/// The AFE triplets of one task: one per pair of consecutive actions (none for a one-action task).
+pub fn triplets(task: &Task) -> Vec<Triplet> {
+    (0..task.length.saturating_sub(1))
+        .map(|i| Triplet {
+            s1: task.nodes[i],
+            a12: task.action_ids[i],
+            s2: task.nodes[i + 1],
+            a23: task.action_ids[i + 1],
+            s3: task.nodes[i + 2],
+        })
+        .collect()
+}
+
+/// The APN samples of one task: one per action of its plan.
+pub fn proposals(task: &Task) -> Vec<ProposalSample> {
+    (0..task.length).map(|i| ProposalSample { current: task.nodes[i], goal: task.goal_node, action: task.action_ids[i] }).collect()
+}
+
+/// Every task's triplets, in order.
+pub fn all_triplets(tasks: &[Task]) -> Vec<Triplet> {
+    tasks.iter().flat_map(triplets).collect()
+}
+
+/// Every task's APN samples, in order.
+pub fn all_proposals(tasks: &[Task]) -> Vec<ProposalSample> {
+    tasks.iter().flat_map(proposals).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn task(nodes: Vec<i64>, action_ids: Vec<u32>) -> Task {
+        Task {
+            id: "t".into(),
+            length: action_ids.len(),
+            start_node: nodes[0],
+            goal_node: *nodes.last().unwrap(),
+            actions: action_ids.iter().map(|a| format!("a{a}")).collect(),
+            nodes,
+            action_ids,
+        }
+    }
+
+    #[test]
+    fn a_three_action_task_gives_two_triplets_and_three_proposals() {
+        let t = task(vec![4, 9, 12, 30], vec![7, 8, 9]);
+        assert_eq!(triplets(&t), vec![Triplet { s1: 4, a12: 7, s2: 9, a23: 8, s3: 12 }, Triplet { s1: 9, a12: 8, s2: 12, a23: 9, s3: 30 }]);
+        assert_eq!(
+            proposals(&t),
+            vec![
+                ProposalSample { current: 4, goal: 30, action: 7 },
+                ProposalSample { current: 9, goal: 30, action: 8 },
+                ProposalSample { current: 12, goal: 30, action: 9 }
+            ]
+        );
+    }
+
+    #[test]
+    fn a_one_action_task_has_no_triplet_and_counts_add_up() {
+        let one = task(vec![0, 1], vec![5]);
+        assert!(triplets(&one).is_empty());
+        assert_eq!(proposals(&one), vec![ProposalSample { current: 0, goal: 1, action: 5 }]);
+        let tasks = vec![one, task(vec![2, 3, 4, 5, 6], vec![1, 2, 3, 4])];
+        assert_eq!(all_triplets(&tasks).len(), 3);
+        assert_eq!(all_proposals(&tasks).len(), 5);
+    }
+}
