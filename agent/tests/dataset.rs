@@ -6,7 +6,7 @@ use std::process::Command;
 
 use tal_agent::dataset;
 
-fn agent(args: &[&str]) -> std::process::Output {
+fn agent<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(args).output().unwrap()
 }
 
@@ -49,7 +49,9 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
     assert!(String::from_utf8_lossy(&check.stdout).contains("10/10 tasks of I/test reach their goal"));
 
     let small_two = ["--kind", "2", "--train-per-length", "8", "--eval-per-length", "3", "--max-length", "6"];
-    let with = |extra: &[&str]| [&["dataset", "--run", run(&dir)][..], &small_two, extra].concat();
+    let with = |extra: &[&'static str]| -> Vec<String> {
+        ["dataset", "--run", run(&dir)].iter().chain(&small_two).chain(extra).map(|s| s.to_string()).collect()
+    };
     let counts = json(&agent(&with(&["--json"])));
     assert_eq!(counts["train"].as_object().unwrap().keys().collect::<Vec<_>>(), ["1", "2", "3"]);
     assert_eq!(counts["val"]["6"], 3);
