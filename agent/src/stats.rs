@@ -109,12 +109,14 @@ fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Result
             .margin(12)
             .x_label_area_size(30)
             .y_label_area_size(140)
-            .build_cartesian_2d(0u64..max + max / 10 + 1, (0..bars.len().max(1)).into_segmented())
+            .build_cartesian_2d(0u64..max + max / 10 + 1, (0..bars.len().max(1) - 1).into_segmented())
             .map_err(|e| anyhow!("{e}"))?;
-        let names: Vec<String> = bars.iter().map(|b| b.0.clone()).collect();
+        // The largest bar at the top: row 0 is drawn at the bottom.
+        let names: Vec<String> = bars.iter().rev().map(|b| b.0.clone()).collect();
         chart
             .configure_mesh()
             .disable_y_mesh()
+            .light_line_style(WHITE)
             .y_labels(bars.len().max(1))
             .y_label_formatter(&|v| match v {
                 SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
@@ -123,10 +125,14 @@ fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Result
             .x_desc("count")
             .draw()
             .map_err(|e| anyhow!("{e}"))?;
+        let rows = bars.len();
         chart
-            .draw_series(bars.iter().enumerate().map(|(i, (_, v))| {
-                Rectangle::new([(0, SegmentValue::Exact(i)), (*v, SegmentValue::Exact(i + 1))], RGBColor(70, 110, 180).filled())
-            }))
+            .draw_series(
+                Histogram::horizontal(&chart)
+                    .style(RGBColor(70, 110, 180).filled())
+                    .margin(3)
+                    .data(bars.iter().enumerate().map(|(rank, (_, v))| (rows - 1 - rank, *v))),
+            )
             .map_err(|e| anyhow!("{e}"))?;
         root.present().map_err(|e| anyhow!("{e}"))?;
         Ok(())
