@@ -12,6 +12,7 @@ pub mod explore;
 pub mod export;
 pub mod files;
 pub mod kg;
+pub mod learn;
 pub mod replay;
 pub mod samples;
 pub mod stats;

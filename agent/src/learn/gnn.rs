@@ -1,0 +1,240 @@
+//! The graph encoder: a learned name embedding and a linear map lift each node to the hidden
+//! size; edge types are embedded as the initial edge features; three residual Gated-GCN layers
+//! (Bresson & Laurent 2017, with edge gates and edge features as in Dwivedi et al. 2020) with
+//! tanh between them; a mean over each graph's nodes gives one state vector per graph.
+//!
+//! Layer, for an edge j → i with features e_ij:
+//!   ê_ij = C e_ij + D h_i + E h_j,   η_ij = σ(ê_ij) / (Σ_j' σ(ê_ij') + ε)
+//!   h_i' = h_i + ReLU(BN(A h_i + Σ_j η_ij ⊙ B h_j)),   e_ij' = e_ij + ReLU(BN(ê_ij))
+//!
+//! The ablation's MLP encoder replaces the layers by per-node MLP layers and ignores the edges.
+
+use burn::nn::{BatchNorm, BatchNormConfig, Embedding, EmbeddingConfig, Linear, LinearConfig};
+use burn::prelude::*;
+use burn::tensor::IndexingUpdateOp;
+use burn::tensor::activation::{relu, sigmoid, tanh};
+
+use super::featurize::{EDGE_TYPES, GraphTensors, NAMES, NODE_FEATURES};
+
+/// The encoder's shape.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EncoderConfig {
+    /// Hidden size (paper: 128).
+    pub hidden: usize,
+    /// Layers (paper: 3).
+    pub layers: usize,
+    /// Size of the learned name embedding.
+    pub name_dim: usize,
+    /// An MLP instead of the Gated-GCN (ablation).
+    pub mlp: bool,
+}
+
+impl Default for EncoderConfig {
+    fn default() -> Self {
+        EncoderConfig { hidden: 128, layers: 3, name_dim: 32, mlp: false }
+    }
+}
+
+/// One residual Gated-GCN layer.
+#[derive(Module, Debug)]
+pub struct GatedGcnLayer {
+    a: Linear,
+    b: Linear,
+    c: Linear,
+    d: Linear,
+    e: Linear,
+    bn_h: BatchNorm,
+    bn_e: BatchNorm,
+}
+
+impl GatedGcnLayer {
+    /// A layer of width `dim`.
+    pub fn new(dim: usize, device: &Device) -> GatedGcnLayer {
+        let linear = || LinearConfig::new(dim, dim).init(device);
+        GatedGcnLayer {
+            a: linear(),
+            b: linear(),
+            c: linear(),
+            d: linear(),
+            e: linear(),
+            bn_h: BatchNormConfig::new(dim).init(device),
+            bn_e: BatchNormConfig::new(dim).init(device),
+        }
+    }
+
+    /// New node and edge features from `h` [nodes, dim] and `e` [edges, dim].
+    pub fn forward(&self, h: Tensor<2>, e: Tensor<2>, src: Tensor<1, Int>, dst: Tensor<1, Int>) -> (Tensor<2>, Tensor<2>) {
+        let [nodes, dim] = h.dims();
+        let device = h.device();
+        let e_hat =
+            self.d.forward(h.clone()).select(0, dst.clone()) + self.e.forward(h.clone()).select(0, src.clone()) + self.c.forward(e.clone());
+        let gate = sigmoid(e_hat.clone());
+        let messages = gate.clone() * self.b.forward(h.clone()).select(0, src);
+        let numerator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(0, dst.clone(), messages, IndexingUpdateOp::Add);
+        let denominator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(0, dst, gate, IndexingUpdateOp::Add);
+        let h_hat = self.a.forward(h.clone()) + numerator / (denominator + 1e-6);
+        (h + relu(self.bn_h.forward(h_hat)), e + relu(self.bn_e.forward(e_hat)))
+    }
+}
+
+/// Scene graphs to state vectors.
+#[derive(Module, Debug)]
+pub struct GraphEncoder {
+    names: Embedding,
+    input: Linear,
+    edge_types: Embedding,
+    layers: Vec<GatedGcnLayer>,
+    mlp: Vec<Linear>,
+}
+
+impl GraphEncoder {
+    /// An encoder of this shape.
+    pub fn new(config: &EncoderConfig, device: &Device) -> GraphEncoder {
+        let h = config.hidden;
+        let (layers, mlp) = if config.mlp {
+            (Vec::new(), (0..config.layers).map(|_| LinearConfig::new(h, h).init(device)).collect())
+        } else {
+            ((0..config.layers).map(|_| GatedGcnLayer::new(h, device)).collect(), Vec::new())
+        };
+        GraphEncoder {
+            names: EmbeddingConfig::new(NAMES, config.name_dim).init(device),
+            input: LinearConfig::new(config.name_dim + NODE_FEATURES, h).init(device),
+            edge_types: EmbeddingConfig::new(EDGE_TYPES, h).init(device),
+            layers,
+            mlp,
+        }
+    }
+
+    /// Per-node hidden features [nodes, hidden].
+    pub fn nodes(&self, g: &GraphTensors) -> Tensor<2> {
+        let n = g.names.dims()[0];
+        let names: Tensor<2> = self.names.forward(g.names.clone().reshape([1, n])).reshape([n as i32, -1]);
+        let mut h = tanh(self.input.forward(Tensor::cat(vec![names, g.features.clone()], 1)));
+        if self.layers.is_empty() {
+            for layer in &self.mlp {
+                h = tanh(layer.forward(h));
+            }
+            return h;
+        }
+        let m = g.edge_type.dims()[0];
+        let mut e: Tensor<2> = self.edge_types.forward(g.edge_type.clone().reshape([1, m])).reshape([m as i32, -1]);
+        for layer in &self.layers {
+            let (h_next, e_next) = layer.forward(h, e, g.src.clone(), g.dst.clone());
+            h = tanh(h_next);
+            e = e_next;
+        }
+        h
+    }
+
+    /// One state vector per graph [graphs, hidden]: the mean of its nodes' features.
+    pub fn forward(&self, g: &GraphTensors) -> Tensor<2> {
+        let h = self.nodes(g);
+        let dim = h.dims()[1];
+        let sums = Tensor::<2>::zeros([g.graphs, dim], &h.device()).select_assign(0, g.graph_id.clone(), h, IndexingUpdateOp::Add);
+        sums / g.nodes_per_graph.clone()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::featurize::GraphBatch;
+    use tal_proto::v1 as pb;
+
+    /// A small random graph of `nodes` nodes (node i's name is i).
+    fn graph(nodes: usize, seed: u64) -> pb::SceneGraph {
+        let mut rng = tal_server::scene::rng::SceneRng::new(seed);
+        let edges = 3 * nodes;
+        pb::SceneGraph {
+            state_bits: (0..nodes).map(|_| rng.next_u64() as u32 & 0x0FFF_FFFF).collect(),
+            sizes: (0..3 * nodes).map(|_| rng.uniform()).collect(),
+            positions: (0..3 * nodes).map(|_| rng.uniform() * 4.0 - 2.0).collect(),
+            orientations: (0..4 * nodes).map(|_| rng.uniform()).collect(),
+            edge_from: (0..edges).map(|_| rng.below(nodes) as u32).collect(),
+            edge_to: (0..edges).map(|_| rng.below(nodes) as u32).collect(),
+            edge_relation: (0..edges).map(|_| 1 + rng.below(4) as i32).collect(),
+        }
+    }
+
+    /// The same graph with its nodes listed in another order (names, edges and features follow).
+    fn permuted(g: &pb::SceneGraph, order: &[usize]) -> (pb::SceneGraph, Vec<i64>) {
+        let n = order.len();
+        let mut position_of = vec![0; n];
+        for (new, &old) in order.iter().enumerate() {
+            position_of[old] = new;
+        }
+        let pick = |v: &Vec<f32>, k: usize| order.iter().flat_map(|&o| v[k * o..k * o + k].to_vec()).collect::<Vec<f32>>();
+        let p = pb::SceneGraph {
+            state_bits: order.iter().map(|&o| g.state_bits[o]).collect(),
+            sizes: pick(&g.sizes, 3),
+            positions: pick(&g.positions, 3),
+            orientations: pick(&g.orientations, 4),
+            edge_from: g.edge_from.iter().map(|&f| position_of[f as usize] as u32).collect(),
+            edge_to: g.edge_to.iter().map(|&t| position_of[t as usize] as u32).collect(),
+            edge_relation: g.edge_relation.clone(),
+        };
+        (p, order.iter().map(|&o| o as i64).collect())
+    }
+
+    fn close(a: &Tensor<2>, b: &Tensor<2>) -> f32 {
+        (a.clone() - b.clone()).abs().max().into_scalar::<f32>()
+    }
+
+    #[test]
+    fn shapes_for_a_batch_of_graphs() {
+        let device = Device::flex();
+        device.seed(1);
+        let graphs = [graph(6, 1), graph(4, 2), graph(9, 3)];
+        let t = GraphBatch::new(graphs.iter()).to_tensors(&device);
+        for mlp in [false, true] {
+            let encoder = GraphEncoder::new(&EncoderConfig { mlp, ..EncoderConfig::default() }, &device);
+            assert_eq!(encoder.nodes(&t).dims(), [19, 128]);
+            assert_eq!(encoder.forward(&t).dims(), [3, 128]);
+        }
+    }
+
+    #[test]
+    fn the_readout_does_not_depend_on_node_order() {
+        let device = Device::flex();
+        device.seed(2);
+        let encoder = GraphEncoder::new(&EncoderConfig::default(), &device);
+        let g = graph(7, 5);
+        let (p, names) = permuted(&g, &[3, 0, 6, 1, 5, 2, 4]);
+        let original = encoder.forward(&GraphBatch::new([&g]).to_tensors(&device));
+        let mut batch = GraphBatch::new([&p]);
+        batch.names = names; // each node keeps its own name
+        let reordered = encoder.forward(&batch.to_tensors(&device));
+        assert!(close(&original, &reordered) < 1e-5, "difference {}", close(&original, &reordered));
+        // A real change to the graph does change the vector.
+        let mut moved = g.clone();
+        moved.positions[0] += 1.0;
+        let other = encoder.forward(&GraphBatch::new([&moved]).to_tensors(&device));
+        assert!(close(&original, &other) > 1e-4);
+    }
+
+    #[test]
+    fn gradients_reach_every_parameter() {
+        let device = Device::flex().autodiff();
+        device.seed(3);
+        let encoder = GraphEncoder::new(&EncoderConfig::default(), &device);
+        let graphs = [graph(6, 7), graph(5, 8)];
+        let out = encoder.forward(&GraphBatch::new(graphs.iter()).to_tensors(&device));
+        let grads = out.powi_scalar(2).sum().backward();
+        let mut missing = Vec::new();
+        let mut check = |name: &str, grad: Option<Tensor<2>>| {
+            let g = grad.map(|g| g.abs().sum().into_scalar::<f32>()).unwrap_or(0.0);
+            if g <= 0.0 {
+                missing.push(name.to_string());
+            }
+        };
+        check("names", encoder.names.weight.val().grad(&grads));
+        check("input", encoder.input.weight.val().grad(&grads));
+        check("edge_types", encoder.edge_types.weight.val().grad(&grads));
+        for (i, l) in encoder.layers.iter().enumerate() {
+            for (n, linear) in [("a", &l.a), ("b", &l.b), ("c", &l.c), ("d", &l.d), ("e", &l.e)] {
+                check(&format!("layer {i} {n}"), linear.weight.val().grad(&grads));
+            }
+        }
+        assert!(missing.is_empty(), "no gradient for {missing:?}");
+    }
+}

@@ -1,0 +1,16 @@
+//! TAL's learning (paper §III-B, §III-D), with burn on its pure-Rust CPU backend (flex).
+//!
+//! - `featurize.rs`: scene graphs to node features, edge lists and edge types, many graphs
+//!   batched into one disjoint graph.
+//! - `gnn.rs`: the residual Gated-GCN layer and the graph encoder (3 layers, tanh, hidden 128,
+//!   a mean readout per graph), or an MLP in its place for the ablation.
+//!
+//! - `parts.rs`: actions as four one-hot parts (name, object 1, object 2, state).
+//! - `loss.rs`: BCE, the cosine feature loss and the additivity loss, each tested on its formula.
+//!
+//! Still to come (issue 6): the AFE and its classifier, the APN, and training.
+
+pub mod featurize;
+pub mod gnn;
+pub mod loss;
+pub mod parts;
