@@ -117,7 +117,7 @@ mod tests {
             state_bits: vec![bits; nodes],
             sizes: (0..3 * nodes).map(|i| i as f32).collect(),
             positions: vec![1.0; 3 * nodes],
-            orientations: vec![0.0, 0.0, 0.0, 1.0].repeat(nodes),
+            orientations: [0.0, 0.0, 0.0, 1.0].repeat(nodes),
             edge_from: edges.iter().map(|e| e.0).collect(),
             edge_to: edges.iter().map(|e| e.1).collect(),
             edge_relation: edges.iter().map(|e| e.2).collect(),

@@ -15,6 +15,15 @@ pub fn bce_with_logits(logits: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
     (positive + negative).neg().mean()
 }
 
+/// Mean over all elements of -(t log p + (1 - t) log(1 - p)), for probabilities `p` (the APN's
+/// softmax blocks), clamped away from 0 and 1.
+pub fn bce_on_probabilities(p: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
+    let p = p.clamp(1e-7, 1.0 - 1e-7);
+    let positive = targets.clone() * p.clone().log();
+    let negative = (targets.neg() + 1.0) * (p.neg() + 1.0).log();
+    (positive + negative).neg().mean()
+}
+
 /// L_f over all pairs (i ≠ j) of the rows of `features` [n, d], whose actions are `labels`:
 /// 1 - cos(F_i, F_j) when the actions are equal, max(0, cos(F_i, F_j) - margin) otherwise.
 pub fn feature_cosine(features: Tensor<2>, labels: &[u32], margin: f32) -> Tensor<1> {
@@ -66,6 +75,13 @@ mod tests {
         let sigma = |v: f32| 1.0 / (1.0 + (-v).exp());
         let expected = -((sigma(0.5)).ln() + (1.0 - sigma(-2.0)).ln() + (1.0 - sigma(3.0)).ln() + sigma(0.0).ln()) / 4.0;
         assert!((value(bce_with_logits(x, y)) - expected).abs() < 1e-5);
+    }
+
+    #[test]
+    fn binary_cross_entropy_on_probabilities_matches_its_formula() {
+        let (p, y) = (t(&[&[0.9, 0.2]]), t(&[&[1.0, 0.0]]));
+        let expected = -(0.9f32.ln() + 0.8f32.ln()) / 2.0;
+        assert!((value(bce_on_probabilities(p, y)) - expected).abs() < 1e-5);
     }
 
     #[test]

@@ -8,9 +8,12 @@
 //! - `parts.rs`: actions as four one-hot parts (name, object 1, object 2, state).
 //! - `loss.rs`: BCE, the cosine feature loss and the additivity loss, each tested on its formula.
 //!
-//! Still to come (issue 6): the AFE and its classifier, the APN, and training.
+//! - `models.rs`: the AFE, its classifier, and the APN.
+//!
+//! Still to come (issue 6): training (`tal-agent train`), checkpoints, and the evaluation figures.
 
 pub mod featurize;
 pub mod gnn;
 pub mod loss;
+pub mod models;
 pub mod parts;

@@ -1,25 +1,27 @@
 //! Actions as the models see them: four parts (action name, object 1, object 2, state), each a
-//! one-hot block of the classifier's and the APN's outputs. A part the action does not have
-//! (the second object of `pick`, the state of `pushTo`) is an all-zero block.
+//! one-hot block of the classifier's and the APN's outputs. The object-2 and state blocks have
+//! a last "none" class for actions without that part (`pick` has no second object, `pushTo`
+//! no state), so every action is exactly four ones and every block is a distribution.
 
 use tal_server::scene::catalog::OBJECTS;
 use tal_server::scene::{ActionKind, ActionSpace, Param, TargetState};
 
-/// Sizes of the four blocks: 11 names, 35 objects, 35 objects, 4 states.
-pub const PART_SIZES: [usize; 4] = [ActionKind::ALL.len(), OBJECTS.len(), OBJECTS.len(), TargetState::ALL.len()];
+/// Sizes of the four blocks: 11 names, 35 objects, 35 objects + none, 4 states + none.
+pub const PART_SIZES: [usize; 4] = [ActionKind::ALL.len(), OBJECTS.len(), OBJECTS.len() + 1, TargetState::ALL.len() + 1];
 /// All four blocks together.
 pub const PARTS_LEN: usize = PART_SIZES[0] + PART_SIZES[1] + PART_SIZES[2] + PART_SIZES[3];
 
-/// An action's index within each block (`None` where it has no such part).
-pub fn parts(space: &ActionSpace, action_id: u32) -> [Option<usize>; 4] {
+/// An action's class within each block (the last class of a block is "none").
+pub fn parts(space: &ActionSpace, action_id: u32) -> [usize; 4] {
     let a = space.get(action_id).expect("an id of the action space");
     let kind = ActionKind::ALL.iter().position(|&k| k == a.kind).expect("every kind is listed");
+    let (no_object, no_state) = (PART_SIZES[2] - 1, PART_SIZES[3] - 1);
     let (second, state) = match a.second {
-        Param::None => (None, None),
-        Param::Object(t) => (Some(t.index()), None),
-        Param::State(s) => (None, Some(s as usize)),
+        Param::None => (no_object, no_state),
+        Param::Object(t) => (t.index(), no_state),
+        Param::State(s) => (no_object, s as usize),
     };
-    [Some(kind), Some(a.object.index()), second, state]
+    [kind, a.object.index(), second, state]
 }
 
 /// The concatenated one-hots of an action, [`PARTS_LEN`] numbers.
@@ -27,9 +29,7 @@ pub fn one_hot(space: &ActionSpace, action_id: u32) -> Vec<f32> {
     let mut v = vec![0.0; PARTS_LEN];
     let mut offset = 0;
     for (size, part) in PART_SIZES.iter().zip(parts(space, action_id)) {
-        if let Some(i) = part {
-            v[offset + i] = 1.0;
-        }
+        v[offset + part] = 1.0;
         offset += size;
     }
     v
@@ -41,16 +41,17 @@ mod tests {
     use tal_server::scene::Action;
 
     #[test]
-    fn every_action_has_a_name_and_an_object_and_at_most_one_second_part() {
+    fn every_action_is_four_ones_with_none_for_a_missing_part() {
         let space = ActionSpace::new();
         let place = space.id_of(&Action::parse("pickNplaceAonB(book, table2)").unwrap());
-        assert_eq!(parts(&space, place), [Some(1), Some(8), Some(6), None]);
+        assert_eq!(parts(&space, place), [1, 8, 6, 4]);
         let open = space.id_of(&Action::parse("changeState(fridge, open)").unwrap());
-        assert_eq!(parts(&space, open), [Some(8), Some(3), None, Some(0)]);
+        assert_eq!(parts(&space, open), [8, 3, 35, 0]);
+        let pick = space.id_of(&Action::parse("pick(milk)").unwrap());
+        assert_eq!(parts(&space, pick), [4, 26, 35, 4]);
+        assert_eq!(PARTS_LEN, 11 + 35 + 36 + 5);
         for &id in space.executable() {
-            let v = one_hot(&space, id);
-            let ones = v.iter().filter(|&&x| x == 1.0).count();
-            assert!(ones == 2 || ones == 3, "{id}");
+            assert_eq!(one_hot(&space, id).iter().sum::<f32>(), 4.0, "{id}");
         }
     }
 }
