@@ -13,6 +13,7 @@ pub mod export;
 pub mod files;
 pub mod kg;
 pub mod learn;
+pub mod plot;
 pub mod replay;
 pub mod samples;
 pub mod stats;

@@ -12,7 +12,11 @@ use tal_agent::explore::{ExploreConfig, explore, open_kg};
 use tal_agent::export::{Format, export};
 use tal_agent::files::write_atomic;
 use tal_agent::kg::KnowledgeGraph;
+use tal_agent::learn::gnn::EncoderConfig;
+use tal_agent::learn::models::ModelConfig;
+use tal_agent::learn::train::{Graphs, TrainConfig, Which, train};
 use tal_agent::replay::replay;
+use tal_agent::samples;
 use tal_agent::stats::ExploreStats;
 
 /// mimalloc rather than glibc's allocator, as in tal-server (see the workspace Cargo.toml).
@@ -51,6 +55,9 @@ enum Command {
         #[arg(long)]
         server: Option<String>,
     },
+    /// Trains the AFE (with its classifier) and/or the APN on a dataset's training split,
+    /// measuring the validation split after every epoch, into RUN_DIR/models/DATASET.
+    Train(TrainArgs),
     /// Works with an existing knowledge graph.
     Kg {
         #[command(subcommand)]
@@ -141,6 +148,98 @@ struct DatasetArgs {
     /// Print the counts as one JSON object on stdout.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// The run folder (holding kg.sqlite and datasets/).
+    #[arg(long)]
+    run: PathBuf,
+    /// The dataset to train on (`I`, `II`, or a --name given to `dataset`).
+    #[arg(long)]
+    dataset: String,
+    /// Which networks to train.
+    #[arg(long, value_enum, default_value = "all")]
+    model: Which,
+    /// Passes over the training split.
+    #[arg(long, default_value_t = 5)]
+    epochs: usize,
+    /// Samples per step (the graphs of a step are batched into one disjoint graph).
+    #[arg(long, default_value_t = 16)]
+    batch: usize,
+    /// Adam's learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    /// Seeds initialisation and shuffling.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Hidden size of the graph encoders (paper: 128).
+    #[arg(long, default_value_t = 128)]
+    hidden: usize,
+    /// Size of the action feature (paper: 4096).
+    #[arg(long, default_value_t = 4096)]
+    feature: usize,
+    /// ε of the cosine loss: different actions are pushed below this cosine.
+    #[arg(long, default_value_t = 0.1)]
+    margin: f32,
+    /// Ablation: train the AFE with the classification loss only.
+    #[arg(long)]
+    cls_only: bool,
+    /// Ablation: an MLP in place of the graph network.
+    #[arg(long)]
+    mlp: bool,
+}
+
+fn run_train(args: TrainArgs) -> Result<()> {
+    anyhow::ensure!(args.epochs > 0 && args.batch > 1, "--epochs must be at least 1 and --batch at least 2");
+    let kg = KnowledgeGraph::open(&args.run.join("kg.sqlite"))?;
+    let (train_tasks, val_tasks) = (dataset::load(&args.run, &args.dataset, "train")?, dataset::load(&args.run, &args.dataset, "val")?);
+    let triplets = (samples::all_triplets(&train_tasks), samples::all_triplets(&val_tasks));
+    let proposals = (samples::all_proposals(&train_tasks), samples::all_proposals(&val_tasks));
+    let graphs = Graphs::load(&kg, train_tasks.iter().chain(&val_tasks).flat_map(|t| t.nodes.iter().copied()))?;
+    let model = ModelConfig {
+        encoder: EncoderConfig { hidden: args.hidden, mlp: args.mlp, ..EncoderConfig::default() },
+        feature: args.feature,
+        ..ModelConfig::default()
+    };
+    let config = TrainConfig {
+        model,
+        epochs: args.epochs,
+        batch: args.batch,
+        lr: args.lr,
+        seed: args.seed,
+        margin: args.margin,
+        cls_only: args.cls_only,
+    };
+    let dir = args.run.join("models").join(&args.dataset);
+    let sizes = |name: &str| match name {
+        "afe" => triplets.0.len(),
+        _ => proposals.0.len(),
+    };
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} samples").expect("template").progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let results =
+        train(args.model, &graphs, (&triplets.0, &triplets.1), (&proposals.0, &proposals.1), &config, &dir, |name, epoch, done| {
+            bar.set_length(sizes(name) as u64);
+            bar.set_message(format!("{name} epoch {epoch}/{}", config.epochs));
+            bar.set_position(done.min(sizes(name)) as u64);
+        })?;
+    bar.finish_and_clear();
+    for (name, history) in &results {
+        println!("{name}: epoch  train loss  val loss  val accuracy  secs");
+        for e in history {
+            println!("{name}: {:5}  {:10.4}  {:8.4}  {:11.1}%  {:4.0}", e.epoch, e.train_loss, e.val_loss, 100.0 * e.val_accuracy, e.secs);
+        }
+    }
+    println!(
+        "trained in {:.0} s; wrote {}/{{afe,apn}}.{{bpk,json}}, *_history.csv, *_history.svg",
+        started.elapsed().as_secs_f64(),
+        dir.display()
+    );
+    Ok(())
 }
 
 fn run_dataset(args: DatasetArgs) -> Result<()> {
@@ -263,6 +362,7 @@ fn main() -> ExitCode {
         Command::Explore(args) => run_explore(args),
         Command::Dataset(args) => run_dataset(args),
         Command::CheckDataset { run, dataset, split, server } => run_check(run, dataset, split, server),
+        Command::Train(args) => run_train(args),
         Command::Kg { command } => run_kg(command),
     };
     match result {

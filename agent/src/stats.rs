@@ -4,12 +4,12 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
-use plotters::prelude::*;
+use anyhow::Result;
 use serde::Serialize;
 
-use crate::files::{write_atomic, write_atomic_with};
+use crate::files::write_atomic;
 use crate::kg::KnowledgeGraph;
+use crate::plot::bar_chart;
 
 /// The statistics of a knowledge graph.
 #[derive(Clone, Debug, Serialize)]
@@ -93,50 +93,6 @@ impl ExploreStats {
             top(&self.failures_by_reason, 6)
         )
     }
-}
-
-/// A horizontal bar chart of counts, largest first, as SVG.
-fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Result<()> {
-    let mut bars: Vec<(&String, u64)> = counts.iter().map(|(k, &v)| (k, v)).collect();
-    bars.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(b.0)));
-    let max = bars.first().map_or(1, |b| b.1).max(1);
-    let height = 80 + 22 * bars.len().max(1) as u32;
-    write_atomic_with(path, |tmp| {
-        let root = SVGBackend::new(tmp, (760, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 20))
-            .margin(12)
-            .x_label_area_size(30)
-            .y_label_area_size(140)
-            .build_cartesian_2d(0u64..max + max / 10 + 1, (0..bars.len().max(1) - 1).into_segmented())
-            .map_err(|e| anyhow!("{e}"))?;
-        // The largest bar at the top: row 0 is drawn at the bottom.
-        let names: Vec<String> = bars.iter().rev().map(|b| b.0.clone()).collect();
-        chart
-            .configure_mesh()
-            .disable_y_mesh()
-            .light_line_style(WHITE)
-            .y_labels(bars.len().max(1))
-            .y_label_formatter(&|v| match v {
-                SegmentValue::CenterOf(i) => names.get(*i).cloned().unwrap_or_default(),
-                _ => String::new(),
-            })
-            .x_desc("count")
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
-        let rows = bars.len();
-        chart
-            .draw_series(
-                Histogram::horizontal(&chart)
-                    .style(RGBColor(70, 110, 180).filled())
-                    .margin(3)
-                    .data(bars.iter().enumerate().map(|(rank, (_, v))| (rows - 1 - rank, *v))),
-            )
-            .map_err(|e| anyhow!("{e}"))?;
-        root.present().map_err(|e| anyhow!("{e}"))?;
-        Ok(())
-    })
 }
 
 #[cfg(test)]

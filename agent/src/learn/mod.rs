@@ -10,10 +10,14 @@
 //!
 //! - `models.rs`: the AFE, its classifier, and the APN.
 //!
-//! Still to come (issue 6): training (`tal-agent train`), checkpoints, and the evaluation figures.
+//! - `train.rs`: the epoch loop for both, CSV and SVG history, best checkpoints.
+//!
+//! Still to come (issue 6): refusing checkpoints that do not match the code, and the figures of
+//! a Dataset-I training run.
 
 pub mod featurize;
 pub mod gnn;
 pub mod loss;
 pub mod models;
 pub mod parts;
+pub mod train;
