@@ -73,7 +73,23 @@ impl Afe {
 
     /// The action features [batch, feature] of going from each graph of `from` to the same graph of `to`.
     pub fn forward(&self, from: &GraphTensors, to: &GraphTensors) -> Tensor<2> {
-        run(&self.up, (self.before.forward(from) - self.after.forward(to)).abs())
+        self.features(self.encode_from(from), self.encode_to(to))
+    }
+
+    /// The first encoder's state vectors (for the state an action starts from).
+    pub fn encode_from(&self, g: &GraphTensors) -> Tensor<2> {
+        self.before.forward(g)
+    }
+
+    /// The second encoder's state vectors (for the state an action ends in).
+    pub fn encode_to(&self, g: &GraphTensors) -> Tensor<2> {
+        self.after.forward(g)
+    }
+
+    /// Action features from already encoded states, so that a triplet's three features need
+    /// four encoder passes rather than six.
+    pub fn features(&self, from: Tensor<2>, to: Tensor<2>) -> Tensor<2> {
+        run(&self.up, (from - to).abs())
     }
 }
 
