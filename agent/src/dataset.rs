@@ -124,11 +124,16 @@ impl Tree {
         self.depth.iter().copied().max().unwrap_or(0)
     }
 
+    /// Whether a path of `length` edges ends at `goal` (with `from_root`, one from node 0).
+    pub fn ends_path(&self, goal: i64, length: usize, from_root: bool) -> bool {
+        let depth = self.depth[goal as usize];
+        if from_root { depth == length } else { depth >= length }
+    }
+
     /// The path of `length` edges that ends at `goal`, if it is deep enough (and, with
     /// `from_root`, starts at node 0).
     pub fn path(&self, goal: i64, length: usize, from_root: bool) -> Option<(Vec<i64>, Vec<&Edge>)> {
-        let depth = self.depth[goal as usize];
-        if depth < length || (from_root && depth != length) {
+        if !self.ends_path(goal, length, from_root) {
             return None;
         }
         let mut nodes = vec![goal];
@@ -160,7 +165,7 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
     // Longest first: long paths are the scarce ones, and the ones that contain others.
     for &length in lengths.iter().rev() {
         let asked: usize = spec.wanted.values().filter_map(|m| m.get(&length)).sum();
-        let mut candidates: Vec<i64> = (0..nodes).filter(|&n| tree.path(n, length, spec.from_root).is_some()).collect();
+        let mut candidates: Vec<i64> = (0..nodes).filter(|&n| tree.ends_path(n, length, spec.from_root)).collect();
         if candidates.is_empty() {
             bail!(
                 "the knowledge graph has no path of length {length} (its deepest node is {} actions from the initial one{}); ask for shorter lengths or explore more",

@@ -8,21 +8,14 @@
 use anyhow::{Context, Result, anyhow};
 use tal_proto::client::{self, Client};
 use tal_proto::v1 as pb;
-use tal_server::scene::SceneGraph;
-use tal_server::service::convert::graph_from_proto;
 use tal_server::service::{RunningServer, ServerConfig};
 
-/// One executable action of the environment's action space.
+/// One executable action of the environment's action space (its parts come from
+/// `tal_server::scene::ActionSpace::get(id)`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActionEntry {
     /// Stable id.
     pub id: u32,
-    /// Action name (`pushTo`, ...).
-    pub name: String,
-    /// First parameter.
-    pub object: String,
-    /// Second parameter: an object or a state, empty when there is none.
-    pub second: String,
     /// Canonical text.
     pub text: String,
 }
@@ -34,10 +27,9 @@ pub struct StepResult {
     pub ok: bool,
     /// The failure's reason code, empty when ok.
     pub failure: String,
-    /// The observation after the step (unchanged world when it failed).
-    pub observation: SceneGraph,
-    /// The observation as the wire message (what the knowledge graph stores).
-    pub message: pb::SceneGraph,
+    /// The observation after the step (unchanged world when it failed), as the wire message
+    /// the knowledge graph stores; `graph_from_proto` gives the scene library's graph.
+    pub observation: pb::SceneGraph,
     /// Whether the goal is reached, when the instance has one.
     pub goal_reached: Option<bool>,
 }
@@ -79,21 +71,7 @@ impl RemoteEnv {
             .block_on(client.get_action_space(pb::GetActionSpaceRequest { include_all: false }))
             .map_err(|s| anyhow!("{url}: GetActionSpace: {}", s.message()))?
             .into_inner();
-        let actions = space
-            .actions
-            .into_iter()
-            .map(|a| {
-                let second = if !a.target.is_empty() {
-                    a.target
-                } else {
-                    pb::TargetState::try_from(a.state).map_or(String::new(), |s| match s {
-                        pb::TargetState::Unspecified => String::new(),
-                        s => s.as_str_name().trim_start_matches("TARGET_STATE_").to_ascii_lowercase(),
-                    })
-                };
-                ActionEntry { id: a.id, name: a.name, object: a.object, second, text: a.text }
-            })
-            .collect();
+        let actions = space.actions.into_iter().map(|a| ActionEntry { id: a.id, text: a.text }).collect();
         Ok(RemoteEnv { runtime, client, actions, url: url.to_string() })
     }
 
@@ -122,9 +100,8 @@ impl Environment for RemoteEnv {
         };
         let r = self.call("Step", async |c| c.step(request).await)?;
         let outcome = r.outcome.context("Step returned no outcome")?;
-        let message = r.observation.context("Step returned no observation")?;
-        let observation = graph_from_proto("observation", &message)?;
-        Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, message, goal_reached: r.goal.map(|g| g.reached) })
+        let observation = r.observation.context("Step returned no observation")?;
+        Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, goal_reached: r.goal.map(|g| g.reached) })
     }
 
     fn snapshot(&mut self, instance_id: u64) -> Result<Vec<u8>> {

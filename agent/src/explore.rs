@@ -104,7 +104,8 @@ pub fn explore(
                 }
             };
             let id = nodes + round.nodes.len() as i64;
-            round.nodes.push(NewNode { id, facts: facts_of(&step.observation), graph: step.message, snapshot: env.snapshot(instance)? });
+            let facts = facts_of(&graph_from_proto("observation", &step.observation)?);
+            round.nodes.push(NewNode { id, facts, graph: step.observation, snapshot: env.snapshot(instance)? });
             round.edges.push(Edge { from: at, to: id, action_id, action: text });
             at = id;
         }

@@ -7,6 +7,8 @@ use std::path::Path;
 use anyhow::Result;
 use serde::Serialize;
 
+use tal_server::scene::{ActionSpace, Param};
+
 use crate::files::write_atomic;
 use crate::kg::KnowledgeGraph;
 use crate::plot::bar_chart;
@@ -32,23 +34,26 @@ pub struct ExploreStats {
     pub failures_by_reason: BTreeMap<String, u64>,
 }
 
-/// An action text's name and object parameters: `pushTo(box, stick)` → (`pushTo`, [box, stick]);
-/// the state of `changeState(fridge, open)` is not an object.
-pub fn parse_text(text: &str) -> (&str, Vec<&str>) {
-    let (name, rest) = text.split_once('(').unwrap_or((text, ""));
-    let params: Vec<&str> = rest.trim_end_matches(')').split(',').map(str::trim).filter(|p| !p.is_empty()).collect();
-    let objects = if name == "changeState" { params.into_iter().take(1).collect() } else { params };
-    (name, objects)
+/// An action's name and object parameters, from the action space: `pushTo(box, stick)` →
+/// (`pushTo`, [box, stick]); the state of `changeState(fridge, open)` is not an object.
+pub fn name_and_objects(space: &ActionSpace, action_id: u32) -> (&'static str, Vec<&'static str>) {
+    let a = space.get(action_id).expect("knowledge-graph edges hold ids of the action space");
+    let mut objects = vec![a.object.name()];
+    if let Param::Object(t) = a.second {
+        objects.push(t.name());
+    }
+    (a.kind.name(), objects)
 }
 
 impl ExploreStats {
     /// Computes them from the knowledge graph.
     pub fn of(kg: &KnowledgeGraph) -> Result<ExploreStats> {
         let edges = kg.edges()?;
+        let space = ActionSpace::new();
         let mut by_action = BTreeMap::new();
         let mut by_object = BTreeMap::new();
         for e in &edges {
-            let (name, objects) = parse_text(&e.action);
+            let (name, objects) = name_and_objects(&space, e.action_id);
             *by_action.entry(name.to_string()).or_insert(0) += 1;
             for o in objects {
                 *by_object.entry(o.to_string()).or_insert(0) += 1;
@@ -97,12 +102,15 @@ impl ExploreStats {
 
 #[cfg(test)]
 mod tests {
-    use super::parse_text;
+    use super::name_and_objects;
+    use tal_server::scene::{Action, ActionSpace};
 
     #[test]
-    fn action_texts_give_their_name_and_objects() {
-        assert_eq!(parse_text("pushTo(box, stick)"), ("pushTo", vec!["box", "stick"]));
-        assert_eq!(parse_text("changeState(fridge, open)"), ("changeState", vec!["fridge"]));
-        assert_eq!(parse_text("climbUp(stool)"), ("climbUp", vec!["stool"]));
+    fn actions_give_their_name_and_objects() {
+        let space = ActionSpace::new();
+        let parts = |text: &str| name_and_objects(&space, space.id_of(&Action::parse(text).unwrap()));
+        assert_eq!(parts("pushTo(box, stick)"), ("pushTo", vec!["box", "stick"]));
+        assert_eq!(parts("changeState(fridge, open)"), ("changeState", vec!["fridge"]));
+        assert_eq!(parts("climbUp(stool)"), ("climbUp", vec!["stool"]));
     }
 }

@@ -218,13 +218,7 @@ mod tests {
         // Every part of every action is the most probable class of its block.
         for (k, &a) in actions.iter().enumerate() {
             let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            let mut offset = 0;
-            for (size, want) in PART_SIZES.iter().zip(crate::learn::parts::parts(&space, a)) {
-                let block = &row[offset..offset + size];
-                let best = (0..*size).max_by(|&i, &j| block[i].total_cmp(&block[j])).unwrap();
-                assert_eq!(best, want, "sample {k}");
-                offset += size;
-            }
+            assert!(crate::learn::parts::right_in_every_block(row, crate::learn::parts::parts(&space, a)), "sample {k}");
         }
     }
 }

@@ -35,6 +35,31 @@ pub fn one_hot(space: &ActionSpace, action_id: u32) -> Vec<f32> {
     v
 }
 
+/// Whether `row` (one sample's [`PARTS_LEN`] scores) puts its highest score of every block on
+/// the class of `action` (as given by [`parts`]).
+pub fn right_in_every_block(row: &[f32], action: [usize; 4]) -> bool {
+    let mut offset = 0;
+    PART_SIZES.iter().zip(action).all(|(&size, want)| {
+        let block = &row[offset..offset + size];
+        offset += size;
+        (0..size).max_by(|&i, &j| block[i].total_cmp(&block[j])) == Some(want)
+    })
+}
+
+/// The summed score of `action`'s four classes in `row`: an action's APN score.
+pub fn score(row: &[f32], action: [usize; 4]) -> f32 {
+    let mut offset = 0;
+    PART_SIZES
+        .iter()
+        .zip(action)
+        .map(|(&size, class)| {
+            let v = row[offset + class];
+            offset += size;
+            v
+        })
+        .sum()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

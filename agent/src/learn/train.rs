@@ -23,7 +23,7 @@ use tal_server::scene::rng::SceneRng;
 use super::featurize::{GraphBatch, GraphTensors};
 use super::loss::{additivity, bce_on_probabilities, bce_with_logits, feature_cosine};
 use super::models::{Afe, Apn, Classifier, ModelConfig};
-use super::parts::{PART_SIZES, PARTS_LEN, one_hot, parts};
+use super::parts::{PARTS_LEN, one_hot, parts, right_in_every_block, score};
 use crate::files::{write_atomic, write_atomic_with};
 use crate::kg::KnowledgeGraph;
 use crate::samples::{ProposalSample, Triplet};
@@ -100,21 +100,9 @@ fn shuffled(n: usize, rng: &mut SceneRng) -> Vec<usize> {
     order
 }
 
-/// Whether each row's four blocks all pick the right class.
+/// How many rows' four blocks all pick the right class of their action.
 fn all_parts_right(space: &ActionSpace, scores: &[f32], actions: &[u32]) -> usize {
-    actions
-        .iter()
-        .enumerate()
-        .filter(|&(k, &a)| {
-            let row = &scores[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            let mut offset = 0;
-            PART_SIZES.iter().zip(parts(space, a)).all(|(size, want)| {
-                let block = &row[offset..offset + size];
-                offset += size;
-                (0..*size).max_by(|&i, &j| block[i].total_cmp(&block[j])) == Some(want)
-            })
-        })
-        .count()
+    actions.iter().enumerate().filter(|&(k, &a)| right_in_every_block(&scores[k * PARTS_LEN..(k + 1) * PARTS_LEN], parts(space, a))).count()
 }
 
 /// The AFE and its classifier, trained together.
@@ -273,27 +261,16 @@ pub fn train(
         out.push(("afe".to_string(), run.fit("afe", model, triplets, |m, b| run.afe_loss(m, b), correct, &mut progress)?));
     }
     if which != Which::Afe {
-        // The APN's pick is the executable action with the highest summed probability.
-        let executable = run.space.executable().to_vec();
+        // The APN's pick is the executable action with the highest summed probability; the
+        // actions' parts are looked up once, not per sample.
+        let executable: Vec<(u32, [usize; 4])> = run.space.executable().iter().map(|&a| (a, parts(&run.space, a))).collect();
         let correct = |p: &[f32], batch: &[ProposalSample]| {
             batch
                 .iter()
                 .enumerate()
                 .filter(|&(k, s)| {
                     let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-                    let score = |a: u32| {
-                        let mut offset = 0;
-                        PART_SIZES
-                            .iter()
-                            .zip(parts(&run.space, a))
-                            .map(|(size, i)| {
-                                let v = row[offset + i];
-                                offset += size;
-                                v
-                            })
-                            .sum::<f32>()
-                    };
-                    executable.iter().copied().max_by(|&x, &y| score(x).total_cmp(&score(y))) == Some(s.action)
+                    executable.iter().max_by(|x, y| score(row, x.1).total_cmp(&score(row, y.1))).map(|x| x.0) == Some(s.action)
                 })
                 .count()
         };

@@ -235,9 +235,6 @@ impl HouseCore {
     /// CreateSnapshot: an in-memory copy; bytes are made only on export.
     pub async fn create_snapshot(&self, req: pb::CreateSnapshotRequest) -> Result<pb::CreateSnapshotResponse, ServiceError> {
         let instance = self.lock(req.instance_id).await?;
-        if self.snapshots.len() >= self.snapshots.limit() {
-            return Err(ServiceError::TooManySnapshots { max: self.snapshots.limit() });
-        }
         let scene = instance.scene.clone();
         drop(instance);
         Ok(pb::CreateSnapshotResponse { snapshot_id: self.add_snapshot(scene)? })
@@ -252,6 +249,7 @@ impl HouseCore {
 
     /// ImportSnapshot.
     pub async fn import_snapshot(&self, req: pb::ImportSnapshotRequest) -> Result<pb::ImportSnapshotResponse, ServiceError> {
+        // Refuse before decoding: a full server should not spend 100 µs on bytes it cannot keep.
         if self.snapshots.len() >= self.snapshots.limit() {
             return Err(ServiceError::TooManySnapshots { max: self.snapshots.limit() });
         }
