@@ -42,6 +42,10 @@ pub trait Environment {
     fn create(&mut self, seed: u64) -> Result<(u64, pb::SceneGraph)>;
     /// Executes an action.
     fn step(&mut self, instance: u64, action_id: u32) -> Result<StepResult>;
+    /// Executes one action in each of many distinct instances at once (the server runs them in parallel).
+    fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<StepResult>>;
+    /// A new instance with a copy of `instance`'s world and goal.
+    fn clone_instance(&mut self, instance: u64) -> Result<u64>;
     /// The instance's whole state as bytes.
     fn snapshot(&mut self, instance: u64) -> Result<Vec<u8>>;
     /// Replaces the instance's world by snapshot bytes.
@@ -93,15 +97,19 @@ impl Environment for RemoteEnv {
     }
 
     fn step(&mut self, instance_id: u64, action_id: u32) -> Result<StepResult> {
-        let request = pb::StepRequest {
-            instance_id,
-            action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(action_id)) }),
-            omit_observation: false,
-        };
-        let r = self.call("Step", async |c| c.step(request).await)?;
-        let outcome = r.outcome.context("Step returned no outcome")?;
-        let observation = r.observation.context("Step returned no observation")?;
-        Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, goal_reached: r.goal.map(|g| g.reached) })
+        let r = self.call("Step", async |c| c.step(step_request(instance_id, action_id)).await)?;
+        step_result(r)
+    }
+
+    fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<StepResult>> {
+        let request = pb::BatchStepRequest { steps: steps.iter().map(|&(i, a)| step_request(i, a)).collect() };
+        let r = self.call("BatchStep", async |c| c.batch_step(request).await)?;
+        anyhow::ensure!(r.results.len() == steps.len(), "BatchStep returned {} results for {} steps", r.results.len(), steps.len());
+        r.results.into_iter().map(step_result).collect()
+    }
+
+    fn clone_instance(&mut self, instance_id: u64) -> Result<u64> {
+        Ok(self.call("CloneInstance", async |c| c.clone_instance(pb::CloneInstanceRequest { instance_id }).await)?.instance_id)
     }
 
     fn snapshot(&mut self, instance_id: u64) -> Result<Vec<u8>> {
@@ -131,6 +139,16 @@ impl Environment for RemoteEnv {
     fn describe(&self) -> String {
         format!("tal-server at {}", self.url)
     }
+}
+
+fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
+    pb::StepRequest { instance_id, action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(action_id)) }), omit_observation: false }
+}
+
+fn step_result(r: pb::StepResponse) -> Result<StepResult> {
+    let outcome = r.outcome.context("Step returned no outcome")?;
+    let observation = r.observation.context("Step returned no observation")?;
+    Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, goal_reached: r.goal.map(|g| g.reached) })
 }
 
 /// A tal-server started in this process on a free loopback port, driven over gRPC like a
@@ -174,6 +192,12 @@ impl Environment for EmbeddedEnv {
     }
     fn step(&mut self, instance: u64, action_id: u32) -> Result<StepResult> {
         self.remote().step(instance, action_id)
+    }
+    fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<StepResult>> {
+        self.remote().batch_step(steps)
+    }
+    fn clone_instance(&mut self, instance: u64) -> Result<u64> {
+        self.remote().clone_instance(instance)
     }
     fn snapshot(&mut self, instance: u64) -> Result<Vec<u8>> {
         self.remote().snapshot(instance)

@@ -67,10 +67,6 @@ impl GraphBatch {
     /// The batch as tensors on `device`.
     pub fn to_tensors(&self, device: &Device) -> GraphTensors {
         let ints = |v: &Vec<i64>| Tensor::<1, Int>::from_data(TensorData::new(v.clone(), [v.len()]), device);
-        let mut counts = vec![0f32; self.graphs];
-        for &g in &self.graph_id {
-            counts[g as usize] += 1.0;
-        }
         GraphTensors {
             names: ints(&self.names),
             features: Tensor::from_data(TensorData::new(self.features.clone(), [self.nodes(), NODE_FEATURES]), device),
@@ -78,10 +74,6 @@ impl GraphBatch {
             dst: ints(&self.dst),
             edge_type: ints(&self.edge_type),
             graph_id: ints(&self.graph_id),
-            nodes_per_graph: Tensor::from_data(
-                TensorData::new(counts.into_iter().map(|c| c.max(1.0)).collect::<Vec<f32>>(), [self.graphs, 1]),
-                device,
-            ),
             graphs: self.graphs,
         }
     }
@@ -102,8 +94,6 @@ pub struct GraphTensors {
     pub edge_type: Tensor<1, Int>,
     /// [nodes] graph of each node.
     pub graph_id: Tensor<1, Int>,
-    /// [graphs, 1] nodes per graph (at least 1), for the mean readout.
-    pub nodes_per_graph: Tensor<2>,
     /// Graphs in the batch.
     pub graphs: usize,
 }
@@ -141,6 +131,6 @@ mod tests {
         assert_eq!(&first[34..38], &[0.0, 0.0, 0.0, 1.0], "quaternion");
         let t = batch.to_tensors(&Device::flex());
         assert_eq!(t.features.dims(), [5, NODE_FEATURES]);
-        assert_eq!(t.nodes_per_graph.into_data().try_to_vec::<f32>().unwrap(), vec![3.0, 2.0]);
+        assert_eq!(t.graph_id.into_data().convert::<i64>().try_to_vec::<i64>().unwrap(), vec![0, 0, 0, 1, 1]);
     }
 }

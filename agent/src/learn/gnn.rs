@@ -1,15 +1,24 @@
 //! The graph encoder: a learned name embedding and a linear map lift each node to the hidden
 //! size; edge types are embedded as the initial edge features; three residual Gated-GCN layers
 //! (Bresson & Laurent 2017, with edge gates and edge features as in Dwivedi et al. 2020) with
-//! tanh between them; a mean over each graph's nodes gives one state vector per graph.
+//! tanh between them; a sum over each graph's nodes gives one state vector per graph.
+//!
+//! The readout sums rather than averages: an action changes one or two of the 36 nodes, and a
+//! mean divides that change by 36. Measured on Dataset-I after 200 steps, the APN's top-1
+//! validation accuracy was 2.9% with the sum and 0-0.4% with the mean.
 //!
 //! Layer, for an edge j → i with features e_ij:
 //!   ê_ij = C e_ij + D h_i + E h_j,   η_ij = σ(ê_ij) / (Σ_j' σ(ê_ij') + ε)
-//!   h_i' = h_i + ReLU(BN(A h_i + Σ_j η_ij ⊙ B h_j)),   e_ij' = e_ij + ReLU(BN(ê_ij))
+//!   h_i' = h_i + ReLU(LN(A h_i + Σ_j η_ij ⊙ B h_j)),   e_ij' = e_ij + ReLU(LN(ê_ij))
+//!
+//! LayerNorm (LN) stands where the reference layer has BatchNorm: it keeps no running
+//! statistics, so a graph is normalised the same way in training and at inference (where the
+//! planner encodes one state at a time), and the data-parallel shards of a training step
+//! (`train.rs`) share no mutable state, which keeps training deterministic.
 //!
 //! The ablation's MLP encoder replaces the layers by per-node MLP layers and ignores the edges.
 
-use burn::nn::{BatchNorm, BatchNormConfig, Embedding, EmbeddingConfig, Linear, LinearConfig};
+use burn::nn::{Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::IndexingUpdateOp;
 use burn::tensor::activation::{relu, sigmoid, tanh};
@@ -17,7 +26,7 @@ use burn::tensor::activation::{relu, sigmoid, tanh};
 use super::featurize::{EDGE_TYPES, GraphTensors, NAMES, NODE_FEATURES};
 
 /// The encoder's shape.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EncoderConfig {
     /// Hidden size (paper: 128).
     pub hidden: usize,
@@ -43,8 +52,8 @@ pub struct GatedGcnLayer {
     c: Linear,
     d: Linear,
     e: Linear,
-    bn_h: BatchNorm,
-    bn_e: BatchNorm,
+    norm_h: LayerNorm,
+    norm_e: LayerNorm,
 }
 
 impl GatedGcnLayer {
@@ -57,8 +66,8 @@ impl GatedGcnLayer {
             c: linear(),
             d: linear(),
             e: linear(),
-            bn_h: BatchNormConfig::new(dim).init(device),
-            bn_e: BatchNormConfig::new(dim).init(device),
+            norm_h: LayerNormConfig::new(dim).init(device),
+            norm_e: LayerNormConfig::new(dim).init(device),
         }
     }
 
@@ -73,7 +82,7 @@ impl GatedGcnLayer {
         let numerator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(0, dst.clone(), messages, IndexingUpdateOp::Add);
         let denominator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(0, dst, gate, IndexingUpdateOp::Add);
         let h_hat = self.a.forward(h.clone()) + numerator / (denominator + 1e-6);
-        (h + relu(self.bn_h.forward(h_hat)), e + relu(self.bn_e.forward(e_hat)))
+        (h + relu(self.norm_h.forward(h_hat)), e + relu(self.norm_e.forward(e_hat)))
     }
 }
 
@@ -126,12 +135,12 @@ impl GraphEncoder {
         h
     }
 
-    /// One state vector per graph [graphs, hidden]: the mean of its nodes' features.
+    /// One state vector per graph [graphs, hidden]: the sum of its nodes' features.
     pub fn forward(&self, g: &GraphTensors) -> Tensor<2> {
         let h = self.nodes(g);
         let dim = h.dims()[1];
         let sums = Tensor::<2>::zeros([g.graphs, dim], &h.device()).select_assign(0, g.graph_id.clone(), h, IndexingUpdateOp::Add);
-        sums / g.nodes_per_graph.clone()
+        sums
     }
 }
 

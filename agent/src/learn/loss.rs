@@ -3,7 +3,9 @@
 //! - [`bce_with_logits`]: binary cross-entropy on the concatenated one-hots (L_cls and the APN's);
 //! - [`feature_cosine`]: L_f over every pair of action features in a batch: 1 - cos for equal
 //!   actions, max(0, cos - ε) for different ones;
-//! - [`additivity`]: L_add = ||F12 + F23 - F13||², averaged over the batch.
+//! - [`additivity`]: L_add = ||F12 + F23 - F13||², averaged over the batch and divided by the
+//!   feature size, so that its weight beside the other losses does not grow with the 4096
+//!   numbers of a feature (summed, it started at about 26000 against L_cls's 0.4 and drowned it).
 
 use burn::prelude::*;
 use burn::tensor::activation::log_sigmoid;
@@ -51,9 +53,9 @@ pub fn feature_cosine(features: Tensor<2>, labels: &[u32], margin: f32) -> Tenso
     (pull + push).sum() / pairs
 }
 
-/// L_add: the squared distance of F12 + F23 from F13, averaged over the batch.
+/// L_add: the squared distance of F12 + F23 from F13 per feature number, averaged over the batch.
 pub fn additivity(f12: Tensor<2>, f23: Tensor<2>, f13: Tensor<2>) -> Tensor<1> {
-    (f12 + f23 - f13).powi_scalar(2).sum_dim(1).mean()
+    (f12 + f23 - f13).powi_scalar(2).mean()
 }
 
 #[cfg(test)]
@@ -102,7 +104,7 @@ mod tests {
         let f12 = t(&[&[1.0, 2.0], &[0.0, 0.0]]);
         let f23 = t(&[&[3.0, 4.0], &[1.0, 1.0]]);
         let f13 = t(&[&[4.0, 5.0], &[1.0, 3.0]]);
-        // Row 0: (0, 1) → 1; row 1: (0, -2) → 4; mean 2.5.
-        assert!((value(additivity(f12, f23, f13)) - 2.5).abs() < 1e-6);
+        // Row 0: (0, 1) → 1; row 1: (0, -2) → 4; 5 over 2 rows of 2 numbers.
+        assert!((value(additivity(f12, f23, f13)) - 1.25).abs() < 1e-6);
     }
 }

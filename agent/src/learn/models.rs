@@ -17,7 +17,7 @@ use super::gnn::{EncoderConfig, GraphEncoder};
 use super::parts::{PART_SIZES, PARTS_LEN};
 
 /// Shapes of both networks.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ModelConfig {
     /// The graph encoders.
     pub encoder: EncoderConfig,
@@ -112,6 +112,22 @@ impl Classifier {
     }
 }
 
+/// The AFE with the classifier it is trained with (the classifier also reports its accuracy).
+#[derive(Module, Debug)]
+pub struct AfeModel {
+    /// The feature extractor.
+    pub afe: Afe,
+    /// Its training head.
+    pub classifier: Classifier,
+}
+
+impl AfeModel {
+    /// A freshly initialised AFE and classifier.
+    pub fn new(config: &ModelConfig, device: &Device) -> AfeModel {
+        AfeModel { afe: Afe::new(config, device), classifier: Classifier::new(config, device) }
+    }
+}
+
 /// The Action Proposal Network.
 #[derive(Module, Debug)]
 pub struct Apn {
@@ -141,7 +157,17 @@ impl Apn {
     /// The four blocks' probabilities, concatenated [batch, PARTS_LEN], for reaching each
     /// graph of `goal` from the same graph of `current`.
     pub fn forward(&self, current: &GraphTensors, goal: &GraphTensors) -> Tensor<2> {
-        let h1 = relu(self.h1.forward((self.encoder.forward(current) - self.encoder.forward(goal)).abs()));
+        self.heads(self.encode(current), self.encode(goal))
+    }
+
+    /// The shared encoder's state vectors (a planner encodes a task's goal once).
+    pub fn encode(&self, g: &GraphTensors) -> Tensor<2> {
+        self.encoder.forward(g)
+    }
+
+    /// The four blocks' probabilities from encoded current and goal states.
+    pub fn heads(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
+        let h1 = relu(self.h1.forward((current - goal).abs()));
         let p_name = softmax(self.name.forward(h1.clone()), 1);
         let conditioned = Tensor::cat(vec![p_name.clone(), h1], 1);
         let p = |head: &Linear| softmax(head.forward(conditioned.clone()), 1);

@@ -1,0 +1,132 @@
+//! The last stages: evaluating TAL or BC on a dataset split, and the run's report.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use tal_agent::evaluate::{Ablations, EvalConfig, Method, Summary, evaluate, results_dir};
+use tal_agent::plan::planner::PAPER_MCAS;
+
+#[derive(Args)]
+pub struct EvalArgs {
+    /// The run folder (holding kg.sqlite, datasets/ and models/).
+    #[arg(long)]
+    pub run: PathBuf,
+    /// The dataset (`I`, `II`, or a --name given to `dataset`).
+    #[arg(long)]
+    pub dataset: String,
+    /// The split whose tasks are planned.
+    #[arg(long, default_value = "test", value_parser = ["train", "val", "test"])]
+    pub split: String,
+    /// TAL (candidate sets ordered by the APN, plus the all-actions plan) or BC (the APN alone, part by part).
+    #[arg(long, value_enum, default_value = "tal")]
+    pub method: Method,
+    /// The seeds whose models (RUN_DIR/models/DATASET/seed-S) are evaluated, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "0")]
+    pub seeds: Vec<u64>,
+    /// MCAS as SIZE/EARLY_STOP pairs, comma-separated (default: the paper's seven).
+    #[arg(long, value_delimiter = ',', value_parser = parse_set)]
+    pub mcas: Vec<(usize, usize)>,
+    /// Steps before a plan stops as incorrect (paper: 60).
+    #[arg(long, default_value_t = 60)]
+    pub max_steps: usize,
+    /// Tasks planned side by side (their plans share one BatchStep per round).
+    #[arg(long, default_value_t = 8)]
+    pub wave: usize,
+    /// Plan only the split's first N tasks (0: all of them).
+    #[arg(long, default_value_t = 0)]
+    pub limit: usize,
+    /// Ablation: candidates in index order, not by APN score.
+    #[arg(long)]
+    pub no_apn: bool,
+    /// Ablation: each candidate set alone; the best set is reported.
+    #[arg(long)]
+    pub no_mcas: bool,
+    /// Ablation: a set is made again only when all of it was executed.
+    #[arg(long)]
+    pub no_early_stop: bool,
+    /// Ablation: the index without PCA.
+    #[arg(long)]
+    pub no_pca: bool,
+    /// Ablation: no all-actions plan beside the candidate sets.
+    #[arg(long)]
+    pub no_all: bool,
+    /// Use the tal-server at this URL (token from TAL_TOKEN) instead of an embedded one.
+    #[arg(long)]
+    pub server: Option<String>,
+    /// Print the summary as one JSON object on stdout (no progress bar).
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn parse_set(text: &str) -> Result<(usize, usize), String> {
+    let (size, stop) = text.split_once('/').ok_or_else(|| format!("{text:?}: expected SIZE/EARLY_STOP, like 10/5"))?;
+    let number = |s: &str| s.trim().parse::<usize>().ok().filter(|&n| n > 0).ok_or_else(|| format!("{text:?}: {s:?} is not a positive number"));
+    Ok((number(size)?, number(stop)?))
+}
+
+impl EvalArgs {
+    fn config(&self) -> Result<EvalConfig> {
+        let ablations = Ablations { no_apn: self.no_apn, no_mcas: self.no_mcas, no_early_stop: self.no_early_stop, no_pca: self.no_pca, no_all: self.no_all };
+        anyhow::ensure!(self.method == Method::Tal || ablations == Ablations::default(), "the --no-* ablations apply to --method tal only");
+        anyhow::ensure!(self.max_steps > 0, "--max-steps must be at least 1");
+        anyhow::ensure!(self.wave > 0, "--wave must be at least 1");
+        anyhow::ensure!(!self.seeds.is_empty(), "--seeds must name at least one seed");
+        Ok(EvalConfig {
+            dataset: self.dataset.clone(),
+            split: self.split.clone(),
+            method: self.method,
+            seeds: self.seeds.clone(),
+            ablations,
+            mcas: if self.mcas.is_empty() { PAPER_MCAS.to_vec() } else { self.mcas.clone() },
+            max_steps: self.max_steps,
+            wave: self.wave,
+            limit: self.limit,
+        })
+    }
+}
+
+/// Prints a summary as a short table (or JSON).
+pub fn print_summary(s: &Summary, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(s)?);
+        return Ok(());
+    }
+    let best = s.best_set.as_ref().map_or(String::new(), |b| format!(" (best single set: {b})"));
+    println!("{} on {}/{}, seeds {:?}{best}: {} tasks in {:.0} s", s.method, s.dataset, s.split, s.seeds, s.tasks, s.secs);
+    println!("  R_S {:6.2} (± {:.2})   R_I {:6.2}   R_E {:6.2}", s.R_S, s.overall.R_S_std, s.R_I, s.R_E);
+    for (length, o) in &s.by_length {
+        println!("  length {length:2}: R_S {:6.2}   R_I {:6.2}   R_E {:6.2}", o.R_S, o.R_I, o.R_E);
+    }
+    println!("  {:.1} tasks/min, {:.0} simulated actions/s", s.tasks_per_minute, s.simulated_actions_per_second);
+    Ok(())
+}
+
+pub fn run_eval(args: EvalArgs) -> Result<Summary> {
+    let config = args.config()?;
+    let mut env = tal_agent::env::open(args.server.as_deref())?;
+    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(0) };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} tasks ({eta} left)").expect("template").progress_chars("=> "),
+    );
+    bar.set_message(format!("{} on {}/{}", config.variant(), config.dataset, config.split));
+    let summary = evaluate(env.as_mut(), &args.run, &config, |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    print_summary(&summary, args.json)?;
+    if !args.json {
+        let dir = results_dir(&args.run, &config.dataset);
+        println!("wrote {}/{}.jsonl and {}.summary.json", dir.display(), summary.method, summary.method);
+    }
+    Ok(summary)
+}
+
+pub fn run_report(run: PathBuf) -> Result<()> {
+    let md = tal_agent::report::write_report(&run, &["I", "II"])?;
+    println!("{md}");
+    println!("wrote {}/report.md and report_success_by_length.svg", run.display());
+    Ok(())
+}

@@ -1,0 +1,214 @@
+//! The first two stages: exploring into a knowledge graph, sampling datasets from it, replaying
+//! them, and exporting the graph.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use tal_agent::dataset::{self, DatasetSpec};
+use tal_agent::explore::{ExploreConfig, explore, open_kg};
+use tal_agent::export::{Format, export};
+use tal_agent::files::write_atomic;
+use tal_agent::kg::KnowledgeGraph;
+use tal_agent::replay::replay;
+use tal_agent::stats::ExploreStats;
+
+#[derive(Subcommand)]
+pub enum KgCommand {
+    /// Writes the knowledge graph as DOT or GraphML.
+    Export {
+        /// The run folder (holding kg.sqlite).
+        #[arg(long)]
+        run: PathBuf,
+        /// Output format.
+        #[arg(long, value_enum)]
+        format: Format,
+        /// Output file (default: RUN_DIR/kg.dot or RUN_DIR/kg.graphml).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+#[derive(Args)]
+pub struct ExploreArgs {
+    /// The run folder; created if missing.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Rounds of exploration (paper: 600). Resuming with more rounds extends the run.
+    #[arg(long, default_value_t = ExploreConfig::default().rounds)]
+    pub rounds: u32,
+    /// Steps in the first round (paper: 20).
+    #[arg(long, default_value_t = ExploreConfig::default().first_steps)]
+    pub first_steps: u32,
+    /// Steps in every later round (paper: 5).
+    #[arg(long, default_value_t = ExploreConfig::default().steps)]
+    pub steps: u32,
+    /// Failed attempts at one node before a round ends (paper: 30).
+    #[arg(long, default_value_t = ExploreConfig::default().attempts)]
+    pub attempts: u32,
+    /// Seeds the house and every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Use the tal-server at this URL (http://host:port; token from TAL_TOKEN) instead of an embedded one.
+    #[arg(long)]
+    pub server: Option<String>,
+    /// Print the statistics as one JSON object on stdout (no progress bar).
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct DatasetArgs {
+    /// The run folder (holding kg.sqlite).
+    #[arg(long)]
+    pub run: PathBuf,
+    /// 1: Dataset-I (the same count for every length, split 6:2:2); 2: Dataset-II (short
+    /// lengths for training, long ones for validation and test).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=2))]
+    pub kind: u8,
+    /// The dataset's folder name under RUN_DIR/datasets (default: I or II).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Dataset-I: tasks per length, over all splits (paper: 300).
+    #[arg(long, default_value_t = 300)]
+    pub per_length: usize,
+    /// Dataset-II: training tasks per short length (paper: 800).
+    #[arg(long, default_value_t = 800)]
+    pub train_per_length: usize,
+    /// Dataset-II: validation tasks, and as many test tasks, per long length (paper: 500).
+    #[arg(long, default_value_t = 500)]
+    pub eval_per_length: usize,
+    /// Shortest plan length.
+    #[arg(long, default_value_t = 1)]
+    pub min_length: usize,
+    /// Longest plan length (paper: 10).
+    #[arg(long, default_value_t = 10)]
+    pub max_length: usize,
+    /// Dataset-II: the longest length used for training; longer ones are validation and test (paper: 3).
+    #[arg(long, default_value_t = 3)]
+    pub train_max_length: usize,
+    /// Seeds the sampling.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Only paths that start at the initial node (the exploration's tree rarely branches there, so few exist).
+    #[arg(long)]
+    pub from_root: bool,
+    /// Print the counts as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run_explore(args: ExploreArgs) -> Result<()> {
+    let cfg =
+        ExploreConfig { seed: args.seed, rounds: args.rounds, first_steps: args.first_steps, steps: args.steps, attempts: args.attempts };
+    anyhow::ensure!(cfg.attempts > 0, "--attempts must be at least 1");
+    std::fs::create_dir_all(&args.out).with_context(|| format!("--out {}", args.out.display()))?;
+    let mut env = tal_agent::env::open(args.server.as_deref())?;
+    let (mut kg, instance) = open_kg(env.as_mut(), &args.out.join("kg.sqlite"), &cfg)?;
+    let done = kg.finished_rounds()?;
+    if done > 0 {
+        tracing::info!(rounds_done = done, "resuming");
+    }
+    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(cfg.rounds as u64) };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rounds, {msg}").expect("template").progress_chars("=> "),
+    );
+    bar.set_position(done.min(cfg.rounds) as u64);
+    explore(env.as_mut(), &mut kg, instance, &cfg, |round, nodes| {
+        bar.set_position(round as u64);
+        bar.set_message(format!("{nodes} states"));
+    })?;
+    bar.finish_and_clear();
+    env.destroy(instance)?;
+    let stats = ExploreStats::of(&kg)?;
+    stats.save(&args.out)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&stats)?);
+    } else {
+        println!("{}\nwrote {}/{{kg.sqlite, stats.json, actions.svg, objects.svg}}", stats.summary(), args.out.display());
+    }
+    Ok(())
+}
+
+pub fn run_dataset(args: DatasetArgs) -> Result<()> {
+    anyhow::ensure!(args.min_length >= 1 && args.min_length <= args.max_length, "--min-length must be at least 1 and at most --max-length");
+    let kg = KnowledgeGraph::open(&args.run.join("kg.sqlite"))?;
+    let spec = if args.kind == 1 {
+        DatasetSpec::one(args.per_length, args.min_length..=args.max_length, args.seed, args.from_root)
+    } else {
+        anyhow::ensure!(
+            (args.min_length..args.max_length).contains(&args.train_max_length),
+            "--train-max-length must leave lengths for training and for evaluation within --min-length..--max-length"
+        );
+        DatasetSpec::two(
+            args.train_per_length,
+            args.min_length..=args.train_max_length,
+            args.eval_per_length,
+            args.train_max_length + 1..=args.max_length,
+            args.seed,
+            args.from_root,
+        )
+    };
+    let name = args.name.unwrap_or_else(|| spec.name.clone());
+    let data = dataset::sample(&dataset::tree_of(&kg)?, &spec)?;
+    let dir = dataset::save(&args.run, &name, &data)?;
+    let counts = dataset::counts(&data);
+    for (length, asked, found) in &data.short {
+        eprintln!("length {length}: {asked} tasks asked, only {found} distinct paths exist");
+    }
+    if args.json {
+        println!("{}", serde_json::to_string(&counts)?);
+    } else {
+        for (split, per) in &counts {
+            let total: usize = per.values().sum::<usize>();
+            let mut per: Vec<(usize, usize)> = per.iter().map(|(l, &n)| (l.parse().unwrap_or(0), n)).collect();
+            per.sort();
+            let cells: Vec<String> = per.iter().map(|(l, n)| format!("{l}:{n}")).collect();
+            println!("{split:>5}: {total:5} tasks  (length:count {})", cells.join(" "));
+        }
+        println!("wrote {}/{{train,val,test}}.jsonl", dir.display());
+    }
+    Ok(())
+}
+
+pub fn run_check(run: PathBuf, name: String, split: String, server: Option<String>) -> Result<()> {
+    let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
+    let tasks = dataset::load(&run, &name, &split)?;
+    let mut env = tal_agent::env::open(server.as_deref())?;
+    let (instance, _) = env.create(0)?;
+    let bar = ProgressBar::new(tasks.len() as u64);
+    let mut failed = Vec::new();
+    for task in &tasks {
+        let r = replay(env.as_mut(), &kg, instance, task)?;
+        if !r.reached {
+            failed.push(r);
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    env.destroy(instance)?;
+    println!("{}/{} tasks of {name}/{split} reach their goal when replayed", tasks.len() - failed.len(), tasks.len());
+    for r in failed.iter().take(10) {
+        println!(
+            "  {}: {}",
+            r.id,
+            r.failed.as_ref().map_or("the goal check fails at the end".to_string(), |(a, why)| format!("{a} failed ({why})"))
+        );
+    }
+    anyhow::ensure!(failed.is_empty(), "{} tasks did not replay to their goal", failed.len());
+    Ok(())
+}
+
+pub fn run_kg(command: KgCommand) -> Result<()> {
+    match command {
+        KgCommand::Export { run, format, out } => {
+            let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
+            let out = out.unwrap_or_else(|| run.join(if format == Format::Dot { "kg.dot" } else { "kg.graphml" }));
+            write_atomic(&out, export(&kg, format)?.as_bytes())?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+    }
+}
+

@@ -1,0 +1,184 @@
+//! The learning stage: training the AFE and the APN, and measuring saved checkpoints.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use tal_agent::dataset::{self, Task};
+use tal_agent::learn::checkpoint::{self, models_dir};
+use tal_agent::learn::models::AfeModel;
+use tal_agent::plan::bank::Bank;
+use burn::prelude::Device;
+use tal_agent::files::write_atomic;
+use tal_agent::kg::KnowledgeGraph;
+use tal_agent::learn::gnn::EncoderConfig;
+use tal_agent::learn::models::ModelConfig;
+use tal_agent::learn::train::{Graphs, TrainConfig, Which, train};
+use tal_agent::learn::validate::{Validation, validate};
+use tal_agent::samples::{self, ProposalSample, Triplet};
+
+#[derive(Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub data: ModelData,
+    /// Which networks to train.
+    #[arg(long, value_enum, default_value = "all")]
+    pub model: Which,
+    /// Passes over the training split.
+    #[arg(long, default_value_t = TrainConfig::default().epochs)]
+    pub epochs: usize,
+    /// Samples per step (the graphs of a step are batched into one disjoint graph).
+    #[arg(long, default_value_t = TrainConfig::default().batch)]
+    pub batch: usize,
+    /// Parts of each step computed in parallel, one thread each. Part of the training
+    /// configuration (the cosine loss compares pairs within a part), so keep it when comparing runs.
+    #[arg(long, default_value_t = TrainConfig::default().shards)]
+    pub shards: usize,
+    /// Adam's learning rate.
+    #[arg(long, default_value_t = TrainConfig::default().lr)]
+    pub lr: f64,
+    /// Hidden size of the graph encoders (paper: 128).
+    #[arg(long, default_value_t = EncoderConfig::default().hidden)]
+    pub hidden: usize,
+    /// Size of the action feature (paper: 4096).
+    #[arg(long, default_value_t = ModelConfig::default().feature)]
+    pub feature: usize,
+    /// ε of the cosine loss: different actions are pushed below this cosine.
+    #[arg(long, default_value_t = TrainConfig::default().margin)]
+    pub margin: f32,
+    /// Ablation: train the AFE with the classification loss only.
+    #[arg(long)]
+    pub cls_only: bool,
+    /// Ablation: an MLP in place of the graph network.
+    #[arg(long)]
+    pub mlp: bool,
+    /// Print the validation figures as one JSON object on stdout (no progress bar).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Where a dataset's samples and models live.
+#[derive(Args)]
+pub struct ModelData {
+    /// The run folder (holding kg.sqlite and datasets/).
+    #[arg(long)]
+    pub run: PathBuf,
+    /// The dataset (`I`, `II`, or a --name given to `dataset`).
+    #[arg(long)]
+    pub dataset: String,
+    /// Seeds initialisation and shuffling; the models go to RUN_DIR/models/DATASET/seed-SEED.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// A dataset's learning samples and the scene graphs they need.
+pub struct Samples {
+    pub train_tasks: Vec<Task>,
+    pub triplets: (Vec<Triplet>, Vec<Triplet>),
+    pub proposals: (Vec<ProposalSample>, Vec<ProposalSample>),
+    pub graphs: Graphs,
+    pub models: PathBuf,
+}
+
+impl ModelData {
+    pub fn load(&self) -> Result<Samples> {
+        let kg = KnowledgeGraph::open(&self.run.join("kg.sqlite"))?;
+        let (train, val) = (dataset::load(&self.run, &self.dataset, "train")?, dataset::load(&self.run, &self.dataset, "val")?);
+        Ok(Samples {
+            graphs: Graphs::load(&kg, train.iter().chain(&val).flat_map(|t| t.nodes.iter().copied()))?,
+            triplets: (samples::all_triplets(&train), samples::all_triplets(&val)),
+            proposals: (samples::all_proposals(&train), samples::all_proposals(&val)),
+            models: models_dir(&self.run, &self.dataset, self.seed),
+            train_tasks: train,
+        })
+    }
+}
+
+impl Samples {
+    pub fn validate(&self) -> Result<Validation> {
+        let v = validate(&self.models, &self.graphs, (&self.triplets.0, &self.triplets.1), (&self.proposals.0, &self.proposals.1))?;
+        write_atomic(&self.models.join("validation.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
+        Ok(v)
+    }
+}
+
+pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(v)?);
+        return Ok(());
+    }
+    let pct = |x: Option<f32>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
+    let num = |x: Option<f32>| x.map_or("-".to_string(), |x| format!("{x:.3}"));
+    println!("validation ({} triplets, {} APN samples):", v.afe_val_samples, v.apn_val_samples);
+    println!("  classifier accuracy (all four parts)  {:>7}   majority class {:>7}", pct(v.afe_val_accuracy), pct(v.afe_val_baseline));
+    println!("  APN top-1 accuracy                     {:>7}   majority class {:>7}", pct(v.apn_val_top1), pct(v.apn_val_baseline));
+    println!("  additivity cos(F12 + F23, F13)         {:>7}   untrained AFE  {:>7}", num(v.additivity_cos), num(v.additivity_baseline));
+    Ok(())
+}
+
+pub fn run_train(args: TrainArgs) -> Result<()> {
+    let data = args.data.load()?;
+    let model = ModelConfig {
+        encoder: EncoderConfig { hidden: args.hidden, mlp: args.mlp, ..EncoderConfig::default() },
+        feature: args.feature,
+        ..ModelConfig::default()
+    };
+    let config = TrainConfig {
+        model,
+        epochs: args.epochs,
+        batch: args.batch,
+        shards: args.shards,
+        lr: args.lr,
+        seed: args.data.seed,
+        margin: args.margin,
+        cls_only: args.cls_only,
+    };
+    anyhow::ensure!(config.epochs > 0, "--epochs must be at least 1");
+    anyhow::ensure!(config.batch > 1, "--batch must be at least 2");
+    anyhow::ensure!(config.shards > 0 && config.shards <= config.batch, "--shards must be between 1 and --batch");
+    let sizes = |name: &str| if name == "afe" { data.triplets.0.len() } else { data.proposals.0.len() };
+    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(0) };
+    bar.set_style(
+        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} samples ({per_sec}, {eta} left)")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    let started = std::time::Instant::now();
+    let t = &data.triplets;
+    let p = &data.proposals;
+    let results = train(args.model, &data.graphs, (&t.0, &t.1), (&p.0, &p.1), &config, &data.models, |name, epoch, done| {
+        if bar.position() > done as u64 {
+            bar.reset();
+        }
+        bar.set_length(sizes(name) as u64);
+        bar.set_message(format!("{name} epoch {epoch}/{}", config.epochs));
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    if args.model != Which::Apn {
+        // F_A, from the kept AFE, for planning.
+        let (afe, _) = checkpoint::load::<AfeModel>(&data.models, &Device::flex())?;
+        Bank::build(&afe.afe, &data.graphs, &data.train_tasks, config.batch, config.shards).save(&data.models)?;
+    }
+    let validation = data.validate()?;
+    if !args.json {
+        for (name, history) in &results {
+            println!("{name}: epoch  train loss  val loss  val accuracy  secs");
+            for e in history {
+                println!("{name}: {:5}  {:10.4}  {:8.4}  {:11.1}%  {:4.0}", e.epoch, e.train_loss, e.val_loss, 100.0 * e.val_accuracy, e.secs);
+            }
+        }
+        println!(
+            "trained in {:.0} s; wrote {}/{{afe,apn}}.{{bpk,json}}, bank.bin, *_history.csv, *_history.svg, validation.json",
+            started.elapsed().as_secs_f64(),
+            data.models.display()
+        );
+    }
+    print_validation(&validation, args.json)
+}
+
+pub fn run_validate(data: ModelData, json: bool) -> Result<()> {
+    print_validation(&data.load()?.validate()?, json)
+}
+

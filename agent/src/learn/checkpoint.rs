@@ -1,0 +1,209 @@
+//! Checkpoints: a model's weights as a burnpack file (`NAME.bpk`) beside a JSON description
+//! (`NAME.json`) of the format version, the model, the configuration that built it and the
+//! output layout the code had. Both are written atomically. Loading rebuilds the model from the
+//! saved configuration and refuses, with an error saying what to do, a checkpoint written by a
+//! different format version, for another model, or for another action layout.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::featurize::{NAMES, NODE_FEATURES};
+use super::models::{AfeModel, Apn, ModelConfig};
+use super::parts::PARTS_LEN;
+use super::train::TrainConfig;
+use crate::files::{write_atomic, write_atomic_with};
+
+/// Where the models trained on `dataset` with `seed` live: `RUN_DIR/models/DATASET/seed-S`.
+pub fn models_dir(run: &Path, dataset: &str, seed: u64) -> std::path::PathBuf {
+    run.join("models").join(dataset).join(format!("seed-{seed}"))
+}
+
+/// Bumped whenever the checkpoint layout or the models' structure changes.
+pub const FORMAT_VERSION: u32 = 2;
+
+/// The JSON beside a checkpoint's weights.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointMeta {
+    /// [`FORMAT_VERSION`] of the code that wrote it.
+    pub format_version: u32,
+    /// `afe` or `apn`.
+    pub model: String,
+    /// The epoch (1-based) whose weights these are.
+    pub epoch: usize,
+    /// That epoch's validation accuracy, 0..1.
+    pub val_accuracy: f32,
+    /// How the model was trained (its shapes are `config.model`).
+    pub config: TrainConfig,
+    /// The action layout and node features of the code that wrote it.
+    pub layout: Layout,
+}
+
+/// What the models' inputs and outputs look like, beyond their configured sizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Layout {
+    /// Width of the four concatenated one-hot blocks.
+    pub parts_len: usize,
+    /// Node names the embedding knows.
+    pub names: usize,
+    /// Numbers per node besides its name.
+    pub node_features: usize,
+}
+
+impl Layout {
+    /// This build's layout.
+    pub fn current() -> Layout {
+        Layout { parts_len: PARTS_LEN, names: NAMES, node_features: NODE_FEATURES }
+    }
+}
+
+/// A model that has a checkpoint name and can be rebuilt from a [`ModelConfig`].
+pub trait Checkpointed: Module + Sized {
+    /// The file stem: `afe` or `apn`.
+    const NAME: &'static str;
+    /// A freshly initialised model of this shape.
+    fn build(config: &ModelConfig, device: &Device) -> Self;
+}
+
+impl Checkpointed for AfeModel {
+    const NAME: &'static str = "afe";
+    fn build(config: &ModelConfig, device: &Device) -> Self {
+        AfeModel::new(config, device)
+    }
+}
+
+impl Checkpointed for Apn {
+    const NAME: &'static str = "apn";
+    fn build(config: &ModelConfig, device: &Device) -> Self {
+        Apn::new(config, device)
+    }
+}
+
+/// Writes `model` and its description into `dir`.
+pub fn save<M: Checkpointed>(dir: &Path, model: &M, epoch: usize, val_accuracy: f32, config: &TrainConfig) -> Result<()> {
+    let weights = dir.join(format!("{}.bpk", M::NAME));
+    write_atomic_with(&weights, |tmp| model.clone().save_file(tmp).map_err(|e| anyhow!("saving {}: {e:?}", weights.display())))?;
+    let meta = CheckpointMeta {
+        format_version: FORMAT_VERSION,
+        model: M::NAME.to_string(),
+        epoch,
+        val_accuracy,
+        config: config.clone(),
+        layout: Layout::current(),
+    };
+    write_atomic(&dir.join(format!("{}.json", M::NAME)), serde_json::to_string_pretty(&meta)?.as_bytes())
+}
+
+/// Reads the description of `dir`'s checkpoint of `M`, refusing one this code cannot load.
+pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
+    let path = dir.join(format!("{}.json", M::NAME));
+    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: no {} checkpoint; run `tal-agent train` first", path.display(), M::NAME))?;
+    let value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let version = value.get("format_version").and_then(|v| v.as_u64());
+    if version != Some(FORMAT_VERSION as u64) {
+        bail!(
+            "{}: checkpoint format {} but this build reads format {FORMAT_VERSION}; retrain with `tal-agent train`",
+            path.display(),
+            version.map_or("unknown".to_string(), |v| v.to_string())
+        );
+    }
+    let meta: CheckpointMeta = serde_json::from_value(value).with_context(|| format!("{}: not a checkpoint description", path.display()))?;
+    if meta.model != M::NAME {
+        bail!("{}: describes the {} model, not the {}", path.display(), meta.model, M::NAME);
+    }
+    if meta.layout != Layout::current() {
+        bail!(
+            "{}: written for {:?} but this build has {:?} (the scene's actions or objects changed); retrain with `tal-agent train`",
+            path.display(),
+            meta.layout,
+            Layout::current()
+        );
+    }
+    Ok(meta)
+}
+
+/// Loads `dir`'s checkpoint of `M` onto `device`: the model rebuilt from its saved
+/// configuration, with the saved weights.
+pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, CheckpointMeta)> {
+    let meta = meta::<M>(dir)?;
+    let weights = dir.join(format!("{}.bpk", M::NAME));
+    anyhow::ensure!(weights.is_file(), "{}: missing; run `tal-agent train` again", weights.display());
+    let model = M::build(&meta.config.model, device)
+        .try_load_file(&weights)
+        .map_err(|e| anyhow!("{}: does not match its description ({e:?}); run `tal-agent train` again", weights.display()))?;
+    Ok((model, meta))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::featurize::GraphBatch;
+    use crate::learn::gnn::EncoderConfig;
+    use tal_proto::v1 as pb;
+
+    fn config() -> TrainConfig {
+        TrainConfig {
+            model: ModelConfig {
+                encoder: EncoderConfig { hidden: 16, ..EncoderConfig::default() },
+                up: vec![32],
+                feature: 48,
+                down: vec![24],
+                proposal_hidden: 16,
+            },
+            ..TrainConfig::default()
+        }
+    }
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("tal-checkpoint-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn a_saved_model_loads_with_the_same_outputs() {
+        let device = Device::flex();
+        device.seed(9);
+        let d = dir("same");
+        let apn = Apn::new(&config().model, &device);
+        save(&d, &apn, 3, 0.5, &config()).unwrap();
+        let (loaded, meta) = load::<Apn>(&d, &device).unwrap();
+        assert_eq!((meta.epoch, meta.config.model.clone()), (3, config().model));
+        let g: pb::SceneGraph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(2).observe());
+        let h: pb::SceneGraph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(3).observe());
+        let (a, b) = (GraphBatch::new([&g]).to_tensors(&device), GraphBatch::new([&h]).to_tensors(&device));
+        let before = apn.forward(&a, &b).into_data().try_to_vec::<f32>().unwrap();
+        let after = loaded.forward(&a, &b).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(before, after);
+        std::fs::remove_dir_all(d).unwrap();
+    }
+
+    #[test]
+    fn mismatched_checkpoints_are_refused_with_what_to_do() {
+        let device = Device::flex();
+        let d = dir("refused");
+        let err = load::<Apn>(&d, &device).unwrap_err().to_string();
+        assert!(err.contains("run `tal-agent train` first"), "{err}");
+        save(&d, &Apn::new(&config().model, &device), 1, 0.1, &config()).unwrap();
+        let path = d.join("apn.json");
+        let good = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, good.replace(&format!("\"format_version\": {FORMAT_VERSION}"), "\"format_version\": 1")).unwrap();
+        let err = load::<Apn>(&d, &device).unwrap_err().to_string();
+        assert!(err.contains("checkpoint format 1") && err.contains("retrain"), "{err}");
+        std::fs::write(&path, good.replace(&format!("\"parts_len\": {PARTS_LEN}"), "\"parts_len\": 80")).unwrap();
+        let err = load::<Apn>(&d, &device).unwrap_err().to_string();
+        assert!(err.contains("parts_len: 80"), "{err}");
+        // Weights that do not fit the described shapes.
+        std::fs::write(&path, good.replace("\"proposal_hidden\": 16", "\"proposal_hidden\": 20")).unwrap();
+        let err = load::<Apn>(&d, &device).unwrap_err().to_string();
+        assert!(err.contains("does not match its description"), "{err}");
+        std::fs::copy(d.join("apn.json"), d.join("afe.json")).unwrap();
+        std::fs::write(d.join("afe.json"), good).unwrap();
+        let err = load::<AfeModel>(&d, &device).unwrap_err().to_string();
+        assert!(err.contains("describes the apn model, not the afe"), "{err}");
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}

@@ -1,0 +1,359 @@
+//! Plan generation (paper Algorithm 2) for many tasks at once.
+//!
+//! Every plan of every task in a wave runs in its own clone of its task's start state on the
+//! server. The plans advance in lockstep: each round encodes the current states of all active
+//! plans in one batch, picks one action per plan, and executes them all with one BatchStep
+//! (which the server runs in parallel). A plan's choosers:
+//! - a candidate set of size i with early stop N*: execute the candidate with the highest APN
+//!   score that has not been executed since the set was made; after N* selections (or when
+//!   every candidate has been executed) make the set again from the current state;
+//! - all actions: the APN's own choice, part by part (name, then object 1, object 2, state,
+//!   each the most probable among the executable actions that agree with the parts chosen so
+//!   far). This is also the BC baseline, run alone.
+//!
+//! A plan stops at the goal (success), at an action that fails (error) or after `max_steps`
+//! (incorrect). A task succeeds if any of its plans reached the goal; otherwise it is an error
+//! if any plan's action failed, otherwise incorrect.
+
+use std::collections::HashSet;
+
+use anyhow::Result;
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+use tal_proto::v1 as pb;
+use tal_server::scene::ActionSpace;
+
+use super::cag::Cag;
+use crate::env::Environment;
+use crate::learn::featurize::GraphBatch;
+use crate::learn::models::{Afe, Apn};
+use crate::learn::parts::{PART_SIZES, PARTS_LEN, parts, score};
+
+/// How a task or a plan ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// The goal was reached.
+    Success,
+    /// The step limit was reached first.
+    Incorrect,
+    /// An action failed.
+    Error,
+}
+
+/// The task's outcome from its plans' (see the module comment).
+pub fn task_outcome(plans: impl IntoIterator<Item = Outcome>) -> Outcome {
+    let mut outcome = Outcome::Incorrect;
+    for p in plans {
+        match p {
+            Outcome::Success => return Outcome::Success,
+            Outcome::Error => outcome = Outcome::Error,
+            Outcome::Incorrect => {}
+        }
+    }
+    outcome
+}
+
+/// How one plan chooses its actions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Chooser {
+    /// A candidate set of `size` actions, made again after `early_stop` selections.
+    Candidates {
+        /// i, the set's size.
+        size: usize,
+        /// N*, selections before the set is made again (`usize::MAX`: only when exhausted).
+        early_stop: usize,
+    },
+    /// The APN part by part over every executable action.
+    AllActions,
+}
+
+impl Chooser {
+    /// `i/N*` or `all`, as the results name it.
+    pub fn label(&self) -> String {
+        match self {
+            Chooser::Candidates { size, early_stop: usize::MAX } => format!("{size}/-"),
+            Chooser::Candidates { size, early_stop } => format!("{size}/{early_stop}"),
+            Chooser::AllActions => "all".to_string(),
+        }
+    }
+}
+
+/// The paper's MCAS: seven (size, early stop) pairs.
+pub const PAPER_MCAS: [(usize, usize); 7] = [(5, 2), (10, 5), (15, 5), (20, 5), (20, 10), (30, 5), (30, 10)];
+
+/// How to plan.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanConfig {
+    /// One plan per chooser, side by side.
+    pub choosers: Vec<Chooser>,
+    /// Order candidates by the APN's score (false: in index order, an ablation).
+    pub use_apn: bool,
+    /// Steps before a plan is stopped as incorrect (paper: 60).
+    pub max_steps: usize,
+}
+
+impl PlanConfig {
+    /// TAL as in the paper: MCAS and the all-actions plan, APN ordering, 60 steps.
+    pub fn tal() -> PlanConfig {
+        let mut choosers: Vec<Chooser> = PAPER_MCAS.iter().map(|&(size, early_stop)| Chooser::Candidates { size, early_stop }).collect();
+        choosers.push(Chooser::AllActions);
+        PlanConfig { choosers, use_apn: true, max_steps: 60 }
+    }
+
+    /// BC: the APN's own choice, part by part, alone.
+    pub fn bc() -> PlanConfig {
+        PlanConfig { choosers: vec![Chooser::AllActions], use_apn: true, max_steps: 60 }
+    }
+}
+
+/// The trained networks a planner consults, without autodiff.
+pub struct Policy {
+    /// The AFE, for task features.
+    pub afe: Afe,
+    /// The APN, for scores.
+    pub apn: Apn,
+    /// Candidate generation over the AFE's bank (needed by candidate choosers only).
+    pub cag: Option<Cag>,
+    space: ActionSpace,
+    /// Every executable action with its four parts.
+    executable: Vec<(u32, [usize; 4])>,
+}
+
+impl Policy {
+    /// A policy of these networks.
+    pub fn new(afe: Afe, apn: Apn, cag: Option<Cag>) -> Policy {
+        let space = ActionSpace::new();
+        let executable = space.executable().iter().map(|&a| (a, parts(&space, a))).collect();
+        Policy { afe, apn, cag, space, executable }
+    }
+
+    /// The action whose parts are, block by block, the most probable among the executable
+    /// actions that agree with the parts already chosen.
+    pub fn part_by_part(&self, row: &[f32]) -> u32 {
+        let mut offsets = [0; 4];
+        for b in 1..4 {
+            offsets[b] = offsets[b - 1] + PART_SIZES[b - 1];
+        }
+        let mut left: Vec<&(u32, [usize; 4])> = self.executable.iter().collect();
+        for b in 0..4 {
+            let best = left.iter().map(|a| a.1[b]).max_by(|&x, &y| row[offsets[b] + x].total_cmp(&row[offsets[b] + y]).then(y.cmp(&x)));
+            left.retain(|a| Some(a.1[b]) == best);
+        }
+        left[0].0
+    }
+
+    fn parts_of(&self, action: u32) -> [usize; 4] {
+        parts(&self.space, action)
+    }
+}
+
+/// One task to plan: where it starts and what it must reach.
+pub struct TaskStart<'a> {
+    /// The start state's snapshot.
+    pub start: &'a [u8],
+    /// The goal state's snapshot.
+    pub goal: &'a [u8],
+    /// The start state's observation.
+    pub start_graph: &'a pb::SceneGraph,
+    /// The goal state's observation.
+    pub goal_graph: &'a pb::SceneGraph,
+}
+
+/// What one plan did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanRecord {
+    /// The chooser's label (`5/2`, `all`).
+    pub chooser: String,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// The actions that succeeded, in order.
+    pub actions: Vec<u32>,
+    /// The failed action's reason code, when it ended in error.
+    pub failure: Option<String>,
+}
+
+/// What one task's plans did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskPlans {
+    /// The task's outcome.
+    pub outcome: Outcome,
+    /// Every plan, in chooser order.
+    pub plans: Vec<PlanRecord>,
+    /// Actions simulated over all plans (failed ones included).
+    pub simulated: usize,
+}
+
+struct Plan {
+    task: usize,
+    chooser: Chooser,
+    instance: u64,
+    current: pb::SceneGraph,
+    candidates: Vec<u32>,
+    executed: HashSet<u32>,
+    since_made: usize,
+    actions: Vec<u32>,
+    simulated: usize,
+    end: Option<(Outcome, Option<String>)>,
+}
+
+impl Plan {
+    fn new(task: usize, chooser: Chooser, instance: u64, current: pb::SceneGraph) -> Plan {
+        Plan {
+            task,
+            chooser,
+            instance,
+            current,
+            candidates: Vec::new(),
+            executed: HashSet::new(),
+            since_made: 0,
+            actions: Vec::new(),
+            simulated: 0,
+            end: None,
+        }
+    }
+
+    fn needs_candidates(&self) -> bool {
+        match self.chooser {
+            Chooser::AllActions => false,
+            Chooser::Candidates { early_stop, .. } => {
+                self.candidates.is_empty() || self.since_made >= early_stop || self.candidates.iter().all(|a| self.executed.contains(a))
+            }
+        }
+    }
+}
+
+fn rows(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_to_vec::<f32>().expect("f32 outputs")
+}
+
+/// Plans every task of `tasks` with `config`, all at once (see the module comment). Uses
+/// `bases`, one instance per task, and destroys the clones it makes.
+pub fn plan_wave(env: &mut dyn Environment, policy: &Policy, bases: &[u64], tasks: &[TaskStart], config: &PlanConfig) -> Result<Vec<TaskPlans>> {
+    anyhow::ensure!(bases.len() >= tasks.len(), "{} base instances for {} tasks", bases.len(), tasks.len());
+    anyhow::ensure!(
+        policy.cag.is_some() || config.choosers.iter().all(|c| *c == Chooser::AllActions),
+        "candidate sets need an action-feature bank"
+    );
+    let device = policy.apn.devices()[0].clone();
+    let goals = GraphBatch::new(tasks.iter().map(|t| t.goal_graph)).to_tensors(&device);
+    let (apn_goals, afe_goals) = (policy.apn.encode(&goals), policy.afe.encode_to(&goals));
+    let mut plans: Vec<Plan> = Vec::new();
+    for (k, task) in tasks.iter().enumerate() {
+        env.restore(bases[k], task.start)?;
+        env.set_goal(bases[k], task.goal)?;
+        for &chooser in &config.choosers {
+            plans.push(Plan::new(k, chooser, env.clone_instance(bases[k])?, task.start_graph.clone()));
+        }
+    }
+    loop {
+        let active: Vec<usize> = (0..plans.len()).filter(|&p| plans[p].end.is_none()).collect();
+        if active.is_empty() {
+            break;
+        }
+        let index = |ids: &[usize]| Tensor::<1, Int>::from_data(TensorData::new(ids.iter().map(|&p| plans[p].task as i64).collect::<Vec<_>>(), [ids.len()]), &device);
+        let current = GraphBatch::new(active.iter().map(|&p| &plans[p].current)).to_tensors(&device);
+        let scores = rows(policy.apn.heads(policy.apn.encode(&current), apn_goals.clone().select(0, index(&active))));
+        let renew: Vec<usize> = active.iter().copied().filter(|&p| plans[p].needs_candidates()).collect();
+        if !renew.is_empty() {
+            let from = GraphBatch::new(renew.iter().map(|&p| &plans[p].current)).to_tensors(&device);
+            let features = policy.afe.features(policy.afe.encode_from(&from), afe_goals.clone().select(0, index(&renew)));
+            let cag = policy.cag.as_ref().expect("checked above");
+            let dim = features.dims()[1];
+            for (row, &p) in rows(features).chunks(dim).zip(&renew) {
+                let Chooser::Candidates { size, .. } = plans[p].chooser else { unreachable!("only candidate plans renew") };
+                let plan = &mut plans[p];
+                plan.candidates = cag.candidates(row, size);
+                plan.executed.clear();
+                plan.since_made = 0;
+            }
+        }
+        let mut steps = Vec::with_capacity(active.len());
+        for (k, &p) in active.iter().enumerate() {
+            let row = &scores[k * PARTS_LEN..(k + 1) * PARTS_LEN];
+            let plan = &plans[p];
+            let action = match plan.chooser {
+                Chooser::AllActions => policy.part_by_part(row),
+                Chooser::Candidates { .. } => {
+                    let open = plan.candidates.iter().copied().filter(|a| !plan.executed.contains(a));
+                    if config.use_apn {
+                        open.max_by(|&x, &y| score(row, policy.parts_of(x)).total_cmp(&score(row, policy.parts_of(y))).then(y.cmp(&x)))
+                    } else {
+                        open.into_iter().next()
+                    }
+                    .expect("a renewed set has an action not yet executed")
+                }
+            };
+            steps.push((plan.instance, action));
+        }
+        for (&p, ((_, action), result)) in active.iter().zip(steps.iter().zip(env.batch_step(&steps)?)) {
+            let plan = &mut plans[p];
+            plan.simulated += 1;
+            plan.executed.insert(*action);
+            plan.since_made += 1;
+            if !result.ok {
+                plan.end = Some((Outcome::Error, Some(result.failure)));
+                continue;
+            }
+            plan.actions.push(*action);
+            plan.current = result.observation;
+            if result.goal_reached == Some(true) {
+                plan.end = Some((Outcome::Success, None));
+            } else if plan.actions.len() >= config.max_steps {
+                plan.end = Some((Outcome::Incorrect, None));
+            }
+        }
+    }
+    let mut out: Vec<TaskPlans> = (0..tasks.len()).map(|_| TaskPlans { outcome: Outcome::Incorrect, plans: Vec::new(), simulated: 0 }).collect();
+    for plan in plans {
+        env.destroy(plan.instance)?;
+        let (outcome, failure) = plan.end.expect("every plan ended");
+        let task = &mut out[plan.task];
+        task.simulated += plan.simulated;
+        task.plans.push(PlanRecord { chooser: plan.chooser.label(), outcome, actions: plan.actions, failure });
+    }
+    for task in &mut out {
+        task.outcome = task_outcome(task.plans.iter().map(|p| p.outcome));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_task_succeeds_if_any_plan_does_else_errs_if_any_action_failed() {
+        use Outcome::*;
+        assert_eq!(task_outcome([Error, Incorrect, Success]), Success);
+        assert_eq!(task_outcome([Incorrect, Error, Incorrect]), Error);
+        assert_eq!(task_outcome([Incorrect, Incorrect]), Incorrect);
+        assert_eq!(task_outcome([]), Incorrect);
+    }
+
+    fn plan(chooser: Chooser) -> Plan {
+        Plan::new(0, chooser, 1, pb::SceneGraph::default())
+    }
+
+    #[test]
+    fn a_set_is_made_again_after_early_stop_selections_or_when_exhausted() {
+        let mut p = plan(Chooser::Candidates { size: 3, early_stop: 2 });
+        assert!(p.needs_candidates(), "no set yet");
+        p.candidates = vec![4, 5, 6];
+        assert!(!p.needs_candidates());
+        p.executed.insert(4);
+        p.since_made = 1;
+        assert!(!p.needs_candidates());
+        p.since_made = 2;
+        assert!(p.needs_candidates(), "N* selections made");
+        let mut q = plan(Chooser::Candidates { size: 2, early_stop: usize::MAX });
+        q.candidates = vec![1, 2];
+        q.executed.extend([1]);
+        q.since_made = 50;
+        assert!(!q.needs_candidates(), "without early stop only an exhausted set is made again");
+        q.executed.insert(2);
+        assert!(q.needs_candidates());
+        assert!(!plan(Chooser::AllActions).needs_candidates());
+        assert_eq!(Chooser::Candidates { size: 20, early_stop: 10 }.label(), "20/10");
+    }
+}

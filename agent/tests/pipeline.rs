@@ -1,0 +1,80 @@
+//! The whole pipeline, `tal-agent run --scale smoke`, end to end on a fresh folder: every stage
+//! writes its artifacts, evaluation lines and summaries have the promised fields, the same
+//! seed gives the same plans, and bad evaluation flags are refused by name.
+
+use std::process::Command;
+
+fn agent(args: &[&str]) -> std::process::Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(args).output().unwrap();
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+#[test]
+fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
+    let dir = std::env::temp_dir().join(format!("tal-pipeline-test-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = dir.to_str().unwrap();
+    let out = agent(&["run", "--out", run, "--scale", "smoke"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for stage in ["$ tal-agent explore", "$ tal-agent dataset", "$ tal-agent train", "$ tal-agent eval", "$ tal-agent report"] {
+        assert!(text.contains(stage), "{stage} missing from:\n{text}");
+    }
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("## Dataset-I") && report.contains("## Dataset-II") && report.contains("| TAL | 0 |"), "{report}");
+    assert!(std::fs::read_to_string(dir.join("report_success_by_length.svg")).unwrap().contains("<svg"));
+
+    for dataset in ["I", "II"] {
+        let tasks = std::fs::read_to_string(dir.join("datasets").join(dataset).join("test.jsonl")).unwrap().lines().count();
+        for method in ["tal", "bc"] {
+            let results = dir.join("eval").join(dataset);
+            let lines: Vec<serde_json::Value> = std::fs::read_to_string(results.join(format!("{method}.jsonl")))
+                .unwrap()
+                .lines()
+                .map(|l| serde_json::from_str(l).unwrap())
+                .collect();
+            assert_eq!(lines.len(), tasks, "{dataset} {method}: one line per task and seed");
+            for l in &lines {
+                let outcome = l["outcome"].as_str().unwrap();
+                assert!(["success", "incorrect", "error"].contains(&outcome));
+                let plans = l["plans"].as_array().unwrap();
+                assert_eq!(plans.len(), if method == "tal" { 8 } else { 1 }, "seven candidate sets and all actions, or BC's one");
+                let any = |o: &str| plans.iter().any(|p| p["outcome"] == o);
+                let expected = if any("success") { "success" } else if any("error") { "error" } else { "incorrect" };
+                assert_eq!(outcome, expected, "the outcome rule: {l}");
+                assert!(l["simulated_actions"].as_u64().unwrap() >= l["executed_steps"].as_u64().unwrap());
+                assert!(l["plan"].as_array().unwrap().len() <= 60);
+            }
+            let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(results.join(format!("{method}.summary.json"))).unwrap()).unwrap();
+            let sum: f64 = ["R_S", "R_I", "R_E"].iter().map(|k| summary[k].as_f64().unwrap()).sum();
+            assert!((sum - 100.0).abs() < 1e-6, "{summary}");
+            assert!(!summary["by_length"].as_object().unwrap().is_empty());
+        }
+    }
+
+    // The same models and tasks give the same plans.
+    let before = std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap();
+    let out = agent(&["eval", "--run", run, "--dataset", "I", "--method", "tal", "--json"]);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["method", "R_S", "R_I", "R_E", "by_length"] {
+        assert!(summary.get(key).is_some(), "{key} missing from {summary}");
+    }
+    assert!(std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == before, "same seed, same plans");
+
+    // Ablations run without retraining and are named by their flags.
+    agent(&["eval", "--run", run, "--dataset", "I", "--no-apn", "--no-pca", "--json"]);
+    assert!(dir.join("eval/I/tal-no-apn-no-pca.summary.json").exists());
+
+    // Bad flags are refused by name and write nothing.
+    for (args, says) in [
+        (vec!["--mcas", "5"], "SIZE/EARLY_STOP"),
+        (vec!["--method", "bc", "--no-apn"], "apply to --method tal only"),
+        (vec!["--seeds", "7"], "seed-7"),
+        (vec!["--max-steps", "0"], "--max-steps"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_tal-agent")).args([&["eval", "--run", run, "--dataset", "I"][..], &args].concat()).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(says), "{args:?}: {err}");
+    }
+    std::fs::remove_dir_all(dir).unwrap();
+}
