@@ -142,7 +142,11 @@ impl Environment for RemoteEnv {
 }
 
 fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
-    pb::StepRequest { instance_id, action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(action_id)) }), omit_observation: false }
+    pb::StepRequest {
+        instance_id,
+        action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(action_id)) }),
+        omit_observation: false,
+    }
 }
 
 fn step_result(r: pb::StepResponse) -> Result<StepResult> {

@@ -2,8 +2,8 @@
 //! of each seed, one JSON line per task and seed, and a summary of the success, incorrect and
 //! error rates (R_S, R_I, R_E) per plan length and overall, mean and spread over seeds.
 //!
-//! Results go to `RUN_DIR/eval/DATASET/VARIANT.jsonl` and `VARIANT.summary.json` (written
-//! atomically), where VARIANT names the method and its ablations (`tal`, `bc`, `tal-no-apn`).
+//! [`save_results`] writes them to `RUN_DIR/eval/DATASET/VARIANT.jsonl` and
+//! `VARIANT.summary.json` (atomically), where VARIANT names the method and its ablations (`tal`, `bc`, `tal-no-apn`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -79,7 +79,9 @@ impl EvalConfig {
             Method::Tal => "tal".to_string(),
             Method::Bc => return "bc".to_string(),
         };
-        for (on, tag) in [(a.no_apn, "no-apn"), (a.no_mcas, "no-mcas"), (a.no_early_stop, "no-early-stop"), (a.no_pca, "no-pca"), (a.no_all, "no-all")] {
+        for (on, tag) in
+            [(a.no_apn, "no-apn"), (a.no_mcas, "no-mcas"), (a.no_early_stop, "no-early-stop"), (a.no_pca, "no-pca"), (a.no_all, "no-all")]
+        {
             if on {
                 name.push('-');
                 name.push_str(tag);
@@ -260,7 +262,13 @@ pub fn load_policy(run: &Path, dataset: &str, seed: u64, method: Method, no_pca:
 }
 
 /// Evaluates `config` on `run`'s dataset split; `progress(done, total)` after every wave.
-pub fn evaluate(env: &mut dyn Environment, run: &Path, config: &EvalConfig, mut progress: impl FnMut(usize, usize)) -> Result<Summary> {
+/// Returns the summary and the lines, for [`save_results`].
+pub fn evaluate(
+    env: &mut dyn Environment,
+    run: &Path,
+    config: &EvalConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(Summary, Vec<TaskLine>)> {
     anyhow::ensure!(!config.seeds.is_empty(), "no seeds to evaluate");
     anyhow::ensure!(config.wave > 0 && config.max_steps > 0, "the wave and the step limit must be at least 1");
     let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
@@ -308,7 +316,12 @@ pub fn evaluate(env: &mut dyn Environment, run: &Path, config: &EvalConfig, mut 
                     plans: result
                         .plans
                         .iter()
-                        .map(|p| PlanLine { chooser: p.chooser.clone(), outcome: p.outcome, steps: p.actions.len(), failure: p.failure.clone() })
+                        .map(|p| PlanLine {
+                            chooser: p.chooser.clone(),
+                            outcome: p.outcome,
+                            steps: p.actions.len(),
+                            failure: p.failure.clone(),
+                        })
                         .collect(),
                 });
             }
@@ -342,16 +355,20 @@ pub fn evaluate(env: &mut dyn Environment, run: &Path, config: &EvalConfig, mut 
         tasks_per_minute: lines.len() as f64 / secs * 60.0,
         simulated_actions_per_second: simulated as f64 / secs,
     };
-    let dir = results_dir(run, &config.dataset);
+    Ok((summary, lines))
+}
+
+/// Writes a variant's lines and summary under `RUN_DIR/eval/DATASET`, each atomically.
+pub fn save_results(run: &Path, summary: &Summary, lines: &[TaskLine]) -> Result<()> {
+    let dir = results_dir(run, &summary.dataset);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut jsonl = Vec::new();
-    for l in &lines {
+    for l in lines {
         jsonl.extend(serde_json::to_vec(l)?);
         jsonl.push(b'\n');
     }
-    write_atomic(&dir.join(format!("{variant}.jsonl")), &jsonl)?;
-    write_atomic(&dir.join(format!("{variant}.summary.json")), serde_json::to_string_pretty(&summary)?.as_bytes())?;
-    Ok(summary)
+    write_atomic(&dir.join(format!("{}.jsonl", summary.method)), &jsonl)?;
+    write_atomic(&dir.join(format!("{}.summary.json", summary.method)), serde_json::to_string_pretty(summary)?.as_bytes())
 }
 
 /// No MCAS: each candidate set's plans alone, and the set with the best mean R_S.
@@ -398,8 +415,14 @@ mod tests {
     #[test]
     fn rates_are_percentages_per_seed_then_averaged() {
         use Outcome::*;
-        let lines =
-            vec![line(0, 1, Success), line(0, 1, Error), line(0, 2, Incorrect), line(0, 2, Success), line(1, 1, Success), line(1, 2, Error)];
+        let lines = vec![
+            line(0, 1, Success),
+            line(0, 1, Error),
+            line(0, 2, Incorrect),
+            line(0, 2, Success),
+            line(1, 1, Success),
+            line(1, 2, Error),
+        ];
         let (overall, by_length) = summarize(&lines, |l| l.outcome);
         assert_eq!(overall.per_seed[&0], Rates { R_S: 50.0, R_I: 25.0, R_E: 25.0, tasks: 4 });
         assert_eq!(overall.per_seed[&1], Rates { R_S: 50.0, R_I: 0.0, R_E: 50.0, tasks: 2 });

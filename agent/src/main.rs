@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use commands::bench::{BenchCommand, run_bench};
 use commands::evaluate::{EvalArgs, run_eval, run_report};
 use commands::explore::{DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_explore, run_kg};
 use commands::learn::{ModelData, TrainArgs, run_train, run_validate};
@@ -88,6 +89,11 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "0")]
         seeds: Vec<u64>,
     },
+    /// Benchmarks: training samples per second, evaluation throughput.
+    Bench {
+        #[command(subcommand)]
+        command: BenchCommand,
+    },
     /// Works with an existing knowledge graph.
     Kg {
         #[command(subcommand)]
@@ -105,6 +111,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Eval(args) => run_eval(args).map(|_| ()),
         Command::Report { run } => run_report(run),
         Command::Run { out, scale, seeds } => run_all(&out, scale, &seeds),
+        Command::Bench { command } => run_bench(command),
         Command::Kg { command } => run_kg(command),
     }
 }

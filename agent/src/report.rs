@@ -57,11 +57,15 @@ fn ours(o: &OverSeeds) -> String {
 pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
     let mut md = String::new();
     writeln!(md, "# TAL report: {}\n", run.display())?;
-    writeln!(md, "R_S success, R_I incorrect (step limit), R_E error (an action failed), in percent of test tasks; ours are the mean over seeds (± the standard deviation of R_S when there are several).\n")?;
+    writeln!(
+        md,
+        "R_S success, R_I incorrect (step limit), R_E error (an action failed), in percent of test tasks; ours are the mean over seeds (± the standard deviation of R_S when there are several).\n"
+    )?;
     let mut curves: Vec<(String, BTreeMap<usize, f64>)> = Vec::new();
     let mut any = false;
     for &dataset in datasets {
-        let summaries: Vec<Summary> = ["tal", "bc"].iter().filter_map(|m| load_summary(run, dataset, m).transpose()).collect::<Result<_>>()?;
+        let summaries: Vec<Summary> =
+            ["tal", "bc"].iter().filter_map(|m| load_summary(run, dataset, m).transpose()).collect::<Result<_>>()?;
         if summaries.is_empty() {
             continue;
         }
@@ -86,12 +90,15 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
                 paper(|p| p.2)
             )?;
         }
-        let lengths: Vec<usize> = summaries.iter().flat_map(|s| s.by_length.keys().copied()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+        let lengths: Vec<usize> =
+            summaries.iter().flat_map(|s| s.by_length.keys().copied()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
         writeln!(md, "\nR_S by the length of the dataset's plan:\n")?;
         writeln!(md, "| Method | {} |", lengths.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(" | "))?;
         writeln!(md, "|---|{}|", lengths.iter().map(|_| "---").collect::<Vec<_>>().join("|"))?;
         for s in &summaries {
-            let row = |get: &dyn Fn(usize) -> Option<f64>| lengths.iter().map(|&l| get(l).map_or("-".to_string(), cell)).collect::<Vec<_>>().join(" | ");
+            let row = |get: &dyn Fn(usize) -> Option<f64>| {
+                lengths.iter().map(|&l| get(l).map_or("-".to_string(), cell)).collect::<Vec<_>>().join(" | ")
+            };
             writeln!(md, "| {} (ours) | {} |", s.method.to_uppercase(), row(&|l| s.by_length.get(&l).map(|o| o.R_S)))?;
             if let Some(p) = paper_by_length(dataset, &s.method) {
                 writeln!(md, "| {} (paper) | {} |", s.method.to_uppercase(), row(&|l| p.get(&l).copied()))?;
@@ -100,7 +107,9 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
         }
         let ablations: Vec<(Summary, Option<(f64, f64, f64)>)> = PAPER_ABLATIONS
             .iter()
-            .filter_map(|&(v, s, i, e)| load_summary(run, dataset, v).transpose().map(|r| r.map(|x| (x, (dataset == "I").then_some((s, i, e))))))
+            .filter_map(|&(v, s, i, e)| {
+                load_summary(run, dataset, v).transpose().map(|r| r.map(|x| (x, (dataset == "I").then_some((s, i, e)))))
+            })
             .collect::<Result<_>>()?;
         if !ablations.is_empty() {
             writeln!(md, "\nAblations (no retraining):\n")?;
@@ -108,7 +117,15 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
             writeln!(md, "|---|---|---|---|---|")?;
             for (s, p) in &ablations {
                 let set = s.best_set.as_ref().map_or(String::new(), |b| format!(" (best set {b})"));
-                writeln!(md, "| {}{set} | {} | {} | {} | {} |", s.method, ours(&s.overall), p.map_or("-".into(), |p| cell(p.0)), cell(s.R_I), cell(s.R_E))?;
+                writeln!(
+                    md,
+                    "| {}{set} | {} | {} | {} | {} |",
+                    s.method,
+                    ours(&s.overall),
+                    p.map_or("-".into(), |p| cell(p.0)),
+                    cell(s.R_I),
+                    cell(s.R_E)
+                )?;
             }
         }
         writeln!(md)?;

@@ -40,12 +40,19 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
                 let plans = l["plans"].as_array().unwrap();
                 assert_eq!(plans.len(), if method == "tal" { 8 } else { 1 }, "seven candidate sets and all actions, or BC's one");
                 let any = |o: &str| plans.iter().any(|p| p["outcome"] == o);
-                let expected = if any("success") { "success" } else if any("error") { "error" } else { "incorrect" };
+                let expected = if any("success") {
+                    "success"
+                } else if any("error") {
+                    "error"
+                } else {
+                    "incorrect"
+                };
                 assert_eq!(outcome, expected, "the outcome rule: {l}");
                 assert!(l["simulated_actions"].as_u64().unwrap() >= l["executed_steps"].as_u64().unwrap());
                 assert!(l["plan"].as_array().unwrap().len() <= 60);
             }
-            let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(results.join(format!("{method}.summary.json"))).unwrap()).unwrap();
+            let summary: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(results.join(format!("{method}.summary.json"))).unwrap()).unwrap();
             let sum: f64 = ["R_S", "R_I", "R_E"].iter().map(|k| summary[k].as_f64().unwrap()).sum();
             assert!((sum - 100.0).abs() < 1e-6, "{summary}");
             assert!(!summary["by_length"].as_object().unwrap().is_empty());
@@ -72,7 +79,10 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         (vec!["--seeds", "7"], "seed-7"),
         (vec!["--max-steps", "0"], "--max-steps"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_tal-agent")).args([&["eval", "--run", run, "--dataset", "I"][..], &args].concat()).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+            .args([&["eval", "--run", run, "--dataset", "I"][..], &args].concat())
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains(says), "{args:?}: {err}");
     }

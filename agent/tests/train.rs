@@ -63,7 +63,8 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     let meta = models.join("afe.json");
     let text = std::fs::read_to_string(&meta).unwrap().replace("\"format_version\": 2", "\"format_version\": 1");
     std::fs::write(&meta, text).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(["validate", "--run", run, "--dataset", "I", "--seed", "3"]).output().unwrap();
+    let out =
+        Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(["validate", "--run", run, "--dataset", "I", "--seed", "3"]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("checkpoint format 1") && err.contains("retrain"), "{err}");
     std::fs::remove_dir_all(dir).unwrap();

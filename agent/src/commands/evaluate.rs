@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use tal_agent::evaluate::{Ablations, EvalConfig, Method, Summary, evaluate, results_dir};
+use tal_agent::evaluate::{Ablations, EvalConfig, Method, Summary, evaluate, results_dir, save_results};
 use tal_agent::plan::planner::PAPER_MCAS;
 
 #[derive(Args)]
@@ -62,13 +62,20 @@ pub struct EvalArgs {
 
 fn parse_set(text: &str) -> Result<(usize, usize), String> {
     let (size, stop) = text.split_once('/').ok_or_else(|| format!("{text:?}: expected SIZE/EARLY_STOP, like 10/5"))?;
-    let number = |s: &str| s.trim().parse::<usize>().ok().filter(|&n| n > 0).ok_or_else(|| format!("{text:?}: {s:?} is not a positive number"));
+    let number =
+        |s: &str| s.trim().parse::<usize>().ok().filter(|&n| n > 0).ok_or_else(|| format!("{text:?}: {s:?} is not a positive number"));
     Ok((number(size)?, number(stop)?))
 }
 
 impl EvalArgs {
     fn config(&self) -> Result<EvalConfig> {
-        let ablations = Ablations { no_apn: self.no_apn, no_mcas: self.no_mcas, no_early_stop: self.no_early_stop, no_pca: self.no_pca, no_all: self.no_all };
+        let ablations = Ablations {
+            no_apn: self.no_apn,
+            no_mcas: self.no_mcas,
+            no_early_stop: self.no_early_stop,
+            no_pca: self.no_pca,
+            no_all: self.no_all,
+        };
         anyhow::ensure!(self.method == Method::Tal || ablations == Ablations::default(), "the --no-* ablations apply to --method tal only");
         anyhow::ensure!(self.max_steps > 0, "--max-steps must be at least 1");
         anyhow::ensure!(self.wave > 0, "--wave must be at least 1");
@@ -108,14 +115,17 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     let mut env = tal_agent::env::open(args.server.as_deref())?;
     let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} tasks ({eta} left)").expect("template").progress_chars("=> "),
+        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} tasks ({eta} left)")
+            .expect("template")
+            .progress_chars("=> "),
     );
     bar.set_message(format!("{} on {}/{}", config.variant(), config.dataset, config.split));
-    let summary = evaluate(env.as_mut(), &args.run, &config, |done, total| {
+    let (summary, lines) = evaluate(env.as_mut(), &args.run, &config, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
+    save_results(&args.run, &summary, &lines)?;
     print_summary(&summary, args.json)?;
     if !args.json {
         let dir = results_dir(&args.run, &config.dataset);

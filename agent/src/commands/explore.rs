@@ -211,4 +211,3 @@ pub fn run_kg(command: KgCommand) -> Result<()> {
         }
     }
 }
-

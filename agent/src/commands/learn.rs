@@ -3,19 +3,19 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
+use burn::prelude::Device;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use tal_agent::dataset::{self, Task};
-use tal_agent::learn::checkpoint::{self, models_dir};
-use tal_agent::learn::models::AfeModel;
-use tal_agent::plan::bank::Bank;
-use burn::prelude::Device;
 use tal_agent::files::write_atomic;
 use tal_agent::kg::KnowledgeGraph;
+use tal_agent::learn::checkpoint::{self, models_dir};
 use tal_agent::learn::gnn::EncoderConfig;
+use tal_agent::learn::models::AfeModel;
 use tal_agent::learn::models::ModelConfig;
 use tal_agent::learn::train::{Graphs, TrainConfig, Which, train};
 use tal_agent::learn::validate::{Validation, validate};
+use tal_agent::plan::bank::Bank;
 use tal_agent::samples::{self, ProposalSample, Triplet};
 
 #[derive(Args)]
@@ -166,7 +166,14 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         for (name, history) in &results {
             println!("{name}: epoch  train loss  val loss  val accuracy  secs");
             for e in history {
-                println!("{name}: {:5}  {:10.4}  {:8.4}  {:11.1}%  {:4.0}", e.epoch, e.train_loss, e.val_loss, 100.0 * e.val_accuracy, e.secs);
+                println!(
+                    "{name}: {:5}  {:10.4}  {:8.4}  {:11.1}%  {:4.0}",
+                    e.epoch,
+                    e.train_loss,
+                    e.val_loss,
+                    100.0 * e.val_accuracy,
+                    e.secs
+                );
             }
         }
         println!(
@@ -181,4 +188,3 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
 pub fn run_validate(data: ModelData, json: bool) -> Result<()> {
     print_validation(&data.load()?.validate()?, json)
 }
-

@@ -1,6 +1,7 @@
 //! The subcommands of `tal-agent`, one file per stage of the method; `main.rs` parses the
 //! command line and dispatches here.
 
+pub mod bench;
 pub mod evaluate;
 pub mod explore;
 pub mod learn;

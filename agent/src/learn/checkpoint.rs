@@ -99,7 +99,8 @@ pub fn save<M: Checkpointed>(dir: &Path, model: &M, epoch: usize, val_accuracy: 
 /// Reads the description of `dir`'s checkpoint of `M`, refusing one this code cannot load.
 pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
     let path = dir.join(format!("{}.json", M::NAME));
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: no {} checkpoint; run `tal-agent train` first", path.display(), M::NAME))?;
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: no {} checkpoint; run `tal-agent train` first", path.display(), M::NAME))?;
     let value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     let version = value.get("format_version").and_then(|v| v.as_u64());
     if version != Some(FORMAT_VERSION as u64) {
@@ -109,7 +110,8 @@ pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
             version.map_or("unknown".to_string(), |v| v.to_string())
         );
     }
-    let meta: CheckpointMeta = serde_json::from_value(value).with_context(|| format!("{}: not a checkpoint description", path.display()))?;
+    let meta: CheckpointMeta =
+        serde_json::from_value(value).with_context(|| format!("{}: not a checkpoint description", path.display()))?;
     if meta.model != M::NAME {
         bail!("{}: describes the {} model, not the {}", path.display(), meta.model, M::NAME);
     }

@@ -89,11 +89,16 @@ impl Bank {
     /// Reads `dir/bank.bin`, refusing one of another format.
     pub fn load(dir: &Path) -> Result<Bank> {
         let path = dir.join("bank.bin");
-        let bytes = std::fs::read(&path).with_context(|| format!("{}: no action-feature bank; run `tal-agent train` first", path.display()))?;
+        let bytes =
+            std::fs::read(&path).with_context(|| format!("{}: no action-feature bank; run `tal-agent train` first", path.display()))?;
         let (bank, _): (Bank, usize) = bincode::serde::decode_from_slice(&bytes, bincode::config::standard())
             .with_context(|| format!("{}: not an action-feature bank of this format; retrain with `tal-agent train`", path.display()))?;
         if bank.format_version != BANK_VERSION || bank.features.len() != bank.actions.len() * bank.dim {
-            bail!("{}: bank format {} but this build reads {BANK_VERSION}; retrain with `tal-agent train`", path.display(), bank.format_version);
+            bail!(
+                "{}: bank format {} but this build reads {BANK_VERSION}; retrain with `tal-agent train`",
+                path.display(),
+                bank.format_version
+            );
         }
         Ok(bank)
     }

@@ -229,7 +229,13 @@ fn rows(t: Tensor<2>) -> Vec<f32> {
 
 /// Plans every task of `tasks` with `config`, all at once (see the module comment). Uses
 /// `bases`, one instance per task, and destroys the clones it makes.
-pub fn plan_wave(env: &mut dyn Environment, policy: &Policy, bases: &[u64], tasks: &[TaskStart], config: &PlanConfig) -> Result<Vec<TaskPlans>> {
+pub fn plan_wave(
+    env: &mut dyn Environment,
+    policy: &Policy,
+    bases: &[u64],
+    tasks: &[TaskStart],
+    config: &PlanConfig,
+) -> Result<Vec<TaskPlans>> {
     anyhow::ensure!(bases.len() >= tasks.len(), "{} base instances for {} tasks", bases.len(), tasks.len());
     anyhow::ensure!(
         policy.cag.is_some() || config.choosers.iter().all(|c| *c == Chooser::AllActions),
@@ -251,7 +257,12 @@ pub fn plan_wave(env: &mut dyn Environment, policy: &Policy, bases: &[u64], task
         if active.is_empty() {
             break;
         }
-        let index = |ids: &[usize]| Tensor::<1, Int>::from_data(TensorData::new(ids.iter().map(|&p| plans[p].task as i64).collect::<Vec<_>>(), [ids.len()]), &device);
+        let index = |ids: &[usize]| {
+            Tensor::<1, Int>::from_data(
+                TensorData::new(ids.iter().map(|&p| plans[p].task as i64).collect::<Vec<_>>(), [ids.len()]),
+                &device,
+            )
+        };
         let current = GraphBatch::new(active.iter().map(|&p| &plans[p].current)).to_tensors(&device);
         let scores = rows(policy.apn.heads(policy.apn.encode(&current), apn_goals.clone().select(0, index(&active))));
         let renew: Vec<usize> = active.iter().copied().filter(|&p| plans[p].needs_candidates()).collect();
@@ -304,7 +315,8 @@ pub fn plan_wave(env: &mut dyn Environment, policy: &Policy, bases: &[u64], task
             }
         }
     }
-    let mut out: Vec<TaskPlans> = (0..tasks.len()).map(|_| TaskPlans { outcome: Outcome::Incorrect, plans: Vec::new(), simulated: 0 }).collect();
+    let mut out: Vec<TaskPlans> =
+        (0..tasks.len()).map(|_| TaskPlans { outcome: Outcome::Incorrect, plans: Vec::new(), simulated: 0 }).collect();
     for plan in plans {
         env.destroy(plan.instance)?;
         let (outcome, failure) = plan.end.expect("every plan ended");
@@ -333,6 +345,45 @@ mod tests {
 
     fn plan(chooser: Chooser) -> Plan {
         Plan::new(0, chooser, 1, pb::SceneGraph::default())
+    }
+
+    #[test]
+    fn the_all_actions_plan_chooses_part_by_part_among_executable_actions() {
+        use crate::learn::gnn::EncoderConfig;
+        use crate::learn::models::ModelConfig;
+        use tal_server::scene::Action;
+        let device = Device::flex();
+        let config = ModelConfig {
+            encoder: EncoderConfig { hidden: 8, ..EncoderConfig::default() },
+            up: vec![8],
+            feature: 8,
+            down: vec![8],
+            proposal_hidden: 8,
+        };
+        let policy = Policy::new(Afe::new(&config, &device), Apn::new(&config, &device), None);
+        let space = ActionSpace::new();
+        let want = |text: &str| space.id_of(&Action::parse(text).unwrap());
+        // The row puts its highest scores on pushTo, then tape, then orange (and on "none" state).
+        let target = parts(&space, want("pushTo(tape, orange)"));
+        let mut row = vec![0.01f32; PARTS_LEN];
+        let mut offset = 0;
+        for (b, &class) in target.iter().enumerate() {
+            row[offset + class] = 0.9;
+            offset += PART_SIZES[b];
+        }
+        assert_eq!(policy.part_by_part(&row), want("pushTo(tape, orange)"));
+        // A most probable object that no action of the chosen name takes is passed over: the
+        // choice stays among executable actions.
+        let mut row = vec![0.0f32; PARTS_LEN];
+        let pick = parts(&space, want("pick(milk)"));
+        row[pick[0]] = 1.0;
+        row[PART_SIZES[0] + catalog_index("floor")] = 1.0;
+        row[PART_SIZES[0] + pick[1]] = 0.5;
+        assert_eq!(policy.part_by_part(&row), want("pick(milk)"));
+    }
+
+    fn catalog_index(name: &str) -> usize {
+        tal_server::scene::ObjectId::from_name(name).expect("a catalog name").index()
     }
 
     #[test]

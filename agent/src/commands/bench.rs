@@ -1,0 +1,160 @@
+//! `tal-agent bench`: training throughput (samples per second of the AFE and the APN, with one
+//! thread as the baseline beside the default two shards) and evaluation throughput (tasks per
+//! minute and simulated actions per second of TAL with MCAS, beside replaying the same tasks'
+//! dataset plans, which is the physics alone). Medians of per-step figures; noisy machines
+//! should compare the ratios.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use burn::optim::AdamConfig;
+use clap::Subcommand;
+use tal_agent::evaluate::{Ablations, EvalConfig, Method, evaluate};
+use tal_agent::kg::KnowledgeGraph;
+use tal_agent::learn::models::{AfeModel, Apn};
+use tal_agent::learn::train::{Objective, TrainConfig, gradients, training_device};
+use tal_agent::plan::planner::PAPER_MCAS;
+use tal_agent::replay::replay;
+use tal_server::scene::rng::SceneRng;
+
+use super::learn::ModelData;
+
+#[derive(Subcommand)]
+pub enum BenchCommand {
+    /// Training samples per second for the AFE and the APN at the default sizes, one shard against two.
+    Train {
+        #[command(flatten)]
+        data: ModelData,
+        /// Timed steps per model and shard count (after one untimed step).
+        #[arg(long, default_value_t = 12)]
+        steps: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Tasks per minute and simulated actions per second of TAL with MCAS on a dataset's first test tasks.
+    Eval {
+        #[command(flatten)]
+        data: ModelData,
+        /// Test tasks planned.
+        #[arg(long, default_value_t = 48)]
+        tasks: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { 0.0 } else { v[v.len() / 2] }
+}
+
+/// Median samples/s of `steps` training steps of `model` on random batches of `samples`.
+fn samples_per_second<M: tal_agent::learn::checkpoint::Checkpointed + Sync, S: Copy + Sync>(
+    mut model: M,
+    samples: &[S],
+    config: &TrainConfig,
+    steps: usize,
+    loss: &(impl Fn(&M, &[S]) -> burn::prelude::Tensor<1> + Sync),
+) -> f64 {
+    let mut optim = AdamConfig::new().init();
+    let mut rng = SceneRng::new(1);
+    let mut rates = Vec::new();
+    for step in 0..=steps {
+        let batch: Vec<S> = (0..config.batch).map(|_| samples[rng.below(samples.len())]).collect();
+        let started = Instant::now();
+        let (_, grads) = gradients(&model, &batch, config.shards, loss);
+        model = optim.step(config.lr, model, grads);
+        if step > 0 {
+            rates.push(config.batch as f64 / started.elapsed().as_secs_f64());
+        }
+    }
+    median(rates)
+}
+
+pub fn run_bench(command: BenchCommand) -> Result<()> {
+    match command {
+        BenchCommand::Train { data, steps, json } => {
+            let samples = data.load()?;
+            // [afe, apn] samples/s with one shard, then with two.
+            let mut rates = [[0.0; 2]; 2];
+            for (k, shards) in [1, 2].into_iter().enumerate() {
+                let config = TrainConfig { shards, ..TrainConfig::default() };
+                let objective = Objective::new(&samples.graphs, &config);
+                let device = training_device(0);
+                rates[k][0] = samples_per_second(AfeModel::new(&config.model, &device), &samples.triplets.0, &config, steps, &|m, b| {
+                    objective.afe(m, b).0
+                });
+                rates[k][1] = samples_per_second(Apn::new(&config.model, &device), &samples.proposals.0, &config, steps, &|m, b| {
+                    objective.apn(m, b).0
+                });
+            }
+            let out = serde_json::json!({
+                "afe_samples_per_sec_1_shard": rates[0][0], "afe_samples_per_sec_2_shards": rates[1][0], "afe_speedup": rates[1][0] / rates[0][0],
+                "apn_samples_per_sec_1_shard": rates[0][1], "apn_samples_per_sec_2_shards": rates[1][1], "apn_speedup": rates[1][1] / rates[0][1],
+            });
+            if json {
+                println!("{out}");
+            } else {
+                println!("training samples/s at the default sizes (batch {}; median of {steps} steps):", TrainConfig::default().batch);
+                for (name, m) in [("AFE (triplets)", 0), ("APN (samples) ", 1)] {
+                    println!(
+                        "  {name}: {:6.1} with 1 shard, {:6.1} with 2 shards ({:.2}x)",
+                        rates[0][m],
+                        rates[1][m],
+                        rates[1][m] / rates[0][m]
+                    );
+                }
+            }
+            Ok(())
+        }
+        BenchCommand::Eval { data, tasks, json } => {
+            let mut env = tal_agent::env::open(None)?;
+            let config = EvalConfig {
+                dataset: data.dataset.clone(),
+                split: "test".into(),
+                method: Method::Tal,
+                seeds: vec![data.seed],
+                ablations: Ablations::default(),
+                mcas: PAPER_MCAS.to_vec(),
+                max_steps: 60,
+                wave: 8,
+                limit: tasks,
+            };
+            // The baseline: the same tasks' dataset plans replayed, the physics alone.
+            let kg = KnowledgeGraph::open(&data.run.join("kg.sqlite"))?;
+            let test: Vec<_> = tal_agent::dataset::load(&data.run, &data.dataset, "test")?.into_iter().take(tasks).collect();
+            let (instance, _) = env.create(0)?;
+            let started = Instant::now();
+            for task in &test {
+                replay(env.as_mut(), &kg, instance, task)?;
+            }
+            let replay_secs = started.elapsed().as_secs_f64();
+            env.destroy(instance)?;
+            let replayed: usize = test.iter().map(|t| t.length).sum();
+            // A bench's results are not the run's: they are not saved.
+            let (summary, _) = evaluate(env.as_mut(), &data.run, &config, |_, _| {})?;
+            let out = serde_json::json!({
+                "tasks": summary.tasks,
+                "tal_tasks_per_minute": summary.tasks_per_minute,
+                "tal_simulated_actions_per_second": summary.simulated_actions_per_second,
+                "replay_actions_per_second": replayed as f64 / replay_secs,
+                "tal_R_S": summary.R_S,
+            });
+            if json {
+                println!("{out}");
+            } else {
+                println!(
+                    "TAL with MCAS on the first {} test tasks of {}: {:.1} tasks/min, {:.0} simulated actions/s",
+                    summary.tasks, data.dataset, summary.tasks_per_minute, summary.simulated_actions_per_second
+                );
+                println!(
+                    "baseline, the same tasks' dataset plans replayed one step at a time: {:.0} actions/s",
+                    out["replay_actions_per_second"].as_f64().unwrap_or(0.0)
+                );
+            }
+            Ok(())
+        }
+    }
+}
