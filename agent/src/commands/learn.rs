@@ -113,7 +113,12 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
     println!("validation ({} triplets, {} APN samples):", v.afe_val_samples, v.apn_val_samples);
     println!("  classifier accuracy (all four parts)  {:>7}   majority class {:>7}", pct(v.afe_val_accuracy), pct(v.afe_val_baseline));
     println!("  APN top-1 accuracy                     {:>7}   majority class {:>7}", pct(v.apn_val_top1), pct(v.apn_val_baseline));
-    println!("  additivity cos(F12 + F23, F13)         {:>7}   untrained AFE  {:>7}", num(v.additivity_cos), num(v.additivity_baseline));
+    println!(
+        "  additivity cos(F12 + F23, F13)         {:>7}   another F13    {:>7}   (untrained AFE: {})",
+        num(v.additivity_cos),
+        num(v.additivity_baseline),
+        num(v.additivity_untrained)
+    );
     Ok(())
 }
 

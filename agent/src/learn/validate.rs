@@ -4,8 +4,10 @@
 //!   the training split's most common action;
 //! - the APN's top-1 accuracy (the executable action with the highest score is the plan's)
 //!   against the same majority rule over its own samples;
-//! - the additivity fit, the mean cosine of F12 + F23 with F13, against the same AFE untrained
-//!   (freshly initialised with the run's seed).
+//! - the additivity fit, the mean cosine of F12 + F23 with F13, against the cosine of F12 + F23
+//!   with the F13 of another triplet (random pairs: features that all point the same way score
+//!   high on both, so only the difference says the fit is the triplet's own), and beside the
+//!   same figure for the untrained AFE.
 //!
 //! The checkpoints are read from disk, so `tal-agent validate` in a fresh process reproduces
 //! the figures `tal-agent train` printed.
@@ -31,8 +33,10 @@ pub struct Validation {
     pub afe_val_baseline: Option<f32>,
     /// Mean cosine of F12 + F23 with F13 over the validation triplets.
     pub additivity_cos: Option<f32>,
-    /// The same for the untrained AFE.
+    /// Mean cosine of F12 + F23 with another validation triplet's F13.
     pub additivity_baseline: Option<f32>,
+    /// `additivity_cos` of the untrained AFE (freshly initialised with the run's seed).
+    pub additivity_untrained: Option<f32>,
     /// APN top-1 accuracy on the validation samples, 0..1.
     pub apn_val_top1: Option<f32>,
     /// The fraction of validation samples whose action is the training split's most common one.
@@ -54,12 +58,13 @@ pub fn majority_baseline(train: impl Iterator<Item = u32>, val: &[u32]) -> f32 {
     val.iter().filter(|&&a| a == top).count() as f32 / val.len().max(1) as f32
 }
 
-/// Mean cosine of F12 + F23 with F13 over `triplets`.
-pub fn additivity_cos(afe: &Afe, graphs: &Graphs, triplets: &[Triplet], config: &TrainConfig) -> f32 {
+/// Mean cosine of F12 + F23 with F13 over `triplets`, and with the F13 of the triplet half a
+/// part further on (consecutive triplets share states, so the next one is no random partner).
+pub fn additivity_cos(afe: &Afe, graphs: &Graphs, triplets: &[Triplet], config: &TrainConfig) -> (f32, f32) {
     let device = afe.devices()[0].clone();
-    let mut sum = 0.0;
+    let (mut own, mut other) = (0.0, 0.0);
     for batch in triplets.chunks(config.batch * config.shards.max(1)) {
-        for part in in_shards(batch, config.shards, |part| {
+        for (a, b) in in_shards(batch, config.shards, |part| {
             let (s1, s2, s3) = (
                 graphs.batch(part.iter().map(|t| t.s1), &device),
                 graphs.batch(part.iter().map(|t| t.s2), &device),
@@ -68,14 +73,24 @@ pub fn additivity_cos(afe: &Afe, graphs: &Graphs, triplets: &[Triplet], config: 
             let (from1, from2, to2, to3) = (afe.encode_from(&s1), afe.encode_from(&s2), afe.encode_to(&s2), afe.encode_to(&s3));
             let sum12 = afe.features(from1.clone(), to2) + afe.features(from2, to3.clone());
             let f13 = afe.features(from1, to3);
-            let dot = (sum12.clone() * f13.clone()).sum_dim(1);
-            let norms = sum12.powi_scalar(2).sum_dim(1).sqrt() * f13.powi_scalar(2).sum_dim(1).sqrt();
-            (dot / norms.clamp_min(1e-12)).sum().into_scalar::<f32>()
+            let n = part.len();
+            let shifted: Vec<i64> = (0..n).map(|k| ((k + n / 2) % n) as i64).collect();
+            let f13_other = f13.clone().select(0, Tensor::<1, Int>::from_data(TensorData::new(shifted, [n]), &device));
+            (cosine_sum(sum12.clone(), f13), cosine_sum(sum12, f13_other))
         }) {
-            sum += part;
+            own += a;
+            other += b;
         }
     }
-    sum / triplets.len().max(1) as f32
+    let n = triplets.len().max(1) as f32;
+    (own / n, other / n)
+}
+
+/// The sum over rows of the cosine of `a`'s row with `b`'s.
+fn cosine_sum(a: Tensor<2>, b: Tensor<2>) -> f32 {
+    let dot = (a.clone() * b.clone()).sum_dim(1);
+    let norms = a.powi_scalar(2).sum_dim(1).sqrt() * b.powi_scalar(2).sum_dim(1).sqrt();
+    (dot / norms.clamp_min(1e-12)).sum().into_scalar::<f32>()
 }
 
 /// The figures of the checkpoints in `dir` (those that exist) on the validation samples.
@@ -94,10 +109,11 @@ pub fn validate(
         v.afe_val_accuracy = Some(right as f32 / triplets.1.len().max(1) as f32);
         let val: Vec<u32> = triplets.1.iter().map(|t| t.a12).collect();
         v.afe_val_baseline = Some(majority_baseline(triplets.0.iter().map(|t| t.a12), &val));
-        v.additivity_cos = Some(additivity_cos(&model.afe, graphs, triplets.1, &meta.config));
+        let (own, other) = additivity_cos(&model.afe, graphs, triplets.1, &meta.config);
+        (v.additivity_cos, v.additivity_baseline) = (Some(own), Some(other));
         device.seed(meta.config.seed);
         let untrained = Afe::new(&meta.config.model, &device);
-        v.additivity_baseline = Some(additivity_cos(&untrained, graphs, triplets.1, &meta.config));
+        v.additivity_untrained = Some(additivity_cos(&untrained, graphs, triplets.1, &meta.config).0);
     }
     if dir.join("apn.json").exists() {
         let (model, meta) = checkpoint::load::<Apn>(dir, &device)?;
