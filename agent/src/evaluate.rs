@@ -92,8 +92,8 @@ impl EvalConfig {
 
     /// How plans are made.
     pub fn plan(&self) -> PlanConfig {
-        let mut config = match self.method {
-            Method::Bc => PlanConfig::bc(),
+        match self.method {
+            Method::Bc => PlanConfig { max_steps: self.max_steps, ..PlanConfig::bc() },
             Method::Tal => {
                 let early = |n: usize| if self.ablations.no_early_stop { usize::MAX } else { n };
                 let mut choosers: Vec<Chooser> =
@@ -103,9 +103,7 @@ impl EvalConfig {
                 }
                 PlanConfig { choosers, use_apn: !self.ablations.no_apn, max_steps: self.max_steps }
             }
-        };
-        config.max_steps = self.max_steps;
-        config
+        }
     }
 }
 
@@ -293,21 +291,21 @@ pub fn evaluate(
     let started = Instant::now();
     let total = tasks.len() * config.seeds.len();
     let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
-    for (seed, policy) in &policies {
-        let seed = *seed;
-        for wave in tasks.chunks(config.wave) {
-            let snapshots: Vec<(Vec<u8>, Vec<u8>)> =
-                wave.iter().map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?))).collect::<Result<_>>()?;
-            let graphs: Vec<_> = wave.iter().map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?))).collect::<Result<_>>()?;
-            let starts: Vec<TaskStart> = (0..wave.len())
-                .map(|k| TaskStart { start: &snapshots[k].0, goal: &snapshots[k].1, start_graph: &graphs[k].0, goal_graph: &graphs[k].1 })
-                .collect();
+    // A wave's states are read once and planned with every seed's models.
+    for wave in tasks.chunks(config.wave) {
+        let snapshots: Vec<(Vec<u8>, Vec<u8>)> =
+            wave.iter().map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?))).collect::<Result<_>>()?;
+        let graphs: Vec<_> = wave.iter().map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?))).collect::<Result<_>>()?;
+        let starts: Vec<TaskStart> = (0..wave.len())
+            .map(|k| TaskStart { start: &snapshots[k].0, goal: &snapshots[k].1, start_graph: &graphs[k].0, goal_graph: &graphs[k].1 })
+            .collect();
+        for (seed, policy) in &policies {
             for (task, result) in wave.iter().zip(plan_wave(env, policy, &bases, &starts, &plan)?) {
                 let shown = result.plans.iter().find(|p| p.outcome == Outcome::Success).unwrap_or(&result.plans[0]);
                 lines.push(TaskLine {
                     task: task.id.clone(),
                     method: variant.clone(),
-                    seed,
+                    seed: *seed,
                     length: task.length,
                     outcome: result.outcome,
                     plan: shown.actions.iter().map(|&a| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text())).collect(),
@@ -325,8 +323,8 @@ pub fn evaluate(
                         .collect(),
                 });
             }
-            progress(lines.len(), total);
         }
+        progress(lines.len(), total);
     }
     for b in bases {
         env.destroy(b)?;

@@ -202,7 +202,6 @@ mod tests {
         std::fs::write(&path, good.replace("\"proposal_hidden\": 16", "\"proposal_hidden\": 20")).unwrap();
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("does not match its description"), "{err}");
-        std::fs::copy(d.join("apn.json"), d.join("afe.json")).unwrap();
         std::fs::write(d.join("afe.json"), good).unwrap();
         let err = load::<AfeModel>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("describes the apn model, not the afe"), "{err}");

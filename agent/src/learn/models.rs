@@ -86,8 +86,15 @@ impl Afe {
         self.after.forward(g)
     }
 
-    /// Action features from already encoded states, so that a triplet's three features need
-    /// four encoder passes rather than six.
+    /// A triplet's F12, F23 and F13, from four encoder passes rather than six (F13 reuses the
+    /// encodings of s1 and s3).
+    pub fn triplet(&self, s1: &GraphTensors, s2: &GraphTensors, s3: &GraphTensors) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+        let (from1, from2) = (self.encode_from(s1), self.encode_from(s2));
+        let (to2, to3) = (self.encode_to(s2), self.encode_to(s3));
+        (self.features(from1.clone(), to2), self.features(from2, to3.clone()), self.features(from1, to3))
+    }
+
+    /// Action features from already encoded states.
     pub fn features(&self, from: Tensor<2>, to: Tensor<2>) -> Tensor<2> {
         run(&self.up, (from - to).abs())
     }

@@ -158,16 +158,12 @@ impl<'a> Objective<'a> {
         let s1 = self.graphs.batch(batch.iter().map(|t| t.s1), d);
         let s2 = self.graphs.batch(batch.iter().map(|t| t.s2), d);
         let s3 = self.graphs.batch(batch.iter().map(|t| t.s3), d);
-        let (from1, from2) = (model.afe.encode_from(&s1), model.afe.encode_from(&s2));
-        let (to2, to3) = (model.afe.encode_to(&s2), model.afe.encode_to(&s3));
-        let f12 = model.afe.features(from1.clone(), to2);
-        let f23 = model.afe.features(from2, to3.clone());
+        let (f12, f23, f13) = model.afe.triplet(&s1, &s2, &s3);
         let logits12 = model.classifier.forward(f12.clone());
         let mut loss = bce_with_logits(logits12.clone(), one_hots(&self.space, batch.iter().map(|t| t.a12), d))
             + bce_with_logits(model.classifier.forward(f23.clone()), one_hots(&self.space, batch.iter().map(|t| t.a23), d));
         if !self.cls_only {
             let labels: Vec<u32> = batch.iter().map(|t| t.a12).chain(batch.iter().map(|t| t.a23)).collect();
-            let f13 = model.afe.features(from1, to3);
             loss = loss + feature_cosine(Tensor::cat(vec![f12.clone(), f23.clone()], 0), &labels, self.margin) + additivity(f12, f23, f13);
         }
         (loss, logits12)

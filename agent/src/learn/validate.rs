@@ -70,9 +70,8 @@ pub fn additivity_cos(afe: &Afe, graphs: &Graphs, triplets: &[Triplet], config: 
                 graphs.batch(part.iter().map(|t| t.s2), &device),
                 graphs.batch(part.iter().map(|t| t.s3), &device),
             );
-            let (from1, from2, to2, to3) = (afe.encode_from(&s1), afe.encode_from(&s2), afe.encode_to(&s2), afe.encode_to(&s3));
-            let sum12 = afe.features(from1.clone(), to2) + afe.features(from2, to3.clone());
-            let f13 = afe.features(from1, to3);
+            let (f12, f23, f13) = afe.triplet(&s1, &s2, &s3);
+            let sum12 = f12 + f23;
             let n = part.len();
             let shifted: Vec<i64> = (0..n).map(|k| ((k + n / 2) % n) as i64).collect();
             let f13_other = f13.clone().select(0, Tensor::<1, Int>::from_data(TensorData::new(shifted, [n]), &device));

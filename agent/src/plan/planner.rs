@@ -94,13 +94,6 @@ pub struct PlanConfig {
 }
 
 impl PlanConfig {
-    /// TAL as in the paper: MCAS and the all-actions plan, APN ordering, 60 steps.
-    pub fn tal() -> PlanConfig {
-        let mut choosers: Vec<Chooser> = PAPER_MCAS.iter().map(|&(size, early_stop)| Chooser::Candidates { size, early_stop }).collect();
-        choosers.push(Chooser::AllActions);
-        PlanConfig { choosers, use_apn: true, max_steps: 60 }
-    }
-
     /// BC: the APN's own choice, part by part, alone.
     pub fn bc() -> PlanConfig {
         PlanConfig { choosers: vec![Chooser::AllActions], use_apn: true, max_steps: 60 }
