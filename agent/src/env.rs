@@ -56,6 +56,9 @@ pub trait Environment {
     fn destroy(&mut self, instance: u64) -> Result<()>;
     /// Where it runs, for logs and reports.
     fn describe(&self) -> String;
+    /// Another connection to the same server, for driving it from another thread (instances
+    /// are shared: an id made through one connection is valid through the other).
+    fn connect_another(&self) -> Result<Box<dyn Environment + Send>>;
 }
 
 /// A running tal-server reached over gRPC.
@@ -64,6 +67,7 @@ pub struct RemoteEnv {
     client: Client,
     actions: Vec<ActionEntry>,
     url: String,
+    token: Option<String>,
 }
 
 impl RemoteEnv {
@@ -76,7 +80,7 @@ impl RemoteEnv {
             .map_err(|s| anyhow!("{url}: GetActionSpace: {}", s.message()))?
             .into_inner();
         let actions = space.actions.into_iter().map(|a| ActionEntry { id: a.id, text: a.text }).collect();
-        Ok(RemoteEnv { runtime, client, actions, url: url.to_string() })
+        Ok(RemoteEnv { runtime, client, actions, url: url.to_string(), token: token.map(str::to_string) })
     }
 
     fn call<T>(&mut self, what: &str, f: impl AsyncFnOnce(&mut Client) -> Result<tonic::Response<T>, tonic::Status>) -> Result<T> {
@@ -138,6 +142,10 @@ impl Environment for RemoteEnv {
 
     fn describe(&self) -> String {
         format!("tal-server at {}", self.url)
+    }
+
+    fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
+        Ok(Box::new(RemoteEnv::connect(&self.url, self.token.as_deref())?))
     }
 }
 
@@ -217,6 +225,9 @@ impl Environment for EmbeddedEnv {
     }
     fn describe(&self) -> String {
         "an embedded tal-server".to_string()
+    }
+    fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
+        self.remote.as_ref().expect("connected until dropped").connect_another()
     }
 }
 

@@ -21,7 +21,8 @@ use crate::learn::checkpoint::{self, models_dir};
 use crate::learn::models::{AfeModel, Apn};
 use crate::plan::bank::Bank;
 use crate::plan::cag::{Cag, PAPER_COMPONENTS};
-use crate::plan::planner::{Chooser, Outcome, PlanConfig, Policy, TaskStart, plan_wave};
+use crate::plan::planner::{Chooser, Outcome, PlanConfig, Policy, TaskPlans, TaskStart, plan_wave};
+use tal_server::scene::ActionSpace;
 
 /// The methods.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
@@ -69,6 +70,8 @@ pub struct EvalConfig {
     pub wave: usize,
     /// Evaluate only the first this many tasks (0: all).
     pub limit: usize,
+    /// Keep the earlier results of seeds not in `seeds` and summarize them too.
+    pub keep_seeds: bool,
 }
 
 impl EvalConfig {
@@ -126,6 +129,9 @@ pub struct TaskLine {
     pub executed_steps: usize,
     /// Actions simulated over all of the task's plans.
     pub simulated_actions: usize,
+    /// The step limit its plans ran under (absent in lines written before it was recorded).
+    #[serde(default)]
+    pub max_steps: Option<usize>,
     /// Every plan: its chooser, outcome and length.
     pub plans: Vec<PlanLine>,
 }
@@ -219,13 +225,13 @@ pub struct Summary {
     pub by_length: BTreeMap<usize, OverSeeds>,
     /// With no MCAS: the candidate set whose plans alone are reported.
     pub best_set: Option<String>,
-    /// Tasks planned (over all seeds).
+    /// Lines summarized: tasks times seeds.
     pub tasks: usize,
-    /// Wall time of the evaluation.
+    /// Wall time of the evaluation (of the seeds planned by it, when others were kept).
     pub secs: f64,
-    /// Tasks planned per minute.
+    /// Tasks planned per minute, counting each seed's plans of a task as one.
     pub tasks_per_minute: f64,
-    /// Actions simulated per second.
+    /// Actions simulated per second, over every plan of every seed planned.
     pub simulated_actions_per_second: f64,
 }
 
@@ -259,15 +265,31 @@ pub fn load_policy(run: &Path, dataset: &str, seed: u64, method: Method, no_pca:
     Ok(Policy::new(afe.afe, apn, cag))
 }
 
-/// Evaluates `config` on `run`'s dataset split; `progress(done, total)` after every wave.
-/// Returns the summary and the lines, for [`save_results`].
+/// One seed's planner: its models, its own connection to the server and its own base
+/// instances, so that the seeds of an evaluation plan side by side on threads (one seed's
+/// networks run while another's actions are simulated).
+struct SeedPlanner {
+    seed: u64,
+    policy: Policy,
+    env: Box<dyn Environment + Send>,
+    bases: Vec<u64>,
+}
+
+/// Evaluates `config` on `run`'s dataset split on `server`'s instances, every seed on its own
+/// connection and thread; `progress(done, total)` after every wave. Returns the summary and the
+/// lines (with `keep_seeds`, the earlier lines of the other seeds too), for [`save_results`].
 pub fn evaluate(
-    env: &mut dyn Environment,
+    server: &dyn Environment,
     run: &Path,
     config: &EvalConfig,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(Summary, Vec<TaskLine>)> {
     anyhow::ensure!(!config.seeds.is_empty(), "no seeds to evaluate");
+    anyhow::ensure!(
+        config.seeds.iter().collect::<std::collections::BTreeSet<_>>().len() == config.seeds.len(),
+        "--seeds names a seed twice: {:?}",
+        config.seeds
+    );
     anyhow::ensure!(config.wave > 0 && config.max_steps > 0, "the wave and the step limit must be at least 1");
     let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
     let mut tasks: Vec<Task> = dataset::load(run, &config.dataset, &config.split)?;
@@ -277,21 +299,27 @@ pub fn evaluate(
     anyhow::ensure!(!tasks.is_empty(), "{}/{} has no tasks", config.dataset, config.split);
     let plan = config.plan();
     let variant = config.variant();
-    let space = tal_server::scene::ActionSpace::new();
+    let kept = if config.keep_seeds { earlier_lines(run, config, &tasks, &plan)? } else { Vec::new() };
+    let space = ActionSpace::new();
     // Every seed's models first, so a missing one stops the evaluation before it starts.
-    let policies: Vec<(u64, Policy)> = config
+    let mut planners: Vec<SeedPlanner> = config
         .seeds
         .iter()
-        .map(|&seed| Ok((seed, load_policy(run, &config.dataset, seed, config.method, config.ablations.no_pca)?)))
+        .map(|&seed| {
+            let policy = load_policy(run, &config.dataset, seed, config.method, config.ablations.no_pca)?;
+            Ok(SeedPlanner { seed, policy, env: server.connect_another()?, bases: Vec::new() })
+        })
         .collect::<Result<_>>()?;
-    let mut bases = Vec::new();
-    for _ in 0..config.wave.min(tasks.len()) {
-        bases.push(env.create(0)?.0);
+    for planner in &mut planners {
+        for _ in 0..config.wave.min(tasks.len()) {
+            let base = planner.env.create(0)?.0;
+            planner.bases.push(base);
+        }
     }
     let started = Instant::now();
     let total = tasks.len() * config.seeds.len();
     let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
-    // A wave's states are read once and planned with every seed's models.
+    // A wave's states are read once and planned with every seed's models at the same time.
     for wave in tasks.chunks(config.wave) {
         let snapshots: Vec<(Vec<u8>, Vec<u8>)> =
             wave.iter().map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?))).collect::<Result<_>>()?;
@@ -299,49 +327,44 @@ pub fn evaluate(
         let starts: Vec<TaskStart> = (0..wave.len())
             .map(|k| TaskStart { start: &snapshots[k].0, goal: &snapshots[k].1, start_graph: &graphs[k].0, goal_graph: &graphs[k].1 })
             .collect();
-        for (seed, policy) in &policies {
-            for (task, result) in wave.iter().zip(plan_wave(env, policy, &bases, &starts, &plan)?) {
-                let shown = result.plans.iter().find(|p| p.outcome == Outcome::Success).unwrap_or(&result.plans[0]);
-                lines.push(TaskLine {
-                    task: task.id.clone(),
-                    method: variant.clone(),
-                    seed: *seed,
-                    length: task.length,
-                    outcome: result.outcome,
-                    plan: shown.actions.iter().map(|&a| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text())).collect(),
-                    executed_steps: shown.actions.len(),
-                    simulated_actions: result.simulated,
-                    plans: result
-                        .plans
-                        .iter()
-                        .map(|p| PlanLine {
-                            chooser: p.chooser.clone(),
-                            outcome: p.outcome,
-                            steps: p.actions.len(),
-                            failure: p.failure.clone(),
-                        })
-                        .collect(),
-                });
+        let (starts, plan) = (&starts, &plan);
+        let planned: Vec<Vec<TaskPlans>> = std::thread::scope(|scope| {
+            let running: Vec<_> = planners
+                .iter_mut()
+                .map(|p| scope.spawn(move || plan_wave(p.env.as_mut(), &p.policy, &p.bases, starts, plan)))
+                .collect();
+            running.into_iter().map(|r| r.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked")))).collect::<Result<_>>()
+        })?;
+        for (planner, results) in planners.iter().zip(planned) {
+            for (task, result) in wave.iter().zip(results) {
+                lines.push(task_line(task, &variant, planner.seed, config.max_steps, &result, &space));
             }
         }
         progress(lines.len(), total);
     }
-    for b in bases {
-        env.destroy(b)?;
+    for planner in &mut planners {
+        for &b in &planner.bases {
+            planner.env.destroy(b)?;
+        }
     }
     let secs = started.elapsed().as_secs_f64();
+    let simulated: usize = lines.iter().map(|l| l.simulated_actions).sum();
+    let planned = lines.len();
+    lines.extend(kept);
+    lines.sort_by_key(|l| l.seed);
     let (overall, by_length, best_set) = if config.ablations.no_mcas && config.method == Method::Tal {
         best_single_set(&lines, &plan)
     } else {
         let (o, b) = summarize(&lines, |l| l.outcome);
         (o, b, None)
     };
-    let simulated: usize = lines.iter().map(|l| l.simulated_actions).sum();
+    let mut seeds: Vec<u64> = lines.iter().map(|l| l.seed).collect();
+    seeds.dedup();
     let summary = Summary {
         method: variant.clone(),
         dataset: config.dataset.clone(),
         split: config.split.clone(),
-        seeds: config.seeds.clone(),
+        seeds,
         R_S: overall.R_S,
         R_I: overall.R_I,
         R_E: overall.R_E,
@@ -350,10 +373,67 @@ pub fn evaluate(
         best_set,
         tasks: lines.len(),
         secs,
-        tasks_per_minute: lines.len() as f64 / secs * 60.0,
+        tasks_per_minute: planned as f64 / secs * 60.0,
         simulated_actions_per_second: simulated as f64 / secs,
     };
     Ok((summary, lines))
+}
+
+/// One task's line from its plans: the first plan that reached the goal is shown, else the first.
+fn task_line(task: &Task, variant: &str, seed: u64, max_steps: usize, result: &TaskPlans, space: &ActionSpace) -> TaskLine {
+    let shown = result.plans.iter().find(|p| p.outcome == Outcome::Success).unwrap_or(&result.plans[0]);
+    TaskLine {
+        task: task.id.clone(),
+        method: variant.to_string(),
+        seed,
+        length: task.length,
+        outcome: result.outcome,
+        plan: shown.actions.iter().map(|&a| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text())).collect(),
+        executed_steps: shown.actions.len(),
+        simulated_actions: result.simulated,
+        max_steps: Some(max_steps),
+        plans: result
+            .plans
+            .iter()
+            .map(|p| PlanLine { chooser: p.chooser.clone(), outcome: p.outcome, steps: p.actions.len(), failure: p.failure.clone() })
+            .collect(),
+    }
+}
+
+/// For `keep_seeds`: the lines of the seeds not planned now, from the variant's earlier results,
+/// refused unless they were planned from the same tasks with the same plans and step limit.
+fn earlier_lines(run: &Path, config: &EvalConfig, tasks: &[Task], plan: &PlanConfig) -> Result<Vec<TaskLine>> {
+    let path = results_dir(run, &config.dataset).join(format!("{}.jsonl", config.variant()));
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut by_seed: BTreeMap<u64, Vec<TaskLine>> = BTreeMap::new();
+    for (n, line) in text.lines().enumerate() {
+        let l: TaskLine = serde_json::from_str(line).with_context(|| format!("{}:{}: not an evaluation line", path.display(), n + 1))?;
+        if !config.seeds.contains(&l.seed) {
+            by_seed.entry(l.seed).or_default().push(l);
+        }
+    }
+    let labels: Vec<String> = plan.choosers.iter().map(Chooser::label).collect();
+    for (seed, lines) in &by_seed {
+        let differs = |what: &str| {
+            anyhow::anyhow!(
+                "--keep-seeds: {}: seed {seed} was planned with other {what}; plan it again (add it to --seeds) or leave out --keep-seeds",
+                path.display()
+            )
+        };
+        anyhow::ensure!(lines.len() == tasks.len() && lines.iter().zip(tasks).all(|(l, t)| l.task == t.id), differs("tasks (--split or --limit)"));
+        anyhow::ensure!(
+            lines.iter().all(|l| l.plans.iter().map(|p| &p.chooser).eq(labels.iter())),
+            differs("candidate sets (--mcas or an ablation)")
+        );
+        anyhow::ensure!(lines.iter().all(|l| l.max_steps.is_none_or(|m| m == config.max_steps)), differs("--max-steps"));
+    }
+    if by_seed.values().flatten().any(|l| l.max_steps.is_none()) {
+        tracing::warn!(path = %path.display(), "kept lines written before the step limit was recorded: taken to have used --max-steps {}", config.max_steps);
+    }
+    Ok(by_seed.into_values().flatten().collect())
 }
 
 /// Writes a variant's lines and summary under `RUN_DIR/eval/DATASET`, each atomically.
@@ -406,6 +486,7 @@ mod tests {
             plan: Vec::new(),
             executed_steps: 0,
             simulated_actions: 0,
+            max_steps: Some(60),
             plans: Vec::new(),
         }
     }
@@ -442,6 +523,7 @@ mod tests {
             max_steps: 60,
             wave: 8,
             limit: 0,
+            keep_seeds: false,
         };
         assert_eq!(c.variant(), "tal");
         assert_eq!(c.plan().choosers.len(), 8, "seven sets and the all-actions plan");

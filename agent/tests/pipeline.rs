@@ -72,8 +72,39 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     agent(&["eval", "--run", run, "--dataset", "I", "--no-apn", "--no-pca", "--json"]);
     assert!(dir.join("eval/I/tal-no-apn-no-pca.summary.json").exists());
 
+    // Seeds plan side by side, each on its own connection: a second seed with the same models
+    // plans exactly as the first did alone, and --keep-seeds adds a seed without planning the
+    // others again.
+    let models = dir.join("models/I");
+    std::fs::create_dir_all(models.join("seed-1")).unwrap();
+    for file in std::fs::read_dir(models.join("seed-0")).unwrap() {
+        let file = file.unwrap().path();
+        std::fs::copy(&file, models.join("seed-1").join(file.file_name().unwrap())).unwrap();
+    }
+    agent(&["eval", "--run", run, "--dataset", "I", "--seeds", "0,1"]);
+    let both = std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap();
+    let of_seed = |bytes: &[u8], seed: u64| -> Vec<serde_json::Value> {
+        let lines = std::str::from_utf8(bytes).unwrap().lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap());
+        lines
+            .filter(|l| l["seed"] == seed)
+            .map(|mut l| {
+                l.as_object_mut().unwrap().remove("seed");
+                l
+            })
+            .collect()
+    };
+    assert_eq!(of_seed(&both, 0), of_seed(&before, 0), "seed 0 beside seed 1 plans as it did alone");
+    assert_eq!(of_seed(&both, 1), of_seed(&before, 0), "the same models plan the same on either thread");
+    let out = agent(&["eval", "--run", run, "--dataset", "I", "--seeds", "1", "--keep-seeds", "--json"]);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["seeds"], serde_json::json!([0, 1]), "{summary}");
+    assert!(std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == both, "seed 0 kept, seed 1 planned again the same");
+
     // Bad flags are refused by name and write nothing.
     for (args, says) in [
+        (vec!["--seeds", "0,0"], "twice"),
+        (vec!["--seeds", "1", "--keep-seeds", "--max-steps", "30"], "--max-steps"),
+        (vec!["--seeds", "1", "--keep-seeds", "--limit", "1"], "--limit"),
         (vec!["--mcas", "5"], "SIZE/EARLY_STOP"),
         (vec!["--method", "bc", "--no-apn"], "apply to --method tal only"),
         (vec!["--seeds", "7"], "seed-7"),
@@ -86,5 +117,6 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains(says), "{args:?}: {err}");
     }
+    assert!(std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == both, "refused evaluations leave the results as they were");
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -121,6 +121,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 max_steps: 60,
                 wave: 8,
                 limit: tasks,
+                keep_seeds: false,
             };
             // The baseline: the same tasks' dataset plans replayed, the physics alone.
             let kg = KnowledgeGraph::open(&data.run.join("kg.sqlite"))?;
@@ -134,7 +135,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             env.destroy(instance)?;
             let replayed: usize = test.iter().map(|t| t.length).sum();
             // A bench's results are not the run's: they are not saved.
-            let (summary, _) = evaluate(env.as_mut(), &data.run, &config, |_, _| {})?;
+            let (summary, _) = evaluate(env.as_ref(), &data.run, &config, |_, _| {})?;
             let out = serde_json::json!({
                 "tasks": summary.tasks,
                 "tal_tasks_per_minute": summary.tasks_per_minute,

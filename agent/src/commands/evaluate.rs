@@ -52,6 +52,11 @@ pub struct EvalArgs {
     /// Ablation: no all-actions plan beside the candidate sets.
     #[arg(long)]
     pub no_all: bool,
+    /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
+    /// they were planned from the same tasks, with the same candidate sets and step limit) and
+    /// summarize every seed: a seed is added without planning the others again.
+    #[arg(long)]
+    pub keep_seeds: bool,
     /// Use the tal-server at this URL (token from TAL_TOKEN) instead of an embedded one.
     #[arg(long)]
     pub server: Option<String>,
@@ -90,6 +95,7 @@ impl EvalArgs {
             max_steps: self.max_steps,
             wave: self.wave,
             limit: self.limit,
+            keep_seeds: self.keep_seeds,
         })
     }
 }
@@ -112,7 +118,7 @@ pub fn print_summary(s: &Summary, json: bool) -> Result<()> {
 
 pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     let config = args.config()?;
-    let mut env = tal_agent::env::open(args.server.as_deref())?;
+    let env = tal_agent::env::open(args.server.as_deref())?;
     let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} tasks ({eta} left)")
@@ -120,7 +126,7 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
             .progress_chars("=> "),
     );
     bar.set_message(format!("{} on {}/{}", config.variant(), config.dataset, config.split));
-    let (summary, lines) = evaluate(env.as_mut(), &args.run, &config, |done, total| {
+    let (summary, lines) = evaluate(env.as_ref(), &args.run, &config, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
