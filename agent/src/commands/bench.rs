@@ -1,8 +1,8 @@
 //! `tal-agent bench`: training throughput (samples per second of the AFE and the APN, with one
 //! thread as the baseline beside the default two shards) and evaluation throughput (tasks per
 //! minute and simulated actions per second of TAL with MCAS, beside replaying the same tasks'
-//! dataset plans, which is the physics alone). Medians of per-step figures; noisy machines
-//! should compare the ratios.
+//! dataset plans, which is the physics alone; optionally several seeds side by side against one
+//! alone). Medians of per-step figures; noisy machines should compare the ratios.
 
 use std::time::Instant;
 
@@ -39,6 +39,10 @@ pub enum BenchCommand {
         /// Test tasks planned.
         #[arg(long, default_value_t = 48)]
         tasks: usize,
+        /// Also plan the same tasks with these seeds' models side by side (a thread and a
+        /// connection each, as `eval --seeds` does), against the one seed of --seed alone.
+        #[arg(long, value_delimiter = ',')]
+        side_by_side: Vec<u64>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -109,7 +113,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             }
             Ok(())
         }
-        BenchCommand::Eval { data, tasks, json } => {
+        BenchCommand::Eval { data, tasks, side_by_side, json } => {
             let mut env = tal_agent::env::open(None)?;
             let config = EvalConfig {
                 dataset: data.dataset.clone(),
@@ -136,13 +140,20 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             let replayed: usize = test.iter().map(|t| t.length).sum();
             // A bench's results are not the run's: they are not saved.
             let (summary, _) = evaluate(env.as_ref(), &data.run, &config, |_, _| {})?;
-            let out = serde_json::json!({
+            let mut out = serde_json::json!({
                 "tasks": summary.tasks,
                 "tal_tasks_per_minute": summary.tasks_per_minute,
                 "tal_simulated_actions_per_second": summary.simulated_actions_per_second,
                 "replay_actions_per_second": replayed as f64 / replay_secs,
                 "tal_R_S": summary.R_S,
             });
+            if !side_by_side.is_empty() {
+                let config = EvalConfig { seeds: side_by_side.clone(), ..config };
+                let (many, _) = evaluate(env.as_ref(), &data.run, &config, |_, _| {})?;
+                out["side_by_side_seeds"] = serde_json::json!(side_by_side);
+                out["side_by_side_tasks_per_minute"] = serde_json::json!(many.tasks_per_minute);
+                out["side_by_side_speedup"] = serde_json::json!(many.tasks_per_minute / summary.tasks_per_minute);
+            }
             if json {
                 println!("{out}");
             } else {
@@ -154,6 +165,12 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     "baseline, the same tasks' dataset plans replayed one step at a time: {:.0} actions/s",
                     out["replay_actions_per_second"].as_f64().unwrap_or(0.0)
                 );
+                if let Some(speedup) = out["side_by_side_speedup"].as_f64() {
+                    println!(
+                        "seeds {side_by_side:?} side by side: {:.1} tasks/min (a task planned by each seed counts once per seed), {speedup:.2}x one seed alone",
+                        out["side_by_side_tasks_per_minute"].as_f64().unwrap_or(0.0)
+                    );
+                }
             }
             Ok(())
         }
