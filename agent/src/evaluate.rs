@@ -72,19 +72,27 @@ pub struct EvalConfig {
     pub limit: usize,
     /// Keep the earlier results of seeds not in `seeds` and summarize them too.
     pub keep_seeds: bool,
+    /// Beyond the paper: plans go on after a failed action (see `planner`).
+    pub skip_failed: bool,
 }
 
 impl EvalConfig {
-    /// The variant's name: the method and its ablations.
+    /// The variant's name: the method, its ablations and planner options.
     pub fn variant(&self) -> String {
         let a = &self.ablations;
         let mut name = match self.method {
             Method::Tal => "tal".to_string(),
-            Method::Bc => return "bc".to_string(),
+            Method::Bc => "bc".to_string(),
         };
-        for (on, tag) in
-            [(a.no_apn, "no-apn"), (a.no_mcas, "no-mcas"), (a.no_early_stop, "no-early-stop"), (a.no_pca, "no-pca"), (a.no_all, "no-all")]
-        {
+        let tal = self.method == Method::Tal;
+        for (on, tag) in [
+            (tal && a.no_apn, "no-apn"),
+            (tal && a.no_mcas, "no-mcas"),
+            (tal && a.no_early_stop, "no-early-stop"),
+            (tal && a.no_pca, "no-pca"),
+            (tal && a.no_all, "no-all"),
+            (self.skip_failed, "skip-failed"),
+        ] {
             if on {
                 name.push('-');
                 name.push_str(tag);
@@ -96,7 +104,7 @@ impl EvalConfig {
     /// How plans are made.
     pub fn plan(&self) -> PlanConfig {
         match self.method {
-            Method::Bc => PlanConfig { max_steps: self.max_steps, ..PlanConfig::bc() },
+            Method::Bc => PlanConfig { max_steps: self.max_steps, skip_failed: self.skip_failed, ..PlanConfig::bc() },
             Method::Tal => {
                 let early = |n: usize| if self.ablations.no_early_stop { usize::MAX } else { n };
                 let mut choosers: Vec<Chooser> =
@@ -104,7 +112,7 @@ impl EvalConfig {
                 if !self.ablations.no_all && !self.ablations.no_mcas {
                     choosers.push(Chooser::AllActions);
                 }
-                PlanConfig { choosers, use_apn: !self.ablations.no_apn, max_steps: self.max_steps }
+                PlanConfig { choosers, use_apn: !self.ablations.no_apn, max_steps: self.max_steps, skip_failed: self.skip_failed }
             }
         }
     }
@@ -524,6 +532,7 @@ mod tests {
             wave: 8,
             limit: 0,
             keep_seeds: false,
+            skip_failed: false,
         };
         assert_eq!(c.variant(), "tal");
         assert_eq!(c.plan().choosers.len(), 8, "seven sets and the all-actions plan");
@@ -534,5 +543,8 @@ mod tests {
         assert!(!c.plan().use_apn);
         c.method = Method::Bc;
         assert_eq!((c.variant().as_str(), c.plan().choosers.len()), ("bc", 1));
+        c.skip_failed = true;
+        assert_eq!(c.variant(), "bc-skip-failed");
+        assert!(c.plan().skip_failed);
     }
 }

@@ -44,6 +44,9 @@ const PAPER_ABLATIONS: [(&str, f64, f64, f64); 5] = [
     ("tal-no-all", 41.78, 15.00, 43.22),
 ];
 
+/// Variants of ours with no counterpart in the paper: its planner ends a plan at the first failed action.
+const BEYOND_PAPER: [&str; 2] = ["tal-skip-failed", "bc-skip-failed"];
+
 fn cell(x: f64) -> String {
     format!("{x:.2}")
 }
@@ -105,14 +108,15 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
             }
             curves.push((format!("{} Dataset-{dataset}", s.method.to_uppercase()), s.by_length.iter().map(|(&l, o)| (l, o.R_S)).collect()));
         }
-        let ablations: Vec<(Summary, Option<(f64, f64, f64)>)> = PAPER_ABLATIONS
+        let variants = PAPER_ABLATIONS
             .iter()
-            .filter_map(|&(v, s, i, e)| {
-                load_summary(run, dataset, v).transpose().map(|r| r.map(|x| (x, (dataset == "I").then_some((s, i, e)))))
-            })
+            .map(|&(v, s, i, e)| (v, (dataset == "I").then_some((s, i, e))))
+            .chain(BEYOND_PAPER.iter().map(|&v| (v, None)));
+        let ablations: Vec<(Summary, Option<(f64, f64, f64)>)> = variants
+            .filter_map(|(v, paper)| load_summary(run, dataset, v).transpose().map(|r| r.map(|x| (x, paper))))
             .collect::<Result<_>>()?;
         if !ablations.is_empty() {
-            writeln!(md, "\nAblations (no retraining):\n")?;
+            writeln!(md, "\nAblations and other variants (no retraining; `skip-failed` plans go on after a failed action):\n")?;
             writeln!(md, "| Variant | R_S (ours) | R_S (paper) | R_I (ours) | R_E (ours) |")?;
             writeln!(md, "|---|---|---|---|---|")?;
             for (s, p) in &ablations {

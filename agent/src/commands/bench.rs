@@ -126,6 +126,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 wave: 8,
                 limit: tasks,
                 keep_seeds: false,
+                skip_failed: false,
             };
             // The baseline: the same tasks' dataset plans replayed, the physics alone.
             let kg = KnowledgeGraph::open(&data.run.join("kg.sqlite"))?;

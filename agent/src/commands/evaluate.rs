@@ -57,6 +57,11 @@ pub struct EvalArgs {
     /// summarize every seed: a seed is added without planning the others again.
     #[arg(long)]
     pub keep_seeds: bool,
+    /// Beyond the paper: a failed action does not end its plan; the plan makes its next choice
+    /// from the unchanged state (never an action that already failed there), and every attempt
+    /// counts toward --max-steps. Written as its own variant (`tal-skip-failed`, `bc-skip-failed`).
+    #[arg(long)]
+    pub skip_failed: bool,
     /// Use the tal-server at this URL (token from TAL_TOKEN) instead of an embedded one.
     #[arg(long)]
     pub server: Option<String>,
@@ -96,6 +101,7 @@ impl EvalArgs {
             wave: self.wave,
             limit: self.limit,
             keep_seeds: self.keep_seeds,
+            skip_failed: self.skip_failed,
         })
     }
 }

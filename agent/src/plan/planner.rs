@@ -14,6 +14,11 @@
 //! A plan stops at the goal (success), at an action that fails (error) or after `max_steps`
 //! (incorrect). A task succeeds if any of its plans reached the goal; otherwise it is an error
 //! if any plan's action failed, otherwise incorrect.
+//!
+//! Beyond the paper, `skip_failed` lets a plan go on after a failed action: a failure leaves the
+//! world as it was, so the plan makes its next choice from the same state, never an action that
+//! already failed there. Every attempt counts toward `max_steps`, and such a plan ends at the
+//! goal, at the step limit, or (error) when every choice left in its state has failed.
 
 use std::collections::HashSet;
 
@@ -91,12 +96,14 @@ pub struct PlanConfig {
     pub use_apn: bool,
     /// Steps before a plan is stopped as incorrect (paper: 60).
     pub max_steps: usize,
+    /// Go on after a failed action (see the module comment); the paper stops the plan.
+    pub skip_failed: bool,
 }
 
 impl PlanConfig {
     /// BC: the APN's own choice, part by part, alone.
     pub fn bc() -> PlanConfig {
-        PlanConfig { choosers: vec![Chooser::AllActions], use_apn: true, max_steps: 60 }
+        PlanConfig { choosers: vec![Chooser::AllActions], use_apn: true, max_steps: 60, skip_failed: false }
     }
 }
 
@@ -122,18 +129,19 @@ impl Policy {
     }
 
     /// The action whose parts are, block by block, the most probable among the executable
-    /// actions that agree with the parts already chosen.
-    pub fn part_by_part(&self, row: &[f32]) -> u32 {
+    /// actions (except `excluded`) that agree with the parts already chosen; `None` when every
+    /// action is excluded.
+    pub fn part_by_part(&self, row: &[f32], excluded: &HashSet<u32>) -> Option<u32> {
         let mut offsets = [0; 4];
         for b in 1..4 {
             offsets[b] = offsets[b - 1] + PART_SIZES[b - 1];
         }
-        let mut left: Vec<&(u32, [usize; 4])> = self.executable.iter().collect();
+        let mut left: Vec<&(u32, [usize; 4])> = self.executable.iter().filter(|a| !excluded.contains(&a.0)).collect();
         for b in 0..4 {
             let best = left.iter().map(|a| a.1[b]).max_by(|&x, &y| row[offsets[b] + x].total_cmp(&row[offsets[b] + y]).then(y.cmp(&x)));
             left.retain(|a| Some(a.1[b]) == best);
         }
-        left[0].0
+        left.first().map(|a| a.0)
     }
 
     fn parts_of(&self, action: u32) -> [usize; 4] {
@@ -184,6 +192,8 @@ struct Plan {
     current: pb::SceneGraph,
     candidates: Vec<u32>,
     executed: HashSet<u32>,
+    /// Actions that failed in the current state (only with `skip_failed`).
+    failed_here: HashSet<u32>,
     since_made: usize,
     actions: Vec<u32>,
     simulated: usize,
@@ -199,6 +209,7 @@ impl Plan {
             current,
             candidates: Vec::new(),
             executed: HashSet::new(),
+            failed_here: HashSet::new(),
             since_made: 0,
             actions: Vec::new(),
             simulated: 0,
@@ -272,38 +283,51 @@ pub fn plan_wave(
                 plan.since_made = 0;
             }
         }
+        let mut stepping = Vec::with_capacity(active.len());
         let mut steps = Vec::with_capacity(active.len());
         for (k, &p) in active.iter().enumerate() {
             let row = &scores[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            let plan = &plans[p];
+            let plan = &mut plans[p];
             let action = match plan.chooser {
-                Chooser::AllActions => policy.part_by_part(row),
+                Chooser::AllActions => policy.part_by_part(row, &plan.failed_here),
                 Chooser::Candidates { .. } => {
-                    let open = plan.candidates.iter().copied().filter(|a| !plan.executed.contains(a));
+                    let open = plan.candidates.iter().copied().filter(|a| !plan.executed.contains(a) && !plan.failed_here.contains(a));
                     if config.use_apn {
                         open.max_by(|&x, &y| score(row, policy.parts_of(x)).total_cmp(&score(row, policy.parts_of(y))).then(y.cmp(&x)))
                     } else {
                         open.into_iter().next()
                     }
-                    .expect("a renewed set has an action not yet executed")
                 }
             };
-            steps.push((plan.instance, action));
+            match action {
+                Some(action) => {
+                    stepping.push(p);
+                    steps.push((plan.instance, action));
+                }
+                // Only with skip_failed: every choice left here has failed.
+                None => plan.end = Some((Outcome::Error, Some("every_choice_failed".to_string()))),
+            }
         }
-        for (&p, ((_, action), result)) in active.iter().zip(steps.iter().zip(env.batch_step(&steps)?)) {
+        for (&p, ((_, action), result)) in stepping.iter().zip(steps.iter().zip(env.batch_step(&steps)?)) {
             let plan = &mut plans[p];
             plan.simulated += 1;
             plan.executed.insert(*action);
             plan.since_made += 1;
-            if !result.ok {
+            if result.ok {
+                plan.actions.push(*action);
+                plan.current = result.observation;
+                plan.failed_here.clear();
+                if result.goal_reached == Some(true) {
+                    plan.end = Some((Outcome::Success, None));
+                    continue;
+                }
+            } else if config.skip_failed {
+                plan.failed_here.insert(*action);
+            } else {
                 plan.end = Some((Outcome::Error, Some(result.failure)));
                 continue;
             }
-            plan.actions.push(*action);
-            plan.current = result.observation;
-            if result.goal_reached == Some(true) {
-                plan.end = Some((Outcome::Success, None));
-            } else if plan.actions.len() >= config.max_steps {
+            if plan.simulated >= config.max_steps {
                 plan.end = Some((Outcome::Incorrect, None));
             }
         }
@@ -336,15 +360,10 @@ mod tests {
         assert_eq!(task_outcome([]), Incorrect);
     }
 
-    fn plan(chooser: Chooser) -> Plan {
-        Plan::new(0, chooser, 1, pb::SceneGraph::default())
-    }
-
-    #[test]
-    fn the_all_actions_plan_chooses_part_by_part_among_executable_actions() {
+    /// Tiny untrained networks and no bank: enough for the all-actions chooser.
+    fn untrained_policy() -> Policy {
         use crate::learn::gnn::EncoderConfig;
         use crate::learn::models::ModelConfig;
-        use tal_server::scene::Action;
         let device = Device::flex();
         let config = ModelConfig {
             encoder: EncoderConfig { hidden: 8, ..EncoderConfig::default() },
@@ -353,7 +372,17 @@ mod tests {
             down: vec![8],
             proposal_hidden: 8,
         };
-        let policy = Policy::new(Afe::new(&config, &device), Apn::new(&config, &device), None);
+        Policy::new(Afe::new(&config, &device), Apn::new(&config, &device), None)
+    }
+
+    fn plan(chooser: Chooser) -> Plan {
+        Plan::new(0, chooser, 1, pb::SceneGraph::default())
+    }
+
+    #[test]
+    fn the_all_actions_plan_chooses_part_by_part_among_executable_actions() {
+        use tal_server::scene::Action;
+        let policy = untrained_policy();
         let space = ActionSpace::new();
         let want = |text: &str| space.id_of(&Action::parse(text).unwrap());
         // The row puts its highest scores on pushTo, then tape, then orange (and on "none" state).
@@ -364,7 +393,13 @@ mod tests {
             row[offset + class] = 0.9;
             offset += PART_SIZES[b];
         }
-        assert_eq!(policy.part_by_part(&row), want("pushTo(tape, orange)"));
+        let none = HashSet::new();
+        assert_eq!(policy.part_by_part(&row, &none), Some(want("pushTo(tape, orange)")));
+        // An excluded action (one that failed in this state) is passed over for the next best.
+        let failed = HashSet::from([want("pushTo(tape, orange)")]);
+        let next = policy.part_by_part(&row, &failed).unwrap();
+        assert_ne!(next, want("pushTo(tape, orange)"));
+        assert_eq!(parts(&space, next)[..2], target[..2], "still pushTo(tape, ...)");
         // A most probable object that no action of the chosen name takes is passed over: the
         // choice stays among executable actions.
         let mut row = vec![0.0f32; PARTS_LEN];
@@ -372,7 +407,9 @@ mod tests {
         row[pick[0]] = 1.0;
         row[PART_SIZES[0] + catalog_index("floor")] = 1.0;
         row[PART_SIZES[0] + pick[1]] = 0.5;
-        assert_eq!(policy.part_by_part(&row), want("pick(milk)"));
+        assert_eq!(policy.part_by_part(&row, &none), Some(want("pick(milk)")));
+        let everything: HashSet<u32> = space.executable().iter().copied().collect();
+        assert_eq!(policy.part_by_part(&row, &everything), None);
     }
 
     fn catalog_index(name: &str) -> usize {
@@ -399,5 +436,79 @@ mod tests {
         assert!(q.needs_candidates());
         assert!(!plan(Chooser::AllActions).needs_candidates());
         assert_eq!(Chooser::Candidates { size: 20, early_stop: 10 }.label(), "20/10");
+    }
+
+    /// An environment in which every action fails: enough to watch what a plan does after a
+    /// failure. It records the actions it was asked to execute.
+    struct FailingEnv {
+        graph: pb::SceneGraph,
+        next: u64,
+        asked: Vec<(u64, u32)>,
+    }
+
+    impl Environment for FailingEnv {
+        fn actions(&self) -> &[crate::env::ActionEntry] {
+            &[]
+        }
+        fn create(&mut self, _seed: u64) -> Result<(u64, pb::SceneGraph)> {
+            self.next += 1;
+            Ok((self.next, self.graph.clone()))
+        }
+        fn step(&mut self, instance: u64, action_id: u32) -> Result<crate::env::StepResult> {
+            Ok(self.batch_step(&[(instance, action_id)])?.remove(0))
+        }
+        fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<crate::env::StepResult>> {
+            self.asked.extend_from_slice(steps);
+            let failed = crate::env::StepResult {
+                ok: false,
+                failure: "blocked".into(),
+                observation: self.graph.clone(),
+                goal_reached: Some(false),
+            };
+            Ok(steps.iter().map(|_| failed.clone()).collect())
+        }
+        fn clone_instance(&mut self, _instance: u64) -> Result<u64> {
+            Ok(self.create(0)?.0)
+        }
+        fn snapshot(&mut self, _instance: u64) -> Result<Vec<u8>> {
+            Ok(Vec::new())
+        }
+        fn restore(&mut self, _instance: u64, _bytes: &[u8]) -> Result<()> {
+            Ok(())
+        }
+        fn set_goal(&mut self, _instance: u64, _goal: &[u8]) -> Result<()> {
+            Ok(())
+        }
+        fn destroy(&mut self, _instance: u64) -> Result<()> {
+            Ok(())
+        }
+        fn describe(&self) -> String {
+            "an environment where every action fails".into()
+        }
+        fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
+            anyhow::bail!("one connection only")
+        }
+    }
+
+    #[test]
+    fn a_failed_action_ends_the_plan_unless_skip_failed_which_never_retries_it_in_that_state() {
+        let policy = untrained_policy();
+        let graph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(0).observe());
+        let task = TaskStart { start: &[], goal: &[], start_graph: &graph, goal_graph: &graph };
+        let plan = |skip_failed: bool| {
+            let mut env = FailingEnv { graph: graph.clone(), next: 0, asked: Vec::new() };
+            let config = PlanConfig { max_steps: 5, skip_failed, ..PlanConfig::bc() };
+            let mut out = plan_wave(&mut env, &policy, &[0], std::slice::from_ref(&task), &config).unwrap();
+            (out.remove(0), env.asked)
+        };
+        let (paper, paper_asked) = plan(false);
+        assert_eq!((paper.outcome, paper.simulated, paper_asked.len()), (Outcome::Error, 1, 1), "the paper's rule: the first failure ends it");
+        assert_eq!(paper.plans[0].failure.as_deref(), Some("blocked"));
+        let (skipping, asked) = plan(true);
+        assert_eq!((skipping.outcome, skipping.simulated), (Outcome::Incorrect, 5), "failed attempts count toward the step limit");
+        assert!(skipping.plans[0].actions.is_empty());
+        let tried: HashSet<u32> = asked.iter().map(|a| a.1).collect();
+        assert_eq!(tried.len(), 5, "never the same failed action twice in one state: {asked:?}");
+        assert_eq!(asked[0], paper_asked[0], "the first choice is the paper's");
     }
 }
