@@ -47,6 +47,10 @@ const PAPER_ABLATIONS: [(&str, f64, f64, f64); 5] = [
 /// Variants of ours with no counterpart in the paper: its planner ends a plan at the first failed action.
 const BEYOND_PAPER: [&str; 2] = ["tal-skip-failed", "bc-skip-failed"];
 
+fn seed_list(seeds: &[u64]) -> String {
+    seeds.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")
+}
+
 fn cell(x: f64) -> String {
     format!("{x:.2}")
 }
@@ -83,7 +87,7 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
                 md,
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 s.method.to_uppercase(),
-                s.seeds.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(","),
+                seed_list(&s.seeds),
                 s.tasks,
                 ours(&s.overall),
                 paper(|p| p.0),
@@ -117,14 +121,15 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
             .collect::<Result<_>>()?;
         if !ablations.is_empty() {
             writeln!(md, "\nAblations and other variants (no retraining; `skip-failed` plans go on after a failed action):\n")?;
-            writeln!(md, "| Variant | R_S (ours) | R_S (paper) | R_I (ours) | R_E (ours) |")?;
-            writeln!(md, "|---|---|---|---|---|")?;
+            writeln!(md, "| Variant | Seeds | R_S (ours) | R_S (paper) | R_I (ours) | R_E (ours) |")?;
+            writeln!(md, "|---|---|---|---|---|---|")?;
             for (s, p) in &ablations {
                 let set = s.best_set.as_ref().map_or(String::new(), |b| format!(" (best set {b})"));
                 writeln!(
                     md,
-                    "| {}{set} | {} | {} | {} | {} |",
+                    "| {}{set} | {} | {} | {} | {} | {} |",
                     s.method,
+                    seed_list(&s.seeds),
                     ours(&s.overall),
                     p.map_or("-".into(), |p| cell(p.0)),
                     cell(s.R_I),
