@@ -18,7 +18,8 @@ use crate::env::Environment;
 use crate::files::write_atomic;
 use crate::kg::KnowledgeGraph;
 use crate::learn::checkpoint::{self, models_dir};
-use crate::learn::models::{AfeModel, Apn};
+use crate::learn::afe::AfeModel;
+use crate::learn::apn::Apn;
 use crate::plan::bank::Bank;
 use crate::plan::cag::{Cag, PAPER_COMPONENTS};
 use crate::plan::planner::{Chooser, Outcome, PlanConfig, Policy, TaskPlans, TaskStart, plan_wave};
@@ -70,6 +71,8 @@ pub struct EvalConfig {
     pub wave: usize,
     /// Evaluate only the first this many tasks (0: all).
     pub limit: usize,
+    /// Evaluate only the first this many tasks of each plan length (0: all), before `limit`.
+    pub per_length: usize,
     /// Keep the earlier results of seeds not in `seeds` and summarize them too.
     pub keep_seeds: bool,
     /// Beyond the paper: plans go on after a failed action (see `planner`).
@@ -264,13 +267,13 @@ pub fn results_dir(run: &Path, dataset: &str) -> PathBuf {
 pub fn load_policy(run: &Path, dataset: &str, seed: u64, method: Method, no_pca: bool) -> Result<Policy> {
     let dir = models_dir(run, dataset, seed);
     let device = Device::flex();
-    let (afe, _) = checkpoint::load::<AfeModel>(&dir, &device).with_context(|| format!("the models of seed {seed}"))?;
-    let (apn, _) = checkpoint::load::<Apn>(&dir, &device).with_context(|| format!("the models of seed {seed}"))?;
+    let (afe, afe_meta) = checkpoint::load::<AfeModel>(&dir, &device).with_context(|| format!("the models of seed {seed}"))?;
+    let (apn, apn_meta) = checkpoint::load::<Apn>(&dir, &device).with_context(|| format!("the models of seed {seed}"))?;
     let cag = match method {
         Method::Bc => None,
         Method::Tal => Some(Cag::new(&Bank::load(&dir)?, if no_pca { None } else { Some(PAPER_COMPONENTS) })?),
     };
-    Ok(Policy::new(afe.afe, apn, cag))
+    Ok(Policy::new((afe.afe, afe_meta.inputs), (apn, apn_meta.inputs), cag))
 }
 
 /// One seed's planner: its models, its own connection to the server and its own base
@@ -301,6 +304,14 @@ pub fn evaluate(
     anyhow::ensure!(config.wave > 0 && config.max_steps > 0, "the wave and the step limit must be at least 1");
     let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
     let mut tasks: Vec<Task> = dataset::load(run, &config.dataset, &config.split)?;
+    if config.per_length > 0 {
+        let mut seen: BTreeMap<usize, usize> = BTreeMap::new();
+        tasks.retain(|t| {
+            let n = seen.entry(t.length).or_default();
+            *n += 1;
+            *n <= config.per_length
+        });
+    }
     if config.limit > 0 {
         tasks.truncate(config.limit);
     }
@@ -431,7 +442,10 @@ fn earlier_lines(run: &Path, config: &EvalConfig, tasks: &[Task], plan: &PlanCon
                 path.display()
             )
         };
-        anyhow::ensure!(lines.len() == tasks.len() && lines.iter().zip(tasks).all(|(l, t)| l.task == t.id), differs("tasks (--split or --limit)"));
+        anyhow::ensure!(
+            lines.len() == tasks.len() && lines.iter().zip(tasks).all(|(l, t)| l.task == t.id),
+            differs("tasks (--split, --per-length or --limit)")
+        );
         anyhow::ensure!(
             lines.iter().all(|l| l.plans.iter().map(|p| &p.chooser).eq(labels.iter())),
             differs("candidate sets (--mcas or an ablation)")
@@ -531,6 +545,7 @@ mod tests {
             max_steps: 60,
             wave: 8,
             limit: 0,
+            per_length: 0,
             keep_seeds: false,
             skip_failed: false,
         };

@@ -54,8 +54,9 @@ pub fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Re
     })
 }
 
-/// Training and validation loss (left axis) and validation accuracy (right axis) per epoch.
-pub fn curves(path: &Path, title: &str, history: &[Epoch]) -> Result<()> {
+/// Training and validation loss (left axis), validation accuracy and the figure the checkpoint
+/// is chosen by (`selection`, right axis) per epoch.
+pub fn curves(path: &Path, title: &str, selection: &str, history: &[Epoch]) -> Result<()> {
     let epochs = history.len().max(1) as f32;
     let top = history.iter().flat_map(|e| [e.train_loss, e.val_loss]).fold(0.0f32, f32::max).max(1e-3) * 1.1;
     write_atomic_with(path, |tmp| {
@@ -71,7 +72,7 @@ pub fn curves(path: &Path, title: &str, history: &[Epoch]) -> Result<()> {
             .map_err(|e| anyhow!("{e}"))?
             .set_secondary_coord(0.5f32..epochs + 0.5, 0f32..1f32);
         chart.configure_mesh().x_desc("epoch").y_desc("loss").draw().map_err(|e| anyhow!("{e}"))?;
-        chart.configure_secondary_axes().y_desc("validation accuracy").draw().map_err(|e| anyhow!("{e}"))?;
+        chart.configure_secondary_axes().y_desc("validation figures").draw().map_err(|e| anyhow!("{e}"))?;
         let series = |f: fn(&Epoch) -> f32| history.iter().map(move |e| (e.epoch as f32, f(e))).collect::<Vec<_>>();
         chart
             .draw_series(LineSeries::new(series(|e| e.train_loss), &BLUE))
@@ -88,6 +89,12 @@ pub fn curves(path: &Path, title: &str, history: &[Epoch]) -> Result<()> {
             .map_err(|e| anyhow!("{e}"))?
             .label("validation accuracy")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN));
+        let purple = RGBColor(130, 60, 170);
+        chart
+            .draw_secondary_series(LineSeries::new(series(|e| e.selection), &purple))
+            .map_err(|e| anyhow!("{e}"))?
+            .label(format!("validation {selection} (checkpoint choice)"))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], purple));
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| anyhow!("{e}"))?;
         root.present().map_err(|e| anyhow!("{e}"))?;
         Ok(())

@@ -51,6 +51,14 @@ pub fn proposals(task: &Task) -> Vec<ProposalSample> {
     (0..task.length).map(|i| ProposalSample { current: task.nodes[i], goal: task.goal_node, action: task.action_ids[i] }).collect()
 }
 
+/// The APN samples of one task with every later state of its path as a goal: (s_i, s_j) → a_i
+/// for all i < j (the task's own samples are those with j the last state).
+pub fn proposals_to_every_state(task: &Task) -> Vec<ProposalSample> {
+    (0..task.length)
+        .flat_map(|i| (i + 1..=task.length).map(move |j| ProposalSample { current: task.nodes[i], goal: task.nodes[j], action: task.action_ids[i] }))
+        .collect()
+}
+
 /// Every task's triplets, in order.
 pub fn all_triplets(tasks: &[Task]) -> Vec<Triplet> {
     tasks.iter().flat_map(triplets).collect()
@@ -89,6 +97,13 @@ mod tests {
                 ProposalSample { current: 12, goal: 30, action: 9 }
             ]
         );
+    }
+
+    #[test]
+    fn every_later_state_of_a_path_is_a_goal_for_its_first_action() {
+        let t = task(vec![4, 9, 12], vec![7, 8]);
+        let p = |current, goal, action| ProposalSample { current, goal, action };
+        assert_eq!(proposals_to_every_state(&t), vec![p(4, 9, 7), p(4, 12, 7), p(9, 12, 8)]);
     }
 
     #[test]

@@ -25,14 +25,21 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     for name in ["afe", "apn"] {
         let csv = std::fs::read_to_string(models.join(format!("{name}_history.csv"))).unwrap();
         let rows: Vec<&str> = csv.lines().collect();
-        assert_eq!(rows[0], "epoch,train_loss,val_loss,val_accuracy,secs");
+        let header = if name == "afe" {
+            "epoch,train_loss,cls,cosine,additivity,feature_norm,val_loss,val_accuracy,selection,secs"
+        } else {
+            "epoch,train_loss,cls,val_loss,val_accuracy,selection,secs"
+        };
+        assert_eq!(rows[0], header, "each loss term logged on its own");
         assert_eq!(rows.len(), 3, "{csv}");
         let loss: f32 = rows[1].split(',').nth(1).unwrap().parse().unwrap();
         assert!(loss.is_finite() && loss > 0.0);
         assert!(std::fs::read_to_string(models.join(format!("{name}_history.svg"))).unwrap().contains("<svg"));
         let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(models.join(format!("{name}.json"))).unwrap()).unwrap();
-        assert_eq!(meta["format_version"], 2);
+        assert_eq!(meta["format_version"], 3);
         assert_eq!(meta["config"]["seed"], 3);
+        assert_eq!(meta["selected_by"], if name == "afe" { "cag_recall_at_10" } else { "top1" });
+        assert_eq!(meta["inputs"]["change"].as_array().unwrap().len(), meta["inputs"]["mean"].as_array().unwrap().len());
         assert!(std::fs::metadata(models.join(format!("{name}.bpk"))).unwrap().len() > 1000);
     }
     assert!(std::fs::metadata(models.join("bank.bin")).unwrap().len() > 64 * 4, "one 64-number feature per known action at least");
@@ -42,7 +49,26 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     let out = agent(&["validate", "--run", run, "--dataset", "I", "--seed", "3", "--json"]);
     let fresh: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(fresh, trained);
-    for key in ["afe_val_accuracy", "afe_val_baseline", "apn_val_top1", "apn_val_baseline", "additivity_cos"] {
+    for key in [
+        "afe_val_accuracy",
+        "afe_val_name",
+        "afe_val_object",
+        "afe_val_second",
+        "afe_val_state",
+        "afe_val_baseline",
+        "cag_recall_at_1",
+        "cag_recall_at_5",
+        "cag_recall_at_10",
+        "cag_recall_at_30",
+        "apn_val_top1",
+        "apn_val_top5",
+        "apn_val_name",
+        "apn_val_object",
+        "apn_val_second",
+        "apn_val_state",
+        "apn_val_baseline",
+        "additivity_cos",
+    ] {
         let v = fresh[key].as_f64().unwrap_or_else(|| panic!("{key} missing: {fresh}"));
         assert!((-1.0..=1.0).contains(&v), "{key} = {v}");
     }
@@ -61,7 +87,7 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
 
     // A checkpoint of another format is refused with what to do.
     let meta = models.join("afe.json");
-    let text = std::fs::read_to_string(&meta).unwrap().replace("\"format_version\": 2", "\"format_version\": 1");
+    let text = std::fs::read_to_string(&meta).unwrap().replace("\"format_version\": 3", "\"format_version\": 1");
     std::fs::write(&meta, text).unwrap();
     let out =
         Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(["validate", "--run", run, "--dataset", "I", "--seed", "3"]).output().unwrap();

@@ -7,12 +7,13 @@
 use std::time::Instant;
 
 use anyhow::Result;
-use burn::optim::AdamConfig;
+use burn::optim::AdamWConfig;
 use clap::Subcommand;
 use tal_agent::evaluate::{Ablations, EvalConfig, Method, evaluate};
 use tal_agent::kg::KnowledgeGraph;
-use tal_agent::learn::models::{AfeModel, Apn};
-use tal_agent::learn::train::{Objective, TrainConfig, gradients, training_device};
+use tal_agent::learn::afe::AfeModel;
+use tal_agent::learn::apn::Apn;
+use tal_agent::learn::train::{Loss, Objective, TrainConfig, gradients, training_device};
 use tal_agent::plan::planner::PAPER_MCAS;
 use tal_agent::replay::replay;
 use tal_server::scene::rng::SceneRng;
@@ -60,15 +61,15 @@ fn samples_per_second<M: tal_agent::learn::checkpoint::Checkpointed + Sync, S: C
     samples: &[S],
     config: &TrainConfig,
     steps: usize,
-    loss: &(impl Fn(&M, &[S]) -> burn::prelude::Tensor<1> + Sync),
+    loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
 ) -> f64 {
-    let mut optim = AdamConfig::new().init();
+    let mut optim = AdamWConfig::new().with_weight_decay(config.weight_decay).init();
     let mut rng = SceneRng::new(1);
     let mut rates = Vec::new();
     for step in 0..=steps {
         let batch: Vec<S> = (0..config.batch).map(|_| samples[rng.below(samples.len())]).collect();
         let started = Instant::now();
-        let (_, grads) = gradients(&model, &batch, config.shards, loss);
+        let (_, _, grads) = gradients(&model, &batch, config.shards, loss);
         model = optim.step(config.lr, model, grads);
         if step > 0 {
             rates.push(config.batch as f64 / started.elapsed().as_secs_f64());
@@ -80,12 +81,12 @@ fn samples_per_second<M: tal_agent::learn::checkpoint::Checkpointed + Sync, S: C
 pub fn run_bench(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Train { data, steps, json } => {
-            let samples = data.load()?;
+            let samples = data.load()?.samples;
             // [afe, apn] samples/s with one shard, then with two.
             let mut rates = [[0.0; 2]; 2];
             for (k, shards) in [1, 2].into_iter().enumerate() {
                 let config = TrainConfig { shards, ..TrainConfig::default() };
-                let objective = Objective::new(&samples.graphs, &config);
+                let objective = Objective::new(&samples.graphs, &samples.stats, &config);
                 let device = training_device(0);
                 rates[k][0] = samples_per_second(AfeModel::new(&config.model, &device), &samples.triplets.0, &config, steps, &|m, b| {
                     objective.afe(m, b).0
@@ -125,6 +126,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 max_steps: 60,
                 wave: 8,
                 limit: tasks,
+                per_length: 0,
                 keep_seeds: false,
                 skip_failed: false,
             };

@@ -37,6 +37,10 @@ pub struct EvalArgs {
     /// Plan only the split's first N tasks (0: all of them).
     #[arg(long, default_value_t = 0)]
     pub limit: usize,
+    /// Plan only the first N tasks of each plan length (0: all of them), e.g. a fixed subset of
+    /// the validation split to compare changes on; applied before --limit.
+    #[arg(long, default_value_t = 0)]
+    pub per_length: usize,
     /// Ablation: candidates in index order, not by APN score.
     #[arg(long)]
     pub no_apn: bool,
@@ -100,6 +104,7 @@ impl EvalArgs {
             max_steps: self.max_steps,
             wave: self.wave,
             limit: self.limit,
+            per_length: self.per_length,
             keep_seeds: self.keep_seeds,
             skip_failed: self.skip_failed,
         })

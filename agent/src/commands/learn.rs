@@ -6,17 +6,16 @@ use anyhow::Result;
 use burn::prelude::Device;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use tal_agent::dataset::{self, Task};
+use tal_agent::dataset;
 use tal_agent::files::write_atomic;
 use tal_agent::kg::KnowledgeGraph;
+use tal_agent::learn::afe::AfeModel;
 use tal_agent::learn::checkpoint::{self, models_dir};
 use tal_agent::learn::gnn::EncoderConfig;
-use tal_agent::learn::models::AfeModel;
 use tal_agent::learn::models::ModelConfig;
-use tal_agent::learn::train::{Graphs, TrainConfig, Which, train};
+use tal_agent::learn::train::{Samples, TrainConfig, Which, train};
 use tal_agent::learn::validate::{Validation, validate};
 use tal_agent::plan::bank::Bank;
-use tal_agent::samples::{self, ProposalSample, Triplet};
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -35,9 +34,12 @@ pub struct TrainArgs {
     /// configuration (the cosine loss compares pairs within a part), so keep it when comparing runs.
     #[arg(long, default_value_t = TrainConfig::default().shards)]
     pub shards: usize,
-    /// Adam's learning rate.
+    /// Adam's learning rate at the first step (it falls along a cosine to a tenth of it by the last).
     #[arg(long, default_value_t = TrainConfig::default().lr)]
     pub lr: f64,
+    /// AdamW's decoupled weight decay.
+    #[arg(long, default_value_t = TrainConfig::default().weight_decay)]
+    pub weight_decay: f32,
     /// Hidden size of the graph encoders (paper: 128).
     #[arg(long, default_value_t = EncoderConfig::default().hidden)]
     pub hidden: usize,
@@ -47,12 +49,24 @@ pub struct TrainArgs {
     /// ε of the cosine loss: different actions are pushed below this cosine.
     #[arg(long, default_value_t = TrainConfig::default().margin)]
     pub margin: f32,
+    /// Validation samples measured after every epoch to choose the checkpoint (a fixed, seeded
+    /// subsample; the whole validation split is measured once at the end).
+    #[arg(long, default_value_t = TrainConfig::default().val_subsample)]
+    pub val_subsample: usize,
     /// Ablation: train the AFE with the classification loss only.
     #[arg(long)]
     pub cls_only: bool,
+    /// Train the APN towards every later state of each training path (s_i, s_j) → a_i, not only
+    /// towards the path's last state.
+    #[arg(long)]
+    pub every_goal: bool,
     /// Ablation: an MLP in place of the graph network.
     #[arg(long)]
     pub mlp: bool,
+    /// The paper's AFE: ReLU between the up-sampling layers (default: linear, so that features
+    /// add up exactly along a path; see the README).
+    #[arg(long)]
+    pub relu_up: bool,
     /// Print the validation figures as one JSON object on stdout (no progress bar).
     #[arg(long)]
     pub json: bool,
@@ -72,32 +86,23 @@ pub struct ModelData {
     pub seed: u64,
 }
 
-/// A dataset's learning samples and the scene graphs they need.
-pub struct Samples {
-    pub train_tasks: Vec<Task>,
-    pub triplets: (Vec<Triplet>, Vec<Triplet>),
-    pub proposals: (Vec<ProposalSample>, Vec<ProposalSample>),
-    pub graphs: Graphs,
+/// A dataset's samples and where its models go.
+pub struct ModelRun {
+    pub samples: Samples,
     pub models: PathBuf,
 }
 
 impl ModelData {
-    pub fn load(&self) -> Result<Samples> {
+    pub fn load(&self) -> Result<ModelRun> {
         let kg = KnowledgeGraph::open(&self.run.join("kg.sqlite"))?;
         let (train, val) = (dataset::load(&self.run, &self.dataset, "train")?, dataset::load(&self.run, &self.dataset, "val")?);
-        Ok(Samples {
-            graphs: Graphs::load(&kg, train.iter().chain(&val).flat_map(|t| t.nodes.iter().copied()))?,
-            triplets: (samples::all_triplets(&train), samples::all_triplets(&val)),
-            proposals: (samples::all_proposals(&train), samples::all_proposals(&val)),
-            models: models_dir(&self.run, &self.dataset, self.seed),
-            train_tasks: train,
-        })
+        Ok(ModelRun { samples: Samples::new(&kg, train, &val)?, models: models_dir(&self.run, &self.dataset, self.seed) })
     }
 }
 
-impl Samples {
+impl ModelRun {
     pub fn validate(&self) -> Result<Validation> {
-        let v = validate(&self.models, &self.graphs, (&self.triplets.0, &self.triplets.1), (&self.proposals.0, &self.proposals.1))?;
+        let v = validate(&self.models, &self.samples)?;
         write_atomic(&self.models.join("validation.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
         Ok(v)
     }
@@ -112,7 +117,29 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
     let num = |x: Option<f32>| x.map_or("-".to_string(), |x| format!("{x:.3}"));
     println!("validation ({} triplets, {} APN samples):", v.afe_val_samples, v.apn_val_samples);
     println!("  classifier accuracy (all four parts)  {:>7}   majority class {:>7}", pct(v.afe_val_accuracy), pct(v.afe_val_baseline));
+    println!(
+        "    by part: name {}, object {}, second object {}, state {}",
+        pct(v.afe_val_name),
+        pct(v.afe_val_object),
+        pct(v.afe_val_second),
+        pct(v.afe_val_state)
+    );
+    println!(
+        "  CAG recall@1 / @5 / @10 / @30          {} / {} / {} / {}",
+        pct(v.cag_recall_at_1),
+        pct(v.cag_recall_at_5),
+        pct(v.cag_recall_at_10),
+        pct(v.cag_recall_at_30)
+    );
     println!("  APN top-1 accuracy                     {:>7}   majority class {:>7}", pct(v.apn_val_top1), pct(v.apn_val_baseline));
+    println!(
+        "    top-5 {}; by part: name {}, object {}, second object {}, state {}",
+        pct(v.apn_val_top5),
+        pct(v.apn_val_name),
+        pct(v.apn_val_object),
+        pct(v.apn_val_second),
+        pct(v.apn_val_state)
+    );
     println!(
         "  additivity cos(F12 + F23, F13)         {:>7}   another F13    {:>7}   (untrained AFE: {})",
         num(v.additivity_cos),
@@ -127,6 +154,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     let model = ModelConfig {
         encoder: EncoderConfig { hidden: args.hidden, mlp: args.mlp, ..EncoderConfig::default() },
         feature: args.feature,
+        relu_up: args.relu_up,
         ..ModelConfig::default()
     };
     let config = TrainConfig {
@@ -135,14 +163,20 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         batch: args.batch,
         shards: args.shards,
         lr: args.lr,
+        weight_decay: args.weight_decay,
         seed: args.data.seed,
         margin: args.margin,
         cls_only: args.cls_only,
+        val_subsample: args.val_subsample,
+        every_goal: args.every_goal,
     };
+    anyhow::ensure!(config.val_subsample > 0, "--val-subsample must be at least 1");
     anyhow::ensure!(config.epochs > 0, "--epochs must be at least 1");
     anyhow::ensure!(config.batch > 1, "--batch must be at least 2");
     anyhow::ensure!(config.shards > 0 && config.shards <= config.batch, "--shards must be between 1 and --batch");
-    let sizes = |name: &str| if name == "afe" { data.triplets.0.len() } else { data.proposals.0.len() };
+    let s = &data.samples;
+    let apn_samples = if config.every_goal { s.proposals_to_every_state.len() } else { s.proposals.0.len() };
+    let sizes = |name: &str| if name == "afe" { s.triplets.0.len() } else { apn_samples };
     let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(0) };
     bar.set_style(
         ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} samples ({per_sec}, {eta} left)")
@@ -150,9 +184,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let t = &data.triplets;
-    let p = &data.proposals;
-    let results = train(args.model, &data.graphs, (&t.0, &t.1), (&p.0, &p.1), &config, &data.models, |name, epoch, done| {
+    let results = train(args.model, &data.samples, &config, &data.models, |name, epoch, done| {
         if bar.position() > done as u64 {
             bar.reset();
         }
@@ -163,21 +195,27 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     bar.finish_and_clear();
     if args.model != Which::Apn {
         // F_A, from the kept AFE, for planning.
-        let (afe, _) = checkpoint::load::<AfeModel>(&data.models, &Device::flex())?;
-        Bank::build(&afe.afe, &data.graphs, &data.train_tasks, config.batch, config.shards).save(&data.models)?;
+        let (afe, meta) = checkpoint::load::<AfeModel>(&data.models, &Device::flex())?;
+        let s = &data.samples;
+        Bank::build(&afe.afe, &s.graphs, &meta.inputs, &s.train_tasks, config.batch.max(64), config.shards).save(&data.models)?;
     }
     let validation = data.validate()?;
     if !args.json {
         for (name, history) in &results {
-            println!("{name}: epoch  train loss  val loss  val accuracy  secs");
+            let selection = if name == "afe" { "recall@10" } else { "    top-1" };
+            let terms: Vec<&str> = history.first().map(|e| e.terms.iter().map(|t| t.0.as_str()).collect()).unwrap_or_default();
+            println!("{name}: epoch  train loss  val loss  val accuracy  {selection}  secs  ({})", terms.join(", "));
             for e in history {
+                let values: Vec<String> = e.terms.iter().map(|t| format!("{:.4}", t.1)).collect();
                 println!(
-                    "{name}: {:5}  {:10.4}  {:8.4}  {:11.1}%  {:4.0}",
+                    "{name}: {:5}  {:10.4}  {:8.4}  {:11.1}%  {:8.1}%  {:4.0}  ({})",
                     e.epoch,
                     e.train_loss,
                     e.val_loss,
                     100.0 * e.val_accuracy,
-                    e.secs
+                    100.0 * e.selection,
+                    e.secs,
+                    values.join(", ")
                 );
             }
         }

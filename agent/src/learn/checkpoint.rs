@@ -1,6 +1,6 @@
 //! Checkpoints: a model's weights as a burnpack file (`NAME.bpk`) beside a JSON description
-//! (`NAME.json`) of the format version, the model, the configuration that built it and the
-//! output layout the code had. Both are written atomically. Loading rebuilds the model from the
+//! (`NAME.json`) of the format version, the model, the configuration that built it, the
+//! node-feature statistics its inputs are standardised with, and the output layout the code had. Both are written atomically. Loading rebuilds the model from the
 //! saved configuration and refuses, with an error saying what to do, a checkpoint written by a
 //! different format version, for another model, or for another action layout.
 
@@ -10,8 +10,10 @@ use anyhow::{Context, Result, anyhow, bail};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::featurize::{NAMES, NODE_FEATURES};
-use super::models::{AfeModel, Apn, ModelConfig};
+use super::afe::AfeModel;
+use super::apn::Apn;
+use super::featurize::{NAMES, NODE_FEATURES, NodeStats};
+use super::models::ModelConfig;
 use super::parts::PARTS_LEN;
 use super::train::TrainConfig;
 use crate::files::{write_atomic, write_atomic_with};
@@ -22,7 +24,7 @@ pub fn models_dir(run: &Path, dataset: &str, seed: u64) -> std::path::PathBuf {
 }
 
 /// Bumped whenever the checkpoint layout or the models' structure changes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
 /// The JSON beside a checkpoint's weights.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -33,10 +35,14 @@ pub struct CheckpointMeta {
     pub model: String,
     /// The epoch (1-based) whose weights these are.
     pub epoch: usize,
-    /// That epoch's validation accuracy, 0..1.
-    pub val_accuracy: f32,
+    /// What the epoch was chosen by (`cag_recall_at_10` for the AFE, `top1` for the APN).
+    pub selected_by: String,
+    /// That figure on the validation subsample, 0..1.
+    pub selection: f32,
     /// How the model was trained (its shapes are `config.model`).
     pub config: TrainConfig,
+    /// The statistics its node features are standardised with (the training split's).
+    pub inputs: NodeStats,
     /// The action layout and node features of the code that wrote it.
     pub layout: Layout,
 }
@@ -63,12 +69,15 @@ impl Layout {
 pub trait Checkpointed: Module + Sized {
     /// The file stem: `afe` or `apn`.
     const NAME: &'static str;
+    /// The validation figure its best epoch is chosen by.
+    const SELECTED_BY: &'static str;
     /// A freshly initialised model of this shape.
     fn build(config: &ModelConfig, device: &Device) -> Self;
 }
 
 impl Checkpointed for AfeModel {
     const NAME: &'static str = "afe";
+    const SELECTED_BY: &'static str = "cag_recall_at_10";
     fn build(config: &ModelConfig, device: &Device) -> Self {
         AfeModel::new(config, device)
     }
@@ -76,21 +85,24 @@ impl Checkpointed for AfeModel {
 
 impl Checkpointed for Apn {
     const NAME: &'static str = "apn";
+    const SELECTED_BY: &'static str = "top1";
     fn build(config: &ModelConfig, device: &Device) -> Self {
         Apn::new(config, device)
     }
 }
 
 /// Writes `model` and its description into `dir`.
-pub fn save<M: Checkpointed>(dir: &Path, model: &M, epoch: usize, val_accuracy: f32, config: &TrainConfig) -> Result<()> {
+pub fn save<M: Checkpointed>(dir: &Path, model: &M, epoch: usize, selection: f32, config: &TrainConfig, inputs: &NodeStats) -> Result<()> {
     let weights = dir.join(format!("{}.bpk", M::NAME));
     write_atomic_with(&weights, |tmp| model.clone().save_file(tmp).map_err(|e| anyhow!("saving {}: {e:?}", weights.display())))?;
     let meta = CheckpointMeta {
         format_version: FORMAT_VERSION,
         model: M::NAME.to_string(),
         epoch,
-        val_accuracy,
+        selected_by: M::SELECTED_BY.to_string(),
+        selection,
         config: config.clone(),
+        inputs: inputs.clone(),
         layout: Layout::current(),
     };
     write_atomic(&dir.join(format!("{}.json", M::NAME)), serde_json::to_string_pretty(&meta)?.as_bytes())
@@ -123,6 +135,9 @@ pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
             Layout::current()
         );
     }
+    if !meta.inputs.fits() {
+        bail!("{}: its node-feature statistics do not fit this build's node features; retrain with `tal-agent train`", path.display());
+    }
     Ok(meta)
 }
 
@@ -149,10 +164,13 @@ mod tests {
         TrainConfig {
             model: ModelConfig {
                 encoder: EncoderConfig { hidden: 16, ..EncoderConfig::default() },
+                node_dim: 4,
                 up: vec![32],
+                relu_up: false,
                 feature: 48,
                 down: vec![24],
-                proposal_hidden: 16,
+                proposal: vec![16],
+                head_hidden: 8,
             },
             ..TrainConfig::default()
         }
@@ -171,12 +189,16 @@ mod tests {
         device.seed(9);
         let d = dir("same");
         let apn = Apn::new(&config().model, &device);
-        save(&d, &apn, 3, 0.5, &config()).unwrap();
+        let mut stats = NodeStats::identity();
+        stats.mean[30] = 1.5;
+        stats.std[30] = 2.5;
+        save(&d, &apn, 3, 0.5, &config(), &stats).unwrap();
         let (loaded, meta) = load::<Apn>(&d, &device).unwrap();
-        assert_eq!((meta.epoch, meta.config.model.clone()), (3, config().model));
+        assert_eq!((meta.epoch, meta.config.model.clone(), meta.selected_by.as_str()), (3, config().model, "top1"));
+        assert_eq!(meta.inputs, stats, "the standardisation is saved and read back");
         let g: pb::SceneGraph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(2).observe());
         let h: pb::SceneGraph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(3).observe());
-        let (a, b) = (GraphBatch::new([&g]).to_tensors(&device), GraphBatch::new([&h]).to_tensors(&device));
+        let (a, b) = (GraphBatch::new([&g], &meta.inputs).to_tensors(&device), GraphBatch::new([&h], &meta.inputs).to_tensors(&device));
         let before = apn.forward(&a, &b).into_data().try_to_vec::<f32>().unwrap();
         let after = loaded.forward(&a, &b).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(before, after);
@@ -189,7 +211,7 @@ mod tests {
         let d = dir("refused");
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("run `tal-agent train` first"), "{err}");
-        save(&d, &Apn::new(&config().model, &device), 1, 0.1, &config()).unwrap();
+        save(&d, &Apn::new(&config().model, &device), 1, 0.1, &config(), &NodeStats::identity()).unwrap();
         let path = d.join("apn.json");
         let good = std::fs::read_to_string(&path).unwrap();
         std::fs::write(&path, good.replace(&format!("\"format_version\": {FORMAT_VERSION}"), "\"format_version\": 1")).unwrap();
@@ -199,7 +221,7 @@ mod tests {
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("parts_len: 80"), "{err}");
         // Weights that do not fit the described shapes.
-        std::fs::write(&path, good.replace("\"proposal_hidden\": 16", "\"proposal_hidden\": 20")).unwrap();
+        std::fs::write(&path, good.replace("\"head_hidden\": 8", "\"head_hidden\": 20")).unwrap();
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("does not match its description"), "{err}");
         std::fs::write(d.join("afe.json"), good).unwrap();

@@ -1,11 +1,10 @@
 //! The graph encoder: a learned name embedding and a linear map lift each node to the hidden
 //! size; edge types are embedded as the initial edge features; three residual Gated-GCN layers
 //! (Bresson & Laurent 2017, with edge gates and edge features as in Dwivedi et al. 2020) with
-//! tanh between them; a sum over each graph's nodes gives one state vector per graph.
-//!
-//! The readout sums rather than averages: an action changes one or two of the 36 nodes, and a
-//! mean divides that change by 36. Measured on Dataset-I after 200 steps, the APN's top-1
-//! validation accuracy was 2.9% with the sum and 0-0.4% with the mean.
+//! tanh between them. Its output is per node, in slot order ([graphs, 36, width]): the networks
+//! compare two states node by node, so that a change keeps the identity of the object it
+//! happened to (a sum over the nodes first, as we had, let "some object moved" look the same
+//! whichever object it was, and the AFE's classifier stayed below the majority rule).
 //!
 //! Layer, for an edge j → i with features e_ij:
 //!   ê_ij = C e_ij + D h_i + E h_j,   η_ij = σ(ê_ij) / (Σ_j' σ(ê_ij') + ε)
@@ -114,7 +113,7 @@ impl GraphEncoder {
         }
     }
 
-    /// Per-node hidden features [nodes, hidden].
+    /// Per-node features [nodes, hidden], in the batch's node order.
     pub fn nodes(&self, g: &GraphTensors) -> Tensor<2> {
         let n = g.names.dims()[0];
         let names: Tensor<2> = self.names.forward(g.names.clone().reshape([1, n])).reshape([n as i32, -1]);
@@ -135,25 +134,25 @@ impl GraphEncoder {
         h
     }
 
-    /// One state vector per graph [graphs, hidden]: the sum of its nodes' features.
-    pub fn forward(&self, g: &GraphTensors) -> Tensor<2> {
-        let h = self.nodes(g);
-        let dim = h.dims()[1];
-        let sums = Tensor::<2>::zeros([g.graphs, dim], &h.device()).select_assign(0, g.graph_id.clone(), h, IndexingUpdateOp::Add);
-        sums
+    /// Per-node features by graph and name [graphs, NAMES, hidden]: node k of graph b is
+    /// the object of catalog index k, whatever order the batch listed it in.
+    pub fn forward(&self, g: &GraphTensors) -> Tensor<3> {
+        let h = self.nodes(g).select(0, g.slots.clone());
+        let width = h.dims()[1];
+        h.reshape([g.graphs, NAMES, width])
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::featurize::GraphBatch;
+    use crate::learn::featurize::{GraphBatch, NodeStats};
     use tal_proto::v1 as pb;
 
-    /// A small random graph of `nodes` nodes (node i's name is i).
-    fn graph(nodes: usize, seed: u64) -> pb::SceneGraph {
+    /// A random house-sized graph (node i's name is i).
+    pub(crate) fn graph(seed: u64) -> pb::SceneGraph {
         let mut rng = tal_server::scene::rng::SceneRng::new(seed);
-        let edges = 3 * nodes;
+        let (nodes, edges) = (NAMES, 3 * NAMES);
         pb::SceneGraph {
             state_bits: (0..nodes).map(|_| rng.next_u64() as u32 & 0x0FFF_FFFF).collect(),
             sizes: (0..3 * nodes).map(|_| rng.uniform()).collect(),
@@ -165,60 +164,66 @@ mod tests {
         }
     }
 
-    /// The same graph with its nodes listed in another order (names, edges and features follow).
-    fn permuted(g: &pb::SceneGraph, order: &[usize]) -> (pb::SceneGraph, Vec<i64>) {
-        let n = order.len();
-        let mut position_of = vec![0; n];
+    /// The batch of one graph with its nodes listed in `order` (features, names and edges follow).
+    fn relisted(b: &GraphBatch, order: &[usize]) -> GraphBatch {
+        let mut row_of = vec![0i64; order.len()];
         for (new, &old) in order.iter().enumerate() {
-            position_of[old] = new;
+            row_of[old] = new as i64;
         }
-        let pick = |v: &Vec<f32>, k: usize| order.iter().flat_map(|&o| v[k * o..k * o + k].to_vec()).collect::<Vec<f32>>();
-        let p = pb::SceneGraph {
-            state_bits: order.iter().map(|&o| g.state_bits[o]).collect(),
-            sizes: pick(&g.sizes, 3),
-            positions: pick(&g.positions, 3),
-            orientations: pick(&g.orientations, 4),
-            edge_from: g.edge_from.iter().map(|&f| position_of[f as usize] as u32).collect(),
-            edge_to: g.edge_to.iter().map(|&t| position_of[t as usize] as u32).collect(),
-            edge_relation: g.edge_relation.clone(),
-        };
-        (p, order.iter().map(|&o| o as i64).collect())
+        let f = NODE_FEATURES;
+        GraphBatch {
+            names: order.iter().map(|&o| b.names[o]).collect(),
+            features: order.iter().flat_map(|&o| b.features[o * f..(o + 1) * f].to_vec()).collect(),
+            changes: order.iter().flat_map(|&o| b.changes[o * f..(o + 1) * f].to_vec()).collect(),
+            src: b.src.iter().map(|&s| row_of[s as usize]).collect(),
+            dst: b.dst.iter().map(|&d| row_of[d as usize]).collect(),
+            edge_type: b.edge_type.clone(),
+            graph_id: order.iter().map(|&o| b.graph_id[o]).collect(),
+            graphs: b.graphs,
+        }
     }
 
-    fn close(a: &Tensor<2>, b: &Tensor<2>) -> f32 {
+    fn close<const D: usize>(a: &Tensor<D>, b: &Tensor<D>) -> f32 {
         (a.clone() - b.clone()).abs().max().into_scalar::<f32>()
+    }
+
+    fn batch<'a>(graphs: impl IntoIterator<Item = &'a pb::SceneGraph>) -> GraphBatch {
+        GraphBatch::new(graphs, &NodeStats::identity())
     }
 
     #[test]
     fn shapes_for_a_batch_of_graphs() {
         let device = Device::flex();
         device.seed(1);
-        let graphs = [graph(6, 1), graph(4, 2), graph(9, 3)];
-        let t = GraphBatch::new(graphs.iter()).to_tensors(&device);
+        let graphs = [graph(1), graph(2), graph(3)];
+        let t = batch(graphs.iter()).to_tensors(&device);
         for mlp in [false, true] {
-            let encoder = GraphEncoder::new(&EncoderConfig { mlp, ..EncoderConfig::default() }, &device);
-            assert_eq!(encoder.nodes(&t).dims(), [19, 128]);
-            assert_eq!(encoder.forward(&t).dims(), [3, 128]);
+            let config = EncoderConfig { mlp, ..EncoderConfig::default() };
+            let encoder = GraphEncoder::new(&config, &device);
+            assert_eq!(encoder.nodes(&t).dims(), [3 * NAMES, 128]);
+            assert_eq!(encoder.forward(&t).dims(), [3, NAMES, 128]);
         }
     }
 
     #[test]
-    fn the_readout_does_not_depend_on_node_order() {
+    fn nodes_are_compared_by_name_whatever_order_they_are_listed_in() {
         let device = Device::flex();
         device.seed(2);
         let encoder = GraphEncoder::new(&EncoderConfig::default(), &device);
-        let g = graph(7, 5);
-        let (p, names) = permuted(&g, &[3, 0, 6, 1, 5, 2, 4]);
-        let original = encoder.forward(&GraphBatch::new([&g]).to_tensors(&device));
-        let mut batch = GraphBatch::new([&p]);
-        batch.names = names; // each node keeps its own name
-        let reordered = encoder.forward(&batch.to_tensors(&device));
+        let g = graph(5);
+        let mut order: Vec<usize> = (0..NAMES).collect();
+        order.reverse();
+        order.swap(3, 17);
+        let original = encoder.forward(&batch([&g]).to_tensors(&device));
+        let reordered = encoder.forward(&relisted(&batch([&g]), &order).to_tensors(&device));
         assert!(close(&original, &reordered) < 1e-5, "difference {}", close(&original, &reordered));
-        // A real change to the graph does change the vector.
+        // Moving one object changes its own row most.
         let mut moved = g.clone();
-        moved.positions[0] += 1.0;
-        let other = encoder.forward(&GraphBatch::new([&moved]).to_tensors(&device));
-        assert!(close(&original, &other) > 1e-4);
+        moved.positions[3 * 7] += 1.0;
+        let other = encoder.forward(&batch([&moved]).to_tensors(&device));
+        let change = (other - original).abs().sum_dim(2).reshape([NAMES]).into_data().try_to_vec::<f32>().unwrap();
+        let most = (0..NAMES).max_by(|&a, &b| change[a].total_cmp(&change[b])).unwrap();
+        assert_eq!(most, 7, "{change:?}");
     }
 
     #[test]
@@ -226,8 +231,8 @@ mod tests {
         let device = Device::flex().autodiff();
         device.seed(3);
         let encoder = GraphEncoder::new(&EncoderConfig::default(), &device);
-        let graphs = [graph(6, 7), graph(5, 8)];
-        let out = encoder.forward(&GraphBatch::new(graphs.iter()).to_tensors(&device));
+        let graphs = [graph(7), graph(8)];
+        let out = encoder.forward(&batch(graphs.iter()).to_tensors(&device));
         let grads = out.powi_scalar(2).sum().backward();
         let mut missing = Vec::new();
         let mut check = |name: &str, grad: Option<Tensor<2>>| {

@@ -1,29 +1,27 @@
 //! The losses of paper §III-B and §III-D, written out so that each can be checked against its
 //! formula:
-//! - [`bce_with_logits`]: binary cross-entropy on the concatenated one-hots (L_cls and the APN's);
+//! - [`block_cross_entropy`]: the classifier's and the APN's loss, a softmax cross-entropy per
+//!   one-hot block (name, object, second object + none, state + none), summed over the blocks
+//!   and averaged over the batch. The paper says BCE over the concatenated one-hots; a mean of
+//!   87 sigmoid BCEs, 83 of them on classes that are off, starved the classifier (it stayed below
+//!   the majority rule), while each block is a choice of exactly one class;
 //! - [`feature_cosine`]: L_f over every pair of action features in a batch: 1 - cos for equal
 //!   actions, max(0, cos - ε) for different ones;
-//! - [`additivity`]: L_add = ||F12 + F23 - F13||², averaged over the batch and divided by the
-//!   feature size, so that its weight beside the other losses does not grow with the 4096
-//!   numbers of a feature (summed, it started at about 26000 against L_cls's 0.4 and drowned it).
+//! - [`additivity`]: L_add, made scale-free: ||F12 + F23 - F13||² / (||F12||² + ||F23||² +
+//!   ||F13||²) per triplet, averaged. On raw squared error its weight beside the other losses
+//!   depended on the features' scale (summed over 4096 numbers it started near 26 000 against
+//!   L_cls's 0.4); dividing by ||F13||² alone would explode for an action followed by its
+//!   inverse (F13 ≈ 0), which the datasets contain.
 
 use burn::prelude::*;
-use burn::tensor::activation::log_sigmoid;
 
-/// Mean over all elements of -(t log σ(x) + (1 - t) log σ(-x)).
-pub fn bce_with_logits(logits: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
-    let positive = targets.clone() * log_sigmoid(logits.clone());
-    let negative = (targets.neg() + 1.0) * log_sigmoid(logits.neg());
-    (positive + negative).neg().mean()
-}
+use super::parts::block_log_softmax;
 
-/// Mean over all elements of -(t log p + (1 - t) log(1 - p)), for probabilities `p` (the APN's
-/// softmax blocks), clamped away from 0 and 1.
-pub fn bce_on_probabilities(p: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
-    let p = p.clamp(1e-7, 1.0 - 1e-7);
-    let positive = targets.clone() * p.clone().log();
-    let negative = (targets.neg() + 1.0) * (p.neg() + 1.0).log();
-    (positive + negative).neg().mean()
+/// Sum over the four blocks of the mean over rows of −log softmax(block)[target], for `targets`
+/// the concatenated one-hots of the actions.
+pub fn block_cross_entropy(logits: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
+    let rows = logits.dims()[0].max(1) as f32;
+    (block_log_softmax(logits) * targets).sum().neg() / rows
 }
 
 /// L_f over all pairs (i ≠ j) of the rows of `features` [n, d], whose actions are `labels`:
@@ -53,14 +51,24 @@ pub fn feature_cosine(features: Tensor<2>, labels: &[u32], margin: f32) -> Tenso
     (pull + push).sum() / pairs
 }
 
-/// L_add: the squared distance of F12 + F23 from F13 per feature number, averaged over the batch.
+/// L_add: per triplet ||F12 + F23 − F13||² / (||F12||² + ||F23||² + ||F13||²), averaged.
 pub fn additivity(f12: Tensor<2>, f23: Tensor<2>, f13: Tensor<2>) -> Tensor<1> {
-    (f12 + f23 - f13).powi_scalar(2).mean()
+    let square = |t: Tensor<2>| t.powi_scalar(2).sum_dim(1);
+    let error = square(f12.clone() + f23.clone() - f13.clone());
+    let scale = square(f12) + square(f23) + square(f13);
+    (error / scale.clamp_min(1e-12)).mean()
+}
+
+/// The mean Euclidean norm of the rows of `features` (logged beside the losses: the cosine and
+/// additivity losses do not fix the features' scale).
+pub fn mean_norm(features: Tensor<2>) -> Tensor<1> {
+    features.powi_scalar(2).sum_dim(1).sqrt().mean()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::parts::{PART_OFFSETS, PART_SIZES, PARTS_LEN};
 
     fn t(rows: &[&[f32]]) -> Tensor<2> {
         let cols = rows[0].len();
@@ -72,18 +80,34 @@ mod tests {
     }
 
     #[test]
-    fn binary_cross_entropy_matches_its_formula() {
-        let (x, y) = (t(&[&[0.5, -2.0], &[3.0, 0.0]]), t(&[&[1.0, 0.0], &[0.0, 1.0]]));
-        let sigma = |v: f32| 1.0 / (1.0 + (-v).exp());
-        let expected = -((sigma(0.5)).ln() + (1.0 - sigma(-2.0)).ln() + (1.0 - sigma(3.0)).ln() + sigma(0.0).ln()) / 4.0;
-        assert!((value(bce_with_logits(x, y)) - expected).abs() < 1e-5);
-    }
-
-    #[test]
-    fn binary_cross_entropy_on_probabilities_matches_its_formula() {
-        let (p, y) = (t(&[&[0.9, 0.2]]), t(&[&[1.0, 0.0]]));
-        let expected = -(0.9f32.ln() + 0.8f32.ln()) / 2.0;
-        assert!((value(bce_on_probabilities(p, y)) - expected).abs() < 1e-5);
+    fn the_block_cross_entropy_is_the_sum_of_each_blocks_softmax_cross_entropy() {
+        // Two rows of arbitrary logits, each with one target class per block.
+        let logits: Vec<Vec<f32>> = (0..2).map(|r| (0..PARTS_LEN).map(|i| ((i * 31 + r * 17) % 11) as f32 * 0.3 - 1.0).collect()).collect();
+        let classes = [[3, 20, 35, 4], [0, 0, 7, 1]];
+        let mut expected = 0.0f64;
+        let mut targets = vec![vec![0f32; PARTS_LEN]; 2];
+        for r in 0..2 {
+            for b in 0..4 {
+                let block = &logits[r][PART_OFFSETS[b]..PART_OFFSETS[b] + PART_SIZES[b]];
+                let log_z = block.iter().map(|&x| (x as f64).exp()).sum::<f64>().ln();
+                expected += log_z - block[classes[r][b]] as f64;
+                targets[r][PART_OFFSETS[b] + classes[r][b]] = 1.0;
+            }
+        }
+        expected /= 2.0;
+        let rows: Vec<&[f32]> = logits.iter().map(|r| r.as_slice()).collect();
+        let trows: Vec<&[f32]> = targets.iter().map(|r| r.as_slice()).collect();
+        let got = value(block_cross_entropy(t(&rows), t(&trows)));
+        assert!((got as f64 - expected).abs() < 1e-4, "{got} against {expected}");
+        // Confident and right costs almost nothing; four uniform blocks cost the sum of log sizes.
+        let mut sure = vec![0f32; PARTS_LEN];
+        for b in 0..4 {
+            sure[PART_OFFSETS[b] + classes[0][b]] = 50.0;
+        }
+        assert!(value(block_cross_entropy(t(&[&sure]), t(&[&targets[0]]))) < 1e-4);
+        let uniform = value(block_cross_entropy(t(&[&vec![0.0; PARTS_LEN]]), t(&[&targets[0]])));
+        let log_sizes: f32 = PART_SIZES.iter().map(|&s| (s as f32).ln()).sum();
+        assert!((uniform - log_sizes).abs() < 1e-4);
     }
 
     #[test]
@@ -100,11 +124,17 @@ mod tests {
     }
 
     #[test]
-    fn additivity_is_the_mean_squared_distance() {
+    fn additivity_is_relative_and_does_not_depend_on_scale() {
         let f12 = t(&[&[1.0, 2.0], &[0.0, 0.0]]);
         let f23 = t(&[&[3.0, 4.0], &[1.0, 1.0]]);
         let f13 = t(&[&[4.0, 5.0], &[1.0, 3.0]]);
-        // Row 0: (0, 1) → 1; row 1: (0, -2) → 4; 5 over 2 rows of 2 numbers.
-        assert!((value(additivity(f12, f23, f13)) - 1.25).abs() < 1e-6);
+        // Row 0: error 1 over 5 + 25 + 41 = 71; row 1: error 4 over 0 + 2 + 10 = 12.
+        let expected = (1.0 / 71.0 + 4.0 / 12.0) / 2.0;
+        assert!((value(additivity(f12.clone(), f23.clone(), f13.clone())) - expected).abs() < 1e-6);
+        let scaled = value(additivity(f12 * 1000.0, f23 * 1000.0, f13 * 1000.0));
+        assert!((scaled - expected).abs() < 1e-5, "the same at a thousand times the scale: {scaled}");
+        // An exact sum costs nothing, and so does an action followed by its inverse.
+        assert!(value(additivity(t(&[&[1.0, 2.0]]), t(&[&[-1.0, -2.0]]), t(&[&[0.0, 0.0]]))) < 1e-6);
+        assert!((value(mean_norm(t(&[&[3.0, 4.0], &[0.0, 1.0]]))) - 3.0).abs() < 1e-6);
     }
 }

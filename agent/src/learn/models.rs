@@ -1,48 +1,66 @@
-//! The two networks of TAL.
+//! What the two networks share: their shapes ([`ModelConfig`]) and the plain MLP they are built
+//! from. The networks themselves are [`super::afe`] and [`super::apn`].
 //!
-//! - [`Afe`], the Action Feature Extractor: two graph encoders, |GNN₁(s_i) − GNN₂(s_j)|, and an
-//!   up-sampling MLP (ReLU) to the action feature (4096 numbers in the paper). Its
-//!   [`Classifier`] (a down-sampling MLP and a head over the four one-hot blocks) trains it.
-//! - [`Apn`], the Action Proposal Network: one encoder shared by the current and the goal state,
-//!   h1 = ReLU(MLP(|GNN(s_c) − GNN(s_g)|)); a softmax head for the action name, then heads for
-//!   object 1, object 2 and the state from concat(P_name, h1). An action's score is the sum of
-//!   its four probabilities.
+//! Both compare two states node by node ([`StateEncoder`]): each node of a state gets two short
+//! vectors, a linear map of its graph-encoder output ([`GraphEncoder::forward`]) and a linear
+//! map of its raw features scaled by their typical change (`featurize.rs`), and the 36 nodes
+//! are laid side by side in catalog order. A difference of two such encodings is a difference
+//! object by object, and the first layer after it has its own weights for every object, so the
+//! networks know which object changed (a learned map over the node axis, as the paper's
+//! reference implementation pools). The second vector is the paper's reference
+//! implementation's MLP of the raw features beside the GNN's output, kept linear so that a
+//! difference of encodings is exactly a map of the difference of the features.
 
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation::{relu, softmax};
+use burn::tensor::activation::relu;
 
-use super::featurize::GraphTensors;
+use super::featurize::{GraphTensors, NAMES, NODE_FEATURES};
 use super::gnn::{EncoderConfig, GraphEncoder};
-use super::parts::{PART_SIZES, PARTS_LEN};
 
 /// Shapes of both networks.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ModelConfig {
-    /// The graph encoders.
+    /// The graph encoder.
     pub encoder: EncoderConfig,
+    /// Numbers per node of each of the state encoding's two parts.
+    pub node_dim: usize,
     /// Hidden sizes of the AFE's up-sampling MLP, before the feature layer.
     pub up: Vec<usize>,
+    /// ReLU between the up-sampling layers, as the paper has (default: none, see `afe.rs`).
+    pub relu_up: bool,
     /// The action feature's size (paper: 4096).
     pub feature: usize,
     /// Hidden sizes of the classifier's down-sampling MLP.
     pub down: Vec<usize>,
-    /// Size of the APN's h1.
-    pub proposal_hidden: usize,
+    /// Sizes of the APN's MLP_h; the last is the size of h1.
+    pub proposal: Vec<usize>,
+    /// Hidden size of each of the APN's four heads (each a two-layer MLP).
+    pub head_hidden: usize,
 }
 
 impl Default for ModelConfig {
     fn default() -> Self {
-        ModelConfig { encoder: EncoderConfig::default(), up: vec![1024], feature: 4096, down: vec![1024, 256], proposal_hidden: 256 }
+        ModelConfig {
+            encoder: EncoderConfig::default(),
+            node_dim: 32,
+            up: vec![1024],
+            relu_up: false,
+            feature: 4096,
+            down: vec![1024, 256],
+            proposal: vec![512, 256],
+            head_hidden: 128,
+        }
     }
 }
 
-fn mlp(sizes: &[usize], device: &Device) -> Vec<Linear> {
+/// Linear layers of the given sizes, in order.
+pub fn mlp(sizes: &[usize], device: &Device) -> Vec<Linear> {
     sizes.windows(2).map(|w| LinearConfig::new(w[0], w[1]).init(device)).collect()
 }
 
 /// ReLU between layers, none after the last.
-fn run(layers: &[Linear], mut x: Tensor<2>) -> Tensor<2> {
+pub fn run(layers: &[Linear], mut x: Tensor<2>) -> Tensor<2> {
     for (i, layer) in layers.iter().enumerate() {
         x = layer.forward(x);
         if i + 1 < layers.len() {
@@ -52,206 +70,99 @@ fn run(layers: &[Linear], mut x: Tensor<2>) -> Tensor<2> {
     x
 }
 
-/// The Action Feature Extractor.
+/// The state encoding both networks use: [graph part | change part], each `NAMES × node_dim`
+/// numbers, node k's at k × node_dim within its part.
 #[derive(Module, Debug)]
-pub struct Afe {
-    before: GraphEncoder,
-    after: GraphEncoder,
-    up: Vec<Linear>,
+pub struct StateEncoder {
+    graph: GraphEncoder,
+    nodes: Linear,
+    changes: Linear,
 }
 
-impl Afe {
-    /// A freshly initialised AFE.
-    pub fn new(config: &ModelConfig, device: &Device) -> Afe {
-        let sizes: Vec<usize> = [config.encoder.hidden].into_iter().chain(config.up.iter().copied()).chain([config.feature]).collect();
-        Afe {
-            before: GraphEncoder::new(&config.encoder, device),
-            after: GraphEncoder::new(&config.encoder, device),
-            up: mlp(&sizes, device),
+impl StateEncoder {
+    /// A freshly initialised state encoder.
+    pub fn new(config: &ModelConfig, device: &Device) -> StateEncoder {
+        StateEncoder {
+            graph: GraphEncoder::new(&config.encoder, device),
+            nodes: LinearConfig::new(config.encoder.hidden, config.node_dim).init(device),
+            changes: LinearConfig::new(NODE_FEATURES, config.node_dim).init(device),
         }
     }
 
-    /// The action features [batch, feature] of going from each graph of `from` to the same graph of `to`.
-    pub fn forward(&self, from: &GraphTensors, to: &GraphTensors) -> Tensor<2> {
-        self.features(self.encode_from(from), self.encode_to(to))
+    /// Numbers of one part of an encoded state.
+    pub fn part(config: &ModelConfig) -> usize {
+        NAMES * config.node_dim
     }
 
-    /// The first encoder's state vectors (for the state an action starts from).
-    pub fn encode_from(&self, g: &GraphTensors) -> Tensor<2> {
-        self.before.forward(g)
+    /// Numbers per encoded state.
+    pub fn width(config: &ModelConfig) -> usize {
+        2 * StateEncoder::part(config)
     }
 
-    /// The second encoder's state vectors (for the state an action ends in).
-    pub fn encode_to(&self, g: &GraphTensors) -> Tensor<2> {
-        self.after.forward(g)
-    }
-
-    /// A triplet's F12, F23 and F13, from four encoder passes rather than six (F13 reuses the
-    /// encodings of s1 and s3).
-    pub fn triplet(&self, s1: &GraphTensors, s2: &GraphTensors, s3: &GraphTensors) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
-        let (from1, from2) = (self.encode_from(s1), self.encode_from(s2));
-        let (to2, to3) = (self.encode_to(s2), self.encode_to(s3));
-        (self.features(from1.clone(), to2), self.features(from2, to3.clone()), self.features(from1, to3))
-    }
-
-    /// Action features from already encoded states.
-    pub fn features(&self, from: Tensor<2>, to: Tensor<2>) -> Tensor<2> {
-        run(&self.up, (from - to).abs())
+    /// [graphs, width]: the graph part, then the change part.
+    pub fn forward(&self, g: &GraphTensors) -> Tensor<2> {
+        let graph = self.nodes.forward(self.graph.forward(g));
+        let [graphs, names, dim] = graph.dims();
+        let changes = self.changes.forward(g.changes.clone().select(0, g.slots.clone()));
+        Tensor::cat(vec![graph.reshape([graphs, names * dim]), changes.reshape([graphs, names * dim])], 1)
     }
 }
 
-/// The AFE's training head: action features to the logits of the four one-hot blocks.
-#[derive(Module, Debug)]
-pub struct Classifier {
-    layers: Vec<Linear>,
-}
-
-impl Classifier {
-    /// A freshly initialised classifier.
-    pub fn new(config: &ModelConfig, device: &Device) -> Classifier {
-        let sizes: Vec<usize> = [config.feature].into_iter().chain(config.down.iter().copied()).chain([PARTS_LEN]).collect();
-        Classifier { layers: mlp(&sizes, device) }
-    }
-
-    /// Logits [batch, PARTS_LEN].
-    pub fn forward(&self, features: Tensor<2>) -> Tensor<2> {
-        run(&self.layers, features)
-    }
-}
-
-/// The AFE with the classifier it is trained with (the classifier also reports its accuracy).
-#[derive(Module, Debug)]
-pub struct AfeModel {
-    /// The feature extractor.
-    pub afe: Afe,
-    /// Its training head.
-    pub classifier: Classifier,
-}
-
-impl AfeModel {
-    /// A freshly initialised AFE and classifier.
-    pub fn new(config: &ModelConfig, device: &Device) -> AfeModel {
-        AfeModel { afe: Afe::new(config, device), classifier: Classifier::new(config, device) }
-    }
-}
-
-/// The Action Proposal Network.
-#[derive(Module, Debug)]
-pub struct Apn {
-    encoder: GraphEncoder,
-    h1: Linear,
-    name: Linear,
-    object: Linear,
-    second: Linear,
-    state: Linear,
-}
-
-impl Apn {
-    /// A freshly initialised APN.
-    pub fn new(config: &ModelConfig, device: &Device) -> Apn {
-        let (h, p) = (config.encoder.hidden, config.proposal_hidden);
-        let head = |out: usize| LinearConfig::new(p + PART_SIZES[0], out).init(device);
-        Apn {
-            encoder: GraphEncoder::new(&config.encoder, device),
-            h1: LinearConfig::new(h, p).init(device),
-            name: LinearConfig::new(p, PART_SIZES[0]).init(device),
-            object: head(PART_SIZES[1]),
-            second: head(PART_SIZES[2]),
-            state: head(PART_SIZES[3]),
-        }
-    }
-
-    /// The four blocks' probabilities, concatenated [batch, PARTS_LEN], for reaching each
-    /// graph of `goal` from the same graph of `current`.
-    pub fn forward(&self, current: &GraphTensors, goal: &GraphTensors) -> Tensor<2> {
-        self.heads(self.encode(current), self.encode(goal))
-    }
-
-    /// The shared encoder's state vectors (a planner encodes a task's goal once).
-    pub fn encode(&self, g: &GraphTensors) -> Tensor<2> {
-        self.encoder.forward(g)
-    }
-
-    /// The four blocks' probabilities from encoded current and goal states.
-    pub fn heads(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
-        let h1 = relu(self.h1.forward((current - goal).abs()));
-        let p_name = softmax(self.name.forward(h1.clone()), 1);
-        let conditioned = Tensor::cat(vec![p_name.clone(), h1], 1);
-        let p = |head: &Linear| softmax(head.forward(conditioned.clone()), 1);
-        Tensor::cat(vec![p_name.clone(), p(&self.object), p(&self.second), p(&self.state)], 1)
-    }
-}
-
+/// What the networks' tests share: small shapes and states that differ in one object only.
 #[cfg(test)]
-mod tests {
+pub mod test_support {
     use super::*;
-    use crate::learn::featurize::GraphBatch;
-    use crate::learn::loss::bce_on_probabilities;
-    use crate::learn::parts::one_hot;
-    use burn::optim::{AdamConfig, GradientsParams};
+    use crate::learn::featurize::{GraphBatch, NodeStats, STATES};
     use tal_proto::v1 as pb;
-    use tal_server::scene::ActionSpace;
 
-    fn small() -> ModelConfig {
+    /// Shapes small enough to train in a test.
+    pub fn small() -> ModelConfig {
         ModelConfig {
-            encoder: EncoderConfig { hidden: 32, ..EncoderConfig::default() },
-            up: vec![48],
+            encoder: EncoderConfig { hidden: 16, ..EncoderConfig::default() },
+            node_dim: 8,
+            up: vec![64],
+            relu_up: false,
             feature: 64,
             down: vec![32],
-            proposal_hidden: 32,
+            proposal: vec![64, 32],
+            head_hidden: 32,
         }
     }
 
-    fn house(seed: u64) -> pb::SceneGraph {
+    /// The house after `Scene::new(seed)`.
+    pub fn house(seed: u64) -> pb::SceneGraph {
         tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(seed).observe())
     }
 
-    #[test]
-    fn output_shapes() {
-        let device = Device::flex();
-        device.seed(4);
-        let (a, b) = (house(0), house(1));
-        let from = GraphBatch::new([&a, &b]).to_tensors(&device);
-        let to = GraphBatch::new([&b, &a]).to_tensors(&device);
-        let config = small();
-        let features = Afe::new(&config, &device).forward(&from, &to);
-        assert_eq!(features.dims(), [2, 64]);
-        assert_eq!(Classifier::new(&config, &device).forward(features).dims(), [2, PARTS_LEN]);
-        let p = Apn::new(&config, &device).forward(&from, &to);
-        assert_eq!(p.dims(), [2, PARTS_LEN]);
-        // Each block is a distribution, so the four blocks sum to 4.
-        let sums = p.sum_dim(1).into_data().try_to_vec::<f32>().unwrap();
-        assert!(sums.iter().all(|s| (s - 4.0).abs() < 1e-4), "{sums:?}");
+    /// The objects the tests change, and for each the house with only that object changed:
+    /// moved 0.4 m along x for even positions in the list, one state bit flipped for odd ones.
+    pub fn one_object_changed() -> (pb::SceneGraph, Vec<(usize, pb::SceneGraph)>) {
+        let base = house(0);
+        let changed = [8, 10, 11, 18, 22, 26, 29, 31]
+            .iter()
+            .enumerate()
+            .map(|(k, &object)| {
+                let mut g = base.clone();
+                if k % 2 == 0 {
+                    g.positions[3 * object] += 0.4;
+                } else {
+                    g.state_bits[object] ^= 1 << (k % STATES);
+                }
+                (object, g)
+            })
+            .collect();
+        (base, changed)
     }
 
-    #[test]
-    fn a_tiny_apn_overfits_a_tiny_dataset() {
-        let device = Device::flex().autodiff();
-        device.seed(5);
-        let space = ActionSpace::new();
-        // Four (current, goal) pairs of different houses, each with its own action.
-        let graphs: Vec<pb::SceneGraph> = (0..5).map(house).collect();
-        let actions = [space.executable()[3], space.executable()[400], space.executable()[800], space.executable()[1000]];
-        let current = GraphBatch::new(graphs[..4].iter()).to_tensors(&device);
-        let goal = GraphBatch::new(graphs[1..].iter()).to_tensors(&device);
-        let targets: Vec<f32> = actions.iter().flat_map(|&a| one_hot(&space, a)).collect();
-        let targets = Tensor::<2>::from_data(TensorData::new(targets, [4, PARTS_LEN]), &device);
-        let mut apn = Apn::new(&small(), &device);
-        let mut optim = AdamConfig::new().init();
-        let first = bce_on_probabilities(apn.forward(&current, &goal), targets.clone()).into_scalar::<f32>();
-        for _ in 0..150 {
-            let loss = bce_on_probabilities(apn.forward(&current, &goal), targets.clone());
-            let grads = GradientsParams::from_grads(loss.backward(), &apn);
-            apn = optim.step(1e-2, apn, grads);
-        }
-        let p = apn.forward(&current, &goal).into_data().try_to_vec::<f32>().unwrap();
-        let last =
-            bce_on_probabilities(Tensor::from_data(TensorData::new(p.clone(), [4, PARTS_LEN]), &device), targets).into_scalar::<f32>();
-        assert!(last < first / 5.0, "loss {first} -> {last}");
-        // Every part of every action is the most probable class of its block.
-        for (k, &a) in actions.iter().enumerate() {
-            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            assert!(crate::learn::parts::right_in_every_block(row, crate::learn::parts::parts(&space, a)), "sample {k}");
-        }
+    /// Batched with the statistics of the graphs themselves.
+    pub fn tensors<'a>(graphs: impl IntoIterator<Item = &'a pb::SceneGraph> + Clone, device: &Device) -> GraphTensors {
+        let stats = NodeStats::fit(graphs.clone(), &[]);
+        GraphBatch::new(graphs, &stats).to_tensors(device)
+    }
+
+    /// Statistics of the one-object changes: the states and each change from the base.
+    pub fn change_stats(base: &pb::SceneGraph, changed: &[(usize, pb::SceneGraph)]) -> NodeStats {
+        let steps: Vec<_> = changed.iter().map(|c| (base, &c.1)).collect();
+        NodeStats::fit(changed.iter().map(|c| &c.1).chain([base]), &steps)
     }
 }

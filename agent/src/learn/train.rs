@@ -1,11 +1,17 @@
-//! Training the AFE (with its classifier) and the APN on a dataset's training split, with the
-//! validation split measured after every epoch: losses and accuracies go to a CSV file and an
-//! SVG plot, and the best epoch's weights (by validation accuracy) are kept as a checkpoint.
+//! Training the AFE (with its classifier) and the APN on a dataset's training split, with a
+//! fixed subsample of the validation split measured after every epoch: each loss term, the
+//! accuracies and the figure the checkpoint is chosen by go to a CSV file and an SVG plot, and
+//! the best epoch's weights by that figure are kept as a checkpoint.
 //!
-//! - AFE loss per batch of triplets: L_cls(a12) + L_cls(a23) + L_f + L_add (or L_cls only);
-//!   accuracy: the classifier gets all four parts of a12 right from F12.
-//! - APN loss: BCE of the four softmax blocks against the one-hots; accuracy: the executable
-//!   action with the highest score (the sum of its four probabilities) is the plan's.
+//! - AFE loss per batch of triplets: L_cls(a12) + L_cls(a23) + L_f + L_add (or L_cls only),
+//!   L_cls a softmax cross-entropy per one-hot block (`loss.rs`). Its checkpoint is chosen by
+//!   CAG recall@10 (is a val sample's next action among the ten candidates CAG reads off the
+//!   task feature?), since candidate sets are what planning takes from the AFE.
+//! - APN loss: the same per-block cross-entropy; chosen by top-1 (the executable action with
+//!   the highest score, the sum of its four probabilities, is the plan's).
+//!
+//! The node features are standardised with statistics of the training split's states
+//! ([`NodeStats`]), saved with each checkpoint.
 //!
 //! A step is data-parallel: the batch is cut into `shards` consecutive parts, each part's loss
 //! and gradients are computed on its own thread with its own copy of the model's leaves, and
@@ -20,18 +26,22 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow};
-use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams};
+use burn::optim::{AdamWConfig, GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 use tal_proto::v1 as pb;
 use tal_server::scene::ActionSpace;
 use tal_server::scene::rng::SceneRng;
 
+use super::afe::AfeModel;
+use super::apn::Apn;
 use super::checkpoint::{self, Checkpointed};
-use super::featurize::{GraphBatch, GraphTensors};
-use super::loss::{additivity, bce_on_probabilities, bce_with_logits, feature_cosine};
-use super::models::{AfeModel, Apn, ModelConfig};
-use super::parts::{PARTS_LEN, one_hot, parts, right_in_every_block, score};
+use super::featurize::{GraphBatch, GraphTensors, NodeStats};
+use super::loss::{additivity, block_cross_entropy, feature_cosine, mean_norm};
+use super::models::ModelConfig;
+use super::parts::{PARTS_LEN, one_hot, parts, right_per_block, score};
+use super::validate::cag_recall;
+use crate::dataset::Task;
 use crate::files::write_atomic;
 use crate::kg::KnowledgeGraph;
 use crate::samples::{ProposalSample, Triplet};
@@ -47,19 +57,38 @@ pub struct TrainConfig {
     pub batch: usize,
     /// Parts of a step computed in parallel (see the module comment).
     pub shards: usize,
-    /// Adam's learning rate.
+    /// Adam's learning rate at the start; it falls along a cosine to a tenth of it by the last step.
     pub lr: f64,
+    /// AdamW's decoupled weight decay.
+    pub weight_decay: f32,
     /// Seeds initialisation and shuffling.
     pub seed: u64,
     /// ε of the cosine loss.
     pub margin: f32,
     /// Train the AFE with L_cls only (ablation).
     pub cls_only: bool,
+    /// Validation samples measured after every epoch (a fixed, seeded subsample; the whole
+    /// split is measured once at the end).
+    pub val_subsample: usize,
+    /// Train the APN towards every later state of each training path, not only its last.
+    pub every_goal: bool,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { model: ModelConfig::default(), epochs: 4, batch: 32, shards: 2, lr: 1e-3, seed: 0, margin: 0.1, cls_only: false }
+        TrainConfig {
+            model: ModelConfig::default(),
+            epochs: 4,
+            batch: 32,
+            shards: 2,
+            lr: 1e-3,
+            weight_decay: 0.0,
+            seed: 0,
+            margin: 0.1,
+            cls_only: false,
+            val_subsample: 2000,
+            every_goal: false,
+        }
     }
 }
 
@@ -70,10 +99,14 @@ pub struct Epoch {
     pub epoch: usize,
     /// Mean training loss.
     pub train_loss: f32,
-    /// Mean validation loss.
+    /// Mean of each loss term (and the mean feature norm) over the epoch's steps.
+    pub terms: Vec<(String, f32)>,
+    /// Mean validation loss on the subsample.
     pub val_loss: f32,
-    /// Validation accuracy, 0..1.
+    /// Validation accuracy on the subsample, 0..1 (AFE: all four parts; APN: top-1).
     pub val_accuracy: f32,
+    /// The figure the checkpoint is chosen by (AFE: CAG recall@10; APN: top-1), 0..1.
+    pub selection: f32,
     /// Wall time of the epoch.
     pub secs: f64,
 }
@@ -93,10 +126,53 @@ impl Graphs {
         Ok(Graphs(map))
     }
 
-    /// The graphs of `nodes`, batched into one disjoint graph on `device`.
-    pub fn batch(&self, nodes: impl Iterator<Item = i64>, device: &Device) -> GraphTensors {
-        let graphs: Vec<&pb::SceneGraph> = nodes.map(|n| &self.0[&n]).collect();
-        GraphBatch::new(graphs).to_tensors(device)
+    /// The graph of node `n`.
+    pub fn get(&self, n: i64) -> &pb::SceneGraph {
+        &self.0[&n]
+    }
+
+    /// The graphs of `nodes`, standardised with `stats` and batched into one disjoint graph on `device`.
+    pub fn batch(&self, nodes: impl Iterator<Item = i64>, stats: &NodeStats, device: &Device) -> GraphTensors {
+        GraphBatch::new(nodes.map(|n| &self.0[&n]), stats).to_tensors(device)
+    }
+}
+
+/// A dataset's learning samples and the scene graphs they need.
+pub struct Samples {
+    /// The training split's tasks (the action-feature bank is built from their edges).
+    pub train_tasks: Vec<Task>,
+    /// AFE triplets of the training and validation splits.
+    pub triplets: (Vec<Triplet>, Vec<Triplet>),
+    /// APN samples of the training and validation splits.
+    pub proposals: (Vec<ProposalSample>, Vec<ProposalSample>),
+    /// APN samples of the training split towards every later state of each path.
+    pub proposals_to_every_state: Vec<ProposalSample>,
+    /// Every state the samples use.
+    pub graphs: Graphs,
+    /// Node-feature statistics of the training split's states.
+    pub stats: NodeStats,
+}
+
+impl Samples {
+    /// The samples of `train` and `val` tasks, with their graphs from `kg`.
+    pub fn new(kg: &KnowledgeGraph, train: Vec<Task>, val: &[Task]) -> Result<Samples> {
+        let graphs = Graphs::load(kg, train.iter().chain(val).flat_map(|t| t.nodes.iter().copied()))?;
+        let mut train_nodes: Vec<i64> = train.iter().flat_map(|t| t.nodes.iter().copied()).collect();
+        train_nodes.sort_unstable();
+        train_nodes.dedup();
+        let mut steps: Vec<(i64, i64)> = train.iter().flat_map(|t| t.nodes.windows(2).map(|w| (w[0], w[1]))).collect();
+        steps.sort_unstable();
+        steps.dedup();
+        let steps: Vec<_> = steps.iter().map(|&(a, b)| (graphs.get(a), graphs.get(b))).collect();
+        let stats = NodeStats::fit(train_nodes.iter().map(|&n| graphs.get(n)), &steps);
+        Ok(Samples {
+            triplets: (crate::samples::all_triplets(&train), crate::samples::all_triplets(val)),
+            proposals: (crate::samples::all_proposals(&train), crate::samples::all_proposals(val)),
+            proposals_to_every_state: train.iter().flat_map(crate::samples::proposals_to_every_state).collect(),
+            train_tasks: train,
+            graphs,
+            stats,
+        })
     }
 }
 
@@ -115,6 +191,16 @@ fn shuffled(n: usize, rng: &mut SceneRng) -> Vec<usize> {
     order
 }
 
+/// A fixed, seeded subsample of `items` of at most `n` (all of them, in order, when they are fewer).
+pub fn subsample<S: Clone>(items: &[S], n: usize, seed: u64) -> Vec<S> {
+    if items.len() <= n {
+        return items.to_vec();
+    }
+    let mut keep = shuffled(items.len(), &mut SceneRng::new(seed ^ 0x5AB5))[..n].to_vec();
+    keep.sort_unstable();
+    keep.into_iter().map(|i| items[i].clone()).collect()
+}
+
 /// Runs `work` on up to `shards` consecutive parts of `items` at once, one thread each, and
 /// returns the results in part order.
 pub fn in_shards<S: Sync, R: Send>(items: &[S], shards: usize, work: impl Fn(&[S]) -> R + Sync) -> Vec<R> {
@@ -129,14 +215,26 @@ pub fn in_shards<S: Sync, R: Send>(items: &[S], shards: usize, work: impl Fn(&[S
     })
 }
 
-/// How many rows' four blocks all pick the right class of their action.
-fn all_parts_right(space: &ActionSpace, scores: &[f32], actions: impl Iterator<Item = u32>) -> usize {
-    actions.enumerate().filter(|&(k, a)| right_in_every_block(&scores[k * PARTS_LEN..(k + 1) * PARTS_LEN], parts(space, a))).count()
+/// A loss and the terms it is made of (each logged on its own).
+pub struct Loss {
+    /// What is minimised.
+    pub total: Tensor<1>,
+    /// Named terms and diagnostics (not necessarily summing to `total`).
+    pub terms: Vec<(&'static str, Tensor<1>)>,
 }
+
+/// Counts of right answers over a set of samples; the first is the accuracy's.
+pub type Tally = Vec<usize>;
+
+/// The AFE tally's entries: all four parts, then each part.
+pub const AFE_TALLY: [&str; 5] = ["all", "name", "object", "second", "state"];
+/// The APN tally's entries: top-1, top-5, then each part's argmax.
+pub const APN_TALLY: [&str; 6] = ["top1", "top5", "name", "object", "second", "state"];
 
 /// The losses and accuracies of both models over the knowledge graph's states.
 pub struct Objective<'a> {
     graphs: &'a Graphs,
+    stats: &'a NodeStats,
     space: ActionSpace,
     /// The APN's candidates with their parts, looked up once.
     executable: Vec<(u32, [usize; 4])>,
@@ -145,148 +243,217 @@ pub struct Objective<'a> {
 }
 
 impl<'a> Objective<'a> {
-    /// The objective of `config` over `graphs`.
-    pub fn new(graphs: &'a Graphs, config: &TrainConfig) -> Objective<'a> {
+    /// The objective of `config` over `graphs`, standardised with `stats`.
+    pub fn new(graphs: &'a Graphs, stats: &'a NodeStats, config: &TrainConfig) -> Objective<'a> {
         let space = ActionSpace::new();
         let executable = space.executable().iter().map(|&a| (a, parts(&space, a))).collect();
-        Objective { graphs, space, executable, margin: config.margin, cls_only: config.cls_only }
+        Objective { graphs, stats, space, executable, margin: config.margin, cls_only: config.cls_only }
+    }
+
+    fn batch(&self, nodes: impl Iterator<Item = i64>, device: &Device) -> GraphTensors {
+        self.graphs.batch(nodes, self.stats, device)
     }
 
     /// The AFE's loss on `batch` and the classifier's logits for each a12.
-    pub fn afe(&self, model: &AfeModel, batch: &[Triplet]) -> (Tensor<1>, Tensor<2>) {
+    pub fn afe(&self, model: &AfeModel, batch: &[Triplet]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let s1 = self.graphs.batch(batch.iter().map(|t| t.s1), d);
-        let s2 = self.graphs.batch(batch.iter().map(|t| t.s2), d);
-        let s3 = self.graphs.batch(batch.iter().map(|t| t.s3), d);
+        let s1 = self.batch(batch.iter().map(|t| t.s1), d);
+        let s2 = self.batch(batch.iter().map(|t| t.s2), d);
+        let s3 = self.batch(batch.iter().map(|t| t.s3), d);
         let (f12, f23, f13) = model.afe.triplet(&s1, &s2, &s3);
         let logits12 = model.classifier.forward(f12.clone());
-        let mut loss = bce_with_logits(logits12.clone(), one_hots(&self.space, batch.iter().map(|t| t.a12), d))
-            + bce_with_logits(model.classifier.forward(f23.clone()), one_hots(&self.space, batch.iter().map(|t| t.a23), d));
-        if !self.cls_only {
-            let labels: Vec<u32> = batch.iter().map(|t| t.a12).chain(batch.iter().map(|t| t.a23)).collect();
-            loss = loss + feature_cosine(Tensor::cat(vec![f12.clone(), f23.clone()], 0), &labels, self.margin) + additivity(f12, f23, f13);
-        }
-        (loss, logits12)
+        let cls = block_cross_entropy(logits12.clone(), one_hots(&self.space, batch.iter().map(|t| t.a12), d))
+            + block_cross_entropy(model.classifier.forward(f23.clone()), one_hots(&self.space, batch.iter().map(|t| t.a23), d));
+        let labels: Vec<u32> = batch.iter().map(|t| t.a12).chain(batch.iter().map(|t| t.a23)).collect();
+        let cosine = feature_cosine(Tensor::cat(vec![f12.clone(), f23.clone()], 0), &labels, self.margin);
+        let norm = mean_norm(f12.clone()).detach();
+        let add = additivity(f12, f23, f13);
+        let total = if self.cls_only { cls.clone() } else { cls.clone() + cosine.clone() + add.clone() };
+        (Loss { total, terms: vec![("cls", cls), ("cosine", cosine), ("additivity", add), ("feature_norm", norm)] }, logits12)
     }
 
-    /// Triplets of `batch` whose a12 the classifier gets right in all four parts.
-    pub fn afe_correct(&self, logits: &[f32], batch: &[Triplet]) -> usize {
-        all_parts_right(&self.space, logits, batch.iter().map(|t| t.a12))
+    /// Per [`AFE_TALLY`] entry, the triplets of `batch` whose a12 the classifier gets right.
+    pub fn afe_correct(&self, logits: &[f32], batch: &[Triplet]) -> Tally {
+        let mut tally = vec![0; AFE_TALLY.len()];
+        for (k, t) in batch.iter().enumerate() {
+            let right = right_per_block(&logits[k * PARTS_LEN..(k + 1) * PARTS_LEN], parts(&self.space, t.a12));
+            tally[0] += right.iter().all(|&r| r) as usize;
+            for b in 0..4 {
+                tally[1 + b] += right[b] as usize;
+            }
+        }
+        tally
     }
 
     /// The APN's loss on `batch` and its four blocks' probabilities.
-    pub fn apn(&self, model: &Apn, batch: &[ProposalSample]) -> (Tensor<1>, Tensor<2>) {
+    pub fn apn(&self, model: &Apn, batch: &[ProposalSample]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let p = model.forward(&self.graphs.batch(batch.iter().map(|s| s.current), d), &self.graphs.batch(batch.iter().map(|s| s.goal), d));
-        (bce_on_probabilities(p.clone(), one_hots(&self.space, batch.iter().map(|s| s.action), d)), p)
+        let current = model.encode(&self.batch(batch.iter().map(|s| s.current), d));
+        let goal = model.encode(&self.batch(batch.iter().map(|s| s.goal), d));
+        let logits = model.logits(current, goal);
+        let loss = block_cross_entropy(logits.clone(), one_hots(&self.space, batch.iter().map(|s| s.action), d));
+        (Loss { total: loss.clone(), terms: vec![("cls", loss)] }, super::parts::block_softmax(logits))
     }
 
-    /// Samples of `batch` whose action is the executable action with the highest APN score.
-    pub fn apn_correct(&self, p: &[f32], batch: &[ProposalSample]) -> usize {
-        batch.iter().enumerate().filter(|&(k, s)| self.apn_pick(&p[k * PARTS_LEN..(k + 1) * PARTS_LEN]) == Some(s.action)).count()
+    /// Per [`APN_TALLY`] entry, the samples of `batch` that the APN gets right.
+    pub fn apn_correct(&self, p: &[f32], batch: &[ProposalSample]) -> Tally {
+        let mut tally = vec![0; APN_TALLY.len()];
+        for (k, s) in batch.iter().enumerate() {
+            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
+            let ranked = self.apn_ranked(row, 5);
+            tally[0] += (ranked.first() == Some(&s.action)) as usize;
+            tally[1] += ranked.contains(&s.action) as usize;
+            for (b, right) in right_per_block(row, parts(&self.space, s.action)).into_iter().enumerate() {
+                tally[2 + b] += right as usize;
+            }
+        }
+        tally
     }
 
-    /// The executable action with the highest score in one row of APN probabilities.
-    pub fn apn_pick(&self, row: &[f32]) -> Option<u32> {
-        self.executable.iter().max_by(|x, y| score(row, x.1).total_cmp(&score(row, y.1))).map(|x| x.0)
+    /// The `k` executable actions with the highest scores in one row of APN probabilities,
+    /// highest first (ties: lower id first).
+    pub fn apn_ranked(&self, row: &[f32], k: usize) -> Vec<u32> {
+        let mut scored: Vec<(f32, u32)> = self.executable.iter().map(|(a, p)| (score(row, *p), *a)).collect();
+        let k = k.min(scored.len());
+        if k == 0 {
+            return Vec::new();
+        }
+        scored.select_nth_unstable_by(k - 1, |x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+        scored.truncate(k);
+        scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+        scored.into_iter().map(|x| x.1).collect()
     }
 }
 
-/// The loss and gradients of `model` on `batch`, computed in `shards` parts at once.
+/// The loss and its terms' values, and the gradients of `model` on `batch`, computed in
+/// `shards` parts at once.
 pub fn gradients<M: Module + Sync, S: Sync>(
     model: &M,
     batch: &[S],
     shards: usize,
-    loss: &(impl Fn(&M, &[S]) -> Tensor<1> + Sync),
-) -> (f32, GradientsParams) {
+    loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
+) -> (f32, Vec<f32>, GradientsParams) {
     let device = model.devices()[0].clone();
     let parts = in_shards(batch, shards, |part| {
         // Own leaves (same parameter ids), so the parts' graphs are independent.
         let copy = model.clone().fork(&device);
-        let l = loss(&copy, part).mul_scalar(part.len() as f32 / batch.len() as f32);
-        let value = l.clone().into_scalar::<f32>();
-        (value, GradientsParams::from_grads(l.backward(), &copy))
+        let weight = part.len() as f32 / batch.len() as f32;
+        let l = loss(&copy, part);
+        let terms: Vec<f32> = l.terms.iter().map(|(_, t)| t.clone().into_scalar::<f32>() * weight).collect();
+        let total = l.total.mul_scalar(weight);
+        let value = total.clone().into_scalar::<f32>();
+        (value, terms, GradientsParams::from_grads(total.backward(), &copy))
     });
     let mut sum = GradientsAccumulator::new();
     let mut total = 0.0;
-    for (value, grads) in parts {
+    let mut terms: Vec<f32> = Vec::new();
+    for (value, t, grads) in parts {
         total += value;
+        terms.resize(t.len(), 0.0);
+        terms.iter_mut().zip(t).for_each(|(a, x)| *a += x);
         sum.accumulate(model, grads);
     }
-    (total, sum.grads())
+    (total, terms, sum.grads())
 }
 
-/// The mean loss and the number right of a model without autodiff over `samples`.
+/// The mean loss and the tally of a model without autodiff over `samples`.
 pub fn measure<M: Module + Sync, S: Sync>(
     model: &M,
     samples: &[S],
     config: &TrainConfig,
-    loss: &(impl Fn(&M, &[S]) -> (Tensor<1>, Tensor<2>) + Sync),
-    correct: &(impl Fn(&[f32], &[S]) -> usize + Sync),
-) -> Result<(f32, usize)> {
-    let (mut total, mut right) = (0.0, 0);
-    for batch in samples.chunks(config.batch * config.shards.max(1)) {
-        for r in in_shards(batch, config.shards, |part| -> Result<(f32, usize)> {
+    loss: &(impl Fn(&M, &[S]) -> (Loss, Tensor<2>) + Sync),
+    correct: &(impl Fn(&[f32], &[S]) -> Tally + Sync),
+) -> Result<(f32, Tally)> {
+    let mut total = 0.0;
+    let mut tally: Tally = Vec::new();
+    for batch in samples.chunks(config.batch.max(64) * config.shards.max(1)) {
+        for r in in_shards(batch, config.shards, |part| -> Result<(f32, Tally)> {
             let (l, out) = loss(model, part);
             let out = out.into_data().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
-            Ok((l.into_scalar::<f32>() * part.len() as f32, correct(&out, part)))
+            Ok((l.total.into_scalar::<f32>() * part.len() as f32, correct(&out, part)))
         }) {
-            let (l, n) = r?;
+            let (l, t) = r?;
             total += l;
-            right += n;
+            tally.resize(t.len(), 0);
+            tally.iter_mut().zip(t).for_each(|(a, x)| *a += x);
         }
     }
-    Ok((total / samples.len().max(1) as f32, right))
+    Ok((total / samples.len().max(1) as f32, tally))
 }
 
 struct Run<'a> {
     config: &'a TrainConfig,
+    stats: &'a NodeStats,
     dir: PathBuf,
 }
 
+/// One model's training: its samples, its loss and tally, and the figure its checkpoint is
+/// chosen by (measured on the validation subsample after every epoch).
+struct Fit<'f, M, S> {
+    train: &'f [S],
+    val: &'f [S],
+    loss: &'f (dyn Fn(&M, &[S]) -> (Loss, Tensor<2>) + Sync),
+    correct: &'f (dyn Fn(&[f32], &[S]) -> Tally + Sync),
+    selection: &'f dyn Fn(&M, f32) -> Result<f32>,
+}
+
 impl Run<'_> {
-    /// The shared epoch loop: train on `train`, measure `val`, keep the best weights.
+    /// The shared epoch loop: train, measure the validation subsample, keep the best weights.
     fn fit<M: Checkpointed + Sync, S: Clone + Sync>(
         &self,
         mut model: M,
-        (train, val): (&[S], &[S]),
-        loss: impl Fn(&M, &[S]) -> (Tensor<1>, Tensor<2>) + Sync,
-        correct: impl Fn(&[f32], &[S]) -> usize + Sync,
+        fit: Fit<'_, M, S>,
         mut progress: impl FnMut(&str, usize, usize),
     ) -> Result<Vec<Epoch>> {
         let name = M::NAME;
-        anyhow::ensure!(!train.is_empty() && !val.is_empty(), "{name}: the training and validation splits must both have samples");
-        let mut optim = AdamConfig::new().init();
+        anyhow::ensure!(!fit.train.is_empty() && !fit.val.is_empty(), "{name}: the training and validation splits must both have samples");
+        let val = subsample(fit.val, self.config.val_subsample.max(1), self.config.seed);
+        let mut optim = AdamWConfig::new().with_weight_decay(self.config.weight_decay).init();
         let mut rng = SceneRng::new(self.config.seed ^ 0x7EA1);
+        let steps_per_epoch = fit.train.len().div_ceil(self.config.batch);
+        let total_steps = (steps_per_epoch * self.config.epochs).max(1);
+        let mut step = 0usize;
         let mut history: Vec<Epoch> = Vec::new();
-        let loss_only = |m: &M, b: &[S]| loss(m, b).0;
+        let loss_only = |m: &M, b: &[S]| (fit.loss)(m, b).0;
+        let mut term_names: Vec<&'static str> = Vec::new();
         for epoch in 1..=self.config.epochs {
             let started = Instant::now();
-            let order = shuffled(train.len(), &mut rng);
-            let (mut total, mut steps, mut done) = (0.0, 0, 0);
+            let order = shuffled(fit.train.len(), &mut rng);
+            let (mut total, mut terms, mut steps, mut done) = (0.0, Vec::<f32>::new(), 0, 0);
             for chunk in order.chunks(self.config.batch) {
-                let batch: Vec<S> = chunk.iter().map(|&i| train[i].clone()).collect();
-                let (l, grads) = gradients(&model, &batch, self.config.shards, &loss_only);
-                model = optim.step(self.config.lr, model, grads);
+                let batch: Vec<S> = chunk.iter().map(|&i| fit.train[i].clone()).collect();
+                if term_names.is_empty() {
+                    term_names = loss_only(&model.valid(), &batch[..1]).terms.iter().map(|t| t.0).collect();
+                }
+                let (l, t, grads) = gradients(&model, &batch, self.config.shards, &loss_only);
+                model = optim.step(learning_rate(self.config.lr, step, total_steps), model, grads);
+                step += 1;
                 total += l;
+                terms.resize(t.len(), 0.0);
+                terms.iter_mut().zip(t).for_each(|(a, x)| *a += x);
                 steps += 1;
                 done += batch.len();
                 progress(name, epoch, done);
             }
             let eval = model.valid();
-            let (val_loss, right) = measure(&eval, val, self.config, &loss, &correct)?;
+            let (val_loss, tally) = measure(&eval, &val, self.config, &fit.loss, &fit.correct)?;
+            let val_accuracy = tally.first().copied().unwrap_or(0) as f32 / val.len() as f32;
+            let selection = (fit.selection)(&eval, val_accuracy)?;
             let record = Epoch {
                 epoch,
                 train_loss: total / steps.max(1) as f32,
+                terms: term_names.iter().zip(&terms).map(|(n, v)| (n.to_string(), v / steps.max(1) as f32)).collect(),
                 val_loss,
-                val_accuracy: right as f32 / val.len() as f32,
+                val_accuracy,
+                selection,
                 secs: started.elapsed().as_secs_f64(),
             };
             tracing::info!(model = name, ?record, "epoch");
-            let best = history.iter().all(|h| record.val_accuracy > h.val_accuracy);
+            let best = history.iter().all(|h| record.selection > h.selection);
             history.push(record);
             if best {
-                checkpoint::save(&self.dir, &eval, epoch, history[epoch - 1].val_accuracy, self.config)?;
+                let e = &history[epoch - 1];
+                checkpoint::save(&self.dir, &eval, epoch, e.selection, self.config, self.stats)?;
             }
             self.save_history(name, &history)?;
         }
@@ -295,13 +462,22 @@ impl Run<'_> {
 
     fn save_history(&self, name: &str, history: &[Epoch]) -> Result<()> {
         let mut csv = Vec::new();
-        writeln!(csv, "epoch,train_loss,val_loss,val_accuracy,secs")?;
+        let terms: Vec<&str> = history.first().map(|e| e.terms.iter().map(|t| t.0.as_str()).collect()).unwrap_or_default();
+        writeln!(csv, "epoch,train_loss,{},val_loss,val_accuracy,selection,secs", terms.join(","))?;
         for e in history {
-            writeln!(csv, "{},{},{},{},{:.2}", e.epoch, e.train_loss, e.val_loss, e.val_accuracy, e.secs)?;
+            let values: Vec<String> = e.terms.iter().map(|t| t.1.to_string()).collect();
+            writeln!(csv, "{},{},{},{},{},{},{:.2}", e.epoch, e.train_loss, values.join(","), e.val_loss, e.val_accuracy, e.selection, e.secs)?;
         }
         write_atomic(&self.dir.join(format!("{name}_history.csv")), &csv)?;
-        crate::plot::curves(&self.dir.join(format!("{name}_history.svg")), &format!("{name}: losses and validation accuracy"), history)
+        let selection = if name == "afe" { "CAG recall@10" } else { "top-1" };
+        crate::plot::curves(&self.dir.join(format!("{name}_history.svg")), &format!("{name}: losses and validation figures"), selection, history)
     }
+}
+
+/// The learning rate of step `step` of `total`: `lr` falling along half a cosine to `lr / 10`.
+pub fn learning_rate(lr: f64, step: usize, total: usize) -> f64 {
+    let progress = step as f64 / total.max(1) as f64;
+    lr * (0.1 + 0.9 * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos()))
 }
 
 /// What to train.
@@ -322,12 +498,10 @@ pub fn training_device(seed: u64) -> Device {
     device
 }
 
-/// Trains the chosen models into `dir`; returns each one's epochs.
+/// Trains the chosen models on `samples` into `dir`; returns each one's epochs.
 pub fn train(
     which: Which,
-    graphs: &Graphs,
-    triplets: (&[Triplet], &[Triplet]),
-    proposals: (&[ProposalSample], &[ProposalSample]),
+    samples: &Samples,
     config: &TrainConfig,
     dir: &Path,
     mut progress: impl FnMut(&str, usize, usize),
@@ -335,22 +509,39 @@ pub fn train(
     anyhow::ensure!(config.epochs > 0 && config.batch > 1 && config.shards > 0, "epochs and shards must be at least 1, batch at least 2");
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let device = training_device(config.seed);
-    let objective = Objective::new(graphs, config);
-    let run = Run { config, dir: dir.to_path_buf() };
+    let objective = Objective::new(&samples.graphs, &samples.stats, config);
+    let run = Run { config, stats: &samples.stats, dir: dir.to_path_buf() };
     let mut out = Vec::new();
     // Each model is initialised from its own seeding, so training one alone gives the same
     // weights as training both.
     if which != Which::Apn {
         device.seed(config.seed);
         let model = AfeModel::new(&config.model, &device);
-        let history = run.fit(model, triplets, |m, b| objective.afe(m, b), |o, b| objective.afe_correct(o, b), &mut progress)?;
-        out.push(("afe".to_string(), history));
+        let recall_samples = subsample(&samples.proposals.1, config.val_subsample.max(1), config.seed);
+        let selection = |m: &AfeModel, _: f32| -> Result<f32> {
+            let recall = cag_recall(&m.afe, samples, &samples.stats, &recall_samples, &[10], config)?;
+            Ok(recall[0])
+        };
+        let fit = Fit {
+            train: &samples.triplets.0,
+            val: &samples.triplets.1,
+            loss: &|m, b| objective.afe(m, b),
+            correct: &|o, b| objective.afe_correct(o, b),
+            selection: &selection,
+        };
+        out.push(("afe".to_string(), run.fit(model, fit, &mut progress)?));
     }
     if which != Which::Afe {
         device.seed(config.seed ^ 0xA9_17);
         let model = Apn::new(&config.model, &device);
-        let history = run.fit(model, proposals, |m, b| objective.apn(m, b), |o, b| objective.apn_correct(o, b), &mut progress)?;
-        out.push(("apn".to_string(), history));
+        let fit = Fit {
+            train: if config.every_goal { &samples.proposals_to_every_state } else { &samples.proposals.0 },
+            val: &samples.proposals.1,
+            loss: &|m, b| objective.apn(m, b),
+            correct: &|o, b| objective.apn_correct(o, b),
+            selection: &|_, top1| Ok(top1),
+        };
+        out.push(("apn".to_string(), run.fit(model, fit, &mut progress)?));
     }
     Ok(out)
 }

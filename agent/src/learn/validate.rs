@@ -1,9 +1,12 @@
 //! The validation figures of a dataset's saved checkpoints, each beside the baseline it has to
 //! beat, so that a training run says whether the models learned anything:
-//! - the classifier's accuracy (all four parts of a12 right from F12) against always answering
-//!   the training split's most common action;
-//! - the APN's top-1 accuracy (the executable action with the highest score is the plan's)
-//!   against the same majority rule over its own samples;
+//! - the classifier's accuracy (all four parts of a12 right from F12), and each part's, against
+//!   always answering the training split's most common action;
+//! - the APN's top-1 and top-5 accuracy (the executable actions with the highest scores) and
+//!   each part's argmax, against the same majority rule over its own samples;
+//! - CAG recall@k, k = 1, 5, 10, 30: for each validation sample (s_i, s_g, a_i), whether a_i
+//!   is among the top k candidates CAG reads off AFE(s_i, s_g) with the bank of the training
+//!   split's actions (what planning takes from the AFE);
 //! - the additivity fit, the mean cosine of F12 + F23 with F13, against the cosine of F12 + F23
 //!   with the F13 of another triplet (random pairs: features that all point the same way score
 //!   high on both, so only the difference says the fit is the triplet's own), and beside the
@@ -15,30 +18,63 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Result, anyhow};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::afe::{Afe, AfeModel};
+use super::apn::Apn;
 use super::checkpoint;
-use super::models::{Afe, AfeModel, Apn};
-use super::train::{Graphs, Objective, TrainConfig, in_shards, measure};
+use super::featurize::NodeStats;
+use super::train::{Graphs, Objective, Samples, TrainConfig, in_shards, measure};
+use crate::plan::bank::Bank;
+use crate::plan::cag::{Cag, PAPER_COMPONENTS};
 use crate::samples::{ProposalSample, Triplet};
 
-/// Validation figures; a model without a checkpoint has none.
+/// The k of CAG recall@k.
+pub const RECALL_AT: [usize; 4] = [1, 5, 10, 30];
+
+/// Validation figures (fractions 0..1 and cosines); a model without a checkpoint has none.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Validation {
-    /// Classifier accuracy on the validation triplets' a12, 0..1.
+    /// Classifier accuracy on the validation triplets' a12, all four parts right.
     pub afe_val_accuracy: Option<f32>,
+    /// The classifier's action name right.
+    pub afe_val_name: Option<f32>,
+    /// Its first object right.
+    pub afe_val_object: Option<f32>,
+    /// Its second object (or "none") right.
+    pub afe_val_second: Option<f32>,
+    /// Its state (or "none") right.
+    pub afe_val_state: Option<f32>,
     /// The fraction of validation a12 equal to the training split's most common a12.
     pub afe_val_baseline: Option<f32>,
+    /// CAG recall@1 on the validation APN samples.
+    pub cag_recall_at_1: Option<f32>,
+    /// CAG recall@5.
+    pub cag_recall_at_5: Option<f32>,
+    /// CAG recall@10.
+    pub cag_recall_at_10: Option<f32>,
+    /// CAG recall@30.
+    pub cag_recall_at_30: Option<f32>,
     /// Mean cosine of F12 + F23 with F13 over the validation triplets.
     pub additivity_cos: Option<f32>,
     /// Mean cosine of F12 + F23 with another validation triplet's F13.
     pub additivity_baseline: Option<f32>,
     /// `additivity_cos` of the untrained AFE (freshly initialised with the run's seed).
     pub additivity_untrained: Option<f32>,
-    /// APN top-1 accuracy on the validation samples, 0..1.
+    /// APN top-1 accuracy on the validation samples.
     pub apn_val_top1: Option<f32>,
+    /// APN top-5 accuracy.
+    pub apn_val_top5: Option<f32>,
+    /// The APN's most probable action name right.
+    pub apn_val_name: Option<f32>,
+    /// Its most probable first object right.
+    pub apn_val_object: Option<f32>,
+    /// Its most probable second object (or "none") right.
+    pub apn_val_second: Option<f32>,
+    /// Its most probable state (or "none") right.
+    pub apn_val_state: Option<f32>,
     /// The fraction of validation samples whose action is the training split's most common one.
     pub apn_val_baseline: Option<f32>,
     /// Validation triplets.
@@ -58,17 +94,55 @@ pub fn majority_baseline(train: impl Iterator<Item = u32>, val: &[u32]) -> f32 {
     val.iter().filter(|&&a| a == top).count() as f32 / val.len().max(1) as f32
 }
 
+/// CAG recall@k for each of `ks` over `val` samples: the AFE's bank is built from the training
+/// split's edges, and each sample's task feature AFE(s_i, s_g) is ranked against it (states
+/// standardised with `stats`).
+pub fn cag_recall(
+    afe: &Afe,
+    samples: &Samples,
+    stats: &NodeStats,
+    val: &[ProposalSample],
+    ks: &[usize],
+    config: &TrainConfig,
+) -> Result<Vec<f32>> {
+    let batch = config.batch.max(64);
+    let bank = Bank::build(afe, &samples.graphs, stats, &samples.train_tasks, batch, config.shards);
+    let cag = Cag::new(&bank, Some(PAPER_COMPONENTS))?;
+    let device = afe.devices()[0].clone();
+    let most = ks.iter().copied().max().unwrap_or(1);
+    let mut hits = vec![0usize; ks.len()];
+    let mut k = 0;
+    for chunk in val.chunks(batch * config.shards.max(1)) {
+        let ranked: Vec<Vec<u32>> = in_shards(chunk, config.shards, |part| -> Result<Vec<Vec<u32>>> {
+            let from = samples.graphs.batch(part.iter().map(|s| s.current), stats, &device);
+            let to = samples.graphs.batch(part.iter().map(|s| s.goal), stats, &device);
+            let f_t = afe.forward(&from, &to).into_data().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
+            Ok(cag.candidates_many(&f_t, most))
+        })
+        .into_iter()
+        .collect::<Result<Vec<_>>>()?
+        .concat();
+        for (candidates, s) in ranked.iter().zip(chunk) {
+            for (h, &at) in hits.iter_mut().zip(ks) {
+                *h += candidates.iter().take(at).any(|&a| a == s.action) as usize;
+            }
+            k += 1;
+        }
+    }
+    Ok(hits.iter().map(|&h| h as f32 / k.max(1) as f32).collect())
+}
+
 /// Mean cosine of F12 + F23 with F13 over `triplets`, and with the F13 of the triplet half a
 /// part further on (consecutive triplets share states, so the next one is no random partner).
-pub fn additivity_cos(afe: &Afe, graphs: &Graphs, triplets: &[Triplet], config: &TrainConfig) -> (f32, f32) {
+pub fn additivity_cos(afe: &Afe, graphs: &Graphs, stats: &NodeStats, triplets: &[Triplet], config: &TrainConfig) -> (f32, f32) {
     let device = afe.devices()[0].clone();
     let (mut own, mut other) = (0.0, 0.0);
-    for batch in triplets.chunks(config.batch * config.shards.max(1)) {
+    for batch in triplets.chunks(config.batch.max(64) * config.shards.max(1)) {
         for (a, b) in in_shards(batch, config.shards, |part| {
             let (s1, s2, s3) = (
-                graphs.batch(part.iter().map(|t| t.s1), &device),
-                graphs.batch(part.iter().map(|t| t.s2), &device),
-                graphs.batch(part.iter().map(|t| t.s3), &device),
+                graphs.batch(part.iter().map(|t| t.s1), stats, &device),
+                graphs.batch(part.iter().map(|t| t.s2), stats, &device),
+                graphs.batch(part.iter().map(|t| t.s3), stats, &device),
             );
             let (f12, f23, f13) = afe.triplet(&s1, &s2, &s3);
             let sum12 = f12 + f23;
@@ -92,33 +166,38 @@ fn cosine_sum(a: Tensor<2>, b: Tensor<2>) -> f32 {
     (dot / norms.clamp_min(1e-12)).sum().into_scalar::<f32>()
 }
 
-/// The figures of the checkpoints in `dir` (those that exist) on the validation samples.
-pub fn validate(
-    dir: &Path,
-    graphs: &Graphs,
-    triplets: (&[Triplet], &[Triplet]),
-    proposals: (&[ProposalSample], &[ProposalSample]),
-) -> Result<Validation> {
+/// The figures of the checkpoints in `dir` (those that exist) on the whole validation split.
+pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
     let device = Device::flex();
+    let (triplets, proposals) = (&samples.triplets, &samples.proposals);
     let mut v = Validation { afe_val_samples: triplets.1.len(), apn_val_samples: proposals.1.len(), ..Validation::default() };
+    let fraction = |n: usize, of: usize| Some(n as f32 / of.max(1) as f32);
     if dir.join("afe.json").exists() {
         let (model, meta) = checkpoint::load::<AfeModel>(dir, &device)?;
-        let objective = Objective::new(graphs, &meta.config);
-        let (_, right) = measure(&model, triplets.1, &meta.config, &|m, b| objective.afe(m, b), &|o, b| objective.afe_correct(o, b))?;
-        v.afe_val_accuracy = Some(right as f32 / triplets.1.len().max(1) as f32);
+        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
+        let (_, tally) = measure(&model, &triplets.1, &meta.config, &|m, b| objective.afe(m, b), &|o, b| objective.afe_correct(o, b))?;
+        let n = triplets.1.len();
+        (v.afe_val_accuracy, v.afe_val_name, v.afe_val_object, v.afe_val_second, v.afe_val_state) =
+            (fraction(tally[0], n), fraction(tally[1], n), fraction(tally[2], n), fraction(tally[3], n), fraction(tally[4], n));
         let val: Vec<u32> = triplets.1.iter().map(|t| t.a12).collect();
         v.afe_val_baseline = Some(majority_baseline(triplets.0.iter().map(|t| t.a12), &val));
-        let (own, other) = additivity_cos(&model.afe, graphs, triplets.1, &meta.config);
+        let recall = cag_recall(&model.afe, samples, &meta.inputs, &proposals.1, &RECALL_AT, &meta.config)?;
+        (v.cag_recall_at_1, v.cag_recall_at_5, v.cag_recall_at_10, v.cag_recall_at_30) =
+            (Some(recall[0]), Some(recall[1]), Some(recall[2]), Some(recall[3]));
+        let (own, other) = additivity_cos(&model.afe, &samples.graphs, &meta.inputs, &triplets.1, &meta.config);
         (v.additivity_cos, v.additivity_baseline) = (Some(own), Some(other));
         device.seed(meta.config.seed);
         let untrained = Afe::new(&meta.config.model, &device);
-        v.additivity_untrained = Some(additivity_cos(&untrained, graphs, triplets.1, &meta.config).0);
+        v.additivity_untrained = Some(additivity_cos(&untrained, &samples.graphs, &meta.inputs, &triplets.1, &meta.config).0);
     }
     if dir.join("apn.json").exists() {
         let (model, meta) = checkpoint::load::<Apn>(dir, &device)?;
-        let objective = Objective::new(graphs, &meta.config);
-        let (_, right) = measure(&model, proposals.1, &meta.config, &|m, b| objective.apn(m, b), &|o, b| objective.apn_correct(o, b))?;
-        v.apn_val_top1 = Some(right as f32 / proposals.1.len().max(1) as f32);
+        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
+        let (_, tally) = measure(&model, &proposals.1, &meta.config, &|m, b| objective.apn(m, b), &|o, b| objective.apn_correct(o, b))?;
+        let n = proposals.1.len();
+        (v.apn_val_top1, v.apn_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
+        (v.apn_val_name, v.apn_val_object, v.apn_val_second, v.apn_val_state) =
+            (fraction(tally[2], n), fraction(tally[3], n), fraction(tally[4], n), fraction(tally[5], n));
         let val: Vec<u32> = proposals.1.iter().map(|s| s.action).collect();
         v.apn_val_baseline = Some(majority_baseline(proposals.0.iter().map(|s| s.action), &val));
     }

@@ -12,11 +12,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::dataset::Task;
 use crate::files::write_atomic;
-use crate::learn::models::Afe;
+use crate::learn::afe::Afe;
+use crate::learn::featurize::NodeStats;
 use crate::learn::train::{Graphs, in_shards};
 
 /// Bumped whenever the bank's layout changes.
-pub const BANK_VERSION: u32 = 1;
+pub const BANK_VERSION: u32 = 2;
 
 /// F_A, one row per known action.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -40,7 +41,7 @@ impl Bank {
     }
 
     /// The bank of `afe` over the distinct edges of `tasks`' paths.
-    pub fn build(afe: &Afe, graphs: &Graphs, tasks: &[Task], batch: usize, shards: usize) -> Bank {
+    pub fn build(afe: &Afe, graphs: &Graphs, stats: &NodeStats, tasks: &[Task], batch: usize, shards: usize) -> Bank {
         let mut by_action: BTreeMap<u32, Vec<(i64, i64)>> = BTreeMap::new();
         for t in tasks {
             for i in 0..t.length {
@@ -56,8 +57,8 @@ impl Bank {
         let mut rows: Vec<f32> = Vec::new();
         for chunk in edges.chunks(batch * shards.max(1)) {
             for part in in_shards(chunk, shards, |part| {
-                let from = graphs.batch(part.iter().map(|e| e.1), &device);
-                let to = graphs.batch(part.iter().map(|e| e.2), &device);
+                let from = graphs.batch(part.iter().map(|e| e.1), stats, &device);
+                let to = graphs.batch(part.iter().map(|e| e.2), stats, &device);
                 afe.forward(&from, &to).into_data().try_to_vec::<f32>().expect("f32 features")
             }) {
                 rows.extend(part);

@@ -52,7 +52,23 @@ impl Cag {
 
     /// The `size` known actions with the highest weights, highest first (ties: lower id first).
     pub fn candidates(&self, f_t: &[f32], size: usize) -> Vec<u32> {
-        let weights = self.index(f_t);
+        self.top(&self.index(f_t), size)
+    }
+
+    /// [`Cag::candidates`] for many task features at once (`features` row-major, one per row):
+    /// one matrix product for all of them.
+    pub fn candidates_many(&self, features: &[f32], size: usize) -> Vec<Vec<u32>> {
+        let d = self.map.nrows();
+        if d == 0 || features.is_empty() {
+            return Vec::new();
+        }
+        let rows = features.len() / d;
+        let f_t = Mat::<f64>::from_fn(rows, d, |i, j| features[i * d + j] as f64);
+        let out = &f_t * &self.map;
+        (0..rows).map(|i| self.top(&(0..self.actions.len()).map(|k| out[(i, k)]).collect::<Vec<f64>>(), size)).collect()
+    }
+
+    fn top(&self, weights: &[f64], size: usize) -> Vec<u32> {
         let mut order: Vec<usize> = (0..self.actions.len()).collect();
         order.sort_by(|&a, &b| weights[b].total_cmp(&weights[a]).then(self.actions[a].cmp(&self.actions[b])));
         order.into_iter().take(size).map(|k| self.actions[k]).collect()
@@ -108,6 +124,9 @@ mod tests {
         assert_eq!(cag.candidates(&f_t, 3), vec![19, 30, 14]);
         let ten = cag.candidates(&f_t, 10);
         assert_eq!(&ten[..3], &[19, 30, 14], "a larger set starts with the smaller one");
+        let other: Vec<f32> = b.row(7).to_vec();
+        let many = cag.candidates_many(&[f_t.clone(), other.clone()].concat(), 10);
+        assert_eq!(many, vec![ten, cag.candidates(&other, 10)], "many at once, the same as one at a time");
         assert_eq!(cag.len(), 30);
     }
 }

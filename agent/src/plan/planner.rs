@@ -5,8 +5,9 @@
 //! plans in one batch, picks one action per plan, and executes them all with one BatchStep
 //! (which the server runs in parallel). A plan's choosers:
 //! - a candidate set of size i with early stop N*: execute the candidate with the highest APN
-//!   score that has not been executed since the set was made; after N* selections (or when
-//!   every candidate has been executed) make the set again from the current state;
+//!   score that has not been executed since the set was made; once more than N* selections
+//!   were made from it (Algorithm 2's `select_num > N*`), or every candidate has been executed,
+//!   make the set again from the current state;
 //! - all actions: the APN's own choice, part by part (name, then object 1, object 2, state,
 //!   each the most probable among the executable actions that agree with the parts chosen so
 //!   far). This is also the BC baseline, run alone.
@@ -30,9 +31,10 @@ use tal_server::scene::ActionSpace;
 
 use super::cag::Cag;
 use crate::env::Environment;
-use crate::learn::featurize::GraphBatch;
-use crate::learn::models::{Afe, Apn};
-use crate::learn::parts::{PART_SIZES, PARTS_LEN, parts, score};
+use crate::learn::afe::Afe;
+use crate::learn::apn::Apn;
+use crate::learn::featurize::{GraphBatch, NodeStats};
+use crate::learn::parts::{PART_OFFSETS, PARTS_LEN, parts, score};
 
 /// How a task or a plan ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
@@ -62,11 +64,11 @@ pub fn task_outcome(plans: impl IntoIterator<Item = Outcome>) -> Outcome {
 /// How one plan chooses its actions.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Chooser {
-    /// A candidate set of `size` actions, made again after `early_stop` selections.
+    /// A candidate set of `size` actions, made again after more than `early_stop` selections.
     Candidates {
         /// i, the set's size.
         size: usize,
-        /// N*, selections before the set is made again (`usize::MAX`: only when exhausted).
+        /// N*: the set is made again once more selections than this were made from it (`usize::MAX`: only when exhausted).
         early_stop: usize,
     },
     /// The APN part by part over every executable action.
@@ -74,6 +76,14 @@ pub enum Chooser {
 }
 
 impl Chooser {
+    /// The candidate set's size (0 for the all-actions plan).
+    pub fn size(&self) -> usize {
+        match self {
+            Chooser::Candidates { size, .. } => *size,
+            Chooser::AllActions => 0,
+        }
+    }
+
     /// `i/N*` or `all`, as the results name it.
     pub fn label(&self) -> String {
         match self {
@@ -111,8 +121,12 @@ impl PlanConfig {
 pub struct Policy {
     /// The AFE, for task features.
     pub afe: Afe,
+    /// The statistics the AFE's inputs are standardised with.
+    pub afe_inputs: NodeStats,
     /// The APN, for scores.
     pub apn: Apn,
+    /// The statistics the APN's inputs are standardised with.
+    pub apn_inputs: NodeStats,
     /// Candidate generation over the AFE's bank (needed by candidate choosers only).
     pub cag: Option<Cag>,
     space: ActionSpace,
@@ -122,20 +136,17 @@ pub struct Policy {
 
 impl Policy {
     /// A policy of these networks.
-    pub fn new(afe: Afe, apn: Apn, cag: Option<Cag>) -> Policy {
+    pub fn new(afe: (Afe, NodeStats), apn: (Apn, NodeStats), cag: Option<Cag>) -> Policy {
         let space = ActionSpace::new();
         let executable = space.executable().iter().map(|&a| (a, parts(&space, a))).collect();
-        Policy { afe, apn, cag, space, executable }
+        Policy { afe: afe.0, afe_inputs: afe.1, apn: apn.0, apn_inputs: apn.1, cag, space, executable }
     }
 
     /// The action whose parts are, block by block, the most probable among the executable
     /// actions (except `excluded`) that agree with the parts already chosen; `None` when every
     /// action is excluded.
     pub fn part_by_part(&self, row: &[f32], excluded: &HashSet<u32>) -> Option<u32> {
-        let mut offsets = [0; 4];
-        for b in 1..4 {
-            offsets[b] = offsets[b - 1] + PART_SIZES[b - 1];
-        }
+        let offsets = PART_OFFSETS;
         let mut left: Vec<&(u32, [usize; 4])> = self.executable.iter().filter(|a| !excluded.contains(&a.0)).collect();
         for b in 0..4 {
             let best = left.iter().map(|a| a.1[b]).max_by(|&x, &y| row[offsets[b] + x].total_cmp(&row[offsets[b] + y]).then(y.cmp(&x)));
@@ -221,7 +232,7 @@ impl Plan {
         match self.chooser {
             Chooser::AllActions => false,
             Chooser::Candidates { early_stop, .. } => {
-                self.candidates.is_empty() || self.since_made >= early_stop || self.candidates.iter().all(|a| self.executed.contains(a))
+                self.candidates.is_empty() || self.since_made > early_stop || self.candidates.iter().all(|a| self.executed.contains(a))
             }
         }
     }
@@ -246,8 +257,10 @@ pub fn plan_wave(
         "candidate sets need an action-feature bank"
     );
     let device = policy.apn.devices()[0].clone();
-    let goals = GraphBatch::new(tasks.iter().map(|t| t.goal_graph)).to_tensors(&device);
-    let (apn_goals, afe_goals) = (policy.apn.encode(&goals), policy.afe.encode_to(&goals));
+    let batch = |graphs: Vec<&pb::SceneGraph>, stats: &NodeStats| GraphBatch::new(graphs, stats).to_tensors(&device);
+    let goals: Vec<&pb::SceneGraph> = tasks.iter().map(|t| t.goal_graph).collect();
+    let apn_goals = policy.apn.encode(&batch(goals.clone(), &policy.apn_inputs));
+    let afe_goals = policy.afe.encode(&batch(goals, &policy.afe_inputs));
     let mut plans: Vec<Plan> = Vec::new();
     for (k, task) in tasks.iter().enumerate() {
         env.restore(bases[k], task.start)?;
@@ -267,18 +280,17 @@ pub fn plan_wave(
                 &device,
             )
         };
-        let current = GraphBatch::new(active.iter().map(|&p| &plans[p].current)).to_tensors(&device);
-        let scores = rows(policy.apn.heads(policy.apn.encode(&current), apn_goals.clone().select(0, index(&active))));
+        let current = batch(active.iter().map(|&p| &plans[p].current).collect(), &policy.apn_inputs);
+        let scores = rows(policy.apn.probabilities(policy.apn.encode(&current), apn_goals.clone().select(0, index(&active))));
         let renew: Vec<usize> = active.iter().copied().filter(|&p| plans[p].needs_candidates()).collect();
         if !renew.is_empty() {
-            let from = GraphBatch::new(renew.iter().map(|&p| &plans[p].current)).to_tensors(&device);
-            let features = policy.afe.features(policy.afe.encode_from(&from), afe_goals.clone().select(0, index(&renew)));
+            let from = batch(renew.iter().map(|&p| &plans[p].current).collect(), &policy.afe_inputs);
+            let features = policy.afe.features(policy.afe.encode(&from), afe_goals.clone().select(0, index(&renew)));
             let cag = policy.cag.as_ref().expect("checked above");
-            let dim = features.dims()[1];
-            for (row, &p) in rows(features).chunks(dim).zip(&renew) {
-                let Chooser::Candidates { size, .. } = plans[p].chooser else { unreachable!("only candidate plans renew") };
+            let largest = renew.iter().map(|&p| plans[p].chooser.size()).max().unwrap_or(0);
+            for (ranked, &p) in cag.candidates_many(&rows(features), largest).into_iter().zip(&renew) {
                 let plan = &mut plans[p];
-                plan.candidates = cag.candidates(row, size);
+                plan.candidates = ranked.into_iter().take(plan.chooser.size()).collect();
                 plan.executed.clear();
                 plan.since_made = 0;
             }
@@ -367,12 +379,16 @@ mod tests {
         let device = Device::flex();
         let config = ModelConfig {
             encoder: EncoderConfig { hidden: 8, ..EncoderConfig::default() },
+            node_dim: 2,
             up: vec![8],
+            relu_up: false,
             feature: 8,
             down: vec![8],
-            proposal_hidden: 8,
+            proposal: vec![8],
+            head_hidden: 8,
         };
-        Policy::new(Afe::new(&config, &device), Apn::new(&config, &device), None)
+        let stats = NodeStats::identity();
+        Policy::new((Afe::new(&config, &device), stats.clone()), (Apn::new(&config, &device), stats), None)
     }
 
     fn plan(chooser: Chooser) -> Plan {
@@ -391,7 +407,7 @@ mod tests {
         let mut offset = 0;
         for (b, &class) in target.iter().enumerate() {
             row[offset + class] = 0.9;
-            offset += PART_SIZES[b];
+            offset += crate::learn::parts::PART_SIZES[b];
         }
         let none = HashSet::new();
         assert_eq!(policy.part_by_part(&row, &none), Some(want("pushTo(tape, orange)")));
@@ -405,8 +421,8 @@ mod tests {
         let mut row = vec![0.0f32; PARTS_LEN];
         let pick = parts(&space, want("pick(milk)"));
         row[pick[0]] = 1.0;
-        row[PART_SIZES[0] + catalog_index("floor")] = 1.0;
-        row[PART_SIZES[0] + pick[1]] = 0.5;
+        row[PART_OFFSETS[1] + catalog_index("floor")] = 1.0;
+        row[PART_OFFSETS[1] + pick[1]] = 0.5;
         assert_eq!(policy.part_by_part(&row, &none), Some(want("pick(milk)")));
         let everything: HashSet<u32> = space.executable().iter().copied().collect();
         assert_eq!(policy.part_by_part(&row, &everything), None);
@@ -426,7 +442,9 @@ mod tests {
         p.since_made = 1;
         assert!(!p.needs_candidates());
         p.since_made = 2;
-        assert!(p.needs_candidates(), "N* selections made");
+        assert!(!p.needs_candidates(), "N* selections made: Algorithm 2 makes one more");
+        p.since_made = 3;
+        assert!(p.needs_candidates(), "more than N* selections made");
         let mut q = plan(Chooser::Candidates { size: 2, early_stop: usize::MAX });
         q.candidates = vec![1, 2];
         q.executed.extend([1]);

@@ -1,0 +1,138 @@
+//! The Action Proposal Network (paper §III-D): for a current state s_c and a goal s_g, four
+//! distributions (action name, object 1, object 2, state) over the next action's parts.
+//!
+//! h1 = ReLU(MLP_h(E(s_g) − E(s_c) ‖ G(s_c))), with E the [`StateEncoder`] shared by both
+//! states and G its graph part; P_A = softmax(MLP_A(h1)); P_O = softmax(MLP_O(P_A ‖ h1)) for object 1, object 2 and
+//! the state. Departures from the paper, each measured (README, "what changed"): the difference
+//! is signed and node by node (as the AFE's), and the current state itself stands beside it,
+//! since what can be done next (is the robot near the milk, is the fridge open) is a property
+//! of where one is, not of what is left to change.
+//!
+//! An action's score is the sum of its four probabilities (the paper's rule).
+
+use burn::nn::Linear;
+use burn::prelude::*;
+use burn::tensor::activation::{relu, softmax};
+
+use super::featurize::GraphTensors;
+use super::models::{ModelConfig, StateEncoder, mlp, run};
+use super::parts::{PART_SIZES, block_softmax};
+
+/// The Action Proposal Network.
+#[derive(Module, Debug)]
+pub struct Apn {
+    encoder: StateEncoder,
+    /// Numbers of the encoding's graph part (the current state's context).
+    context: usize,
+    h: Vec<Linear>,
+    name: Vec<Linear>,
+    object: Vec<Linear>,
+    second: Vec<Linear>,
+    state: Vec<Linear>,
+}
+
+impl Apn {
+    /// A freshly initialised APN.
+    pub fn new(config: &ModelConfig, device: &Device) -> Apn {
+        let h1 = *config.proposal.last().expect("MLP_h has at least one layer");
+        let input = StateEncoder::width(config) + StateEncoder::part(config);
+        let sizes: Vec<usize> = [input].into_iter().chain(config.proposal.iter().copied()).collect();
+        let head = |input: usize, out: usize| mlp(&[input, config.head_hidden, out], device);
+        Apn {
+            encoder: StateEncoder::new(config, device),
+            context: StateEncoder::part(config),
+            h: mlp(&sizes, device),
+            name: head(h1, PART_SIZES[0]),
+            object: head(h1 + PART_SIZES[0], PART_SIZES[1]),
+            second: head(h1 + PART_SIZES[0], PART_SIZES[2]),
+            state: head(h1 + PART_SIZES[0], PART_SIZES[3]),
+        }
+    }
+
+    /// The four blocks' probabilities, concatenated [batch, PARTS_LEN], for reaching each
+    /// graph of `goal` from the same graph of `current`.
+    pub fn forward(&self, current: &GraphTensors, goal: &GraphTensors) -> Tensor<2> {
+        self.probabilities(self.encode(current), self.encode(goal))
+    }
+
+    /// Encoded states (a planner encodes a task's goal once).
+    pub fn encode(&self, g: &GraphTensors) -> Tensor<2> {
+        self.encoder.forward(g)
+    }
+
+    /// The four blocks' logits [batch, PARTS_LEN] from encoded current and goal states (the
+    /// parameters' heads see the name block's probabilities).
+    pub fn logits(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
+        let context = current.clone().narrow(1, 0, self.context);
+        let h1 = relu(run(&self.h, Tensor::cat(vec![goal - current, context], 1)));
+        let name = run(&self.name, h1.clone());
+        let conditioned = Tensor::cat(vec![softmax(name.clone(), 1), h1], 1);
+        let head = |layers: &[Linear]| run(layers, conditioned.clone());
+        Tensor::cat(vec![name, head(&self.object), head(&self.second), head(&self.state)], 1)
+    }
+
+    /// The four blocks' probabilities from encoded current and goal states.
+    pub fn probabilities(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
+        block_softmax(self.logits(current, goal))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::featurize::GraphBatch;
+    use crate::learn::loss::block_cross_entropy;
+    use crate::learn::models::test_support::{house, one_object_changed, small, tensors};
+    use crate::learn::parts::{PARTS_LEN, one_hot, parts, right_in_every_block};
+    use burn::optim::{AdamConfig, GradientsParams};
+    use tal_server::scene::{Action, ActionSpace};
+
+    #[test]
+    fn output_shapes_and_four_distributions() {
+        let device = Device::flex();
+        device.seed(4);
+        let (a, b) = (house(0), house(1));
+        let p = Apn::new(&small(), &device).forward(&tensors([&a, &b], &device), &tensors([&b, &a], &device));
+        assert_eq!(p.dims(), [2, PARTS_LEN]);
+        let sums = p.sum_dim(1).into_data().try_to_vec::<f32>().unwrap();
+        assert!(sums.iter().all(|s| (s - 4.0).abs() < 1e-4), "{sums:?}");
+    }
+
+    #[test]
+    fn a_tiny_apn_proposes_an_action_on_the_one_object_that_differs_from_the_goal() {
+        let device = Device::flex().autodiff();
+        device.seed(5);
+        let space = ActionSpace::new();
+        let (base, changed) = one_object_changed();
+        // From each changed house, the goal is the base house; the action to learn names the
+        // changed object (pushTo it onto the floor, an arbitrary label).
+        let names = tal_server::scene::catalog::OBJECTS;
+        let actions: Vec<u32> = changed
+            .iter()
+            .map(|(object, _)| space.id_of(&Action::parse(&format!("pick({})", names[*object].name)).unwrap()))
+            .collect();
+        let current: Vec<&_> = changed.iter().map(|c| &c.1).collect();
+        let goal: Vec<&_> = changed.iter().map(|_| &base).collect();
+        let stats = crate::learn::models::test_support::change_stats(&base, &changed);
+        let (c, g) = (GraphBatch::new(current, &stats).to_tensors(&device), GraphBatch::new(goal, &stats).to_tensors(&device));
+        let targets: Vec<f32> = actions.iter().flat_map(|&a| one_hot(&space, a)).collect();
+        let targets = Tensor::<2>::from_data(TensorData::new(targets, [actions.len(), PARTS_LEN]), &device);
+        let mut apn = Apn::new(&small(), &device);
+        let mut optim = AdamConfig::new().init();
+        for _ in 0..300 {
+            let loss = block_cross_entropy(apn.logits(apn.encode(&c), apn.encode(&g)), targets.clone());
+            let grads = GradientsParams::from_grads(loss.backward(), &apn);
+            apn = optim.step(3e-3, apn, grads);
+        }
+        let p = apn.forward(&c, &g).into_data().try_to_vec::<f32>().unwrap();
+        for (k, &a) in actions.iter().enumerate() {
+            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
+            assert!(
+                right_in_every_block(row, parts(&space, a)),
+                "sample {k}: {} {:?}",
+                space.get(a).unwrap().text(),
+                crate::learn::parts::right_per_block(row, parts(&space, a))
+            );
+        }
+    }
+}
