@@ -17,9 +17,9 @@ use crate::dataset::{self, Task};
 use crate::env::Environment;
 use crate::files::write_atomic;
 use crate::kg::KnowledgeGraph;
-use crate::learn::checkpoint::{self, models_dir};
 use crate::learn::afe::AfeModel;
 use crate::learn::apn::Apn;
+use crate::learn::checkpoint::{self, models_dir};
 use crate::plan::bank::Bank;
 use crate::plan::cag::{Cag, PAPER_COMPONENTS};
 use crate::plan::planner::{Chooser, Outcome, PlanConfig, Policy, TaskPlans, TaskStart, plan_wave};
@@ -236,6 +236,10 @@ pub struct Summary {
     pub by_length: BTreeMap<usize, OverSeeds>,
     /// With no MCAS: the candidate set whose plans alone are reported.
     pub best_set: Option<String>,
+    /// Over the tasks that were not solved, the plans that ended with a failed action, by the
+    /// failure's reason code (all seeds together).
+    #[serde(default)]
+    pub failure_reasons: BTreeMap<String, usize>,
     /// Lines summarized: tasks times seeds.
     pub tasks: usize,
     /// Wall time of the evaluation (of the seeds planned by it, when others were kept).
@@ -348,11 +352,12 @@ pub fn evaluate(
             .collect();
         let (starts, plan) = (&starts, &plan);
         let planned: Vec<Vec<TaskPlans>> = std::thread::scope(|scope| {
-            let running: Vec<_> = planners
-                .iter_mut()
-                .map(|p| scope.spawn(move || plan_wave(p.env.as_mut(), &p.policy, &p.bases, starts, plan)))
-                .collect();
-            running.into_iter().map(|r| r.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked")))).collect::<Result<_>>()
+            let running: Vec<_> =
+                planners.iter_mut().map(|p| scope.spawn(move || plan_wave(p.env.as_mut(), &p.policy, &p.bases, starts, plan))).collect();
+            running
+                .into_iter()
+                .map(|r| r.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked"))))
+                .collect::<Result<_>>()
         })?;
         for (planner, results) in planners.iter().zip(planned) {
             for (task, result) in wave.iter().zip(results) {
@@ -379,6 +384,7 @@ pub fn evaluate(
     };
     let mut seeds: Vec<u64> = lines.iter().map(|l| l.seed).collect();
     seeds.dedup();
+    let failure_reasons = failure_reasons(&lines);
     let summary = Summary {
         method: variant.clone(),
         dataset: config.dataset.clone(),
@@ -390,6 +396,7 @@ pub fn evaluate(
         overall,
         by_length,
         best_set,
+        failure_reasons,
         tasks: lines.len(),
         secs,
         tasks_per_minute: planned as f64 / secs * 60.0,
@@ -456,6 +463,17 @@ fn earlier_lines(run: &Path, config: &EvalConfig, tasks: &[Task], plan: &PlanCon
         tracing::warn!(path = %path.display(), "kept lines written before the step limit was recorded: taken to have used --max-steps {}", config.max_steps);
     }
     Ok(by_seed.into_values().flatten().collect())
+}
+
+/// Over the lines of unsolved tasks, how many plans ended with each failure reason.
+pub fn failure_reasons(lines: &[TaskLine]) -> BTreeMap<String, usize> {
+    let mut counts = BTreeMap::new();
+    for l in lines.iter().filter(|l| l.outcome != Outcome::Success) {
+        for reason in l.plans.iter().filter_map(|p| p.failure.as_ref()) {
+            *counts.entry(reason.clone()).or_default() += 1;
+        }
+    }
+    counts
 }
 
 /// Writes a variant's lines and summary under `RUN_DIR/eval/DATASET`, each atomically.
@@ -531,6 +549,18 @@ mod tests {
         assert_eq!(by_length[&1].R_S, 75.0, "seed 0: 1 of 2, seed 1: 1 of 1");
         assert_eq!(by_length[&2].R_E, 50.0);
         assert!((by_length[&1].R_S_std - 25.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn failure_reasons_count_the_failed_plans_of_unsolved_tasks() {
+        let plan =
+            |outcome, failure: Option<&str>| PlanLine { chooser: "5/2".into(), outcome, steps: 1, failure: failure.map(String::from) };
+        let mut solved = line(0, 1, Outcome::Success);
+        solved.plans = vec![plan(Outcome::Error, Some("blocked")), plan(Outcome::Success, None)];
+        let mut failed = line(0, 2, Outcome::Error);
+        failed.plans = vec![plan(Outcome::Error, Some("blocked")), plan(Outcome::Error, Some("hand_full")), plan(Outcome::Incorrect, None)];
+        let counts = failure_reasons(&[solved, failed.clone(), failed]);
+        assert_eq!(counts, BTreeMap::from([("blocked".to_string(), 2), ("hand_full".to_string(), 2)]));
     }
 
     #[test]

@@ -112,6 +112,21 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
             }
             curves.push((format!("{} Dataset-{dataset}", s.method.to_uppercase()), s.by_length.iter().map(|(&l, o)| (l, o.R_S)).collect()));
         }
+        writeln!(md, "\nWhy unsolved tasks failed: their plans that ended with a failed action, by reason (all seeds):\n")?;
+        writeln!(md, "| Method | Failed plans | Reasons, most common first |")?;
+        writeln!(md, "|---|---|---|")?;
+        for s in &summaries {
+            let mut reasons: Vec<(&String, &usize)> = s.failure_reasons.iter().collect();
+            reasons.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+            let total: usize = reasons.iter().map(|r| *r.1).sum();
+            let listed: Vec<String> = reasons.iter().take(6).map(|(r, n)| format!("{r} {n}")).collect();
+            writeln!(
+                md,
+                "| {} | {total} | {} |",
+                s.method.to_uppercase(),
+                if listed.is_empty() { "-".to_string() } else { listed.join(", ") }
+            )?;
+        }
         let variants = PAPER_ABLATIONS
             .iter()
             .map(|&(v, s, i, e)| (v, (dataset == "I").then_some((s, i, e))))

@@ -55,7 +55,9 @@ pub fn proposals(task: &Task) -> Vec<ProposalSample> {
 /// for all i < j (the task's own samples are those with j the last state).
 pub fn proposals_to_every_state(task: &Task) -> Vec<ProposalSample> {
     (0..task.length)
-        .flat_map(|i| (i + 1..=task.length).map(move |j| ProposalSample { current: task.nodes[i], goal: task.nodes[j], action: task.action_ids[i] }))
+        .flat_map(|i| {
+            (i + 1..=task.length).map(move |j| ProposalSample { current: task.nodes[i], goal: task.nodes[j], action: task.action_ids[i] })
+        })
         .collect()
 }
 

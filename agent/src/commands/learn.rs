@@ -24,9 +24,16 @@ pub struct TrainArgs {
     /// Which networks to train.
     #[arg(long, value_enum, default_value = "all")]
     pub model: Which,
-    /// Passes over the training split.
-    #[arg(long, default_value_t = TrainConfig::default().epochs)]
-    pub epochs: usize,
+    /// Passes over the training split for both networks (sets --afe-epochs and --apn-epochs).
+    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs"])]
+    pub epochs: Option<usize>,
+    /// Passes of the AFE over the training split's triplets.
+    #[arg(long, default_value_t = TrainConfig::default().afe_epochs)]
+    pub afe_epochs: usize,
+    /// Passes of the APN over its training samples (with every later state as a goal, about 4
+    /// times as many as the paper's on Dataset-I).
+    #[arg(long, default_value_t = TrainConfig::default().apn_epochs)]
+    pub apn_epochs: usize,
     /// Samples per step (the graphs of a step are batched into one disjoint graph).
     #[arg(long, default_value_t = TrainConfig::default().batch)]
     pub batch: usize,
@@ -56,10 +63,10 @@ pub struct TrainArgs {
     /// Ablation: train the AFE with the classification loss only.
     #[arg(long)]
     pub cls_only: bool,
-    /// Train the APN towards every later state of each training path (s_i, s_j) → a_i, not only
-    /// towards the path's last state.
+    /// The paper's APN samples: towards each training path's last state only (default: towards
+    /// every later state of the path, (s_i, s_j) → a_i for all j > i).
     #[arg(long)]
-    pub every_goal: bool,
+    pub final_goal_only: bool,
     /// Ablation: an MLP in place of the graph network.
     #[arg(long)]
     pub mlp: bool,
@@ -159,7 +166,8 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     };
     let config = TrainConfig {
         model,
-        epochs: args.epochs,
+        afe_epochs: args.epochs.unwrap_or(args.afe_epochs),
+        apn_epochs: args.epochs.unwrap_or(args.apn_epochs),
         batch: args.batch,
         shards: args.shards,
         lr: args.lr,
@@ -168,10 +176,10 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         margin: args.margin,
         cls_only: args.cls_only,
         val_subsample: args.val_subsample,
-        every_goal: args.every_goal,
+        every_goal: !args.final_goal_only,
     };
     anyhow::ensure!(config.val_subsample > 0, "--val-subsample must be at least 1");
-    anyhow::ensure!(config.epochs > 0, "--epochs must be at least 1");
+    anyhow::ensure!(config.afe_epochs > 0 && config.apn_epochs > 0, "--epochs, --afe-epochs and --apn-epochs must be at least 1");
     anyhow::ensure!(config.batch > 1, "--batch must be at least 2");
     anyhow::ensure!(config.shards > 0 && config.shards <= config.batch, "--shards must be between 1 and --batch");
     let s = &data.samples;
@@ -189,7 +197,8 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             bar.reset();
         }
         bar.set_length(sizes(name) as u64);
-        bar.set_message(format!("{name} epoch {epoch}/{}", config.epochs));
+        let epochs = if name == "afe" { config.afe_epochs } else { config.apn_epochs };
+        bar.set_message(format!("{name} epoch {epoch}/{epochs}"));
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();

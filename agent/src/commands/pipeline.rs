@@ -20,14 +20,17 @@ pub enum Scale {
 pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
     let run = out.display().to_string();
     let seed_list = seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(",");
-    let (explore, one, two, train): (&[&str], &[&str], &[&str], &[&str]) = match scale {
+    // Training lengths per dataset: Dataset-II's training split is a quarter of Dataset-I's
+    // (2400 short paths), so its networks take more passes over it in about the same time.
+    let (explore, one, two, train_one, train_two): (&[&str], &[&str], &[&str], &[&str], &[&str]) = match scale {
         Scale::Smoke => (
             &["--rounds", "60"],
             &["--per-length", "10", "--max-length", "3"],
             &["--train-per-length", "15", "--train-max-length", "2", "--eval-per-length", "5", "--max-length", "4"],
             &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+            &["--epochs", "2", "--hidden", "16", "--feature", "64"],
         ),
-        Scale::Paper => (&[], &[], &[], &[]),
+        Scale::Paper => (&[], &[], &[], &[], &["--afe-epochs", "7", "--apn-epochs", "5"]),
     };
     let line = |head: &[&str], tail: &[&str]| head.iter().chain(tail).map(|s| s.to_string()).collect::<Vec<String>>();
     let mut lines = vec![
@@ -35,7 +38,7 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
         line(&["dataset", "--run", &run, "--kind", "1"], one),
         line(&["dataset", "--run", &run, "--kind", "2"], two),
     ];
-    for dataset in ["I", "II"] {
+    for (dataset, train) in [("I", train_one), ("II", train_two)] {
         for seed in seeds {
             lines.push(line(&["train", "--run", &run, "--dataset", dataset, "--seed", &seed.to_string()], train));
         }

@@ -120,7 +120,11 @@ mod tests {
         assert_eq!(f.dims(), [2, 64]);
         assert_eq!(Classifier::new(&small(), &device).forward(f).dims(), [2, PARTS_LEN]);
         // The encodings' differences add up exactly: E(s3) − E(s1) = (E(s2) − E(s1)) + (E(s3) − E(s2)).
-        let (e1, e2, e3) = (afe.encode(&tensors([&base], &device)), afe.encode(&tensors([&changed[0].1], &device)), afe.encode(&tensors([&changed[1].1], &device)));
+        let (e1, e2, e3) = (
+            afe.encode(&tensors([&base], &device)),
+            afe.encode(&tensors([&changed[0].1], &device)),
+            afe.encode(&tensors([&changed[1].1], &device)),
+        );
         let gap = ((e2.clone() - e1.clone()) + (e3.clone() - e2) - (e3 - e1)).abs().max().into_scalar::<f32>();
         assert!(gap < 1e-5);
     }
@@ -135,7 +139,8 @@ mod tests {
         let all: Vec<&_> = before.iter().chain(&after).copied().collect();
         let _ = all;
         let stats = crate::learn::models::test_support::change_stats(&base, &changed);
-        let batch = |g: &[&tal_proto::v1::SceneGraph]| crate::learn::featurize::GraphBatch::new(g.iter().copied(), &stats).to_tensors(&device);
+        let batch =
+            |g: &[&tal_proto::v1::SceneGraph]| crate::learn::featurize::GraphBatch::new(g.iter().copied(), &stats).to_tensors(&device);
         let (from, to) = (batch(&before), batch(&after));
         // Only the object block is asked for: which object changed.
         let mut targets = vec![0f32; changed.len() * PARTS_LEN];

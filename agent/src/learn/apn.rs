@@ -107,10 +107,8 @@ mod tests {
         // From each changed house, the goal is the base house; the action to learn names the
         // changed object (pushTo it onto the floor, an arbitrary label).
         let names = tal_server::scene::catalog::OBJECTS;
-        let actions: Vec<u32> = changed
-            .iter()
-            .map(|(object, _)| space.id_of(&Action::parse(&format!("pick({})", names[*object].name)).unwrap()))
-            .collect();
+        let actions: Vec<u32> =
+            changed.iter().map(|(object, _)| space.id_of(&Action::parse(&format!("pick({})", names[*object].name)).unwrap())).collect();
         let current: Vec<&_> = changed.iter().map(|c| &c.1).collect();
         let goal: Vec<&_> = changed.iter().map(|_| &base).collect();
         let stats = crate::learn::models::test_support::change_stats(&base, &changed);

@@ -51,8 +51,10 @@ use crate::samples::{ProposalSample, Triplet};
 pub struct TrainConfig {
     /// The networks' shapes.
     pub model: ModelConfig,
-    /// Passes over the training split.
-    pub epochs: usize,
+    /// Passes of the AFE over the training split's triplets.
+    pub afe_epochs: usize,
+    /// Passes of the APN over its training samples.
+    pub apn_epochs: usize,
     /// Samples per step.
     pub batch: usize,
     /// Parts of a step computed in parallel (see the module comment).
@@ -70,7 +72,9 @@ pub struct TrainConfig {
     /// Validation samples measured after every epoch (a fixed, seeded subsample; the whole
     /// split is measured once at the end).
     pub val_subsample: usize,
-    /// Train the APN towards every later state of each training path, not only its last.
+    /// Train the APN towards every later state of each training path, not only its last (beyond
+    /// the paper: the same paths give the APN 4 times the samples on Dataset-I, and its top-1
+    /// rose from 55% after six epochs to 72% after two).
     pub every_goal: bool,
 }
 
@@ -78,7 +82,8 @@ impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
             model: ModelConfig::default(),
-            epochs: 4,
+            afe_epochs: 3,
+            apn_epochs: 2,
             batch: 32,
             shards: 2,
             lr: 1e-3,
@@ -87,7 +92,7 @@ impl Default for TrainConfig {
             margin: 0.1,
             cls_only: false,
             val_subsample: 2000,
-            every_goal: false,
+            every_goal: true,
         }
     }
 }
@@ -189,6 +194,30 @@ fn shuffled(n: usize, rng: &mut SceneRng) -> Vec<usize> {
         order.swap(i, rng.below(i + 1));
     }
     order
+}
+
+/// `order` rearranged so that samples with the same label come in consecutive pairs (each at an
+/// even position), then the samples left without a partner, each sample once.
+///
+/// The cosine loss pulls the features of equal actions together, but among 800 actions a shard
+/// of 16 random triplets holds a pair of equal a12 less than once on average, so the pull would
+/// almost never act; paired, every shard has eight.
+pub fn paired(order: &[usize], label: impl Fn(usize) -> u32) -> Vec<usize> {
+    let mut waiting: HashMap<u32, usize> = HashMap::new();
+    let mut pairs = Vec::with_capacity(order.len());
+    for &i in order {
+        match waiting.remove(&label(i)) {
+            Some(j) => pairs.extend([j, i]),
+            None => {
+                waiting.insert(label(i), i);
+            }
+        }
+    }
+    let rank: HashMap<usize, usize> = order.iter().enumerate().map(|(k, &i)| (i, k)).collect();
+    let mut single: Vec<usize> = waiting.into_values().collect();
+    single.sort_by_key(|i| rank[i]);
+    pairs.extend(single);
+    pairs
 }
 
 /// A fixed, seeded subsample of `items` of at most `n` (all of them, in order, when they are fewer).
@@ -390,11 +419,14 @@ struct Run<'a> {
 /// One model's training: its samples, its loss and tally, and the figure its checkpoint is
 /// chosen by (measured on the validation subsample after every epoch).
 struct Fit<'f, M, S> {
+    epochs: usize,
     train: &'f [S],
     val: &'f [S],
     loss: &'f (dyn Fn(&M, &[S]) -> (Loss, Tensor<2>) + Sync),
     correct: &'f (dyn Fn(&[f32], &[S]) -> Tally + Sync),
     selection: &'f dyn Fn(&M, f32) -> Result<f32>,
+    /// When set, an epoch's order puts samples with the same label side by side (see [`paired`]).
+    pair_by: Option<&'f dyn Fn(&S) -> u32>,
 }
 
 impl Run<'_> {
@@ -411,14 +443,17 @@ impl Run<'_> {
         let mut optim = AdamWConfig::new().with_weight_decay(self.config.weight_decay).init();
         let mut rng = SceneRng::new(self.config.seed ^ 0x7EA1);
         let steps_per_epoch = fit.train.len().div_ceil(self.config.batch);
-        let total_steps = (steps_per_epoch * self.config.epochs).max(1);
+        let total_steps = (steps_per_epoch * fit.epochs).max(1);
         let mut step = 0usize;
         let mut history: Vec<Epoch> = Vec::new();
         let loss_only = |m: &M, b: &[S]| (fit.loss)(m, b).0;
         let mut term_names: Vec<&'static str> = Vec::new();
-        for epoch in 1..=self.config.epochs {
+        for epoch in 1..=fit.epochs {
             let started = Instant::now();
-            let order = shuffled(fit.train.len(), &mut rng);
+            let order = match fit.pair_by {
+                Some(label) => paired(&shuffled(fit.train.len(), &mut rng), |i| label(&fit.train[i])),
+                None => shuffled(fit.train.len(), &mut rng),
+            };
             let (mut total, mut terms, mut steps, mut done) = (0.0, Vec::<f32>::new(), 0, 0);
             for chunk in order.chunks(self.config.batch) {
                 let batch: Vec<S> = chunk.iter().map(|&i| fit.train[i].clone()).collect();
@@ -466,11 +501,26 @@ impl Run<'_> {
         writeln!(csv, "epoch,train_loss,{},val_loss,val_accuracy,selection,secs", terms.join(","))?;
         for e in history {
             let values: Vec<String> = e.terms.iter().map(|t| t.1.to_string()).collect();
-            writeln!(csv, "{},{},{},{},{},{},{:.2}", e.epoch, e.train_loss, values.join(","), e.val_loss, e.val_accuracy, e.selection, e.secs)?;
+            writeln!(
+                csv,
+                "{},{},{},{},{},{},{:.2}",
+                e.epoch,
+                e.train_loss,
+                values.join(","),
+                e.val_loss,
+                e.val_accuracy,
+                e.selection,
+                e.secs
+            )?;
         }
         write_atomic(&self.dir.join(format!("{name}_history.csv")), &csv)?;
         let selection = if name == "afe" { "CAG recall@10" } else { "top-1" };
-        crate::plot::curves(&self.dir.join(format!("{name}_history.svg")), &format!("{name}: losses and validation figures"), selection, history)
+        crate::plot::curves(
+            &self.dir.join(format!("{name}_history.svg")),
+            &format!("{name}: losses and validation figures"),
+            selection,
+            history,
+        )
     }
 }
 
@@ -506,7 +556,10 @@ pub fn train(
     dir: &Path,
     mut progress: impl FnMut(&str, usize, usize),
 ) -> Result<Vec<(String, Vec<Epoch>)>> {
-    anyhow::ensure!(config.epochs > 0 && config.batch > 1 && config.shards > 0, "epochs and shards must be at least 1, batch at least 2");
+    anyhow::ensure!(
+        config.afe_epochs > 0 && config.apn_epochs > 0 && config.batch > 1 && config.shards > 0,
+        "epochs and shards must be at least 1, batch at least 2"
+    );
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let device = training_device(config.seed);
     let objective = Objective::new(&samples.graphs, &samples.stats, config);
@@ -523,11 +576,13 @@ pub fn train(
             Ok(recall[0])
         };
         let fit = Fit {
+            epochs: config.afe_epochs,
             train: &samples.triplets.0,
             val: &samples.triplets.1,
             loss: &|m, b| objective.afe(m, b),
             correct: &|o, b| objective.afe_correct(o, b),
             selection: &selection,
+            pair_by: if config.cls_only { None } else { Some(&|t: &Triplet| t.a12) },
         };
         out.push(("afe".to_string(), run.fit(model, fit, &mut progress)?));
     }
@@ -535,13 +590,51 @@ pub fn train(
         device.seed(config.seed ^ 0xA9_17);
         let model = Apn::new(&config.model, &device);
         let fit = Fit {
+            epochs: config.apn_epochs,
             train: if config.every_goal { &samples.proposals_to_every_state } else { &samples.proposals.0 },
             val: &samples.proposals.1,
             loss: &|m, b| objective.apn(m, b),
             correct: &|o, b| objective.apn_correct(o, b),
             selection: &|_, top1| Ok(top1),
+            pair_by: None,
         };
         out.push(("apn".to_string(), run.fit(model, fit, &mut progress)?));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paired_orders_put_equal_labels_side_by_side_and_keep_every_sample_once() {
+        let labels = [5u32, 7, 5, 9, 7, 5, 1, 9];
+        let order = [3, 0, 6, 1, 2, 7, 4, 5];
+        let p = paired(&order, |i| labels[i]);
+        assert_eq!(p, vec![0, 2, 3, 7, 1, 4, 6, 5], "pairs in the order they complete, then the singles in order");
+        let mut sorted = p.clone();
+        sorted.sort_unstable();
+        assert_eq!(sorted, (0..8).collect::<Vec<_>>());
+        for pair in p[..6].chunks(2) {
+            assert_eq!(labels[pair[0]], labels[pair[1]]);
+        }
+    }
+
+    #[test]
+    fn the_learning_rate_falls_along_a_cosine_to_a_tenth() {
+        assert!((learning_rate(1e-3, 0, 100) - 1e-3).abs() < 1e-12);
+        assert!((learning_rate(1e-3, 50, 100) - 0.55e-3).abs() < 1e-9);
+        assert!((learning_rate(1e-3, 100, 100) - 1e-4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_subsample_is_fixed_by_its_seed_and_keeps_the_order() {
+        let items: Vec<u32> = (0..100).collect();
+        let a = subsample(&items, 10, 3);
+        assert_eq!(a, subsample(&items, 10, 3));
+        assert_ne!(a, subsample(&items, 10, 4));
+        assert!(a.windows(2).all(|w| w[0] < w[1]));
+        assert_eq!(subsample(&items[..5], 10, 3), items[..5].to_vec());
+    }
 }

@@ -61,7 +61,8 @@ pub struct Validation {
     pub additivity_cos: Option<f32>,
     /// Mean cosine of F12 + F23 with another validation triplet's F13.
     pub additivity_baseline: Option<f32>,
-    /// `additivity_cos` of the untrained AFE (freshly initialised with the run's seed).
+    /// `additivity_cos` of the untrained AFE (freshly initialised with the run's seed), on the
+    /// training's fixed validation subsample.
     pub additivity_untrained: Option<f32>,
     /// APN top-1 accuracy on the validation samples.
     pub apn_val_top1: Option<f32>,
@@ -186,9 +187,11 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
             (Some(recall[0]), Some(recall[1]), Some(recall[2]), Some(recall[3]));
         let (own, other) = additivity_cos(&model.afe, &samples.graphs, &meta.inputs, &triplets.1, &meta.config);
         (v.additivity_cos, v.additivity_baseline) = (Some(own), Some(other));
+        // The untrained reference on the fixed subsample only: it is a reference, not a result.
         device.seed(meta.config.seed);
         let untrained = Afe::new(&meta.config.model, &device);
-        v.additivity_untrained = Some(additivity_cos(&untrained, &samples.graphs, &meta.inputs, &triplets.1, &meta.config).0);
+        let some = super::train::subsample(&triplets.1, meta.config.val_subsample.max(1), meta.config.seed);
+        v.additivity_untrained = Some(additivity_cos(&untrained, &samples.graphs, &meta.inputs, &some, &meta.config).0);
     }
     if dir.join("apn.json").exists() {
         let (model, meta) = checkpoint::load::<Apn>(dir, &device)?;

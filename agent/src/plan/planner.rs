@@ -477,12 +477,8 @@ mod tests {
         }
         fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<crate::env::StepResult>> {
             self.asked.extend_from_slice(steps);
-            let failed = crate::env::StepResult {
-                ok: false,
-                failure: "blocked".into(),
-                observation: self.graph.clone(),
-                goal_reached: Some(false),
-            };
+            let failed =
+                crate::env::StepResult { ok: false, failure: "blocked".into(), observation: self.graph.clone(), goal_reached: Some(false) };
             Ok(steps.iter().map(|_| failed.clone()).collect())
         }
         fn clone_instance(&mut self, _instance: u64) -> Result<u64> {
@@ -520,7 +516,11 @@ mod tests {
             (out.remove(0), env.asked)
         };
         let (paper, paper_asked) = plan(false);
-        assert_eq!((paper.outcome, paper.simulated, paper_asked.len()), (Outcome::Error, 1, 1), "the paper's rule: the first failure ends it");
+        assert_eq!(
+            (paper.outcome, paper.simulated, paper_asked.len()),
+            (Outcome::Error, 1, 1),
+            "the paper's rule: the first failure ends it"
+        );
         assert_eq!(paper.plans[0].failure.as_deref(), Some("blocked"));
         let (skipping, asked) = plan(true);
         assert_eq!((skipping.outcome, skipping.simulated), (Outcome::Incorrect, 5), "failed attempts count toward the step limit");
