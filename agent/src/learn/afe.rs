@@ -1,8 +1,8 @@
 //! The Action Feature Extractor (paper §III-B) and the classifier it is trained with.
 //!
 //! F_ij = Up(E(s_j) − E(s_i)), with E the [`StateEncoder`] (one encoder for both states) and Up
-//! an up-sampling MLP (ReLU) to the action feature (4096 numbers in the paper). Two departures
-//! from the paper's text, both measured (README, "what changed"):
+//! the up-sampling layers to the action feature (4096 numbers, as in the paper). Three
+//! departures from the paper's text, each measured (README, "what changed"):
 //! - *One encoder for both states.* The paper's "two GNNs" are the two applications of one
 //!   encoder in its reference implementation; with two independent encoders,
 //!   E₁(s) − E₂(s') is dominated by E₁(s) − E₂(s), which says nothing about the action.
@@ -12,8 +12,9 @@
 //! - *A linear up-sampling* by default (`relu_up: false`; the paper has ReLU between its
 //!   layers): then F13 = F12 + F23 holds exactly for paths of any length, not only for the
 //!   triplets the additivity loss sees, and CAG decomposes a ten-action task feature as well as
-//!   a two-action one. Measured on Dataset-I (two epochs): CAG recall@10 77% linear, 69% with
-//!   ReLU. The features stay a nonlinear function of the states through the encoder.
+//!   a two-action one. Measured on Dataset-I: CAG recall@10 77% linear (after two epochs), 69%
+//!   with ReLU (the best of four). The features stay a nonlinear function of the states through
+//!   the encoder.
 //!
 //! The [`Classifier`] (a down-sampling MLP and a head over the four one-hot blocks) gives
 //! logits per block, trained with a softmax cross-entropy per block.

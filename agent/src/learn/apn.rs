@@ -2,11 +2,11 @@
 //! distributions (action name, object 1, object 2, state) over the next action's parts.
 //!
 //! h1 = ReLU(MLP_h(E(s_g) − E(s_c) ‖ G(s_c))), with E the [`StateEncoder`] shared by both
-//! states and G its graph part; P_A = softmax(MLP_A(h1)); P_O = softmax(MLP_O(P_A ‖ h1)) for object 1, object 2 and
-//! the state. Departures from the paper, each measured (README, "what changed"): the difference
-//! is signed and node by node (as the AFE's), and the current state itself stands beside it,
-//! since what can be done next (is the robot near the milk, is the fridge open) is a property
-//! of where one is, not of what is left to change.
+//! states and G its graph part; P_A = softmax(MLP_A(h1)); P_O = softmax(MLP_O(P_A ‖ h1)) for
+//! object 1, object 2 and the state, each MLP two layers. Departures from the paper (README,
+//! "what changed"): the difference is signed and node by node (as the AFE's), and the current
+//! state itself stands beside it, since what can be done next (is the robot near the milk, is
+//! the fridge open) is a property of where one is, not of what is left to change.
 //!
 //! An action's score is the sum of its four probabilities (the paper's rule).
 

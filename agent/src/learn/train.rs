@@ -354,35 +354,42 @@ impl<'a> Objective<'a> {
     }
 }
 
-/// The loss and its terms' values, and the gradients of `model` on `batch`, computed in
+/// The loss, its named terms' values, and the gradients of `model` on `batch`, computed in
 /// `shards` parts at once.
 pub fn gradients<M: Module + Sync, S: Sync>(
     model: &M,
     batch: &[S],
     shards: usize,
     loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
-) -> (f32, Vec<f32>, GradientsParams) {
+) -> (f32, Vec<(&'static str, f32)>, GradientsParams) {
     let device = model.devices()[0].clone();
     let parts = in_shards(batch, shards, |part| {
         // Own leaves (same parameter ids), so the parts' graphs are independent.
         let copy = model.clone().fork(&device);
         let weight = part.len() as f32 / batch.len() as f32;
         let l = loss(&copy, part);
-        let terms: Vec<f32> = l.terms.iter().map(|(_, t)| t.clone().into_scalar::<f32>() * weight).collect();
+        let terms: Vec<(&'static str, f32)> = l.terms.iter().map(|(n, t)| (*n, t.clone().into_scalar::<f32>() * weight)).collect();
         let total = l.total.mul_scalar(weight);
         let value = total.clone().into_scalar::<f32>();
         (value, terms, GradientsParams::from_grads(total.backward(), &copy))
     });
     let mut sum = GradientsAccumulator::new();
     let mut total = 0.0;
-    let mut terms: Vec<f32> = Vec::new();
+    let mut terms: Vec<(&'static str, f32)> = Vec::new();
     for (value, t, grads) in parts {
         total += value;
-        terms.resize(t.len(), 0.0);
-        terms.iter_mut().zip(t).for_each(|(a, x)| *a += x);
+        add_terms(&mut terms, &t);
         sum.accumulate(model, grads);
     }
     (total, terms, sum.grads())
+}
+
+/// Adds `more` to `sum` term by term (an empty `sum` takes `more`'s names).
+fn add_terms(sum: &mut Vec<(&'static str, f32)>, more: &[(&'static str, f32)]) {
+    if sum.is_empty() {
+        sum.extend(more.iter().map(|t| (t.0, 0.0)));
+    }
+    sum.iter_mut().zip(more).for_each(|(a, x)| a.1 += x.1);
 }
 
 /// The mean loss and the tally of a model without autodiff over `samples`.
@@ -447,25 +454,20 @@ impl Run<'_> {
         let mut step = 0usize;
         let mut history: Vec<Epoch> = Vec::new();
         let loss_only = |m: &M, b: &[S]| (fit.loss)(m, b).0;
-        let mut term_names: Vec<&'static str> = Vec::new();
         for epoch in 1..=fit.epochs {
             let started = Instant::now();
             let order = match fit.pair_by {
                 Some(label) => paired(&shuffled(fit.train.len(), &mut rng), |i| label(&fit.train[i])),
                 None => shuffled(fit.train.len(), &mut rng),
             };
-            let (mut total, mut terms, mut steps, mut done) = (0.0, Vec::<f32>::new(), 0, 0);
+            let (mut total, mut terms, mut steps, mut done) = (0.0, Vec::new(), 0, 0);
             for chunk in order.chunks(self.config.batch) {
                 let batch: Vec<S> = chunk.iter().map(|&i| fit.train[i].clone()).collect();
-                if term_names.is_empty() {
-                    term_names = loss_only(&model.valid(), &batch[..1]).terms.iter().map(|t| t.0).collect();
-                }
                 let (l, t, grads) = gradients(&model, &batch, self.config.shards, &loss_only);
                 model = optim.step(learning_rate(self.config.lr, step, total_steps), model, grads);
                 step += 1;
                 total += l;
-                terms.resize(t.len(), 0.0);
-                terms.iter_mut().zip(t).for_each(|(a, x)| *a += x);
+                add_terms(&mut terms, &t);
                 steps += 1;
                 done += batch.len();
                 progress(name, epoch, done);
@@ -477,7 +479,7 @@ impl Run<'_> {
             let record = Epoch {
                 epoch,
                 train_loss: total / steps.max(1) as f32,
-                terms: term_names.iter().zip(&terms).map(|(n, v)| (n.to_string(), v / steps.max(1) as f32)).collect(),
+                terms: terms.iter().map(|(n, v)| (n.to_string(), v / steps.max(1) as f32)).collect(),
                 val_loss,
                 val_accuracy,
                 selection,
