@@ -11,10 +11,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let out = PathBuf::from(std::env::var("OUT_DIR")?);
     let mut config = tonic_prost_build::Config::new();
     config.protoc_executable(protoc_bin_vendored::protoc_bin_path()?);
-    tonic_prost_build::configure().file_descriptor_set_path(out.join("tal_v1_descriptor.bin")).bytes(".tal.v1").compile_with_config(
-        config,
-        &protos,
-        &["."],
-    )?;
+    tonic_prost_build::configure()
+        .file_descriptor_set_path(out.join("tal_v1_descriptor.bin"))
+        .bytes(".tal.v1")
+        .compile_with_config(config, &protos, &["."])?;
     Ok(())
 }

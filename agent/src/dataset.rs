@@ -62,13 +62,27 @@ pub struct DatasetSpec {
 
 impl DatasetSpec {
     /// Dataset-I: `per_length` tasks for each length in `lengths`, split 6:2:2.
-    pub fn one(per_length: usize, lengths: std::ops::RangeInclusive<usize>, seed: u64, from_root: bool) -> DatasetSpec {
+    pub fn one(
+        per_length: usize,
+        lengths: std::ops::RangeInclusive<usize>,
+        seed: u64,
+        from_root: bool,
+    ) -> DatasetSpec {
         let val = per_length / 5;
         let test = per_length / 5;
         let train = per_length - val - test;
         let per = |n: usize| lengths.clone().map(|l| (l, n)).collect::<BTreeMap<_, _>>();
-        let wanted = BTreeMap::from([("train", per(train)), ("val", per(val)), ("test", per(test))]);
-        DatasetSpec { name: "I".into(), wanted, seed, from_root }
+        let wanted = BTreeMap::from([
+            ("train", per(train)),
+            ("val", per(val)),
+            ("test", per(test)),
+        ]);
+        DatasetSpec {
+            name: "I".into(),
+            wanted,
+            seed,
+            from_root,
+        }
     }
 
     /// Dataset-II: `train` tasks per short length; `eval` each for validation and test per long length.
@@ -80,9 +94,20 @@ impl DatasetSpec {
         seed: u64,
         from_root: bool,
     ) -> DatasetSpec {
-        let per = |lengths: &std::ops::RangeInclusive<usize>, n: usize| lengths.clone().map(|l| (l, n)).collect::<BTreeMap<_, _>>();
-        let wanted = BTreeMap::from([("train", per(&short, train)), ("val", per(&long, eval)), ("test", per(&long, eval))]);
-        DatasetSpec { name: "II".into(), wanted, seed, from_root }
+        let per = |lengths: &std::ops::RangeInclusive<usize>, n: usize| {
+            lengths.clone().map(|l| (l, n)).collect::<BTreeMap<_, _>>()
+        };
+        let wanted = BTreeMap::from([
+            ("train", per(&short, train)),
+            ("val", per(&long, eval)),
+            ("test", per(&long, eval)),
+        ]);
+        DatasetSpec {
+            name: "II".into(),
+            wanted,
+            seed,
+            from_root,
+        }
     }
 }
 
@@ -107,13 +132,19 @@ impl Tree {
         for e in edges {
             let to = e.to as usize;
             if to >= nodes || e.from >= e.to || parent[to].is_some() {
-                bail!("the knowledge graph is not a tree of nodes 0..{nodes} (edge {} -> {})", e.from, e.to);
+                bail!(
+                    "the knowledge graph is not a tree of nodes 0..{nodes} (edge {} -> {})",
+                    e.from,
+                    e.to
+                );
             }
             parent[to] = Some(e.clone());
         }
         let mut depth = vec![0; nodes];
         for n in 1..nodes {
-            let p = parent[n].as_ref().with_context(|| format!("node {n} has no incoming edge"))?;
+            let p = parent[n]
+                .as_ref()
+                .with_context(|| format!("node {n} has no incoming edge"))?;
             depth[n] = depth[p.from as usize] + 1;
         }
         Ok(Tree { parent, depth })
@@ -127,12 +158,21 @@ impl Tree {
     /// Whether a path of `length` edges ends at `goal` (with `from_root`, one from node 0).
     pub fn ends_path(&self, goal: i64, length: usize, from_root: bool) -> bool {
         let depth = self.depth[goal as usize];
-        if from_root { depth == length } else { depth >= length }
+        if from_root {
+            depth == length
+        } else {
+            depth >= length
+        }
     }
 
     /// The path of `length` edges that ends at `goal`, if it is deep enough (and, with
     /// `from_root`, starts at node 0).
-    pub fn path(&self, goal: i64, length: usize, from_root: bool) -> Option<(Vec<i64>, Vec<&Edge>)> {
+    pub fn path(
+        &self,
+        goal: i64,
+        length: usize,
+        from_root: bool,
+    ) -> Option<(Vec<i64>, Vec<&Edge>)> {
         if !self.ends_path(goal, length, from_root) {
             return None;
         }
@@ -153,7 +193,11 @@ impl Tree {
 
 /// Samples a dataset from the tree.
 pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
-    let lengths: std::collections::BTreeSet<usize> = spec.wanted.values().flat_map(|m| m.keys().copied()).collect();
+    let lengths: std::collections::BTreeSet<usize> = spec
+        .wanted
+        .values()
+        .flat_map(|m| m.keys().copied())
+        .collect();
     let nodes = tree.depth.len() as i64;
     let mut rng = SceneRng::new(SceneRng::new(spec.seed ^ 0x0DA7_A5E7).next_u64());
     let mut used_goals: HashSet<i64> = HashSet::new();
@@ -165,12 +209,18 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
     // Longest first: long paths are the scarce ones, and the ones that contain others.
     for &length in lengths.iter().rev() {
         let asked: usize = spec.wanted.values().filter_map(|m| m.get(&length)).sum();
-        let mut candidates: Vec<i64> = (0..nodes).filter(|&n| tree.ends_path(n, length, spec.from_root)).collect();
+        let mut candidates: Vec<i64> = (0..nodes)
+            .filter(|&n| tree.ends_path(n, length, spec.from_root))
+            .collect();
         if candidates.is_empty() {
             bail!(
                 "the knowledge graph has no path of length {length} (its deepest node is {} actions from the initial one{}); ask for shorter lengths or explore more",
                 tree.max_depth(),
-                if spec.from_root { ", and paths must start there" } else { "" }
+                if spec.from_root {
+                    ", and paths must start there"
+                } else {
+                    ""
+                }
             );
         }
         for i in (1..candidates.len()).rev() {
@@ -186,7 +236,9 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
                 if taken.contains(&goal) || (pass < 2 && used_goals.contains(&goal)) {
                     continue;
                 }
-                let (path, _) = tree.path(goal, length, spec.from_root).expect("a candidate");
+                let (path, _) = tree
+                    .path(goal, length, spec.from_root)
+                    .expect("a candidate");
                 if pass == 0 && contains_or_contained(&path, &chosen_paths, &through) {
                     continue;
                 }
@@ -208,19 +260,43 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
         by_length.insert(length, picked);
     }
     // Deal each length's paths out to the splits in the asked proportions.
-    let mut splits: BTreeMap<&'static str, Vec<Task>> = SPLITS.iter().map(|&s| (s, Vec::new())).collect();
+    let mut splits: BTreeMap<&'static str, Vec<Task>> =
+        SPLITS.iter().map(|&s| (s, Vec::new())).collect();
     for (&length, paths) in &by_length {
-        let asked: Vec<(&'static str, usize)> =
-            SPLITS.iter().map(|&s| (s, spec.wanted.get(s).and_then(|m| m.get(&length)).copied().unwrap_or(0))).collect();
+        let asked: Vec<(&'static str, usize)> = SPLITS
+            .iter()
+            .map(|&s| {
+                (
+                    s,
+                    spec.wanted
+                        .get(s)
+                        .and_then(|m| m.get(&length))
+                        .copied()
+                        .unwrap_or(0),
+                )
+            })
+            .collect();
         let total: usize = asked.iter().map(|a| a.1).sum();
         let mut next = paths.iter();
         let mut dealt = 0;
         for (k, (split, want)) in asked.iter().enumerate() {
             // When short, every split gets its share of what was found.
-            let share = if k + 1 == asked.len() { paths.len() - dealt } else { want * paths.len() / total.max(1) };
+            let share = if k + 1 == asked.len() {
+                paths.len() - dealt
+            } else {
+                want * paths.len() / total.max(1)
+            };
             for index in 0..share {
                 let path = next.next().expect("shares add up to the paths found");
-                splits.get_mut(split).expect("known split").push(task(tree, &spec.name, split, length, index, path, spec.from_root));
+                splits.get_mut(split).expect("known split").push(task(
+                    tree,
+                    &spec.name,
+                    split,
+                    length,
+                    index,
+                    path,
+                    spec.from_root,
+                ));
             }
             dealt += share;
         }
@@ -228,22 +304,42 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
     Ok(Dataset { splits, short })
 }
 
-fn contains_or_contained(path: &[i64], chosen: &[Vec<i64>], through: &HashMap<i64, Vec<(usize, usize)>>) -> bool {
+fn contains_or_contained(
+    path: &[i64],
+    chosen: &[Vec<i64>],
+    through: &HashMap<i64, Vec<(usize, usize)>>,
+) -> bool {
     let on_path: HashMap<i64, usize> = path.iter().enumerate().map(|(i, &n)| (n, i)).collect();
     let end = |q: usize| *chosen[q].last().expect("non-empty");
     // A chosen path inside this one: it starts on this path and ends further down it.
-    let inside = path
-        .iter()
-        .enumerate()
-        .any(|(i, n)| through.get(n).into_iter().flatten().any(|&(q, pos)| pos == 0 && on_path.get(&end(q)).is_some_and(|&j| j >= i)));
+    let inside = path.iter().enumerate().any(|(i, n)| {
+        through
+            .get(n)
+            .into_iter()
+            .flatten()
+            .any(|&(q, pos)| pos == 0 && on_path.get(&end(q)).is_some_and(|&j| j >= i))
+    });
     // This path inside a chosen one: its start and its end are both on that path, in order.
     let (first, last) = (path[0], *path.last().expect("non-empty"));
-    let around =
-        through.get(&first).into_iter().flatten().any(|&(q, s)| through.get(&last).into_iter().flatten().any(|&(r, e)| q == r && e >= s));
+    let around = through.get(&first).into_iter().flatten().any(|&(q, s)| {
+        through
+            .get(&last)
+            .into_iter()
+            .flatten()
+            .any(|&(r, e)| q == r && e >= s)
+    });
     inside || around
 }
 
-fn task(tree: &Tree, dataset: &str, split: &str, length: usize, index: usize, path: &[i64], from_root: bool) -> Task {
+fn task(
+    tree: &Tree,
+    dataset: &str,
+    split: &str,
+    length: usize,
+    index: usize,
+    path: &[i64],
+    from_root: bool,
+) -> Task {
     let goal = *path.last().expect("non-empty");
     let (nodes, edges) = tree.path(goal, length, from_root).expect("a chosen path");
     Task {
@@ -280,11 +376,17 @@ pub fn save(run: &Path, name: &str, dataset: &Dataset) -> Result<PathBuf> {
 /// Reads one split of a dataset.
 pub fn load(run: &Path, name: &str, split: &str) -> Result<Vec<Task>> {
     let path = dir(run, name).join(format!("{split}.jsonl"));
-    let file =
-        std::fs::File::open(&path).with_context(|| format!("{}: run `tal-agent dataset --run {}` first", path.display(), run.display()))?;
+    let file = std::fs::File::open(&path).with_context(|| {
+        format!(
+            "{}: run `tal-agent dataset --run {}` first",
+            path.display(),
+            run.display()
+        )
+    })?;
     let mut tasks = Vec::new();
     for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
-        let task: Task = serde_json::from_str(&line?).with_context(|| format!("{} line {}: not a task", path.display(), i + 1))?;
+        let task: Task = serde_json::from_str(&line?)
+            .with_context(|| format!("{} line {}: not a task", path.display(), i + 1))?;
         tasks.push(task);
     }
     Ok(tasks)
@@ -300,7 +402,10 @@ pub fn counts(dataset: &Dataset) -> BTreeMap<&'static str, BTreeMap<String, usiz
             for t in tasks {
                 *per.entry(t.length).or_insert(0) += 1;
             }
-            (split, per.into_iter().map(|(l, n)| (l.to_string(), n)).collect())
+            (
+                split,
+                per.into_iter().map(|(l, n)| (l.to_string(), n)).collect(),
+            )
         })
         .collect()
 }
@@ -315,12 +420,29 @@ mod tests {
     use super::*;
 
     fn edge(from: i64, to: i64) -> Edge {
-        Edge { from, to, action_id: to as u32, action: format!("a{to}") }
+        Edge {
+            from,
+            to,
+            action_id: to as u32,
+            action: format!("a{to}"),
+        }
     }
 
     /// 0 → 1 → 2 → 3 → 4 and 0 → 5 → 6, 2 → 7.
     fn tree() -> Tree {
-        Tree::new(8, &[edge(0, 1), edge(1, 2), edge(2, 3), edge(3, 4), edge(0, 5), edge(5, 6), edge(2, 7)]).unwrap()
+        Tree::new(
+            8,
+            &[
+                edge(0, 1),
+                edge(1, 2),
+                edge(2, 3),
+                edge(3, 4),
+                edge(0, 5),
+                edge(5, 6),
+                edge(2, 7),
+            ],
+        )
+        .unwrap()
     }
 
     #[test]
@@ -328,12 +450,21 @@ mod tests {
         let t = tree();
         let (nodes, edges) = t.path(4, 2, false).unwrap();
         assert_eq!(nodes, vec![2, 3, 4]);
-        assert_eq!(edges.iter().map(|e| e.action_id).collect::<Vec<_>>(), vec![3, 4]);
+        assert_eq!(
+            edges.iter().map(|e| e.action_id).collect::<Vec<_>>(),
+            vec![3, 4]
+        );
         assert!(t.path(4, 5, false).is_none(), "node 4 is only 4 deep");
-        assert!(t.path(4, 2, true).is_none(), "from the root only paths as long as the goal is deep");
+        assert!(
+            t.path(4, 2, true).is_none(),
+            "from the root only paths as long as the goal is deep"
+        );
         assert_eq!(t.path(6, 2, true).unwrap().0, vec![0, 5, 6]);
         assert_eq!(t.max_depth(), 4);
-        assert!(Tree::new(3, &[edge(0, 1), edge(0, 1)]).is_err(), "a node reached twice is not a tree");
+        assert!(
+            Tree::new(3, &[edge(0, 1), edge(0, 1)]).is_err(),
+            "a node reached twice is not a tree"
+        );
     }
 
     #[test]
@@ -350,7 +481,10 @@ mod tests {
         assert_eq!(train.len(), 3);
         let long = train.iter().find(|t| t.length == 3).unwrap();
         for short in train.iter().filter(|t| t.length == 1) {
-            assert!(!long.nodes.contains(&short.start_node) || !long.nodes.contains(&short.goal_node), "{short:?} lies inside {long:?}");
+            assert!(
+                !long.nodes.contains(&short.start_node) || !long.nodes.contains(&short.goal_node),
+                "{short:?} lies inside {long:?}"
+            );
             assert_ne!(short.goal_node, long.goal_node);
         }
         let mut goals: Vec<i64> = train.iter().map(|t| t.goal_node).collect();
@@ -366,8 +500,14 @@ mod tests {
         let d = sample(&tree(), &spec).unwrap();
         assert_eq!(d.short, vec![(4, 5, 1)]);
         assert_eq!(d.splits.values().map(Vec::len).sum::<usize>(), 1);
-        let e = sample(&tree(), &DatasetSpec::one(5, 5..=5, 0, false)).err().unwrap().to_string();
-        assert!(e.contains("no path of length 5") && e.contains("deepest node is 4"), "{e}");
+        let e = sample(&tree(), &DatasetSpec::one(5, 5..=5, 0, false))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("no path of length 5") && e.contains("deepest node is 4"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -376,7 +516,11 @@ mod tests {
         assert_eq!(spec.wanted["train"][&1], 6);
         assert_eq!((spec.wanted["val"][&1], spec.wanted["test"][&1]), (2, 2));
         let d = sample(&tree(), &spec).unwrap();
-        assert_eq!(d.short, vec![(1, 10, 7)], "seven edges, so seven paths of length 1");
+        assert_eq!(
+            d.short,
+            vec![(1, 10, 7)],
+            "seven edges, so seven paths of length 1"
+        );
         let ids: HashSet<&String> = d.splits.values().flatten().map(|t| &t.id).collect();
         assert_eq!(ids.len(), 7);
     }

@@ -73,19 +73,49 @@ pub struct RemoteEnv {
 impl RemoteEnv {
     /// Connects to `url` (`http://host:port`), sending `token` when given.
     pub fn connect(url: &str, token: Option<&str>) -> Result<RemoteEnv> {
-        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().context("starting the client runtime")?;
-        let mut client = runtime.block_on(client::connect(url, token)).with_context(|| format!("--server {url}"))?;
+        let runtime = tokio::runtime::Builder::new_current_thread()
+            .enable_all()
+            .build()
+            .context("starting the client runtime")?;
+        let mut client = runtime
+            .block_on(client::connect(url, token))
+            .with_context(|| format!("--server {url}"))?;
         let space = runtime
             .block_on(client.get_action_space(pb::GetActionSpaceRequest { include_all: false }))
             .map_err(|s| anyhow!("{url}: GetActionSpace: {}", s.message()))?
             .into_inner();
-        let actions = space.actions.into_iter().map(|a| ActionEntry { id: a.id, text: a.text }).collect();
-        Ok(RemoteEnv { runtime, client, actions, url: url.to_string(), token: token.map(str::to_string) })
+        let actions = space
+            .actions
+            .into_iter()
+            .map(|a| ActionEntry {
+                id: a.id,
+                text: a.text,
+            })
+            .collect();
+        Ok(RemoteEnv {
+            runtime,
+            client,
+            actions,
+            url: url.to_string(),
+            token: token.map(str::to_string),
+        })
     }
 
-    fn call<T>(&mut self, what: &str, f: impl AsyncFnOnce(&mut Client) -> Result<tonic::Response<T>, tonic::Status>) -> Result<T> {
-        let Self { runtime, client, url, .. } = self;
-        runtime.block_on(f(client)).map(tonic::Response::into_inner).map_err(|s| anyhow!("{url}: {what}: {:?}: {}", s.code(), s.message()))
+    fn call<T>(
+        &mut self,
+        what: &str,
+        f: impl AsyncFnOnce(&mut Client) -> Result<tonic::Response<T>, tonic::Status>,
+    ) -> Result<T> {
+        let Self {
+            runtime,
+            client,
+            url,
+            ..
+        } = self;
+        runtime
+            .block_on(f(client))
+            .map(tonic::Response::into_inner)
+            .map_err(|s| anyhow!("{url}: {what}: {:?}: {}", s.code(), s.message()))
     }
 }
 
@@ -95,48 +125,103 @@ impl Environment for RemoteEnv {
     }
 
     fn create(&mut self, seed: u64) -> Result<(u64, pb::SceneGraph)> {
-        let r =
-            self.call("CreateInstance", async |c| c.create_instance(pb::CreateInstanceRequest { seed, omit_observation: false }).await)?;
-        Ok((r.instance_id, r.observation.context("CreateInstance returned no observation")?))
+        let r = self.call("CreateInstance", async |c| {
+            c.create_instance(pb::CreateInstanceRequest {
+                seed,
+                omit_observation: false,
+            })
+            .await
+        })?;
+        Ok((
+            r.instance_id,
+            r.observation
+                .context("CreateInstance returned no observation")?,
+        ))
     }
 
     fn step(&mut self, instance_id: u64, action_id: u32) -> Result<StepResult> {
-        let r = self.call("Step", async |c| c.step(step_request(instance_id, action_id)).await)?;
+        let r = self.call("Step", async |c| {
+            c.step(step_request(instance_id, action_id)).await
+        })?;
         step_result(r)
     }
 
     fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<StepResult>> {
-        let request = pb::BatchStepRequest { steps: steps.iter().map(|&(i, a)| step_request(i, a)).collect() };
+        let request = pb::BatchStepRequest {
+            steps: steps.iter().map(|&(i, a)| step_request(i, a)).collect(),
+        };
         let r = self.call("BatchStep", async |c| c.batch_step(request).await)?;
-        anyhow::ensure!(r.results.len() == steps.len(), "BatchStep returned {} results for {} steps", r.results.len(), steps.len());
+        anyhow::ensure!(
+            r.results.len() == steps.len(),
+            "BatchStep returned {} results for {} steps",
+            r.results.len(),
+            steps.len()
+        );
         r.results.into_iter().map(step_result).collect()
     }
 
     fn clone_instance(&mut self, instance_id: u64) -> Result<u64> {
-        Ok(self.call("CloneInstance", async |c| c.clone_instance(pb::CloneInstanceRequest { instance_id }).await)?.instance_id)
+        Ok(self
+            .call("CloneInstance", async |c| {
+                c.clone_instance(pb::CloneInstanceRequest { instance_id })
+                    .await
+            })?
+            .instance_id)
     }
 
     fn snapshot(&mut self, instance_id: u64) -> Result<Vec<u8>> {
-        let id = self.call("CreateSnapshot", async |c| c.create_snapshot(pb::CreateSnapshotRequest { instance_id }).await)?.snapshot_id;
-        let data = self.call("ExportSnapshot", async |c| c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id: id }).await)?.data;
-        self.call("DeleteSnapshot", async |c| c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id: id }).await)?;
+        let id = self
+            .call("CreateSnapshot", async |c| {
+                c.create_snapshot(pb::CreateSnapshotRequest { instance_id })
+                    .await
+            })?
+            .snapshot_id;
+        let data = self
+            .call("ExportSnapshot", async |c| {
+                c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id: id })
+                    .await
+            })?
+            .data;
+        self.call("DeleteSnapshot", async |c| {
+            c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id: id })
+                .await
+        })?;
         Ok(data.to_vec())
     }
 
     fn restore(&mut self, instance_id: u64, bytes: &[u8]) -> Result<()> {
         let source = Some(pb::restore_request::Source::Data(bytes.to_vec().into()));
-        self.call("Restore", async |c| c.restore(pb::RestoreRequest { instance_id, source, omit_observation: true }).await)?;
+        self.call("Restore", async |c| {
+            c.restore(pb::RestoreRequest {
+                instance_id,
+                source,
+                omit_observation: true,
+            })
+            .await
+        })?;
         Ok(())
     }
 
     fn set_goal(&mut self, instance_id: u64, goal_snapshot: &[u8]) -> Result<()> {
-        let goal = Some(pb::set_goal_request::Goal::GoalSnapshotData(goal_snapshot.to_vec().into()));
-        self.call("SetGoal", async |c| c.set_goal(pb::SetGoalRequest { instance_id, goal, start_observation: None }).await)?;
+        let goal = Some(pb::set_goal_request::Goal::GoalSnapshotData(
+            goal_snapshot.to_vec().into(),
+        ));
+        self.call("SetGoal", async |c| {
+            c.set_goal(pb::SetGoalRequest {
+                instance_id,
+                goal,
+                start_observation: None,
+            })
+            .await
+        })?;
         Ok(())
     }
 
     fn destroy(&mut self, instance_id: u64) -> Result<()> {
-        self.call("DestroyInstance", async |c| c.destroy_instance(pb::DestroyInstanceRequest { instance_id }).await)?;
+        self.call("DestroyInstance", async |c| {
+            c.destroy_instance(pb::DestroyInstanceRequest { instance_id })
+                .await
+        })?;
         Ok(())
     }
 
@@ -145,14 +230,19 @@ impl Environment for RemoteEnv {
     }
 
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
-        Ok(Box::new(RemoteEnv::connect(&self.url, self.token.as_deref())?))
+        Ok(Box::new(RemoteEnv::connect(
+            &self.url,
+            self.token.as_deref(),
+        )?))
     }
 }
 
 fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
     pb::StepRequest {
         instance_id,
-        action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(action_id)) }),
+        action: Some(pb::ActionRef {
+            action: Some(pb::action_ref::Action::Id(action_id)),
+        }),
         omit_observation: false,
     }
 }
@@ -160,7 +250,12 @@ fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
 fn step_result(r: pb::StepResponse) -> Result<StepResult> {
     let outcome = r.outcome.context("Step returned no outcome")?;
     let observation = r.observation.context("Step returned no observation")?;
-    Ok(StepResult { ok: outcome.ok, failure: outcome.failure_code, observation, goal_reached: r.goal.map(|g| g.reached) })
+    Ok(StepResult {
+        ok: outcome.ok,
+        failure: outcome.failure_code,
+        observation,
+        goal_reached: r.goal.map(|g| g.reached),
+    })
 }
 
 /// A tal-server started in this process on a free loopback port, driven over gRPC like a
@@ -174,11 +269,18 @@ pub struct EmbeddedEnv {
 impl EmbeddedEnv {
     /// Starts the embedded server and connects to it.
     pub fn start() -> Result<EmbeddedEnv> {
-        let server_runtime = tokio::runtime::Runtime::new().context("starting the embedded server's runtime")?;
-        let server = server_runtime.block_on(RunningServer::start(ServerConfig::local())).context("starting the embedded tal-server")?;
+        let server_runtime =
+            tokio::runtime::Runtime::new().context("starting the embedded server's runtime")?;
+        let server = server_runtime
+            .block_on(RunningServer::start(ServerConfig::local()))
+            .context("starting the embedded tal-server")?;
         let remote = RemoteEnv::connect(&server.url(), None)?;
         tracing::info!(addr = %server.addr(), "embedded tal-server started");
-        Ok(EmbeddedEnv { remote: Some(remote), server: Some(server), server_runtime })
+        Ok(EmbeddedEnv {
+            remote: Some(remote),
+            server: Some(server),
+            server_runtime,
+        })
     }
 
     fn remote(&mut self) -> &mut RemoteEnv {
@@ -197,7 +299,10 @@ impl Drop for EmbeddedEnv {
 
 impl Environment for EmbeddedEnv {
     fn actions(&self) -> &[ActionEntry] {
-        self.remote.as_ref().expect("connected until dropped").actions()
+        self.remote
+            .as_ref()
+            .expect("connected until dropped")
+            .actions()
     }
     fn create(&mut self, seed: u64) -> Result<(u64, pb::SceneGraph)> {
         self.remote().create(seed)
@@ -227,14 +332,20 @@ impl Environment for EmbeddedEnv {
         "an embedded tal-server".to_string()
     }
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
-        self.remote.as_ref().expect("connected until dropped").connect_another()
+        self.remote
+            .as_ref()
+            .expect("connected until dropped")
+            .connect_another()
     }
 }
 
 /// The environment a command asked for: `--server URL` (with `TAL_TOKEN`), or an embedded server.
 pub fn open(server: Option<&str>) -> Result<Box<dyn Environment>> {
     match server {
-        Some(url) => Ok(Box::new(RemoteEnv::connect(url, std::env::var("TAL_TOKEN").ok().as_deref())?)),
+        Some(url) => Ok(Box::new(RemoteEnv::connect(
+            url,
+            std::env::var("TAL_TOKEN").ok().as_deref(),
+        )?)),
         None => Ok(Box::new(EmbeddedEnv::start()?)),
     }
 }

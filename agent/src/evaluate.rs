@@ -107,15 +107,36 @@ impl EvalConfig {
     /// How plans are made.
     pub fn plan(&self) -> PlanConfig {
         match self.method {
-            Method::Bc => PlanConfig { max_steps: self.max_steps, skip_failed: self.skip_failed, ..PlanConfig::bc() },
+            Method::Bc => PlanConfig {
+                max_steps: self.max_steps,
+                skip_failed: self.skip_failed,
+                ..PlanConfig::bc()
+            },
             Method::Tal => {
-                let early = |n: usize| if self.ablations.no_early_stop { usize::MAX } else { n };
-                let mut choosers: Vec<Chooser> =
-                    self.mcas.iter().map(|&(size, n)| Chooser::Candidates { size, early_stop: early(n) }).collect();
+                let early = |n: usize| {
+                    if self.ablations.no_early_stop {
+                        usize::MAX
+                    } else {
+                        n
+                    }
+                };
+                let mut choosers: Vec<Chooser> = self
+                    .mcas
+                    .iter()
+                    .map(|&(size, n)| Chooser::Candidates {
+                        size,
+                        early_stop: early(n),
+                    })
+                    .collect();
                 if !self.ablations.no_all && !self.ablations.no_mcas {
                     choosers.push(Chooser::AllActions);
                 }
-                PlanConfig { choosers, use_apn: !self.ablations.no_apn, max_steps: self.max_steps, skip_failed: self.skip_failed }
+                PlanConfig {
+                    choosers,
+                    use_apn: !self.ablations.no_apn,
+                    max_steps: self.max_steps,
+                    skip_failed: self.skip_failed,
+                }
             }
         }
     }
@@ -181,8 +202,19 @@ impl Rates {
             counts[o as usize] += 1;
         }
         let n = counts.iter().sum::<usize>();
-        let pct = |c: usize| if n == 0 { 0.0 } else { 100.0 * c as f64 / n as f64 };
-        Rates { R_S: pct(counts[0]), R_I: pct(counts[1]), R_E: pct(counts[2]), tasks: n }
+        let pct = |c: usize| {
+            if n == 0 {
+                0.0
+            } else {
+                100.0 * c as f64 / n as f64
+            }
+        };
+        Rates {
+            R_S: pct(counts[0]),
+            R_I: pct(counts[1]),
+            R_E: pct(counts[2]),
+            tasks: n,
+        }
     }
 }
 
@@ -207,8 +239,18 @@ impl OverSeeds {
         let n = per_seed.len().max(1) as f64;
         let mean = |f: fn(&Rates) -> f64| per_seed.values().map(f).sum::<f64>() / n;
         let (r_s, r_i, r_e) = (mean(|r| r.R_S), mean(|r| r.R_I), mean(|r| r.R_E));
-        let var = per_seed.values().map(|r| (r.R_S - r_s).powi(2)).sum::<f64>() / n;
-        OverSeeds { R_S: r_s, R_I: r_i, R_E: r_e, R_S_std: var.sqrt(), per_seed }
+        let var = per_seed
+            .values()
+            .map(|r| (r.R_S - r_s).powi(2))
+            .sum::<f64>()
+            / n;
+        OverSeeds {
+            R_S: r_s,
+            R_I: r_i,
+            R_E: r_e,
+            R_S_std: var.sqrt(),
+            per_seed,
+        }
     }
 }
 
@@ -251,15 +293,31 @@ pub struct Summary {
 }
 
 /// The summary of `lines`, each task's outcome given by `outcome`.
-pub fn summarize(lines: &[TaskLine], outcome: impl Fn(&TaskLine) -> Outcome) -> (OverSeeds, BTreeMap<usize, OverSeeds>) {
+pub fn summarize(
+    lines: &[TaskLine],
+    outcome: impl Fn(&TaskLine) -> Outcome,
+) -> (OverSeeds, BTreeMap<usize, OverSeeds>) {
     let mut overall: BTreeMap<u64, Vec<Outcome>> = BTreeMap::new();
     let mut by_length: BTreeMap<usize, BTreeMap<u64, Vec<Outcome>>> = BTreeMap::new();
     for l in lines {
         overall.entry(l.seed).or_default().push(outcome(l));
-        by_length.entry(l.length).or_default().entry(l.seed).or_default().push(outcome(l));
+        by_length
+            .entry(l.length)
+            .or_default()
+            .entry(l.seed)
+            .or_default()
+            .push(outcome(l));
     }
-    let rates = |m: BTreeMap<u64, Vec<Outcome>>| OverSeeds::of(m.into_iter().map(|(s, o)| (s, Rates::of(o))).collect());
-    (rates(overall), by_length.into_iter().map(|(len, m)| (len, rates(m))).collect())
+    let rates = |m: BTreeMap<u64, Vec<Outcome>>| {
+        OverSeeds::of(m.into_iter().map(|(s, o)| (s, Rates::of(o))).collect())
+    };
+    (
+        rates(overall),
+        by_length
+            .into_iter()
+            .map(|(len, m)| (len, rates(m)))
+            .collect(),
+    )
 }
 
 /// Where a variant's results go.
@@ -268,16 +326,31 @@ pub fn results_dir(run: &Path, dataset: &str) -> PathBuf {
 }
 
 /// Loads the policy of one seed's models.
-pub fn load_policy(run: &Path, dataset: &str, seed: u64, method: Method, no_pca: bool) -> Result<Policy> {
+pub fn load_policy(
+    run: &Path,
+    dataset: &str,
+    seed: u64,
+    method: Method,
+    no_pca: bool,
+) -> Result<Policy> {
     let dir = models_dir(run, dataset, seed);
     let device = Device::flex();
-    let (afe, afe_meta) = checkpoint::load::<AfeModel>(&dir, &device).with_context(|| format!("the models of seed {seed}"))?;
-    let (apn, apn_meta) = checkpoint::load::<Apn>(&dir, &device).with_context(|| format!("the models of seed {seed}"))?;
+    let (afe, afe_meta) = checkpoint::load::<AfeModel>(&dir, &device)
+        .with_context(|| format!("the models of seed {seed}"))?;
+    let (apn, apn_meta) = checkpoint::load::<Apn>(&dir, &device)
+        .with_context(|| format!("the models of seed {seed}"))?;
     let cag = match method {
         Method::Bc => None,
-        Method::Tal => Some(Cag::new(&Bank::load(&dir)?, if no_pca { None } else { Some(PAPER_COMPONENTS) })?),
+        Method::Tal => Some(Cag::new(
+            &Bank::load(&dir)?,
+            if no_pca { None } else { Some(PAPER_COMPONENTS) },
+        )?),
     };
-    Ok(Policy::new((afe.afe, afe_meta.inputs), (apn, apn_meta.inputs), cag))
+    Ok(Policy::new(
+        (afe.afe, afe_meta.inputs),
+        (apn, apn_meta.inputs),
+        cag,
+    ))
 }
 
 /// One seed's planner: its models, its own connection to the server and its own base
@@ -301,11 +374,19 @@ pub fn evaluate(
 ) -> Result<(Summary, Vec<TaskLine>)> {
     anyhow::ensure!(!config.seeds.is_empty(), "no seeds to evaluate");
     anyhow::ensure!(
-        config.seeds.iter().collect::<std::collections::BTreeSet<_>>().len() == config.seeds.len(),
+        config
+            .seeds
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+            == config.seeds.len(),
         "--seeds names a seed twice: {:?}",
         config.seeds
     );
-    anyhow::ensure!(config.wave > 0 && config.max_steps > 0, "the wave and the step limit must be at least 1");
+    anyhow::ensure!(
+        config.wave > 0 && config.max_steps > 0,
+        "the wave and the step limit must be at least 1"
+    );
     let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
     let mut tasks: Vec<Task> = dataset::load(run, &config.dataset, &config.split)?;
     if config.per_length > 0 {
@@ -319,18 +400,38 @@ pub fn evaluate(
     if config.limit > 0 {
         tasks.truncate(config.limit);
     }
-    anyhow::ensure!(!tasks.is_empty(), "{}/{} has no tasks", config.dataset, config.split);
+    anyhow::ensure!(
+        !tasks.is_empty(),
+        "{}/{} has no tasks",
+        config.dataset,
+        config.split
+    );
     let plan = config.plan();
     let variant = config.variant();
-    let kept = if config.keep_seeds { earlier_lines(run, config, &tasks, &plan)? } else { Vec::new() };
+    let kept = if config.keep_seeds {
+        earlier_lines(run, config, &tasks, &plan)?
+    } else {
+        Vec::new()
+    };
     let space = ActionSpace::new();
     // Every seed's models first, so a missing one stops the evaluation before it starts.
     let mut planners: Vec<SeedPlanner> = config
         .seeds
         .iter()
         .map(|&seed| {
-            let policy = load_policy(run, &config.dataset, seed, config.method, config.ablations.no_pca)?;
-            Ok(SeedPlanner { seed, policy, env: server.connect_another()?, bases: Vec::new() })
+            let policy = load_policy(
+                run,
+                &config.dataset,
+                seed,
+                config.method,
+                config.ablations.no_pca,
+            )?;
+            Ok(SeedPlanner {
+                seed,
+                policy,
+                env: server.connect_another()?,
+                bases: Vec::new(),
+            })
         })
         .collect::<Result<_>>()?;
     for planner in &mut planners {
@@ -344,24 +445,49 @@ pub fn evaluate(
     let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
     // A wave's states are read once and planned with every seed's models at the same time.
     for wave in tasks.chunks(config.wave) {
-        let snapshots: Vec<(Vec<u8>, Vec<u8>)> =
-            wave.iter().map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?))).collect::<Result<_>>()?;
-        let graphs: Vec<_> = wave.iter().map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?))).collect::<Result<_>>()?;
+        let snapshots: Vec<(Vec<u8>, Vec<u8>)> = wave
+            .iter()
+            .map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?)))
+            .collect::<Result<_>>()?;
+        let graphs: Vec<_> = wave
+            .iter()
+            .map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?)))
+            .collect::<Result<_>>()?;
         let starts: Vec<TaskStart> = (0..wave.len())
-            .map(|k| TaskStart { start: &snapshots[k].0, goal: &snapshots[k].1, start_graph: &graphs[k].0, goal_graph: &graphs[k].1 })
+            .map(|k| TaskStart {
+                start: &snapshots[k].0,
+                goal: &snapshots[k].1,
+                start_graph: &graphs[k].0,
+                goal_graph: &graphs[k].1,
+            })
             .collect();
         let (starts, plan) = (&starts, &plan);
         let planned: Vec<Vec<TaskPlans>> = std::thread::scope(|scope| {
-            let running: Vec<_> =
-                planners.iter_mut().map(|p| scope.spawn(move || plan_wave(p.env.as_mut(), &p.policy, &p.bases, starts, plan))).collect();
+            let running: Vec<_> = planners
+                .iter_mut()
+                .map(|p| {
+                    scope
+                        .spawn(move || plan_wave(p.env.as_mut(), &p.policy, &p.bases, starts, plan))
+                })
+                .collect();
             running
                 .into_iter()
-                .map(|r| r.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked"))))
+                .map(|r| {
+                    r.join()
+                        .unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked")))
+                })
                 .collect::<Result<_>>()
         })?;
         for (planner, results) in planners.iter().zip(planned) {
             for (task, result) in wave.iter().zip(results) {
-                lines.push(task_line(task, &variant, planner.seed, config.max_steps, &result, &space));
+                lines.push(task_line(
+                    task,
+                    &variant,
+                    planner.seed,
+                    config.max_steps,
+                    &result,
+                    &space,
+                ));
             }
         }
         progress(lines.len(), total);
@@ -376,7 +502,8 @@ pub fn evaluate(
     let planned = lines.len();
     lines.extend(kept);
     lines.sort_by_key(|l| l.seed);
-    let (overall, by_length, best_set) = if config.ablations.no_mcas && config.method == Method::Tal {
+    let (overall, by_length, best_set) = if config.ablations.no_mcas && config.method == Method::Tal
+    {
         best_single_set(&lines, &plan)
     } else {
         let (o, b) = summarize(&lines, |l| l.outcome);
@@ -406,37 +533,64 @@ pub fn evaluate(
 }
 
 /// One task's line from its plans: the first plan that reached the goal is shown, else the first.
-fn task_line(task: &Task, variant: &str, seed: u64, max_steps: usize, result: &TaskPlans, space: &ActionSpace) -> TaskLine {
-    let shown = result.plans.iter().find(|p| p.outcome == Outcome::Success).unwrap_or(&result.plans[0]);
+fn task_line(
+    task: &Task,
+    variant: &str,
+    seed: u64,
+    max_steps: usize,
+    result: &TaskPlans,
+    space: &ActionSpace,
+) -> TaskLine {
+    let shown = result
+        .plans
+        .iter()
+        .find(|p| p.outcome == Outcome::Success)
+        .unwrap_or(&result.plans[0]);
     TaskLine {
         task: task.id.clone(),
         method: variant.to_string(),
         seed,
         length: task.length,
         outcome: result.outcome,
-        plan: shown.actions.iter().map(|&a| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text())).collect(),
+        plan: shown
+            .actions
+            .iter()
+            .map(|&a| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text()))
+            .collect(),
         executed_steps: shown.actions.len(),
         simulated_actions: result.simulated,
         max_steps: Some(max_steps),
         plans: result
             .plans
             .iter()
-            .map(|p| PlanLine { chooser: p.chooser.clone(), outcome: p.outcome, steps: p.actions.len(), failure: p.failure.clone() })
+            .map(|p| PlanLine {
+                chooser: p.chooser.clone(),
+                outcome: p.outcome,
+                steps: p.actions.len(),
+                failure: p.failure.clone(),
+            })
             .collect(),
     }
 }
 
 /// For `keep_seeds`: the lines of the seeds not planned now, from the variant's earlier results,
 /// refused unless they were planned from the same tasks with the same plans and step limit.
-fn earlier_lines(run: &Path, config: &EvalConfig, tasks: &[Task], plan: &PlanConfig) -> Result<Vec<TaskLine>> {
+fn earlier_lines(
+    run: &Path,
+    config: &EvalConfig,
+    tasks: &[Task],
+    plan: &PlanConfig,
+) -> Result<Vec<TaskLine>> {
     let path = results_dir(run, &config.dataset).join(format!("{}.jsonl", config.variant()));
     if !path.exists() {
         return Ok(Vec::new());
     }
-    let text = std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let mut by_seed: BTreeMap<u64, Vec<TaskLine>> = BTreeMap::new();
     for (n, line) in text.lines().enumerate() {
-        let l: TaskLine = serde_json::from_str(line).with_context(|| format!("{}:{}: not an evaluation line", path.display(), n + 1))?;
+        let l: TaskLine = serde_json::from_str(line)
+            .with_context(|| format!("{}:{}: not an evaluation line", path.display(), n + 1))?;
         if !config.seeds.contains(&l.seed) {
             by_seed.entry(l.seed).or_default().push(l);
         }
@@ -454,10 +608,17 @@ fn earlier_lines(run: &Path, config: &EvalConfig, tasks: &[Task], plan: &PlanCon
             differs("tasks (--split, --per-length or --limit)")
         );
         anyhow::ensure!(
-            lines.iter().all(|l| l.plans.iter().map(|p| &p.chooser).eq(labels.iter())),
+            lines
+                .iter()
+                .all(|l| l.plans.iter().map(|p| &p.chooser).eq(labels.iter())),
             differs("candidate sets (--mcas or an ablation)")
         );
-        anyhow::ensure!(lines.iter().all(|l| l.max_steps.is_none_or(|m| m == config.max_steps)), differs("--max-steps"));
+        anyhow::ensure!(
+            lines
+                .iter()
+                .all(|l| l.max_steps.is_none_or(|m| m == config.max_steps)),
+            differs("--max-steps")
+        );
     }
     if by_seed.values().flatten().any(|l| l.max_steps.is_none()) {
         tracing::warn!(path = %path.display(), "kept lines written before the step limit was recorded: taken to have used --max-steps {}", config.max_steps);
@@ -486,11 +647,17 @@ pub fn save_results(run: &Path, summary: &Summary, lines: &[TaskLine]) -> Result
         jsonl.push(b'\n');
     }
     write_atomic(&dir.join(format!("{}.jsonl", summary.method)), &jsonl)?;
-    write_atomic(&dir.join(format!("{}.summary.json", summary.method)), serde_json::to_string_pretty(summary)?.as_bytes())
+    write_atomic(
+        &dir.join(format!("{}.summary.json", summary.method)),
+        serde_json::to_string_pretty(summary)?.as_bytes(),
+    )
 }
 
 /// No MCAS: each candidate set's plans alone, and the set with the best mean R_S.
-fn best_single_set(lines: &[TaskLine], plan: &PlanConfig) -> (OverSeeds, BTreeMap<usize, OverSeeds>, Option<String>) {
+fn best_single_set(
+    lines: &[TaskLine],
+    plan: &PlanConfig,
+) -> (OverSeeds, BTreeMap<usize, OverSeeds>, Option<String>) {
     let mut best: Option<(OverSeeds, BTreeMap<usize, OverSeeds>, String)> = None;
     for (k, chooser) in plan.choosers.iter().enumerate() {
         let (o, b) = summarize(lines, |l| l.plans[k].outcome);
@@ -509,7 +676,9 @@ pub fn load_summary(run: &Path, dataset: &str, variant: &str) -> Result<Option<S
         return Ok(None);
     }
     let text = std::fs::read_to_string(&path)?;
-    Ok(Some(serde_json::from_str(&text).with_context(|| format!("{}: not an evaluation summary", path.display()))?))
+    Ok(Some(serde_json::from_str(&text).with_context(|| {
+        format!("{}: not an evaluation summary", path.display())
+    })?))
 }
 
 #[cfg(test)]
@@ -543,9 +712,28 @@ mod tests {
             line(1, 2, Error),
         ];
         let (overall, by_length) = summarize(&lines, |l| l.outcome);
-        assert_eq!(overall.per_seed[&0], Rates { R_S: 50.0, R_I: 25.0, R_E: 25.0, tasks: 4 });
-        assert_eq!(overall.per_seed[&1], Rates { R_S: 50.0, R_I: 0.0, R_E: 50.0, tasks: 2 });
-        assert_eq!((overall.R_S, overall.R_I, overall.R_E, overall.R_S_std), (50.0, 12.5, 37.5, 0.0));
+        assert_eq!(
+            overall.per_seed[&0],
+            Rates {
+                R_S: 50.0,
+                R_I: 25.0,
+                R_E: 25.0,
+                tasks: 4
+            }
+        );
+        assert_eq!(
+            overall.per_seed[&1],
+            Rates {
+                R_S: 50.0,
+                R_I: 0.0,
+                R_E: 50.0,
+                tasks: 2
+            }
+        );
+        assert_eq!(
+            (overall.R_S, overall.R_I, overall.R_E, overall.R_S_std),
+            (50.0, 12.5, 37.5, 0.0)
+        );
         assert_eq!(by_length[&1].R_S, 75.0, "seed 0: 1 of 2, seed 1: 1 of 1");
         assert_eq!(by_length[&2].R_E, 50.0);
         assert!((by_length[&1].R_S_std - 25.0).abs() < 1e-9);
@@ -553,14 +741,28 @@ mod tests {
 
     #[test]
     fn failure_reasons_count_the_failed_plans_of_unsolved_tasks() {
-        let plan =
-            |outcome, failure: Option<&str>| PlanLine { chooser: "5/2".into(), outcome, steps: 1, failure: failure.map(String::from) };
+        let plan = |outcome, failure: Option<&str>| PlanLine {
+            chooser: "5/2".into(),
+            outcome,
+            steps: 1,
+            failure: failure.map(String::from),
+        };
         let mut solved = line(0, 1, Outcome::Success);
-        solved.plans = vec![plan(Outcome::Error, Some("blocked")), plan(Outcome::Success, None)];
+        solved.plans = vec![
+            plan(Outcome::Error, Some("blocked")),
+            plan(Outcome::Success, None),
+        ];
         let mut failed = line(0, 2, Outcome::Error);
-        failed.plans = vec![plan(Outcome::Error, Some("blocked")), plan(Outcome::Error, Some("hand_full")), plan(Outcome::Incorrect, None)];
+        failed.plans = vec![
+            plan(Outcome::Error, Some("blocked")),
+            plan(Outcome::Error, Some("hand_full")),
+            plan(Outcome::Incorrect, None),
+        ];
         let counts = failure_reasons(&[solved, failed.clone(), failed]);
-        assert_eq!(counts, BTreeMap::from([("blocked".to_string(), 2), ("hand_full".to_string(), 2)]));
+        assert_eq!(
+            counts,
+            BTreeMap::from([("blocked".to_string(), 2), ("hand_full".to_string(), 2)])
+        );
     }
 
     #[test]
@@ -580,7 +782,11 @@ mod tests {
             skip_failed: false,
         };
         assert_eq!(c.variant(), "tal");
-        assert_eq!(c.plan().choosers.len(), 8, "seven sets and the all-actions plan");
+        assert_eq!(
+            c.plan().choosers.len(),
+            8,
+            "seven sets and the all-actions plan"
+        );
         c.ablations.no_apn = true;
         c.ablations.no_all = true;
         assert_eq!(c.variant(), "tal-no-apn-no-all");

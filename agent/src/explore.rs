@@ -35,7 +35,13 @@ pub struct ExploreConfig {
 
 impl Default for ExploreConfig {
     fn default() -> Self {
-        ExploreConfig { seed: 0, rounds: 600, first_steps: 20, steps: 5, attempts: 30 }
+        ExploreConfig {
+            seed: 0,
+            rounds: 600,
+            first_steps: 20,
+            steps: 5,
+            attempts: 30,
+        }
     }
 }
 
@@ -60,11 +66,20 @@ fn round_rng(seed: u64, round: u32) -> SceneRng {
 }
 
 /// Opens (or resumes) the run's knowledge graph, creating its initial node from a fresh house.
-pub fn open_kg(env: &mut dyn Environment, path: &std::path::Path, cfg: &ExploreConfig) -> Result<(KnowledgeGraph, u64)> {
+pub fn open_kg(
+    env: &mut dyn Environment,
+    path: &std::path::Path,
+    cfg: &ExploreConfig,
+) -> Result<(KnowledgeGraph, u64)> {
     let (instance, first) = env.create(cfg.seed)?;
     let kg = KnowledgeGraph::create_or_resume(path, &cfg.identity(), || {
         let graph = graph_from_proto("observation", &first)?;
-        Ok(NewNode { id: 0, facts: facts_of(&graph), graph: first.clone(), snapshot: env.snapshot(instance)? })
+        Ok(NewNode {
+            id: 0,
+            facts: facts_of(&graph),
+            graph: first.clone(),
+            snapshot: env.snapshot(instance)?,
+        })
     })?;
     Ok((kg, instance))
 }
@@ -78,16 +93,32 @@ pub fn explore(
     cfg: &ExploreConfig,
     mut progress: impl FnMut(u32, i64),
 ) -> Result<()> {
-    let actions: Vec<(u32, String)> = env.actions().iter().map(|a| (a.id, a.text.clone())).collect();
+    let actions: Vec<(u32, String)> = env
+        .actions()
+        .iter()
+        .map(|a| (a.id, a.text.clone()))
+        .collect();
     let mut nodes = kg.node_count()?;
     for index in kg.finished_rounds()?..cfg.rounds {
         let started = Instant::now();
         let mut rng = round_rng(cfg.seed, index);
         let start_node = rng.below(nodes as usize) as i64;
         env.restore(instance, &kg.snapshot(start_node)?)?;
-        let mut round = Round { index, start_node, nodes: Vec::new(), edges: Vec::new(), failures: Vec::new(), attempts: 0, secs: 0.0 };
+        let mut round = Round {
+            index,
+            start_node,
+            nodes: Vec::new(),
+            edges: Vec::new(),
+            failures: Vec::new(),
+            attempts: 0,
+            secs: 0.0,
+        };
         let mut at = start_node;
-        let steps = if index == 0 { cfg.first_steps } else { cfg.steps };
+        let steps = if index == 0 {
+            cfg.first_steps
+        } else {
+            cfg.steps
+        };
         'steps: for _ in 0..steps {
             let mut failed = 0;
             let (step, action_id, text) = loop {
@@ -105,8 +136,18 @@ pub fn explore(
             };
             let id = nodes + round.nodes.len() as i64;
             let facts = facts_of(&graph_from_proto("observation", &step.observation)?);
-            round.nodes.push(NewNode { id, facts, graph: step.observation, snapshot: env.snapshot(instance)? });
-            round.edges.push(Edge { from: at, to: id, action_id, action: text });
+            round.nodes.push(NewNode {
+                id,
+                facts,
+                graph: step.observation,
+                snapshot: env.snapshot(instance)?,
+            });
+            round.edges.push(Edge {
+                from: at,
+                to: id,
+                action_id,
+                action: text,
+            });
             at = id;
         }
         round.secs = started.elapsed().as_secs_f64();

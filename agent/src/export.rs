@@ -17,7 +17,10 @@ pub enum Format {
 }
 
 fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 /// The whole graph as text in `format`.
@@ -32,14 +35,23 @@ pub fn export(kg: &KnowledgeGraph, format: Format) -> Result<String> {
                 writeln!(out, "  n{n} [label=\"{n}\"];")?;
             }
             for e in &edges {
-                writeln!(out, "  n{} -> n{} [label=\"{}\", action_id={}];", e.from, e.to, e.action.replace('"', "\\\""), e.action_id)?;
+                writeln!(
+                    out,
+                    "  n{} -> n{} [label=\"{}\", action_id={}];",
+                    e.from,
+                    e.to,
+                    e.action.replace('"', "\\\""),
+                    e.action_id
+                )?;
             }
             out.push_str("}\n");
         }
         Format::Graphml => {
             out.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
             out.push_str("<graphml xmlns=\"http://graphml.graphdrawing.org/xmlns\">\n");
-            out.push_str("  <key id=\"action\" for=\"edge\" attr.name=\"action\" attr.type=\"string\"/>\n");
+            out.push_str(
+                "  <key id=\"action\" for=\"edge\" attr.name=\"action\" attr.type=\"string\"/>\n",
+            );
             out.push_str("  <key id=\"action_id\" for=\"edge\" attr.name=\"action_id\" attr.type=\"int\"/>\n");
             out.push_str("  <graph id=\"knowledge_graph\" edgedefault=\"directed\">\n");
             for n in 0..nodes {

@@ -90,12 +90,21 @@ impl KnowledgeGraph {
     /// Creates the database with its initial node, or opens an existing one after checking
     /// that it was made by this format and the same `config` (JSON of the flags that must not
     /// change on resume).
-    pub fn create_or_resume(path: &Path, config: &str, initial: impl FnOnce() -> Result<NewNode>) -> Result<KnowledgeGraph> {
-        let mut db = Connection::open(path).with_context(|| format!("opening {}", path.display()))?;
+    pub fn create_or_resume(
+        path: &Path,
+        config: &str,
+        initial: impl FnOnce() -> Result<NewNode>,
+    ) -> Result<KnowledgeGraph> {
+        let mut db =
+            Connection::open(path).with_context(|| format!("opening {}", path.display()))?;
         db.pragma_update(None, "journal_mode", "WAL")?;
         db.pragma_update(None, "synchronous", "NORMAL")?;
         // A run killed while creating the database leaves a file without the schema: start over.
-        let initialised: bool = db.query_row("SELECT COUNT(*) > 0 FROM sqlite_master WHERE name = 'meta'", [], |r| r.get(0))?;
+        let initialised: bool = db.query_row(
+            "SELECT COUNT(*) > 0 FROM sqlite_master WHERE name = 'meta'",
+            [],
+            |r| r.get(0),
+        )?;
         if initialised {
             let kg = KnowledgeGraph { db };
             kg.check_version(path)?;
@@ -111,11 +120,17 @@ impl KnowledgeGraph {
         let node = initial()?;
         let tx = db.transaction()?;
         tx.execute_batch(SCHEMA)?;
-        tx.execute("INSERT INTO meta VALUES ('format_version', ?1)", params![FORMAT_VERSION.to_string()])?;
+        tx.execute(
+            "INSERT INTO meta VALUES ('format_version', ?1)",
+            params![FORMAT_VERSION.to_string()],
+        )?;
         tx.execute("INSERT INTO meta VALUES ('config', ?1)", params![config])?;
         tx.execute(
             "INSERT INTO meta VALUES ('scene_fingerprint', ?1)",
-            params![format!("{:08x}", *tal_server::scene::snapshot::SCENE_FINGERPRINT)],
+            params![format!(
+                "{:08x}",
+                *tal_server::scene::snapshot::SCENE_FINGERPRINT
+            )],
         )?;
         insert_node(&tx, &node, -1)?;
         tx.commit()?;
@@ -125,7 +140,10 @@ impl KnowledgeGraph {
     /// Opens an existing knowledge graph to read it.
     pub fn open(path: &Path) -> Result<KnowledgeGraph> {
         if !path.exists() {
-            bail!("{} does not exist: run `tal-agent explore --out RUN_DIR` first", path.display());
+            bail!(
+                "{} does not exist: run `tal-agent explore --out RUN_DIR` first",
+                path.display()
+            );
         }
         let db = Connection::open_with_flags(path, rusqlite::OpenFlags::SQLITE_OPEN_READ_ONLY)
             .with_context(|| format!("opening {}", path.display()))?;
@@ -147,35 +165,56 @@ impl KnowledgeGraph {
     }
 
     fn meta(&self, key: &str) -> Result<Option<String>> {
-        Ok(self.db.query_row("SELECT value FROM meta WHERE key = ?1", params![key], |r| r.get(0)).optional()?)
+        Ok(self
+            .db
+            .query_row("SELECT value FROM meta WHERE key = ?1", params![key], |r| {
+                r.get(0)
+            })
+            .optional()?)
     }
 
     /// Rounds finished so far (they are numbered from 0 without gaps).
     pub fn finished_rounds(&self) -> Result<u32> {
-        Ok(self.db.query_row("SELECT COUNT(*) FROM rounds", [], |r| r.get(0))?)
+        Ok(self
+            .db
+            .query_row("SELECT COUNT(*) FROM rounds", [], |r| r.get(0))?)
     }
 
     /// Nodes so far (ids run from 0).
     pub fn node_count(&self) -> Result<i64> {
-        Ok(self.db.query_row("SELECT COUNT(*) FROM nodes", [], |r| r.get(0))?)
+        Ok(self
+            .db
+            .query_row("SELECT COUNT(*) FROM nodes", [], |r| r.get(0))?)
     }
 
     /// A node's snapshot bytes.
     pub fn snapshot(&self, node: i64) -> Result<Vec<u8>> {
-        let blob: Vec<u8> = self.db.query_row("SELECT snapshot FROM nodes WHERE id = ?1", params![node], |r| r.get(0))?;
-        lz4_flex::decompress_size_prepended(&blob).with_context(|| format!("node {node}'s snapshot is corrupt"))
+        let blob: Vec<u8> = self.db.query_row(
+            "SELECT snapshot FROM nodes WHERE id = ?1",
+            params![node],
+            |r| r.get(0),
+        )?;
+        lz4_flex::decompress_size_prepended(&blob)
+            .with_context(|| format!("node {node}'s snapshot is corrupt"))
     }
 
     /// A node's scene graph.
     pub fn graph(&self, node: i64) -> Result<pb::SceneGraph> {
-        let blob: Vec<u8> = self.db.query_row("SELECT graph FROM nodes WHERE id = ?1", params![node], |r| r.get(0))?;
-        pb::SceneGraph::decode(blob.as_slice()).with_context(|| format!("node {node}'s graph is corrupt"))
+        let blob: Vec<u8> = self.db.query_row(
+            "SELECT graph FROM nodes WHERE id = ?1",
+            params![node],
+            |r| r.get(0),
+        )?;
+        pb::SceneGraph::decode(blob.as_slice())
+            .with_context(|| format!("node {node}'s graph is corrupt"))
     }
 
     /// Every node's facts, by id.
     pub fn facts(&self) -> Result<Vec<String>> {
         let mut q = self.db.prepare("SELECT facts FROM nodes ORDER BY id")?;
-        let facts = q.query_map([], |r| r.get(0))?.collect::<rusqlite::Result<Vec<String>>>()?;
+        let facts = q
+            .query_map([], |r| r.get(0))?
+            .collect::<rusqlite::Result<Vec<String>>>()?;
         Ok(facts)
     }
 
@@ -192,11 +231,20 @@ impl KnowledgeGraph {
             )?;
         }
         for (node, action_id, reason) in &round.failures {
-            tx.execute("INSERT INTO failures VALUES (?1, ?2, ?3, ?4)", params![round.index, node, action_id, reason])?;
+            tx.execute(
+                "INSERT INTO failures VALUES (?1, ?2, ?3, ?4)",
+                params![round.index, node, action_id, reason],
+            )?;
         }
         tx.execute(
             "INSERT INTO rounds VALUES (?1, ?2, ?3, ?4, ?5)",
-            params![round.index, round.start_node, round.edges.len() as i64, round.attempts, round.secs],
+            params![
+                round.index,
+                round.start_node,
+                round.edges.len() as i64,
+                round.attempts,
+                round.secs
+            ],
         )?;
         tx.commit()?;
         Ok(())
@@ -204,30 +252,53 @@ impl KnowledgeGraph {
 
     /// Every edge, in the order they were executed.
     pub fn edges(&self) -> Result<Vec<Edge>> {
-        let mut q = self.db.prepare("SELECT from_node, to_node, action_id, action FROM edges ORDER BY id")?;
+        let mut q = self
+            .db
+            .prepare("SELECT from_node, to_node, action_id, action FROM edges ORDER BY id")?;
         let edges = q
-            .query_map([], |r| Ok(Edge { from: r.get(0)?, to: r.get(1)?, action_id: r.get(2)?, action: r.get(3)? }))?
+            .query_map([], |r| {
+                Ok(Edge {
+                    from: r.get(0)?,
+                    to: r.get(1)?,
+                    action_id: r.get(2)?,
+                    action: r.get(3)?,
+                })
+            })?
             .collect::<rusqlite::Result<Vec<Edge>>>()?;
         Ok(edges)
     }
 
     /// Failed attempts by reason code.
     pub fn failures_by_reason(&self) -> Result<BTreeMap<String, u64>> {
-        let mut q = self.db.prepare("SELECT reason, COUNT(*) FROM failures GROUP BY reason")?;
-        let counts = q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?.collect::<rusqlite::Result<BTreeMap<String, u64>>>()?;
+        let mut q = self
+            .db
+            .prepare("SELECT reason, COUNT(*) FROM failures GROUP BY reason")?;
+        let counts = q
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+            .collect::<rusqlite::Result<BTreeMap<String, u64>>>()?;
         Ok(counts)
     }
 
     /// Total wall time of the finished rounds.
     pub fn explore_secs(&self) -> Result<f64> {
-        Ok(self.db.query_row("SELECT COALESCE(SUM(secs), 0) FROM rounds", [], |r| r.get(0))?)
+        Ok(self
+            .db
+            .query_row("SELECT COALESCE(SUM(secs), 0) FROM rounds", [], |r| {
+                r.get(0)
+            })?)
     }
 }
 
 fn insert_node(tx: &rusqlite::Transaction<'_>, node: &NewNode, round: i64) -> Result<()> {
     tx.execute(
         "INSERT INTO nodes VALUES (?1, ?2, ?3, ?4, ?5)",
-        params![node.id, round, node.facts, node.graph.encode_to_vec(), compress(&node.snapshot)],
+        params![
+            node.id,
+            round,
+            node.facts,
+            node.graph.encode_to_vec(),
+            compress(&node.snapshot)
+        ],
     )?;
     Ok(())
 }

@@ -10,7 +10,9 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 use commands::bench::{BenchCommand, run_bench};
 use commands::evaluate::{EvalArgs, run_eval, run_report};
-use commands::explore::{DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_explore, run_kg};
+use commands::explore::{
+    DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_explore, run_kg,
+};
 use commands::learn::{ModelData, TrainArgs, run_train, run_validate};
 use commands::pipeline::{Scale, run_all};
 
@@ -105,7 +107,12 @@ fn dispatch(command: Command) -> Result<()> {
     match command {
         Command::Explore(args) => run_explore(args),
         Command::Dataset(args) => run_dataset(args),
-        Command::CheckDataset { run, dataset, split, server } => run_check(run, dataset, split, server),
+        Command::CheckDataset {
+            run,
+            dataset,
+            split,
+            server,
+        } => run_check(run, dataset, split, server),
         Command::Train(args) => run_train(args),
         Command::Validate { data, json } => run_validate(data, json),
         Command::Eval(args) => run_eval(args).map(|_| ()),
@@ -117,8 +124,12 @@ fn dispatch(command: Command) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
-    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
     match dispatch(Cli::parse().command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -24,7 +24,10 @@ pub fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Re
             .margin(12)
             .x_label_area_size(30)
             .y_label_area_size(140)
-            .build_cartesian_2d(0u64..max + max / 10 + 1, (0..bars.len().max(1) - 1).into_segmented())
+            .build_cartesian_2d(
+                0u64..max + max / 10 + 1,
+                (0..bars.len().max(1) - 1).into_segmented(),
+            )
             .map_err(|e| anyhow!("{e}"))?;
         // The largest bar at the top: row 0 is drawn at the bottom.
         let names: Vec<String> = bars.iter().rev().map(|b| b.0.clone()).collect();
@@ -46,7 +49,11 @@ pub fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Re
                 Histogram::horizontal(&chart)
                     .style(RGBColor(70, 110, 180).filled())
                     .margin(3)
-                    .data(bars.iter().enumerate().map(|(rank, (_, v))| (rows - 1 - rank, *v))),
+                    .data(
+                        bars.iter()
+                            .enumerate()
+                            .map(|(rank, (_, v))| (rows - 1 - rank, *v)),
+                    ),
             )
             .map_err(|e| anyhow!("{e}"))?;
         root.present().map_err(|e| anyhow!("{e}"))?;
@@ -58,7 +65,12 @@ pub fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Re
 /// is chosen by (`selection`, right axis) per epoch.
 pub fn curves(path: &Path, title: &str, selection: &str, history: &[Epoch]) -> Result<()> {
     let epochs = history.len().max(1) as f32;
-    let top = history.iter().flat_map(|e| [e.train_loss, e.val_loss]).fold(0.0f32, f32::max).max(1e-3) * 1.1;
+    let top = history
+        .iter()
+        .flat_map(|e| [e.train_loss, e.val_loss])
+        .fold(0.0f32, f32::max)
+        .max(1e-3)
+        * 1.1;
     write_atomic_with(path, |tmp| {
         let root = SVGBackend::new(tmp, (760, 420)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
@@ -71,9 +83,23 @@ pub fn curves(path: &Path, title: &str, selection: &str, history: &[Epoch]) -> R
             .build_cartesian_2d(0.5f32..epochs + 0.5, 0f32..top)
             .map_err(|e| anyhow!("{e}"))?
             .set_secondary_coord(0.5f32..epochs + 0.5, 0f32..1f32);
-        chart.configure_mesh().x_desc("epoch").y_desc("loss").draw().map_err(|e| anyhow!("{e}"))?;
-        chart.configure_secondary_axes().y_desc("validation figures").draw().map_err(|e| anyhow!("{e}"))?;
-        let series = |f: fn(&Epoch) -> f32| history.iter().map(move |e| (e.epoch as f32, f(e))).collect::<Vec<_>>();
+        chart
+            .configure_mesh()
+            .x_desc("epoch")
+            .y_desc("loss")
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_secondary_axes()
+            .y_desc("validation figures")
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
+        let series = |f: fn(&Epoch) -> f32| {
+            history
+                .iter()
+                .map(move |e| (e.epoch as f32, f(e)))
+                .collect::<Vec<_>>()
+        };
         chart
             .draw_series(LineSeries::new(series(|e| e.train_loss), &BLUE))
             .map_err(|e| anyhow!("{e}"))?
@@ -95,7 +121,12 @@ pub fn curves(path: &Path, title: &str, selection: &str, history: &[Epoch]) -> R
             .map_err(|e| anyhow!("{e}"))?
             .label(format!("validation {selection} (checkpoint choice)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], purple));
-        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
         root.present().map_err(|e| anyhow!("{e}"))?;
         Ok(())
     })

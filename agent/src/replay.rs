@@ -20,16 +20,29 @@ pub struct Replay {
 }
 
 /// Replays one task on `instance`.
-pub fn replay(env: &mut dyn Environment, kg: &KnowledgeGraph, instance: u64, task: &Task) -> Result<Replay> {
+pub fn replay(
+    env: &mut dyn Environment,
+    kg: &KnowledgeGraph,
+    instance: u64,
+    task: &Task,
+) -> Result<Replay> {
     env.restore(instance, &kg.snapshot(task.start_node)?)?;
     env.set_goal(instance, &kg.snapshot(task.goal_node)?)?;
     let mut reached = false;
     for (id, text) in task.action_ids.iter().zip(&task.actions) {
         let step = env.step(instance, *id)?;
         if !step.ok {
-            return Ok(Replay { id: task.id.clone(), reached: false, failed: Some((text.clone(), step.failure)) });
+            return Ok(Replay {
+                id: task.id.clone(),
+                reached: false,
+                failed: Some((text.clone(), step.failure)),
+            });
         }
         reached = step.goal_reached == Some(true);
     }
-    Ok(Replay { id: task.id.clone(), reached, failed: None })
+    Ok(Replay {
+        id: task.id.clone(),
+        reached,
+        failed: None,
+    })
 }

@@ -27,12 +27,23 @@ pub fn paper_overall(dataset: &str, method: &str) -> Option<(f64, f64, f64)> {
 /// The paper's R_S per plan length (Table III's full TAL row; Table IV), where it gives them.
 pub fn paper_by_length(dataset: &str, method: &str) -> Option<BTreeMap<usize, f64>> {
     let (first, values): (usize, &[f64]) = match (dataset, method) {
-        ("I", "tal") => (1, &[98.33, 81.67, 71.11, 58.89, 51.11, 31.67, 25.00, 17.78, 11.67, 10.56]),
+        ("I", "tal") => (
+            1,
+            &[
+                98.33, 81.67, 71.11, 58.89, 51.11, 31.67, 25.00, 17.78, 11.67, 10.56,
+            ],
+        ),
         ("II", "tal") => (4, &[59.67, 47.07, 33.87, 28.27, 19.13, 13.20, 8.53]),
         ("II", "bc") => (4, &[19.60, 11.67, 7.27, 4.33, 2.93, 1.27, 0.53]),
         _ => return None,
     };
-    Some(values.iter().enumerate().map(|(k, &v)| (first + k, v)).collect())
+    Some(
+        values
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| (first + k, v))
+            .collect(),
+    )
 }
 
 /// The paper's Dataset-I ablations (Table III): variant, R_S, R_I, R_E.
@@ -48,7 +59,11 @@ const PAPER_ABLATIONS: [(&str, f64, f64, f64); 5] = [
 const BEYOND_PAPER: [&str; 2] = ["tal-skip-failed", "bc-skip-failed"];
 
 fn seed_list(seeds: &[u64]) -> String {
-    seeds.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",")
+    seeds
+        .iter()
+        .map(|x| x.to_string())
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 fn cell(x: f64) -> String {
@@ -56,7 +71,11 @@ fn cell(x: f64) -> String {
 }
 
 fn ours(o: &OverSeeds) -> String {
-    if o.per_seed.len() > 1 { format!("{:.2} ± {:.2}", o.R_S, o.R_S_std) } else { cell(o.R_S) }
+    if o.per_seed.len() > 1 {
+        format!("{:.2} ± {:.2}", o.R_S, o.R_S_std)
+    } else {
+        cell(o.R_S)
+    }
 }
 
 /// Writes `RUN_DIR/report.md` and `RUN_DIR/report_success_by_length.svg` from the summaries of
@@ -71,14 +90,19 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
     let mut curves: Vec<(String, BTreeMap<usize, f64>)> = Vec::new();
     let mut any = false;
     for &dataset in datasets {
-        let summaries: Vec<Summary> =
-            ["tal", "bc"].iter().filter_map(|m| load_summary(run, dataset, m).transpose()).collect::<Result<_>>()?;
+        let summaries: Vec<Summary> = ["tal", "bc"]
+            .iter()
+            .filter_map(|m| load_summary(run, dataset, m).transpose())
+            .collect::<Result<_>>()?;
         if summaries.is_empty() {
             continue;
         }
         any = true;
         writeln!(md, "## Dataset-{dataset}\n")?;
-        writeln!(md, "| Method | Seeds | Tasks | R_S (ours) | R_S (paper) | R_I (ours) | R_I (paper) | R_E (ours) | R_E (paper) |")?;
+        writeln!(
+            md,
+            "| Method | Seeds | Tasks | R_S (ours) | R_S (paper) | R_I (ours) | R_I (paper) | R_E (ours) | R_E (paper) |"
+        )?;
         writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
         for s in &summaries {
             let p = paper_overall(dataset, &s.method);
@@ -97,34 +121,78 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
                 paper(|p| p.2)
             )?;
         }
-        let lengths: Vec<usize> =
-            summaries.iter().flat_map(|s| s.by_length.keys().copied()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+        let lengths: Vec<usize> = summaries
+            .iter()
+            .flat_map(|s| s.by_length.keys().copied())
+            .collect::<std::collections::BTreeSet<_>>()
+            .into_iter()
+            .collect();
         writeln!(md, "\nR_S by the length of the dataset's plan:\n")?;
-        writeln!(md, "| Method | {} |", lengths.iter().map(|l| l.to_string()).collect::<Vec<_>>().join(" | "))?;
-        writeln!(md, "|---|{}|", lengths.iter().map(|_| "---").collect::<Vec<_>>().join("|"))?;
+        writeln!(
+            md,
+            "| Method | {} |",
+            lengths
+                .iter()
+                .map(|l| l.to_string())
+                .collect::<Vec<_>>()
+                .join(" | ")
+        )?;
+        writeln!(
+            md,
+            "|---|{}|",
+            lengths.iter().map(|_| "---").collect::<Vec<_>>().join("|")
+        )?;
         for s in &summaries {
             let row = |get: &dyn Fn(usize) -> Option<f64>| {
-                lengths.iter().map(|&l| get(l).map_or("-".to_string(), cell)).collect::<Vec<_>>().join(" | ")
+                lengths
+                    .iter()
+                    .map(|&l| get(l).map_or("-".to_string(), cell))
+                    .collect::<Vec<_>>()
+                    .join(" | ")
             };
-            writeln!(md, "| {} (ours) | {} |", s.method.to_uppercase(), row(&|l| s.by_length.get(&l).map(|o| o.R_S)))?;
+            writeln!(
+                md,
+                "| {} (ours) | {} |",
+                s.method.to_uppercase(),
+                row(&|l| s.by_length.get(&l).map(|o| o.R_S))
+            )?;
             if let Some(p) = paper_by_length(dataset, &s.method) {
-                writeln!(md, "| {} (paper) | {} |", s.method.to_uppercase(), row(&|l| p.get(&l).copied()))?;
+                writeln!(
+                    md,
+                    "| {} (paper) | {} |",
+                    s.method.to_uppercase(),
+                    row(&|l| p.get(&l).copied())
+                )?;
             }
-            curves.push((format!("{} Dataset-{dataset}", s.method.to_uppercase()), s.by_length.iter().map(|(&l, o)| (l, o.R_S)).collect()));
+            curves.push((
+                format!("{} Dataset-{dataset}", s.method.to_uppercase()),
+                s.by_length.iter().map(|(&l, o)| (l, o.R_S)).collect(),
+            ));
         }
-        writeln!(md, "\nWhy unsolved tasks failed: their plans that ended with a failed action, by reason (all seeds):\n")?;
+        writeln!(
+            md,
+            "\nWhy unsolved tasks failed: their plans that ended with a failed action, by reason (all seeds):\n"
+        )?;
         writeln!(md, "| Method | Failed plans | Reasons, most common first |")?;
         writeln!(md, "|---|---|---|")?;
         for s in &summaries {
             let mut reasons: Vec<(&String, &usize)> = s.failure_reasons.iter().collect();
             reasons.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
             let total: usize = reasons.iter().map(|r| *r.1).sum();
-            let listed: Vec<String> = reasons.iter().take(6).map(|(r, n)| format!("{r} {n}")).collect();
+            let listed: Vec<String> = reasons
+                .iter()
+                .take(6)
+                .map(|(r, n)| format!("{r} {n}"))
+                .collect();
             writeln!(
                 md,
                 "| {} | {total} | {} |",
                 s.method.to_uppercase(),
-                if listed.is_empty() { "-".to_string() } else { listed.join(", ") }
+                if listed.is_empty() {
+                    "-".to_string()
+                } else {
+                    listed.join(", ")
+                }
             )?;
         }
         let variants = PAPER_ABLATIONS
@@ -132,14 +200,27 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
             .map(|&(v, s, i, e)| (v, (dataset == "I").then_some((s, i, e))))
             .chain(BEYOND_PAPER.iter().map(|&v| (v, None)));
         let ablations: Vec<(Summary, Option<(f64, f64, f64)>)> = variants
-            .filter_map(|(v, paper)| load_summary(run, dataset, v).transpose().map(|r| r.map(|x| (x, paper))))
+            .filter_map(|(v, paper)| {
+                load_summary(run, dataset, v)
+                    .transpose()
+                    .map(|r| r.map(|x| (x, paper)))
+            })
             .collect::<Result<_>>()?;
         if !ablations.is_empty() {
-            writeln!(md, "\nAblations and other variants (no retraining; `skip-failed` plans go on after a failed action):\n")?;
-            writeln!(md, "| Variant | Seeds | R_S (ours) | R_S (paper) | R_I (ours) | R_E (ours) |")?;
+            writeln!(
+                md,
+                "\nAblations and other variants (no retraining; `skip-failed` plans go on after a failed action):\n"
+            )?;
+            writeln!(
+                md,
+                "| Variant | Seeds | R_S (ours) | R_S (paper) | R_I (ours) | R_E (ours) |"
+            )?;
             writeln!(md, "|---|---|---|---|---|---|")?;
             for (s, p) in &ablations {
-                let set = s.best_set.as_ref().map_or(String::new(), |b| format!(" (best set {b})"));
+                let set = s
+                    .best_set
+                    .as_ref()
+                    .map_or(String::new(), |b| format!(" (best set {b})"));
                 writeln!(
                     md,
                     "| {}{set} | {} | {} | {} | {} | {} |",
@@ -154,7 +235,11 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
         }
         writeln!(md)?;
     }
-    anyhow::ensure!(any, "{}: no evaluation summaries; run `tal-agent eval` first", run.display());
+    anyhow::ensure!(
+        any,
+        "{}: no evaluation summaries; run `tal-agent eval` first",
+        run.display()
+    );
     let plot = run.join("report_success_by_length.svg");
     success_plot(&plot, &curves)?;
     writeln!(md, "![R_S by plan length](report_success_by_length.svg)")?;
@@ -164,7 +249,12 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
 
 /// R_S against plan length, one line per method and dataset.
 fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Result<()> {
-    let longest = curves.iter().flat_map(|c| c.1.keys().copied()).max().unwrap_or(1).max(1);
+    let longest = curves
+        .iter()
+        .flat_map(|c| c.1.keys().copied())
+        .max()
+        .unwrap_or(1)
+        .max(1);
     write_atomic_with(path, |tmp| {
         let root = SVGBackend::new(tmp, (760, 420)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
@@ -175,7 +265,12 @@ fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Resul
             .y_label_area_size(50)
             .build_cartesian_2d(0.5f64..longest as f64 + 0.5, 0f64..100f64)
             .map_err(|e| anyhow!("{e}"))?;
-        chart.configure_mesh().x_desc("actions in the dataset's plan").y_desc("R_S (%)").draw().map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_mesh()
+            .x_desc("actions in the dataset's plan")
+            .y_desc("R_S (%)")
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
         for (k, (name, points)) in curves.iter().enumerate() {
             let color = Palette99::pick(k).to_rgba();
             let series: Vec<(f64, f64)> = points.iter().map(|(&l, &r)| (l as f64, r)).collect();
@@ -183,10 +278,19 @@ fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Resul
                 .draw_series(LineSeries::new(series.clone(), color.stroke_width(2)))
                 .map_err(|e| anyhow!("{e}"))?
                 .label(name.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
-            chart.draw_series(series.iter().map(|&p| Circle::new(p, 3, color.filled()))).map_err(|e| anyhow!("{e}"))?;
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(series.iter().map(|&p| Circle::new(p, 3, color.filled())))
+                .map_err(|e| anyhow!("{e}"))?;
         }
-        chart.configure_series_labels().border_style(BLACK).background_style(WHITE.mix(0.8)).draw().map_err(|e| anyhow!("{e}"))?;
+        chart
+            .configure_series_labels()
+            .border_style(BLACK)
+            .background_style(WHITE.mix(0.8))
+            .draw()
+            .map_err(|e| anyhow!("{e}"))?;
         root.present().map_err(|e| anyhow!("{e}"))?;
         Ok(())
     })

@@ -48,7 +48,13 @@ pub fn triplets(task: &Task) -> Vec<Triplet> {
 
 /// The APN samples of one task: one per action of its plan.
 pub fn proposals(task: &Task) -> Vec<ProposalSample> {
-    (0..task.length).map(|i| ProposalSample { current: task.nodes[i], goal: task.goal_node, action: task.action_ids[i] }).collect()
+    (0..task.length)
+        .map(|i| ProposalSample {
+            current: task.nodes[i],
+            goal: task.goal_node,
+            action: task.action_ids[i],
+        })
+        .collect()
 }
 
 /// The APN samples of one task with every later state of its path as a goal: (s_i, s_j) → a_i
@@ -56,7 +62,11 @@ pub fn proposals(task: &Task) -> Vec<ProposalSample> {
 pub fn proposals_to_every_state(task: &Task) -> Vec<ProposalSample> {
     (0..task.length)
         .flat_map(|i| {
-            (i + 1..=task.length).map(move |j| ProposalSample { current: task.nodes[i], goal: task.nodes[j], action: task.action_ids[i] })
+            (i + 1..=task.length).map(move |j| ProposalSample {
+                current: task.nodes[i],
+                goal: task.nodes[j],
+                action: task.action_ids[i],
+            })
         })
         .collect()
 }
@@ -90,13 +100,43 @@ mod tests {
     #[test]
     fn a_three_action_task_gives_two_triplets_and_three_proposals() {
         let t = task(vec![4, 9, 12, 30], vec![7, 8, 9]);
-        assert_eq!(triplets(&t), vec![Triplet { s1: 4, a12: 7, s2: 9, a23: 8, s3: 12 }, Triplet { s1: 9, a12: 8, s2: 12, a23: 9, s3: 30 }]);
+        assert_eq!(
+            triplets(&t),
+            vec![
+                Triplet {
+                    s1: 4,
+                    a12: 7,
+                    s2: 9,
+                    a23: 8,
+                    s3: 12
+                },
+                Triplet {
+                    s1: 9,
+                    a12: 8,
+                    s2: 12,
+                    a23: 9,
+                    s3: 30
+                }
+            ]
+        );
         assert_eq!(
             proposals(&t),
             vec![
-                ProposalSample { current: 4, goal: 30, action: 7 },
-                ProposalSample { current: 9, goal: 30, action: 8 },
-                ProposalSample { current: 12, goal: 30, action: 9 }
+                ProposalSample {
+                    current: 4,
+                    goal: 30,
+                    action: 7
+                },
+                ProposalSample {
+                    current: 9,
+                    goal: 30,
+                    action: 8
+                },
+                ProposalSample {
+                    current: 12,
+                    goal: 30,
+                    action: 9
+                }
             ]
         );
     }
@@ -104,15 +144,29 @@ mod tests {
     #[test]
     fn every_later_state_of_a_path_is_a_goal_for_its_first_action() {
         let t = task(vec![4, 9, 12], vec![7, 8]);
-        let p = |current, goal, action| ProposalSample { current, goal, action };
-        assert_eq!(proposals_to_every_state(&t), vec![p(4, 9, 7), p(4, 12, 7), p(9, 12, 8)]);
+        let p = |current, goal, action| ProposalSample {
+            current,
+            goal,
+            action,
+        };
+        assert_eq!(
+            proposals_to_every_state(&t),
+            vec![p(4, 9, 7), p(4, 12, 7), p(9, 12, 8)]
+        );
     }
 
     #[test]
     fn a_one_action_task_has_no_triplet_and_counts_add_up() {
         let one = task(vec![0, 1], vec![5]);
         assert!(triplets(&one).is_empty());
-        assert_eq!(proposals(&one), vec![ProposalSample { current: 0, goal: 1, action: 5 }]);
+        assert_eq!(
+            proposals(&one),
+            vec![ProposalSample {
+                current: 0,
+                goal: 1,
+                action: 5
+            }]
+        );
         let tasks = vec![one, task(vec![2, 3, 4, 5, 6], vec![1, 2, 3, 4])];
         assert_eq!(all_triplets(&tasks).len(), 3);
         assert_eq!(all_proposals(&tasks).len(), 5);

@@ -37,7 +37,9 @@ pub struct ExploreStats {
 /// An action's name and object parameters, from the action space: `pushTo(box, stick)` →
 /// (`pushTo`, [box, stick]); the state of `changeState(fridge, open)` is not an object.
 pub fn name_and_objects(space: &ActionSpace, action_id: u32) -> (&'static str, Vec<&'static str>) {
-    let a = space.get(action_id).expect("knowledge-graph edges hold ids of the action space");
+    let a = space
+        .get(action_id)
+        .expect("knowledge-graph edges hold ids of the action space");
     let mut objects = vec![a.object.name()];
     if let Param::Object(t) = a.second {
         objects.push(t.name());
@@ -62,7 +64,11 @@ impl ExploreStats {
         Ok(ExploreStats {
             states: kg.node_count()?,
             edges: edges.len(),
-            distinct_actions: edges.iter().map(|e| e.action_id).collect::<BTreeSet<_>>().len(),
+            distinct_actions: edges
+                .iter()
+                .map(|e| e.action_id)
+                .collect::<BTreeSet<_>>()
+                .len(),
             rounds: kg.finished_rounds()?,
             wall_secs: kg.explore_secs()?,
             by_action,
@@ -73,9 +79,20 @@ impl ExploreStats {
 
     /// Writes `stats.json`, `actions.svg` and `objects.svg` into `dir`.
     pub fn save(&self, dir: &Path) -> Result<()> {
-        write_atomic(&dir.join("stats.json"), serde_json::to_string_pretty(self)?.as_bytes())?;
-        bar_chart(&dir.join("actions.svg"), "Successful actions per action name", &self.by_action)?;
-        bar_chart(&dir.join("objects.svg"), "Interactions per object", &self.by_object)?;
+        write_atomic(
+            &dir.join("stats.json"),
+            serde_json::to_string_pretty(self)?.as_bytes(),
+        )?;
+        bar_chart(
+            &dir.join("actions.svg"),
+            "Successful actions per action name",
+            &self.by_action,
+        )?;
+        bar_chart(
+            &dir.join("objects.svg"),
+            "Interactions per object",
+            &self.by_object,
+        )?;
         Ok(())
     }
 
@@ -84,7 +101,11 @@ impl ExploreStats {
         let top = |m: &BTreeMap<String, u64>, n: usize| {
             let mut v: Vec<_> = m.iter().collect();
             v.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-            v.into_iter().take(n).map(|(k, c)| format!("{k} {c}")).collect::<Vec<_>>().join(", ")
+            v.into_iter()
+                .take(n)
+                .map(|(k, c)| format!("{k} {c}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         };
         format!(
             "{} states, {} edges, {} distinct actions, {} rounds in {:.1} s\nactions: {}\nobjects (top 10): {}\nfailures (top 6): {}",
@@ -108,9 +129,16 @@ mod tests {
     #[test]
     fn actions_give_their_name_and_objects() {
         let space = ActionSpace::new();
-        let parts = |text: &str| name_and_objects(&space, space.id_of(&Action::parse(text).unwrap()));
-        assert_eq!(parts("pushTo(box, stick)"), ("pushTo", vec!["box", "stick"]));
-        assert_eq!(parts("changeState(fridge, open)"), ("changeState", vec!["fridge"]));
+        let parts =
+            |text: &str| name_and_objects(&space, space.id_of(&Action::parse(text).unwrap()));
+        assert_eq!(
+            parts("pushTo(box, stick)"),
+            ("pushTo", vec!["box", "stick"])
+        );
+        assert_eq!(
+            parts("changeState(fridge, open)"),
+            ("changeState", vec!["fridge"])
+        );
         assert_eq!(parts("climbUp(stool)"), ("climbUp", vec!["stool"]));
     }
 }

@@ -21,9 +21,23 @@ fn run_dir(name: &str) -> PathBuf {
 }
 
 fn explore(dir: &Path, rounds: u32) -> serde_json::Value {
-    let out =
-        agent(&["explore", "--out", dir.to_str().unwrap(), "--rounds", &rounds.to_string(), "--seed", "3", "--json"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = agent(&[
+        "explore",
+        "--out",
+        dir.to_str().unwrap(),
+        "--rounds",
+        &rounds.to_string(),
+        "--seed",
+        "3",
+        "--json",
+    ])
+    .output()
+    .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
 }
 
@@ -42,10 +56,19 @@ fn the_same_flags_give_the_same_knowledge_graph_and_stats_add_up() {
     let (edges, facts) = contents(&a);
     assert_eq!(stats["states"].as_i64().unwrap() as usize, facts.len());
     assert_eq!(stats["edges"].as_u64().unwrap() as usize, edges.len());
-    assert_eq!(facts.len(), edges.len() + 1, "a node per success, plus the initial one");
+    assert_eq!(
+        facts.len(),
+        edges.len() + 1,
+        "a node per success, plus the initial one"
+    );
     assert!(stats["distinct_actions"].as_u64().unwrap() > 20);
     assert!(stats["wall_secs"].as_f64().unwrap() > 0.0);
-    let by_action: u64 = stats["by_action"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    let by_action: u64 = stats["by_action"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|v| v.as_u64().unwrap())
+        .sum();
     assert_eq!(by_action as usize, edges.len());
     // Every edge leaves a node that existed before it, and the first round starts at node 0.
     assert_eq!(edges[0].from, 0);
@@ -53,7 +76,11 @@ fn the_same_flags_give_the_same_knowledge_graph_and_stats_add_up() {
     for file in ["stats.json", "actions.svg", "objects.svg"] {
         assert!(std::fs::metadata(a.join(file)).unwrap().len() > 0, "{file}");
     }
-    assert!(std::fs::read_to_string(a.join("actions.svg")).unwrap().contains("<svg"));
+    assert!(
+        std::fs::read_to_string(a.join("actions.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
     for dir in [a, b] {
         std::fs::remove_dir_all(dir).unwrap();
     }
@@ -65,18 +92,33 @@ fn a_killed_run_resumes_to_the_same_knowledge_graph() {
     explore(&whole, 120);
     // Kill it a few times at arbitrary moments, then let it finish.
     for delay_ms in [300, 500, 700] {
-        let mut child = agent(&["explore", "--out", killed.to_str().unwrap(), "--rounds", "120", "--seed", "3", "--json"])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let mut child = agent(&[
+            "explore",
+            "--out",
+            killed.to_str().unwrap(),
+            "--rounds",
+            "120",
+            "--seed",
+            "3",
+            "--json",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
         std::thread::sleep(Duration::from_millis(delay_ms));
         let _ = child.kill();
         child.wait().unwrap();
     }
-    let partial = KnowledgeGraph::open(&killed.join("kg.sqlite")).map(|kg| kg.finished_rounds().unwrap()).unwrap_or(0);
+    let partial = KnowledgeGraph::open(&killed.join("kg.sqlite"))
+        .map(|kg| kg.finished_rounds().unwrap())
+        .unwrap_or(0);
     explore(&killed, 120);
-    assert_eq!(contents(&killed), contents(&whole), "resumed after {partial} rounds");
+    assert_eq!(
+        contents(&killed),
+        contents(&whole),
+        "resumed after {partial} rounds"
+    );
     // Extending a finished run with more rounds continues it.
     let more = explore(&killed, 130);
     assert_eq!(more["rounds"], 130);
@@ -89,18 +131,59 @@ fn a_killed_run_resumes_to_the_same_knowledge_graph() {
 fn resuming_with_other_settings_is_refused_and_exports_are_written() {
     let dir = run_dir("refuse");
     explore(&dir, 5);
-    let out = agent(&["explore", "--out", dir.to_str().unwrap(), "--rounds", "5", "--seed", "4"]).output().unwrap();
+    let out = agent(&[
+        "explore",
+        "--out",
+        dir.to_str().unwrap(),
+        "--rounds",
+        "5",
+        "--seed",
+        "4",
+    ])
+    .output()
+    .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("other settings") && err.contains("\"seed\":3") && err.contains("--out"), "{err}");
-    for (format, file, marker) in [("dot", "kg.dot", "digraph"), ("graphml", "kg.graphml", "<graphml")] {
-        let out = agent(&["kg", "export", "--run", dir.to_str().unwrap(), "--format", format]).output().unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        err.contains("other settings") && err.contains("\"seed\":3") && err.contains("--out"),
+        "{err}"
+    );
+    for (format, file, marker) in [
+        ("dot", "kg.dot", "digraph"),
+        ("graphml", "kg.graphml", "<graphml"),
+    ] {
+        let out = agent(&[
+            "kg",
+            "export",
+            "--run",
+            dir.to_str().unwrap(),
+            "--format",
+            format,
+        ])
+        .output()
+        .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let text = std::fs::read_to_string(dir.join(file)).unwrap();
-        assert!(text.starts_with(marker) || text.contains(marker), "{format}");
+        assert!(
+            text.starts_with(marker) || text.contains(marker),
+            "{format}"
+        );
         assert!(text.contains("n0"), "{format} names the initial node");
     }
-    let out = agent(&["kg", "export", "--run", "/nonexistent/run", "--format", "dot"]).output().unwrap();
+    let out = agent(&[
+        "kg",
+        "export",
+        "--run",
+        "/nonexistent/run",
+        "--format",
+        "dot",
+    ])
+    .output()
+    .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("run `tal-agent explore"));
     std::fs::remove_dir_all(dir).unwrap();
@@ -109,31 +192,72 @@ fn resuming_with_other_settings_is_refused_and_exports_are_written() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_remote_server_with_a_token_gives_the_same_graph_as_the_embedded_one() {
     use tal_server::service::{RunningServer, ServerConfig};
-    let server = RunningServer::start(ServerConfig { token: Some("agent-secret".into()), ..ServerConfig::local() }).await.unwrap();
+    let server = RunningServer::start(ServerConfig {
+        token: Some("agent-secret".into()),
+        ..ServerConfig::local()
+    })
+    .await
+    .unwrap();
     let (remote, embedded) = (run_dir("remote"), run_dir("embedded"));
     let url = server.url();
     let r = remote.clone();
     let out = tokio::task::spawn_blocking(move || {
-        agent(&["explore", "--out", r.to_str().unwrap(), "--rounds", "15", "--seed", "3", "--json", "--server", &url])
-            .env("TAL_TOKEN", "agent-secret")
-            .output()
-            .unwrap()
+        agent(&[
+            "explore",
+            "--out",
+            r.to_str().unwrap(),
+            "--rounds",
+            "15",
+            "--seed",
+            "3",
+            "--json",
+            "--server",
+            &url,
+        ])
+        .env("TAL_TOKEN", "agent-secret")
+        .output()
+        .unwrap()
     })
     .await
     .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let url = server.url();
     let refused = tokio::task::spawn_blocking(move || {
-        agent(&["explore", "--out", "/tmp/never", "--rounds", "1", "--server", &url]).env_remove("TAL_TOKEN").output().unwrap()
+        agent(&[
+            "explore",
+            "--out",
+            "/tmp/never",
+            "--rounds",
+            "1",
+            "--server",
+            &url,
+        ])
+        .env_remove("TAL_TOKEN")
+        .output()
+        .unwrap()
     })
     .await
     .unwrap();
     assert_eq!(refused.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("needs a token"), "{}", String::from_utf8_lossy(&refused.stderr));
+    assert!(
+        String::from_utf8_lossy(&refused.stderr).contains("needs a token"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
     let e = embedded.clone();
-    tokio::task::spawn_blocking(move || explore(&e, 15)).await.unwrap();
+    tokio::task::spawn_blocking(move || explore(&e, 15))
+        .await
+        .unwrap();
     assert_eq!(contents(&remote), contents(&embedded));
-    assert_eq!(server.core().live_instances(), 0, "the agent destroys what it creates");
+    assert_eq!(
+        server.core().live_instances(),
+        0,
+        "the agent destroys what it creates"
+    );
     server.shutdown().await;
     for dir in [remote, embedded] {
         std::fs::remove_dir_all(dir).unwrap();

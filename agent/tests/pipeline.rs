@@ -5,8 +5,15 @@
 use std::process::Command;
 
 fn agent(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(args).output().unwrap();
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     out
 }
 
@@ -17,28 +24,55 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     let run = dir.to_str().unwrap();
     let out = agent(&["run", "--out", run, "--scale", "smoke"]);
     let text = String::from_utf8_lossy(&out.stdout);
-    for stage in ["$ tal-agent explore", "$ tal-agent dataset", "$ tal-agent train", "$ tal-agent eval", "$ tal-agent report"] {
+    for stage in [
+        "$ tal-agent explore",
+        "$ tal-agent dataset",
+        "$ tal-agent train",
+        "$ tal-agent eval",
+        "$ tal-agent report",
+    ] {
         assert!(text.contains(stage), "{stage} missing from:\n{text}");
     }
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    assert!(report.contains("## Dataset-I") && report.contains("## Dataset-II") && report.contains("| TAL | 0 |"), "{report}");
-    assert!(std::fs::read_to_string(dir.join("report_success_by_length.svg")).unwrap().contains("<svg"));
+    assert!(
+        report.contains("## Dataset-I")
+            && report.contains("## Dataset-II")
+            && report.contains("| TAL | 0 |"),
+        "{report}"
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("report_success_by_length.svg"))
+            .unwrap()
+            .contains("<svg")
+    );
 
     for dataset in ["I", "II"] {
-        let tasks = std::fs::read_to_string(dir.join("datasets").join(dataset).join("test.jsonl")).unwrap().lines().count();
+        let tasks = std::fs::read_to_string(dir.join("datasets").join(dataset).join("test.jsonl"))
+            .unwrap()
+            .lines()
+            .count();
         for method in ["tal", "bc"] {
             let results = dir.join("eval").join(dataset);
-            let lines: Vec<serde_json::Value> = std::fs::read_to_string(results.join(format!("{method}.jsonl")))
-                .unwrap()
-                .lines()
-                .map(|l| serde_json::from_str(l).unwrap())
-                .collect();
-            assert_eq!(lines.len(), tasks, "{dataset} {method}: one line per task and seed");
+            let lines: Vec<serde_json::Value> =
+                std::fs::read_to_string(results.join(format!("{method}.jsonl")))
+                    .unwrap()
+                    .lines()
+                    .map(|l| serde_json::from_str(l).unwrap())
+                    .collect();
+            assert_eq!(
+                lines.len(),
+                tasks,
+                "{dataset} {method}: one line per task and seed"
+            );
             for l in &lines {
                 let outcome = l["outcome"].as_str().unwrap();
                 assert!(["success", "incorrect", "error"].contains(&outcome));
                 let plans = l["plans"].as_array().unwrap();
-                assert_eq!(plans.len(), if method == "tal" { 8 } else { 1 }, "seven candidate sets and all actions, or BC's one");
+                assert_eq!(
+                    plans.len(),
+                    if method == "tal" { 8 } else { 1 },
+                    "seven candidate sets and all actions, or BC's one"
+                );
                 let any = |o: &str| plans.iter().any(|p| p["outcome"] == o);
                 let expected = if any("success") {
                     "success"
@@ -48,12 +82,20 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
                     "incorrect"
                 };
                 assert_eq!(outcome, expected, "the outcome rule: {l}");
-                assert!(l["simulated_actions"].as_u64().unwrap() >= l["executed_steps"].as_u64().unwrap());
+                assert!(
+                    l["simulated_actions"].as_u64().unwrap()
+                        >= l["executed_steps"].as_u64().unwrap()
+                );
                 assert!(l["plan"].as_array().unwrap().len() <= 60);
             }
-            let summary: serde_json::Value =
-                serde_json::from_str(&std::fs::read_to_string(results.join(format!("{method}.summary.json"))).unwrap()).unwrap();
-            let sum: f64 = ["R_S", "R_I", "R_E"].iter().map(|k| summary[k].as_f64().unwrap()).sum();
+            let summary: serde_json::Value = serde_json::from_str(
+                &std::fs::read_to_string(results.join(format!("{method}.summary.json"))).unwrap(),
+            )
+            .unwrap();
+            let sum: f64 = ["R_S", "R_I", "R_E"]
+                .iter()
+                .map(|k| summary[k].as_f64().unwrap())
+                .sum();
             assert!((sum - 100.0).abs() < 1e-6, "{summary}");
             assert!(!summary["by_length"].as_object().unwrap().is_empty());
         }
@@ -61,15 +103,36 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
 
     // The same models and tasks give the same plans.
     let before = std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap();
-    let out = agent(&["eval", "--run", run, "--dataset", "I", "--method", "tal", "--json"]);
+    let out = agent(&[
+        "eval",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--method",
+        "tal",
+        "--json",
+    ]);
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in ["method", "R_S", "R_I", "R_E", "by_length"] {
         assert!(summary.get(key).is_some(), "{key} missing from {summary}");
     }
-    assert!(std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == before, "same seed, same plans");
+    assert!(
+        std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == before,
+        "same seed, same plans"
+    );
 
     // Ablations run without retraining and are named by their flags.
-    agent(&["eval", "--run", run, "--dataset", "I", "--no-apn", "--no-pca", "--json"]);
+    agent(&[
+        "eval",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--no-apn",
+        "--no-pca",
+        "--json",
+    ]);
     assert!(dir.join("eval/I/tal-no-apn-no-pca.summary.json").exists());
 
     // Seeds plan side by side, each on its own connection: a second seed with the same models
@@ -84,7 +147,10 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     agent(&["eval", "--run", run, "--dataset", "I", "--seeds", "0,1"]);
     let both = std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap();
     let of_seed = |bytes: &[u8], seed: u64| -> Vec<serde_json::Value> {
-        let lines = std::str::from_utf8(bytes).unwrap().lines().map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap());
+        let lines = std::str::from_utf8(bytes)
+            .unwrap()
+            .lines()
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap());
         lines
             .filter(|l| l["seed"] == seed)
             .map(|mut l| {
@@ -93,20 +159,50 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
             })
             .collect()
     };
-    assert_eq!(of_seed(&both, 0), of_seed(&before, 0), "seed 0 beside seed 1 plans as it did alone");
-    assert_eq!(of_seed(&both, 1), of_seed(&before, 0), "the same models plan the same on either thread");
-    let out = agent(&["eval", "--run", run, "--dataset", "I", "--seeds", "1", "--keep-seeds", "--json"]);
+    assert_eq!(
+        of_seed(&both, 0),
+        of_seed(&before, 0),
+        "seed 0 beside seed 1 plans as it did alone"
+    );
+    assert_eq!(
+        of_seed(&both, 1),
+        of_seed(&before, 0),
+        "the same models plan the same on either thread"
+    );
+    let out = agent(&[
+        "eval",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--seeds",
+        "1",
+        "--keep-seeds",
+        "--json",
+    ]);
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["seeds"], serde_json::json!([0, 1]), "{summary}");
-    assert!(std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == both, "seed 0 kept, seed 1 planned again the same");
+    assert!(
+        std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == both,
+        "seed 0 kept, seed 1 planned again the same"
+    );
 
     // Bad flags are refused by name and write nothing.
     for (args, says) in [
         (vec!["--seeds", "0,0"], "twice"),
-        (vec!["--seeds", "1", "--keep-seeds", "--max-steps", "30"], "--max-steps"),
-        (vec!["--seeds", "1", "--keep-seeds", "--limit", "1"], "--limit"),
+        (
+            vec!["--seeds", "1", "--keep-seeds", "--max-steps", "30"],
+            "--max-steps",
+        ),
+        (
+            vec!["--seeds", "1", "--keep-seeds", "--limit", "1"],
+            "--limit",
+        ),
         (vec!["--mcas", "5"], "SIZE/EARLY_STOP"),
-        (vec!["--method", "bc", "--no-apn"], "apply to --method tal only"),
+        (
+            vec!["--method", "bc", "--no-apn"],
+            "apply to --method tal only",
+        ),
         (vec!["--seeds", "7"], "seed-7"),
         (vec!["--max-steps", "0"], "--max-steps"),
     ] {
@@ -115,8 +211,14 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success() && err.contains(says), "{args:?}: {err}");
+        assert!(
+            !out.status.success() && err.contains(says),
+            "{args:?}: {err}"
+        );
     }
-    assert!(std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == both, "refused evaluations leave the results as they were");
+    assert!(
+        std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == both,
+        "refused evaluations leave the results as they were"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -5,8 +5,15 @@
 use std::process::Command;
 
 fn agent(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(args).output().unwrap();
-    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     out
 }
 
@@ -16,11 +23,32 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     let _ = std::fs::remove_dir_all(&dir);
     let run = dir.to_str().unwrap();
     agent(&["explore", "--out", run, "--rounds", "60", "--json"]);
-    agent(&["dataset", "--run", run, "--kind", "1", "--per-length", "10", "--max-length", "3"]);
+    agent(&[
+        "dataset",
+        "--run",
+        run,
+        "--kind",
+        "1",
+        "--per-length",
+        "10",
+        "--max-length",
+        "3",
+    ]);
     let small = ["--epochs", "2", "--hidden", "16", "--feature", "64"];
-    let out = agent(&[&["train", "--run", run, "--dataset", "I", "--seed", "3"][..], &small].concat());
+    let out = agent(
+        &[
+            &["train", "--run", run, "--dataset", "I", "--seed", "3"][..],
+            &small,
+        ]
+        .concat(),
+    );
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("afe:     2") && text.contains("apn:     2") && text.contains("majority class"), "{text}");
+    assert!(
+        text.contains("afe:     2")
+            && text.contains("apn:     2")
+            && text.contains("majority class"),
+        "{text}"
+    );
     let models = dir.join("models").join("I").join("seed-3");
     for name in ["afe", "apn"] {
         let csv = std::fs::read_to_string(models.join(format!("{name}_history.csv"))).unwrap();
@@ -34,19 +62,55 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         assert_eq!(rows.len(), 3, "{csv}");
         let loss: f32 = rows[1].split(',').nth(1).unwrap().parse().unwrap();
         assert!(loss.is_finite() && loss > 0.0);
-        assert!(std::fs::read_to_string(models.join(format!("{name}_history.svg"))).unwrap().contains("<svg"));
-        let meta: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(models.join(format!("{name}.json"))).unwrap()).unwrap();
+        assert!(
+            std::fs::read_to_string(models.join(format!("{name}_history.svg")))
+                .unwrap()
+                .contains("<svg")
+        );
+        let meta: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(models.join(format!("{name}.json"))).unwrap(),
+        )
+        .unwrap();
         assert_eq!(meta["format_version"], 3);
         assert_eq!(meta["config"]["seed"], 3);
-        assert_eq!(meta["selected_by"], if name == "afe" { "cag_recall_at_10" } else { "top1" });
-        assert_eq!(meta["inputs"]["change"].as_array().unwrap().len(), meta["inputs"]["mean"].as_array().unwrap().len());
-        assert!(std::fs::metadata(models.join(format!("{name}.bpk"))).unwrap().len() > 1000);
+        assert_eq!(
+            meta["selected_by"],
+            if name == "afe" {
+                "cag_recall_at_10"
+            } else {
+                "top1"
+            }
+        );
+        assert_eq!(
+            meta["inputs"]["change"].as_array().unwrap().len(),
+            meta["inputs"]["mean"].as_array().unwrap().len()
+        );
+        assert!(
+            std::fs::metadata(models.join(format!("{name}.bpk")))
+                .unwrap()
+                .len()
+                > 1000
+        );
     }
-    assert!(std::fs::metadata(models.join("bank.bin")).unwrap().len() > 64 * 4, "one 64-number feature per known action at least");
+    assert!(
+        std::fs::metadata(models.join("bank.bin")).unwrap().len() > 64 * 4,
+        "one 64-number feature per known action at least"
+    );
 
     // The figures train printed, recomputed from the files by another process.
-    let trained: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap()).unwrap();
-    let out = agent(&["validate", "--run", run, "--dataset", "I", "--seed", "3", "--json"]);
+    let trained: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
+            .unwrap();
+    let out = agent(&[
+        "validate",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--seed",
+        "3",
+        "--json",
+    ]);
     let fresh: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(fresh, trained);
     for key in [
@@ -69,7 +133,9 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         "apn_val_baseline",
         "additivity_cos",
     ] {
-        let v = fresh[key].as_f64().unwrap_or_else(|| panic!("{key} missing: {fresh}"));
+        let v = fresh[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing: {fresh}"));
         assert!((-1.0..=1.0).contains(&v), "{key} = {v}");
     }
 
@@ -77,21 +143,48 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     // differ: they carry freshly drawn parameter ids).
     let losses = || -> Vec<String> {
         let csv = std::fs::read_to_string(models.join("apn_history.csv")).unwrap();
-        csv.lines().map(|l| l.rsplit_once(',').unwrap().0.to_string()).collect()
+        csv.lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
     };
     let first = losses();
-    agent(&[&["train", "--run", run, "--dataset", "I", "--seed", "3", "--model", "apn"][..], &small].concat());
+    agent(
+        &[
+            &[
+                "train",
+                "--run",
+                run,
+                "--dataset",
+                "I",
+                "--seed",
+                "3",
+                "--model",
+                "apn",
+            ][..],
+            &small,
+        ]
+        .concat(),
+    );
     assert_eq!(losses(), first, "same seed, same training");
-    let again: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap()).unwrap();
+    let again: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
+            .unwrap();
     assert_eq!(again["apn_val_top1"], trained["apn_val_top1"]);
 
     // A checkpoint of another format is refused with what to do.
     let meta = models.join("afe.json");
-    let text = std::fs::read_to_string(&meta).unwrap().replace("\"format_version\": 3", "\"format_version\": 1");
+    let text = std::fs::read_to_string(&meta)
+        .unwrap()
+        .replace("\"format_version\": 3", "\"format_version\": 1");
     std::fs::write(&meta, text).unwrap();
-    let out =
-        Command::new(env!("CARGO_BIN_EXE_tal-agent")).args(["validate", "--run", run, "--dataset", "I", "--seed", "3"]).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args(["validate", "--run", run, "--dataset", "I", "--seed", "3"])
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("checkpoint format 1") && err.contains("retrain"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("checkpoint format 1") && err.contains("retrain"),
+        "{err}"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -24,14 +24,23 @@ pub struct Bearer(Option<MetadataValue<Ascii>>);
 impl Bearer {
     /// The interceptor for a token; fails when the token cannot be sent as metadata.
     pub fn new(token: Option<&str>) -> Result<Bearer, ConnectError> {
-        token.map(|t| format!("Bearer {t}").parse().map_err(|_| ConnectError::BadToken)).transpose().map(Bearer)
+        token
+            .map(|t| {
+                format!("Bearer {t}")
+                    .parse()
+                    .map_err(|_| ConnectError::BadToken)
+            })
+            .transpose()
+            .map(Bearer)
     }
 }
 
 impl Interceptor for Bearer {
     fn call(&mut self, mut request: Request<()>) -> Result<Request<()>, Status> {
         if let Some(value) = &self.0 {
-            request.metadata_mut().insert("authorization", value.clone());
+            request
+                .metadata_mut()
+                .insert("authorization", value.clone());
         }
         Ok(request)
     }
@@ -51,8 +60,14 @@ pub enum ConnectError {
 impl std::fmt::Display for ConnectError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            ConnectError::BadUrl(url) => write!(f, "{url:?} is not a server URL (expected e.g. http://127.0.0.1:50051)"),
-            ConnectError::BadToken => write!(f, "the token has characters that cannot be sent as gRPC metadata"),
+            ConnectError::BadUrl(url) => write!(
+                f,
+                "{url:?} is not a server URL (expected e.g. http://127.0.0.1:50051)"
+            ),
+            ConnectError::BadToken => write!(
+                f,
+                "the token has characters that cannot be sent as gRPC metadata"
+            ),
             ConnectError::Unreachable(url, e) => write!(f, "no tal-server answers at {url}: {e}"),
         }
     }
@@ -62,8 +77,14 @@ impl std::error::Error for ConnectError {}
 
 /// A channel to `url` (`http://host:port`), connected within `timeout`.
 pub async fn channel(url: &str, timeout: Duration) -> Result<Channel, ConnectError> {
-    let endpoint = Endpoint::from_shared(url.to_string()).map_err(|_| ConnectError::BadUrl(url.to_string()))?;
-    endpoint.connect_timeout(timeout).tcp_nodelay(true).connect().await.map_err(|e| ConnectError::Unreachable(url.to_string(), e))
+    let endpoint = Endpoint::from_shared(url.to_string())
+        .map_err(|_| ConnectError::BadUrl(url.to_string()))?;
+    endpoint
+        .connect_timeout(timeout)
+        .tcp_nodelay(true)
+        .connect()
+        .await
+        .map_err(|e| ConnectError::Unreachable(url.to_string(), e))
 }
 
 /// A `House` client for the server at `url`, sending `token` when given.

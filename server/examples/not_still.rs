@@ -3,7 +3,10 @@
 use tal_server::scene::ObjectId;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
 fn main() {
-    let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("numbers")).collect();
+    let args: Vec<u64> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse().expect("numbers"))
+        .collect();
     let cfg = WalkConfig {
         seed: args.first().copied().unwrap_or(1),
         actions: args.get(1).copied().unwrap_or(2000) as usize,
@@ -12,15 +15,30 @@ fn main() {
     };
     random_walk(&cfg, |scene, outcome, _| {
         if !outcome.still {
-            println!("{} -> {:?}, {} ticks", outcome.action, outcome.result.as_ref().err().map(|f| f.code()), outcome.ticks);
-            for (_, b) in scene.physics().bodies.iter().filter(|(_, b)| b.is_dynamic() && b.is_enabled() && !b.is_sleeping()) {
-                let o = ObjectId::from_index(b.user_data as usize).expect("bodies are tagged with their object");
+            println!(
+                "{} -> {:?}, {} ticks",
+                outcome.action,
+                outcome.result.as_ref().err().map(|f| f.code()),
+                outcome.ticks
+            );
+            for (_, b) in scene
+                .physics()
+                .bodies
+                .iter()
+                .filter(|(_, b)| b.is_dynamic() && b.is_enabled() && !b.is_sleeping())
+            {
+                let o = ObjectId::from_index(b.user_data as usize)
+                    .expect("bodies are tagged with their object");
                 println!(
                     "   {} at {:?} moving {:?} on {:?}",
                     o.name(),
                     b.translation(),
                     b.linvel(),
-                    scene.supports_of(o).iter().map(|s| s.name()).collect::<Vec<_>>()
+                    scene
+                        .supports_of(o)
+                        .iter()
+                        .map(|s| s.name())
+                        .collect::<Vec<_>>()
                 );
             }
         }

@@ -6,7 +6,10 @@ use std::collections::BTreeMap;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
 
 fn main() {
-    let args: Vec<u64> = std::env::args().skip(1).map(|a| a.parse().expect("SEED and ACTIONS are numbers")).collect();
+    let args: Vec<u64> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse().expect("SEED and ACTIONS are numbers"))
+        .collect();
     let cfg = WalkConfig {
         seed: args.first().copied().unwrap_or(5),
         actions: args.get(1).copied().unwrap_or(3000) as usize,
@@ -20,7 +23,9 @@ fn main() {
             Ok(()) => "ok",
             Err(f) => f.code(),
         };
-        let e = stats.entry(format!("{:?}/{outcome_name}", outcome.action.kind)).or_default();
+        let e = stats
+            .entry(format!("{:?}/{outcome_name}", outcome.action.kind))
+            .or_default();
         e.0 += 1;
         e.1 += took.as_secs_f64();
         e.2 += outcome.ticks as u64;
@@ -34,5 +39,8 @@ fn main() {
             *ticks as f64 / *n as f64
         );
     }
-    println!("total {total:.2}s in step => {:.0} actions/s", cfg.actions as f64 / total);
+    println!(
+        "total {total:.2}s in step => {:.0} actions/s",
+        cfg.actions as f64 / total
+    );
 }

@@ -63,11 +63,15 @@ fn samples_per_second<M: tal_agent::learn::checkpoint::Checkpointed + Sync, S: C
     steps: usize,
     loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
 ) -> f64 {
-    let mut optim = AdamWConfig::new().with_weight_decay(config.weight_decay).init();
+    let mut optim = AdamWConfig::new()
+        .with_weight_decay(config.weight_decay)
+        .init();
     let mut rng = SceneRng::new(1);
     let mut rates = Vec::new();
     for step in 0..=steps {
-        let batch: Vec<S> = (0..config.batch).map(|_| samples[rng.below(samples.len())]).collect();
+        let batch: Vec<S> = (0..config.batch)
+            .map(|_| samples[rng.below(samples.len())])
+            .collect();
         let started = Instant::now();
         let (_, _, grads) = gradients(&model, &batch, config.shards, loss);
         model = optim.step(config.lr, model, grads);
@@ -85,15 +89,26 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             // [afe, apn] samples/s with one shard, then with two.
             let mut rates = [[0.0; 2]; 2];
             for (k, shards) in [1, 2].into_iter().enumerate() {
-                let config = TrainConfig { shards, ..TrainConfig::default() };
+                let config = TrainConfig {
+                    shards,
+                    ..TrainConfig::default()
+                };
                 let objective = Objective::new(&samples.graphs, &samples.stats, &config);
                 let device = training_device(0);
-                rates[k][0] = samples_per_second(AfeModel::new(&config.model, &device), &samples.triplets.0, &config, steps, &|m, b| {
-                    objective.afe(m, b).0
-                });
-                rates[k][1] = samples_per_second(Apn::new(&config.model, &device), &samples.proposals.0, &config, steps, &|m, b| {
-                    objective.apn(m, b).0
-                });
+                rates[k][0] = samples_per_second(
+                    AfeModel::new(&config.model, &device),
+                    &samples.triplets.0,
+                    &config,
+                    steps,
+                    &|m, b| objective.afe(m, b).0,
+                );
+                rates[k][1] = samples_per_second(
+                    Apn::new(&config.model, &device),
+                    &samples.proposals.0,
+                    &config,
+                    steps,
+                    &|m, b| objective.apn(m, b).0,
+                );
             }
             let out = serde_json::json!({
                 "afe_samples_per_sec_1_shard": rates[0][0], "afe_samples_per_sec_2_shards": rates[1][0], "afe_speedup": rates[1][0] / rates[0][0],
@@ -102,7 +117,10 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             if json {
                 println!("{out}");
             } else {
-                println!("training samples/s at the default sizes (batch {}; median of {steps} steps):", TrainConfig::default().batch);
+                println!(
+                    "training samples/s at the default sizes (batch {}; median of {steps} steps):",
+                    TrainConfig::default().batch
+                );
                 for (name, m) in [("AFE (triplets)", 0), ("APN (samples) ", 1)] {
                     println!(
                         "  {name}: {:6.1} with 1 shard, {:6.1} with 2 shards ({:.2}x)",
@@ -114,7 +132,12 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             }
             Ok(())
         }
-        BenchCommand::Eval { data, tasks, side_by_side, json } => {
+        BenchCommand::Eval {
+            data,
+            tasks,
+            side_by_side,
+            json,
+        } => {
             let mut env = tal_agent::env::open(None)?;
             let config = EvalConfig {
                 dataset: data.dataset.clone(),
@@ -132,7 +155,10 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             };
             // The baseline: the same tasks' dataset plans replayed, the physics alone.
             let kg = KnowledgeGraph::open(&data.run.join("kg.sqlite"))?;
-            let test: Vec<_> = tal_agent::dataset::load(&data.run, &data.dataset, "test")?.into_iter().take(tasks).collect();
+            let test: Vec<_> = tal_agent::dataset::load(&data.run, &data.dataset, "test")?
+                .into_iter()
+                .take(tasks)
+                .collect();
             let (instance, _) = env.create(0)?;
             let started = Instant::now();
             for task in &test {
@@ -151,18 +177,25 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 "tal_R_S": summary.R_S,
             });
             if !side_by_side.is_empty() {
-                let config = EvalConfig { seeds: side_by_side.clone(), ..config };
+                let config = EvalConfig {
+                    seeds: side_by_side.clone(),
+                    ..config
+                };
                 let (many, _) = evaluate(env.as_ref(), &data.run, &config, |_, _| {})?;
                 out["side_by_side_seeds"] = serde_json::json!(side_by_side);
                 out["side_by_side_tasks_per_minute"] = serde_json::json!(many.tasks_per_minute);
-                out["side_by_side_speedup"] = serde_json::json!(many.tasks_per_minute / summary.tasks_per_minute);
+                out["side_by_side_speedup"] =
+                    serde_json::json!(many.tasks_per_minute / summary.tasks_per_minute);
             }
             if json {
                 println!("{out}");
             } else {
                 println!(
                     "TAL with MCAS on the first {} test tasks of {}: {:.1} tasks/min, {:.0} simulated actions/s",
-                    summary.tasks, data.dataset, summary.tasks_per_minute, summary.simulated_actions_per_second
+                    summary.tasks,
+                    data.dataset,
+                    summary.tasks_per_minute,
+                    summary.simulated_actions_per_second
                 );
                 println!(
                     "baseline, the same tasks' dataset plans replayed one step at a time: {:.0} actions/s",

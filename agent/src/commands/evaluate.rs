@@ -5,7 +5,9 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use tal_agent::evaluate::{Ablations, EvalConfig, Method, Summary, evaluate, results_dir, save_results};
+use tal_agent::evaluate::{
+    Ablations, EvalConfig, Method, Summary, evaluate, results_dir, save_results,
+};
 use tal_agent::plan::planner::PAPER_MCAS;
 
 #[derive(Args)]
@@ -75,9 +77,16 @@ pub struct EvalArgs {
 }
 
 fn parse_set(text: &str) -> Result<(usize, usize), String> {
-    let (size, stop) = text.split_once('/').ok_or_else(|| format!("{text:?}: expected SIZE/EARLY_STOP, like 10/5"))?;
-    let number =
-        |s: &str| s.trim().parse::<usize>().ok().filter(|&n| n > 0).ok_or_else(|| format!("{text:?}: {s:?} is not a positive number"));
+    let (size, stop) = text
+        .split_once('/')
+        .ok_or_else(|| format!("{text:?}: expected SIZE/EARLY_STOP, like 10/5"))?;
+    let number = |s: &str| {
+        s.trim()
+            .parse::<usize>()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("{text:?}: {s:?} is not a positive number"))
+    };
     Ok((number(size)?, number(stop)?))
 }
 
@@ -90,17 +99,27 @@ impl EvalArgs {
             no_pca: self.no_pca,
             no_all: self.no_all,
         };
-        anyhow::ensure!(self.method == Method::Tal || ablations == Ablations::default(), "the --no-* ablations apply to --method tal only");
+        anyhow::ensure!(
+            self.method == Method::Tal || ablations == Ablations::default(),
+            "the --no-* ablations apply to --method tal only"
+        );
         anyhow::ensure!(self.max_steps > 0, "--max-steps must be at least 1");
         anyhow::ensure!(self.wave > 0, "--wave must be at least 1");
-        anyhow::ensure!(!self.seeds.is_empty(), "--seeds must name at least one seed");
+        anyhow::ensure!(
+            !self.seeds.is_empty(),
+            "--seeds must name at least one seed"
+        );
         Ok(EvalConfig {
             dataset: self.dataset.clone(),
             split: self.split.clone(),
             method: self.method,
             seeds: self.seeds.clone(),
             ablations,
-            mcas: if self.mcas.is_empty() { PAPER_MCAS.to_vec() } else { self.mcas.clone() },
+            mcas: if self.mcas.is_empty() {
+                PAPER_MCAS.to_vec()
+            } else {
+                self.mcas.clone()
+            },
             max_steps: self.max_steps,
             wave: self.wave,
             limit: self.limit,
@@ -117,26 +136,52 @@ pub fn print_summary(s: &Summary, json: bool) -> Result<()> {
         println!("{}", serde_json::to_string(s)?);
         return Ok(());
     }
-    let best = s.best_set.as_ref().map_or(String::new(), |b| format!(" (best single set: {b})"));
-    println!("{} on {}/{}, seeds {:?}{best}: {} tasks in {:.0} s", s.method, s.dataset, s.split, s.seeds, s.tasks, s.secs);
-    println!("  R_S {:6.2} (± {:.2})   R_I {:6.2}   R_E {:6.2}", s.R_S, s.overall.R_S_std, s.R_I, s.R_E);
+    let best = s
+        .best_set
+        .as_ref()
+        .map_or(String::new(), |b| format!(" (best single set: {b})"));
+    println!(
+        "{} on {}/{}, seeds {:?}{best}: {} tasks in {:.0} s",
+        s.method, s.dataset, s.split, s.seeds, s.tasks, s.secs
+    );
+    println!(
+        "  R_S {:6.2} (± {:.2})   R_I {:6.2}   R_E {:6.2}",
+        s.R_S, s.overall.R_S_std, s.R_I, s.R_E
+    );
     for (length, o) in &s.by_length {
-        println!("  length {length:2}: R_S {:6.2}   R_I {:6.2}   R_E {:6.2}", o.R_S, o.R_I, o.R_E);
+        println!(
+            "  length {length:2}: R_S {:6.2}   R_I {:6.2}   R_E {:6.2}",
+            o.R_S, o.R_I, o.R_E
+        );
     }
-    println!("  {:.1} tasks/min, {:.0} simulated actions/s", s.tasks_per_minute, s.simulated_actions_per_second);
+    println!(
+        "  {:.1} tasks/min, {:.0} simulated actions/s",
+        s.tasks_per_minute, s.simulated_actions_per_second
+    );
     Ok(())
 }
 
 pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     let config = args.config()?;
     let env = tal_agent::env::open(args.server.as_deref())?;
-    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(0) };
+    let bar = if args.json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(0)
+    };
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} tasks ({eta} left)")
-            .expect("template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{elapsed_precise} {msg} [{bar:30}] {pos}/{len} tasks ({eta} left)",
+        )
+        .expect("template")
+        .progress_chars("=> "),
     );
-    bar.set_message(format!("{} on {}/{}", config.variant(), config.dataset, config.split));
+    bar.set_message(format!(
+        "{} on {}/{}",
+        config.variant(),
+        config.dataset,
+        config.split
+    ));
     let (summary, lines) = evaluate(env.as_ref(), &args.run, &config, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
@@ -146,7 +191,12 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     print_summary(&summary, args.json)?;
     if !args.json {
         let dir = results_dir(&args.run, &config.dataset);
-        println!("wrote {}/{}.jsonl and {}.summary.json", dir.display(), summary.method, summary.method);
+        println!(
+            "wrote {}/{}.jsonl and {}.summary.json",
+            dir.display(),
+            summary.method,
+            summary.method
+        );
     }
     Ok(summary)
 }
@@ -154,6 +204,9 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
 pub fn run_report(run: PathBuf) -> Result<()> {
     let md = tal_agent::report::write_report(&run, &["I", "II"])?;
     println!("{md}");
-    println!("wrote {}/report.md and report_success_by_length.svg", run.display());
+    println!(
+        "wrote {}/report.md and report_success_by_length.svg",
+        run.display()
+    );
     Ok(())
 }

@@ -100,8 +100,13 @@ pub struct DatasetArgs {
 }
 
 pub fn run_explore(args: ExploreArgs) -> Result<()> {
-    let cfg =
-        ExploreConfig { seed: args.seed, rounds: args.rounds, first_steps: args.first_steps, steps: args.steps, attempts: args.attempts };
+    let cfg = ExploreConfig {
+        seed: args.seed,
+        rounds: args.rounds,
+        first_steps: args.first_steps,
+        steps: args.steps,
+        attempts: args.attempts,
+    };
     anyhow::ensure!(cfg.attempts > 0, "--attempts must be at least 1");
     std::fs::create_dir_all(&args.out).with_context(|| format!("--out {}", args.out.display()))?;
     let mut env = tal_agent::env::open(args.server.as_deref())?;
@@ -110,9 +115,15 @@ pub fn run_explore(args: ExploreArgs) -> Result<()> {
     if done > 0 {
         tracing::info!(rounds_done = done, "resuming");
     }
-    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(cfg.rounds as u64) };
+    let bar = if args.json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(cfg.rounds as u64)
+    };
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rounds, {msg}").expect("template").progress_chars("=> "),
+        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rounds, {msg}")
+            .expect("template")
+            .progress_chars("=> "),
     );
     bar.set_position(done.min(cfg.rounds) as u64);
     explore(env.as_mut(), &mut kg, instance, &cfg, |round, nodes| {
@@ -126,16 +137,28 @@ pub fn run_explore(args: ExploreArgs) -> Result<()> {
     if args.json {
         println!("{}", serde_json::to_string(&stats)?);
     } else {
-        println!("{}\nwrote {}/{{kg.sqlite, stats.json, actions.svg, objects.svg}}", stats.summary(), args.out.display());
+        println!(
+            "{}\nwrote {}/{{kg.sqlite, stats.json, actions.svg, objects.svg}}",
+            stats.summary(),
+            args.out.display()
+        );
     }
     Ok(())
 }
 
 pub fn run_dataset(args: DatasetArgs) -> Result<()> {
-    anyhow::ensure!(args.min_length >= 1 && args.min_length <= args.max_length, "--min-length must be at least 1 and at most --max-length");
+    anyhow::ensure!(
+        args.min_length >= 1 && args.min_length <= args.max_length,
+        "--min-length must be at least 1 and at most --max-length"
+    );
     let kg = KnowledgeGraph::open(&args.run.join("kg.sqlite"))?;
     let spec = if args.kind == 1 {
-        DatasetSpec::one(args.per_length, args.min_length..=args.max_length, args.seed, args.from_root)
+        DatasetSpec::one(
+            args.per_length,
+            args.min_length..=args.max_length,
+            args.seed,
+            args.from_root,
+        )
     } else {
         anyhow::ensure!(
             (args.min_length..args.max_length).contains(&args.train_max_length),
@@ -162,10 +185,16 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
     } else {
         for (split, per) in &counts {
             let total: usize = per.values().sum::<usize>();
-            let mut per: Vec<(usize, usize)> = per.iter().map(|(l, &n)| (l.parse().unwrap_or(0), n)).collect();
+            let mut per: Vec<(usize, usize)> = per
+                .iter()
+                .map(|(l, &n)| (l.parse().unwrap_or(0), n))
+                .collect();
             per.sort();
             let cells: Vec<String> = per.iter().map(|(l, n)| format!("{l}:{n}")).collect();
-            println!("{split:>5}: {total:5} tasks  (length:count {})", cells.join(" "));
+            println!(
+                "{split:>5}: {total:5} tasks  (length:count {})",
+                cells.join(" ")
+            );
         }
         println!("wrote {}/{{train,val,test}}.jsonl", dir.display());
     }
@@ -188,15 +217,26 @@ pub fn run_check(run: PathBuf, name: String, split: String, server: Option<Strin
     }
     bar.finish_and_clear();
     env.destroy(instance)?;
-    println!("{}/{} tasks of {name}/{split} reach their goal when replayed", tasks.len() - failed.len(), tasks.len());
+    println!(
+        "{}/{} tasks of {name}/{split} reach their goal when replayed",
+        tasks.len() - failed.len(),
+        tasks.len()
+    );
     for r in failed.iter().take(10) {
         println!(
             "  {}: {}",
             r.id,
-            r.failed.as_ref().map_or("the goal check fails at the end".to_string(), |(a, why)| format!("{a} failed ({why})"))
+            r.failed.as_ref().map_or(
+                "the goal check fails at the end".to_string(),
+                |(a, why)| format!("{a} failed ({why})")
+            )
         );
     }
-    anyhow::ensure!(failed.is_empty(), "{} tasks did not replay to their goal", failed.len());
+    anyhow::ensure!(
+        failed.is_empty(),
+        "{} tasks did not replay to their goal",
+        failed.len()
+    );
     Ok(())
 }
 
@@ -204,7 +244,13 @@ pub fn run_kg(command: KgCommand) -> Result<()> {
     match command {
         KgCommand::Export { run, format, out } => {
             let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
-            let out = out.unwrap_or_else(|| run.join(if format == Format::Dot { "kg.dot" } else { "kg.graphml" }));
+            let out = out.unwrap_or_else(|| {
+                run.join(if format == Format::Dot {
+                    "kg.dot"
+                } else {
+                    "kg.graphml"
+                })
+            });
             write_atomic(&out, export(&kg, format)?.as_bytes())?;
             println!("wrote {}", out.display());
             Ok(())

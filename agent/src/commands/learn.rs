@@ -102,15 +102,24 @@ pub struct ModelRun {
 impl ModelData {
     pub fn load(&self) -> Result<ModelRun> {
         let kg = KnowledgeGraph::open(&self.run.join("kg.sqlite"))?;
-        let (train, val) = (dataset::load(&self.run, &self.dataset, "train")?, dataset::load(&self.run, &self.dataset, "val")?);
-        Ok(ModelRun { samples: Samples::new(&kg, train, &val)?, models: models_dir(&self.run, &self.dataset, self.seed) })
+        let (train, val) = (
+            dataset::load(&self.run, &self.dataset, "train")?,
+            dataset::load(&self.run, &self.dataset, "val")?,
+        );
+        Ok(ModelRun {
+            samples: Samples::new(&kg, train, &val)?,
+            models: models_dir(&self.run, &self.dataset, self.seed),
+        })
     }
 }
 
 impl ModelRun {
     pub fn validate(&self) -> Result<Validation> {
         let v = validate(&self.models, &self.samples)?;
-        write_atomic(&self.models.join("validation.json"), serde_json::to_string_pretty(&v)?.as_bytes())?;
+        write_atomic(
+            &self.models.join("validation.json"),
+            serde_json::to_string_pretty(&v)?.as_bytes(),
+        )?;
         Ok(v)
     }
 }
@@ -122,8 +131,15 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
     }
     let pct = |x: Option<f32>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
     let num = |x: Option<f32>| x.map_or("-".to_string(), |x| format!("{x:.3}"));
-    println!("validation ({} triplets, {} APN samples):", v.afe_val_samples, v.apn_val_samples);
-    println!("  classifier accuracy (all four parts)  {:>7}   majority class {:>7}", pct(v.afe_val_accuracy), pct(v.afe_val_baseline));
+    println!(
+        "validation ({} triplets, {} APN samples):",
+        v.afe_val_samples, v.apn_val_samples
+    );
+    println!(
+        "  classifier accuracy (all four parts)  {:>7}   majority class {:>7}",
+        pct(v.afe_val_accuracy),
+        pct(v.afe_val_baseline)
+    );
     println!(
         "    by part: name {}, object {}, second object {}, state {}",
         pct(v.afe_val_name),
@@ -138,7 +154,11 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
         pct(v.cag_recall_at_10),
         pct(v.cag_recall_at_30)
     );
-    println!("  APN top-1 accuracy                     {:>7}   majority class {:>7}", pct(v.apn_val_top1), pct(v.apn_val_baseline));
+    println!(
+        "  APN top-1 accuracy                     {:>7}   majority class {:>7}",
+        pct(v.apn_val_top1),
+        pct(v.apn_val_baseline)
+    );
     println!(
         "    top-5 {}; by part: name {}, object {}, second object {}, state {}",
         pct(v.apn_val_top5),
@@ -159,7 +179,11 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
 pub fn run_train(args: TrainArgs) -> Result<()> {
     let data = args.data.load()?;
     let model = ModelConfig {
-        encoder: EncoderConfig { hidden: args.hidden, mlp: args.mlp, ..EncoderConfig::default() },
+        encoder: EncoderConfig {
+            hidden: args.hidden,
+            mlp: args.mlp,
+            ..EncoderConfig::default()
+        },
         feature: args.feature,
         relu_up: args.relu_up,
         ..ModelConfig::default()
@@ -178,42 +202,95 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         val_subsample: args.val_subsample,
         every_goal: !args.final_goal_only,
     };
-    anyhow::ensure!(config.val_subsample > 0, "--val-subsample must be at least 1");
-    anyhow::ensure!(config.afe_epochs > 0 && config.apn_epochs > 0, "--epochs, --afe-epochs and --apn-epochs must be at least 1");
+    anyhow::ensure!(
+        config.val_subsample > 0,
+        "--val-subsample must be at least 1"
+    );
+    anyhow::ensure!(
+        config.afe_epochs > 0 && config.apn_epochs > 0,
+        "--epochs, --afe-epochs and --apn-epochs must be at least 1"
+    );
     anyhow::ensure!(config.batch > 1, "--batch must be at least 2");
-    anyhow::ensure!(config.shards > 0 && config.shards <= config.batch, "--shards must be between 1 and --batch");
+    anyhow::ensure!(
+        config.shards > 0 && config.shards <= config.batch,
+        "--shards must be between 1 and --batch"
+    );
     let s = &data.samples;
-    let apn_samples = if config.every_goal { s.proposals_to_every_state.len() } else { s.proposals.0.len() };
-    let sizes = |name: &str| if name == "afe" { s.triplets.0.len() } else { apn_samples };
-    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(0) };
+    let apn_samples = if config.every_goal {
+        s.proposals_to_every_state.len()
+    } else {
+        s.proposals.0.len()
+    };
+    let sizes = |name: &str| {
+        if name == "afe" {
+            s.triplets.0.len()
+        } else {
+            apn_samples
+        }
+    };
+    let bar = if args.json {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(0)
+    };
     bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} {msg} [{bar:30}] {pos}/{len} samples ({per_sec}, {eta} left)")
-            .expect("template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{elapsed_precise} {msg} [{bar:30}] {pos}/{len} samples ({per_sec}, {eta} left)",
+        )
+        .expect("template")
+        .progress_chars("=> "),
     );
     let started = std::time::Instant::now();
-    let results = train(args.model, &data.samples, &config, &data.models, |name, epoch, done| {
-        if bar.position() > done as u64 {
-            bar.reset();
-        }
-        bar.set_length(sizes(name) as u64);
-        let epochs = if name == "afe" { config.afe_epochs } else { config.apn_epochs };
-        bar.set_message(format!("{name} epoch {epoch}/{epochs}"));
-        bar.set_position(done as u64);
-    })?;
+    let results = train(
+        args.model,
+        &data.samples,
+        &config,
+        &data.models,
+        |name, epoch, done| {
+            if bar.position() > done as u64 {
+                bar.reset();
+            }
+            bar.set_length(sizes(name) as u64);
+            let epochs = if name == "afe" {
+                config.afe_epochs
+            } else {
+                config.apn_epochs
+            };
+            bar.set_message(format!("{name} epoch {epoch}/{epochs}"));
+            bar.set_position(done as u64);
+        },
+    )?;
     bar.finish_and_clear();
     if args.model != Which::Apn {
         // F_A, from the kept AFE, for planning.
         let (afe, meta) = checkpoint::load::<AfeModel>(&data.models, &Device::flex())?;
         let s = &data.samples;
-        Bank::build(&afe.afe, &s.graphs, &meta.inputs, &s.train_tasks, config.batch.max(64), config.shards).save(&data.models)?;
+        Bank::build(
+            &afe.afe,
+            &s.graphs,
+            &meta.inputs,
+            &s.train_tasks,
+            config.batch.max(64),
+            config.shards,
+        )
+        .save(&data.models)?;
     }
     let validation = data.validate()?;
     if !args.json {
         for (name, history) in &results {
-            let selection = if name == "afe" { "recall@10" } else { "    top-1" };
-            let terms: Vec<&str> = history.first().map(|e| e.terms.iter().map(|t| t.0.as_str()).collect()).unwrap_or_default();
-            println!("{name}: epoch  train loss  val loss  val accuracy  {selection}  secs  ({})", terms.join(", "));
+            let selection = if name == "afe" {
+                "recall@10"
+            } else {
+                "    top-1"
+            };
+            let terms: Vec<&str> = history
+                .first()
+                .map(|e| e.terms.iter().map(|t| t.0.as_str()).collect())
+                .unwrap_or_default();
+            println!(
+                "{name}: epoch  train loss  val loss  val accuracy  {selection}  secs  ({})",
+                terms.join(", ")
+            );
             for e in history {
                 let values: Vec<String> = e.terms.iter().map(|t| format!("{:.4}", t.1)).collect();
                 println!(

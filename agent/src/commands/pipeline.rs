@@ -19,20 +19,45 @@ pub enum Scale {
 /// The command lines of a run at `scale` into `out`, with models for `seeds`.
 pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
     let run = out.display().to_string();
-    let seed_list = seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(",");
+    let seed_list = seeds
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+        .join(",");
     // Training lengths per dataset: Dataset-II's training split is a quarter of Dataset-I's
     // (2400 short paths), so its networks take more passes over it in about the same time.
-    let (explore, one, two, train_one, train_two): (&[&str], &[&str], &[&str], &[&str], &[&str]) = match scale {
-        Scale::Smoke => (
-            &["--rounds", "60"],
-            &["--per-length", "10", "--max-length", "3"],
-            &["--train-per-length", "15", "--train-max-length", "2", "--eval-per-length", "5", "--max-length", "4"],
-            &["--epochs", "2", "--hidden", "16", "--feature", "64"],
-            &["--epochs", "2", "--hidden", "16", "--feature", "64"],
-        ),
-        Scale::Paper => (&[], &[], &[], &[], &["--afe-epochs", "7", "--apn-epochs", "5"]),
+    let (explore, one, two, train_one, train_two): (&[&str], &[&str], &[&str], &[&str], &[&str]) =
+        match scale {
+            Scale::Smoke => (
+                &["--rounds", "60"],
+                &["--per-length", "10", "--max-length", "3"],
+                &[
+                    "--train-per-length",
+                    "15",
+                    "--train-max-length",
+                    "2",
+                    "--eval-per-length",
+                    "5",
+                    "--max-length",
+                    "4",
+                ],
+                &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+                &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+            ),
+            Scale::Paper => (
+                &[],
+                &[],
+                &[],
+                &[],
+                &["--afe-epochs", "7", "--apn-epochs", "5"],
+            ),
+        };
+    let line = |head: &[&str], tail: &[&str]| {
+        head.iter()
+            .chain(tail)
+            .map(|s| s.to_string())
+            .collect::<Vec<String>>()
     };
-    let line = |head: &[&str], tail: &[&str]| head.iter().chain(tail).map(|s| s.to_string()).collect::<Vec<String>>();
     let mut lines = vec![
         line(&["explore", "--out", &run], explore),
         line(&["dataset", "--run", &run, "--kind", "1"], one),
@@ -40,10 +65,34 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
     ];
     for (dataset, train) in [("I", train_one), ("II", train_two)] {
         for seed in seeds {
-            lines.push(line(&["train", "--run", &run, "--dataset", dataset, "--seed", &seed.to_string()], train));
+            lines.push(line(
+                &[
+                    "train",
+                    "--run",
+                    &run,
+                    "--dataset",
+                    dataset,
+                    "--seed",
+                    &seed.to_string(),
+                ],
+                train,
+            ));
         }
         for method in ["tal", "bc"] {
-            lines.push(line(&["eval", "--run", &run, "--dataset", dataset, "--method", method, "--seeds", &seed_list], &[]));
+            lines.push(line(
+                &[
+                    "eval",
+                    "--run",
+                    &run,
+                    "--dataset",
+                    dataset,
+                    "--method",
+                    method,
+                    "--seeds",
+                    &seed_list,
+                ],
+                &[],
+            ));
         }
     }
     lines.push(line(&["report", "--run", &run], &[]));
@@ -56,10 +105,17 @@ pub fn run_all(out: &Path, scale: Scale, seeds: &[u64]) -> Result<()> {
     let started = std::time::Instant::now();
     for args in stages(out, scale, seeds) {
         println!("\n$ tal-agent {}", args.join(" "));
-        let cli = crate::Cli::try_parse_from(std::iter::once("tal-agent".to_string()).chain(args.iter().cloned()))
-            .with_context(|| format!("the {} stage's command line", args[0]))?;
-        crate::dispatch(cli.command).with_context(|| format!("stage `tal-agent {}`", args.join(" ")))?;
+        let cli = crate::Cli::try_parse_from(
+            std::iter::once("tal-agent".to_string()).chain(args.iter().cloned()),
+        )
+        .with_context(|| format!("the {} stage's command line", args[0]))?;
+        crate::dispatch(cli.command)
+            .with_context(|| format!("stage `tal-agent {}`", args.join(" ")))?;
     }
-    println!("\nthe whole run took {:.0} s; the report is {}/report.md", started.elapsed().as_secs_f64(), out.display());
+    println!(
+        "\nthe whole run took {:.0} s; the report is {}/report.md",
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
     Ok(())
 }

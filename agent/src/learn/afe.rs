@@ -37,9 +37,16 @@ pub struct Afe {
 impl Afe {
     /// A freshly initialised AFE.
     pub fn new(config: &ModelConfig, device: &Device) -> Afe {
-        let sizes: Vec<usize> =
-            [StateEncoder::width(config)].into_iter().chain(config.up.iter().copied()).chain([config.feature]).collect();
-        Afe { encoder: StateEncoder::new(config, device), up: mlp(&sizes, device), relu_up: config.relu_up }
+        let sizes: Vec<usize> = [StateEncoder::width(config)]
+            .into_iter()
+            .chain(config.up.iter().copied())
+            .chain([config.feature])
+            .collect();
+        Afe {
+            encoder: StateEncoder::new(config, device),
+            up: mlp(&sizes, device),
+            relu_up: config.relu_up,
+        }
     }
 
     /// The action features [batch, feature] of going from each graph of `from` to the same graph of `to`.
@@ -53,9 +60,18 @@ impl Afe {
     }
 
     /// A triplet's F12, F23 and F13 from three encoder passes.
-    pub fn triplet(&self, s1: &GraphTensors, s2: &GraphTensors, s3: &GraphTensors) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+    pub fn triplet(
+        &self,
+        s1: &GraphTensors,
+        s2: &GraphTensors,
+        s3: &GraphTensors,
+    ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
         let (e1, e2, e3) = (self.encode(s1), self.encode(s2), self.encode(s3));
-        (self.features(e1.clone(), e2.clone()), self.features(e2, e3.clone()), self.features(e1, e3))
+        (
+            self.features(e1.clone(), e2.clone()),
+            self.features(e2, e3.clone()),
+            self.features(e1, e3),
+        )
     }
 
     /// Action features from encoded states.
@@ -76,8 +92,14 @@ pub struct Classifier {
 impl Classifier {
     /// A freshly initialised classifier.
     pub fn new(config: &ModelConfig, device: &Device) -> Classifier {
-        let sizes: Vec<usize> = [config.feature].into_iter().chain(config.down.iter().copied()).chain([PARTS_LEN]).collect();
-        Classifier { layers: mlp(&sizes, device) }
+        let sizes: Vec<usize> = [config.feature]
+            .into_iter()
+            .chain(config.down.iter().copied())
+            .chain([PARTS_LEN])
+            .collect();
+        Classifier {
+            layers: mlp(&sizes, device),
+        }
     }
 
     /// Logits [batch, PARTS_LEN].
@@ -98,7 +120,10 @@ pub struct AfeModel {
 impl AfeModel {
     /// A freshly initialised AFE and classifier.
     pub fn new(config: &ModelConfig, device: &Device) -> AfeModel {
-        AfeModel { afe: Afe::new(config, device), classifier: Classifier::new(config, device) }
+        AfeModel {
+            afe: Afe::new(config, device),
+            classifier: Classifier::new(config, device),
+        }
     }
 }
 
@@ -115,18 +140,27 @@ mod tests {
         let device = Device::flex();
         device.seed(4);
         let (base, changed) = one_object_changed();
-        let (a, b) = (tensors([&base, &changed[0].1], &device), tensors([&changed[0].1, &base], &device));
+        let (a, b) = (
+            tensors([&base, &changed[0].1], &device),
+            tensors([&changed[0].1, &base], &device),
+        );
         let afe = Afe::new(&small(), &device);
         let f = afe.forward(&a, &b);
         assert_eq!(f.dims(), [2, 64]);
-        assert_eq!(Classifier::new(&small(), &device).forward(f).dims(), [2, PARTS_LEN]);
+        assert_eq!(
+            Classifier::new(&small(), &device).forward(f).dims(),
+            [2, PARTS_LEN]
+        );
         // The encodings' differences add up exactly: E(s3) − E(s1) = (E(s2) − E(s1)) + (E(s3) − E(s2)).
         let (e1, e2, e3) = (
             afe.encode(&tensors([&base], &device)),
             afe.encode(&tensors([&changed[0].1], &device)),
             afe.encode(&tensors([&changed[1].1], &device)),
         );
-        let gap = ((e2.clone() - e1.clone()) + (e3.clone() - e2) - (e3 - e1)).abs().max().into_scalar::<f32>();
+        let gap = ((e2.clone() - e1.clone()) + (e3.clone() - e2) - (e3 - e1))
+            .abs()
+            .max()
+            .into_scalar::<f32>();
         assert!(gap < 1e-5);
     }
 
@@ -140,30 +174,45 @@ mod tests {
         let all: Vec<&_> = before.iter().chain(&after).copied().collect();
         let _ = all;
         let stats = crate::learn::models::test_support::change_stats(&base, &changed);
-        let batch =
-            |g: &[&tal_proto::v1::SceneGraph]| crate::learn::featurize::GraphBatch::new(g.iter().copied(), &stats).to_tensors(&device);
+        let batch = |g: &[&tal_proto::v1::SceneGraph]| {
+            crate::learn::featurize::GraphBatch::new(g.iter().copied(), &stats).to_tensors(&device)
+        };
         let (from, to) = (batch(&before), batch(&after));
         // Only the object block is asked for: which object changed.
         let mut targets = vec![0f32; changed.len() * PARTS_LEN];
         for (k, (object, _)) in changed.iter().enumerate() {
             targets[k * PARTS_LEN + PART_OFFSETS[1] + object] = 1.0;
         }
-        let targets = Tensor::<2>::from_data(TensorData::new(targets, [changed.len(), PARTS_LEN]), &device);
-        let mask: Vec<f32> = (0..PARTS_LEN).map(|c| (PART_OFFSETS[1]..PART_OFFSETS[1] + PART_SIZES[1]).contains(&c) as u8 as f32).collect();
+        let targets = Tensor::<2>::from_data(
+            TensorData::new(targets, [changed.len(), PARTS_LEN]),
+            &device,
+        );
+        let mask: Vec<f32> = (0..PARTS_LEN)
+            .map(|c| (PART_OFFSETS[1]..PART_OFFSETS[1] + PART_SIZES[1]).contains(&c) as u8 as f32)
+            .collect();
         let mask = Tensor::<2>::from_data(TensorData::new(mask, [1, PARTS_LEN]), &device);
         let mut model = AfeModel::new(&small(), &device);
         let mut optim = AdamConfig::new().init();
         for _ in 0..200 {
             // Other blocks' logits are pushed far down so that only the object block counts.
-            let logits = model.classifier.forward(model.afe.forward(&from, &to)) * mask.clone() - (mask.clone().neg() + 1.0) * 1e3;
+            let logits = model.classifier.forward(model.afe.forward(&from, &to)) * mask.clone()
+                - (mask.clone().neg() + 1.0) * 1e3;
             let loss = block_cross_entropy(logits, targets.clone());
             let grads = GradientsParams::from_grads(loss.backward(), &model);
             model = optim.step(3e-3, model, grads);
         }
-        let logits = model.classifier.forward(model.afe.forward(&from, &to)).into_data().try_to_vec::<f32>().unwrap();
+        let logits = model
+            .classifier
+            .forward(model.afe.forward(&from, &to))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         for (k, (object, _)) in changed.iter().enumerate() {
             let row = &logits[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            assert!(right_per_block(row, [0, *object, 0, 0])[1], "pair {k}: object {object} not named");
+            assert!(
+                right_per_block(row, [0, *object, 0, 0])[1],
+                "pair {k}: object {object} not named"
+            );
         }
     }
 }

@@ -34,9 +34,15 @@ pub struct Apn {
 impl Apn {
     /// A freshly initialised APN.
     pub fn new(config: &ModelConfig, device: &Device) -> Apn {
-        let h1 = *config.proposal.last().expect("MLP_h has at least one layer");
+        let h1 = *config
+            .proposal
+            .last()
+            .expect("MLP_h has at least one layer");
         let input = StateEncoder::width(config) + StateEncoder::part(config);
-        let sizes: Vec<usize> = [input].into_iter().chain(config.proposal.iter().copied()).collect();
+        let sizes: Vec<usize> = [input]
+            .into_iter()
+            .chain(config.proposal.iter().copied())
+            .collect();
         let head = |input: usize, out: usize| mlp(&[input, config.head_hidden, out], device);
         Apn {
             encoder: StateEncoder::new(config, device),
@@ -68,7 +74,15 @@ impl Apn {
         let name = run(&self.name, h1.clone());
         let conditioned = Tensor::cat(vec![softmax(name.clone(), 1), h1], 1);
         let head = |layers: &[Linear]| run(layers, conditioned.clone());
-        Tensor::cat(vec![name, head(&self.object), head(&self.second), head(&self.state)], 1)
+        Tensor::cat(
+            vec![
+                name,
+                head(&self.object),
+                head(&self.second),
+                head(&self.state),
+            ],
+            1,
+        )
     }
 
     /// The four blocks' probabilities from encoded current and goal states.
@@ -92,7 +106,8 @@ mod tests {
         let device = Device::flex();
         device.seed(4);
         let (a, b) = (house(0), house(1));
-        let p = Apn::new(&small(), &device).forward(&tensors([&a, &b], &device), &tensors([&b, &a], &device));
+        let p = Apn::new(&small(), &device)
+            .forward(&tensors([&a, &b], &device), &tensors([&b, &a], &device));
         assert_eq!(p.dims(), [2, PARTS_LEN]);
         let sums = p.sum_dim(1).into_data().try_to_vec::<f32>().unwrap();
         assert!(sums.iter().all(|s| (s - 4.0).abs() < 1e-4), "{sums:?}");
@@ -107,18 +122,29 @@ mod tests {
         // From each changed house, the goal is the base house; the action to learn names the
         // changed object (pushTo it onto the floor, an arbitrary label).
         let names = tal_server::scene::catalog::OBJECTS;
-        let actions: Vec<u32> =
-            changed.iter().map(|(object, _)| space.id_of(&Action::parse(&format!("pick({})", names[*object].name)).unwrap())).collect();
+        let actions: Vec<u32> = changed
+            .iter()
+            .map(|(object, _)| {
+                space.id_of(&Action::parse(&format!("pick({})", names[*object].name)).unwrap())
+            })
+            .collect();
         let current: Vec<&_> = changed.iter().map(|c| &c.1).collect();
         let goal: Vec<&_> = changed.iter().map(|_| &base).collect();
         let stats = crate::learn::models::test_support::change_stats(&base, &changed);
-        let (c, g) = (GraphBatch::new(current, &stats).to_tensors(&device), GraphBatch::new(goal, &stats).to_tensors(&device));
+        let (c, g) = (
+            GraphBatch::new(current, &stats).to_tensors(&device),
+            GraphBatch::new(goal, &stats).to_tensors(&device),
+        );
         let targets: Vec<f32> = actions.iter().flat_map(|&a| one_hot(&space, a)).collect();
-        let targets = Tensor::<2>::from_data(TensorData::new(targets, [actions.len(), PARTS_LEN]), &device);
+        let targets = Tensor::<2>::from_data(
+            TensorData::new(targets, [actions.len(), PARTS_LEN]),
+            &device,
+        );
         let mut apn = Apn::new(&small(), &device);
         let mut optim = AdamConfig::new().init();
         for _ in 0..300 {
-            let loss = block_cross_entropy(apn.logits(apn.encode(&c), apn.encode(&g)), targets.clone());
+            let loss =
+                block_cross_entropy(apn.logits(apn.encode(&c), apn.encode(&g)), targets.clone());
             let grads = GradientsParams::from_grads(loss.backward(), &apn);
             apn = optim.step(3e-3, apn, grads);
         }

@@ -20,7 +20,9 @@ use crate::files::{write_atomic, write_atomic_with};
 
 /// Where the models trained on `dataset` with `seed` live: `RUN_DIR/models/DATASET/seed-S`.
 pub fn models_dir(run: &Path, dataset: &str, seed: u64) -> std::path::PathBuf {
-    run.join("models").join(dataset).join(format!("seed-{seed}"))
+    run.join("models")
+        .join(dataset)
+        .join(format!("seed-{seed}"))
 }
 
 /// Bumped whenever the checkpoint layout or the models' structure changes.
@@ -61,7 +63,11 @@ pub struct Layout {
 impl Layout {
     /// This build's layout.
     pub fn current() -> Layout {
-        Layout { parts_len: PARTS_LEN, names: NAMES, node_features: NODE_FEATURES }
+        Layout {
+            parts_len: PARTS_LEN,
+            names: NAMES,
+            node_features: NODE_FEATURES,
+        }
     }
 }
 
@@ -92,9 +98,21 @@ impl Checkpointed for Apn {
 }
 
 /// Writes `model` and its description into `dir`.
-pub fn save<M: Checkpointed>(dir: &Path, model: &M, epoch: usize, selection: f32, config: &TrainConfig, inputs: &NodeStats) -> Result<()> {
+pub fn save<M: Checkpointed>(
+    dir: &Path,
+    model: &M,
+    epoch: usize,
+    selection: f32,
+    config: &TrainConfig,
+    inputs: &NodeStats,
+) -> Result<()> {
     let weights = dir.join(format!("{}.bpk", M::NAME));
-    write_atomic_with(&weights, |tmp| model.clone().save_file(tmp).map_err(|e| anyhow!("saving {}: {e:?}", weights.display())))?;
+    write_atomic_with(&weights, |tmp| {
+        model
+            .clone()
+            .save_file(tmp)
+            .map_err(|e| anyhow!("saving {}: {e:?}", weights.display()))
+    })?;
     let meta = CheckpointMeta {
         format_version: FORMAT_VERSION,
         model: M::NAME.to_string(),
@@ -105,15 +123,24 @@ pub fn save<M: Checkpointed>(dir: &Path, model: &M, epoch: usize, selection: f32
         inputs: inputs.clone(),
         layout: Layout::current(),
     };
-    write_atomic(&dir.join(format!("{}.json", M::NAME)), serde_json::to_string_pretty(&meta)?.as_bytes())
+    write_atomic(
+        &dir.join(format!("{}.json", M::NAME)),
+        serde_json::to_string_pretty(&meta)?.as_bytes(),
+    )
 }
 
 /// Reads the description of `dir`'s checkpoint of `M`, refusing one this code cannot load.
 pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
     let path = dir.join(format!("{}.json", M::NAME));
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("{}: no {} checkpoint; run `tal-agent train` first", path.display(), M::NAME))?;
-    let value: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "{}: no {} checkpoint; run `tal-agent train` first",
+            path.display(),
+            M::NAME
+        )
+    })?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
     let version = value.get("format_version").and_then(|v| v.as_u64());
     if version != Some(FORMAT_VERSION as u64) {
         bail!(
@@ -122,10 +149,15 @@ pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
             version.map_or("unknown".to_string(), |v| v.to_string())
         );
     }
-    let meta: CheckpointMeta =
-        serde_json::from_value(value).with_context(|| format!("{}: not a checkpoint description", path.display()))?;
+    let meta: CheckpointMeta = serde_json::from_value(value)
+        .with_context(|| format!("{}: not a checkpoint description", path.display()))?;
     if meta.model != M::NAME {
-        bail!("{}: describes the {} model, not the {}", path.display(), meta.model, M::NAME);
+        bail!(
+            "{}: describes the {} model, not the {}",
+            path.display(),
+            meta.model,
+            M::NAME
+        );
     }
     if meta.layout != Layout::current() {
         bail!(
@@ -136,7 +168,10 @@ pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
         );
     }
     if !meta.inputs.fits() {
-        bail!("{}: its node-feature statistics do not fit this build's node features; retrain with `tal-agent train`", path.display());
+        bail!(
+            "{}: its node-feature statistics do not fit this build's node features; retrain with `tal-agent train`",
+            path.display()
+        );
     }
     Ok(meta)
 }
@@ -146,10 +181,19 @@ pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
 pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, CheckpointMeta)> {
     let meta = meta::<M>(dir)?;
     let weights = dir.join(format!("{}.bpk", M::NAME));
-    anyhow::ensure!(weights.is_file(), "{}: missing; run `tal-agent train` again", weights.display());
+    anyhow::ensure!(
+        weights.is_file(),
+        "{}: missing; run `tal-agent train` again",
+        weights.display()
+    );
     let model = M::build(&meta.config.model, device)
         .try_load_file(&weights)
-        .map_err(|e| anyhow!("{}: does not match its description ({e:?}); run `tal-agent train` again", weights.display()))?;
+        .map_err(|e| {
+            anyhow!(
+                "{}: does not match its description ({e:?}); run `tal-agent train` again",
+                weights.display()
+            )
+        })?;
     Ok((model, meta))
 }
 
@@ -163,7 +207,10 @@ mod tests {
     fn config() -> TrainConfig {
         TrainConfig {
             model: ModelConfig {
-                encoder: EncoderConfig { hidden: 16, ..EncoderConfig::default() },
+                encoder: EncoderConfig {
+                    hidden: 16,
+                    ..EncoderConfig::default()
+                },
                 node_dim: 4,
                 up: vec![32],
                 relu_up: false,
@@ -194,13 +241,34 @@ mod tests {
         stats.std[30] = 2.5;
         save(&d, &apn, 3, 0.5, &config(), &stats).unwrap();
         let (loaded, meta) = load::<Apn>(&d, &device).unwrap();
-        assert_eq!((meta.epoch, meta.config.model.clone(), meta.selected_by.as_str()), (3, config().model, "top1"));
-        assert_eq!(meta.inputs, stats, "the standardisation is saved and read back");
-        let g: pb::SceneGraph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(2).observe());
-        let h: pb::SceneGraph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(3).observe());
-        let (a, b) = (GraphBatch::new([&g], &meta.inputs).to_tensors(&device), GraphBatch::new([&h], &meta.inputs).to_tensors(&device));
+        assert_eq!(
+            (
+                meta.epoch,
+                meta.config.model.clone(),
+                meta.selected_by.as_str()
+            ),
+            (3, config().model, "top1")
+        );
+        assert_eq!(
+            meta.inputs, stats,
+            "the standardisation is saved and read back"
+        );
+        let g: pb::SceneGraph = tal_server::service::convert::graph_to_proto(
+            &tal_server::scene::Scene::new(2).observe(),
+        );
+        let h: pb::SceneGraph = tal_server::service::convert::graph_to_proto(
+            &tal_server::scene::Scene::new(3).observe(),
+        );
+        let (a, b) = (
+            GraphBatch::new([&g], &meta.inputs).to_tensors(&device),
+            GraphBatch::new([&h], &meta.inputs).to_tensors(&device),
+        );
         let before = apn.forward(&a, &b).into_data().try_to_vec::<f32>().unwrap();
-        let after = loaded.forward(&a, &b).into_data().try_to_vec::<f32>().unwrap();
+        let after = loaded
+            .forward(&a, &b)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         assert_eq!(before, after);
         std::fs::remove_dir_all(d).unwrap();
     }
@@ -211,22 +279,51 @@ mod tests {
         let d = dir("refused");
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("run `tal-agent train` first"), "{err}");
-        save(&d, &Apn::new(&config().model, &device), 1, 0.1, &config(), &NodeStats::identity()).unwrap();
+        save(
+            &d,
+            &Apn::new(&config().model, &device),
+            1,
+            0.1,
+            &config(),
+            &NodeStats::identity(),
+        )
+        .unwrap();
         let path = d.join("apn.json");
         let good = std::fs::read_to_string(&path).unwrap();
-        std::fs::write(&path, good.replace(&format!("\"format_version\": {FORMAT_VERSION}"), "\"format_version\": 1")).unwrap();
+        std::fs::write(
+            &path,
+            good.replace(
+                &format!("\"format_version\": {FORMAT_VERSION}"),
+                "\"format_version\": 1",
+            ),
+        )
+        .unwrap();
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
-        assert!(err.contains("checkpoint format 1") && err.contains("retrain"), "{err}");
-        std::fs::write(&path, good.replace(&format!("\"parts_len\": {PARTS_LEN}"), "\"parts_len\": 80")).unwrap();
+        assert!(
+            err.contains("checkpoint format 1") && err.contains("retrain"),
+            "{err}"
+        );
+        std::fs::write(
+            &path,
+            good.replace(&format!("\"parts_len\": {PARTS_LEN}"), "\"parts_len\": 80"),
+        )
+        .unwrap();
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("parts_len: 80"), "{err}");
         // Weights that do not fit the described shapes.
-        std::fs::write(&path, good.replace("\"head_hidden\": 8", "\"head_hidden\": 20")).unwrap();
+        std::fs::write(
+            &path,
+            good.replace("\"head_hidden\": 8", "\"head_hidden\": 20"),
+        )
+        .unwrap();
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(err.contains("does not match its description"), "{err}");
         std::fs::write(d.join("afe.json"), good).unwrap();
         let err = load::<AfeModel>(&d, &device).unwrap_err().to_string();
-        assert!(err.contains("describes the apn model, not the afe"), "{err}");
+        assert!(
+            err.contains("describes the apn model, not the afe"),
+            "{err}"
+        );
         std::fs::remove_dir_all(d).unwrap();
     }
 }

@@ -66,17 +66,27 @@ pub struct NodeStats {
 impl NodeStats {
     /// No change: every column as it is.
     pub fn identity() -> NodeStats {
-        NodeStats { mean: vec![0.0; NODE_FEATURES], std: vec![1.0; NODE_FEATURES], change: vec![1.0; NODE_FEATURES] }
+        NodeStats {
+            mean: vec![0.0; NODE_FEATURES],
+            std: vec![1.0; NODE_FEATURES],
+            change: vec![1.0; NODE_FEATURES],
+        }
     }
 
     /// Statistics of `graphs` and of the changes between the pairs of `steps` (consecutive
     /// states; none: every change scale 1).
-    pub fn fit<'a>(graphs: impl IntoIterator<Item = &'a pb::SceneGraph>, steps: &[(&pb::SceneGraph, &pb::SceneGraph)]) -> NodeStats {
+    pub fn fit<'a>(
+        graphs: impl IntoIterator<Item = &'a pb::SceneGraph>,
+        steps: &[(&pb::SceneGraph, &pb::SceneGraph)],
+    ) -> NodeStats {
         let mut stats = NodeStats::of_states(graphs);
         let mut square = vec![0f64; NODE_FEATURES];
         let mut rows = 0usize;
         for (a, b) in steps {
-            for (ra, rb) in raw_nodes(a).chunks(NODE_FEATURES).zip(raw_nodes(b).chunks(NODE_FEATURES)) {
+            for (ra, rb) in raw_nodes(a)
+                .chunks(NODE_FEATURES)
+                .zip(raw_nodes(b).chunks(NODE_FEATURES))
+            {
                 for (c, (x, y)) in ra.iter().zip(rb).enumerate() {
                     square[c] += ((y - x) as f64).powi(2);
                 }
@@ -121,7 +131,8 @@ impl NodeStats {
 
     /// Whether these statistics fit this build's node features.
     pub fn fits(&self) -> bool {
-        let positive = |v: &Vec<f32>| v.len() == NODE_FEATURES && v.iter().all(|s| s.is_finite() && *s > 0.0);
+        let positive =
+            |v: &Vec<f32>| v.len() == NODE_FEATURES && v.iter().all(|s| s.is_finite() && *s > 0.0);
         self.mean.len() == NODE_FEATURES && positive(&self.std) && positive(&self.change)
     }
 }
@@ -176,16 +187,27 @@ pub struct GraphBatch {
 impl GraphBatch {
     /// Batches observations (`tal.v1.SceneGraph` messages, as the knowledge graph stores them),
     /// standardised with `stats`. Every graph must have the house's [`NAMES`] nodes.
-    pub fn new<'a>(graphs: impl IntoIterator<Item = &'a pb::SceneGraph>, stats: &NodeStats) -> GraphBatch {
+    pub fn new<'a>(
+        graphs: impl IntoIterator<Item = &'a pb::SceneGraph>,
+        stats: &NodeStats,
+    ) -> GraphBatch {
         let mut b = GraphBatch::default();
         for g in graphs {
             let offset = b.names.len() as i64;
             let nodes = g.state_bits.len();
-            assert_eq!(nodes, NAMES, "a scene graph of this house has {NAMES} nodes, this one {nodes}");
+            assert_eq!(
+                nodes, NAMES,
+                "a scene graph of this house has {NAMES} nodes, this one {nodes}"
+            );
             for (i, row) in raw_nodes(g).chunks(NODE_FEATURES).enumerate() {
                 b.names.push(i as i64);
-                b.features.extend(row.iter().zip(stats.mean.iter().zip(&stats.std)).map(|(x, (m, s))| (x - m) / s));
-                b.changes.extend(row.iter().zip(&stats.change).map(|(x, s)| x / s));
+                b.features.extend(
+                    row.iter()
+                        .zip(stats.mean.iter().zip(&stats.std))
+                        .map(|(x, (m, s))| (x - m) / s),
+                );
+                b.changes
+                    .extend(row.iter().zip(&stats.change).map(|(x, s)| x / s));
                 b.graph_id.push(b.graphs as i64);
             }
             for k in 0..g.edge_from.len() {
@@ -211,7 +233,10 @@ impl GraphBatch {
             assert_eq!(*slot, -1, "graph {g} lists node {name} twice");
             *slot = row as i64;
         }
-        assert!(slots.iter().all(|&s| s >= 0), "every graph has a node of every name");
+        assert!(
+            slots.iter().all(|&s| s >= 0),
+            "every graph has a node of every name"
+        );
         slots
     }
 
@@ -223,8 +248,14 @@ impl GraphBatch {
         };
         GraphTensors {
             names: ints(self.names.clone()),
-            features: Tensor::from_data(TensorData::new(self.features.clone(), [self.nodes(), NODE_FEATURES]), device),
-            changes: Tensor::from_data(TensorData::new(self.changes.clone(), [self.nodes(), NODE_FEATURES]), device),
+            features: Tensor::from_data(
+                TensorData::new(self.features.clone(), [self.nodes(), NODE_FEATURES]),
+                device,
+            ),
+            changes: Tensor::from_data(
+                TensorData::new(self.changes.clone(), [self.nodes(), NODE_FEATURES]),
+                device,
+            ),
             src: ints(self.src.clone()),
             dst: ints(self.dst.clone()),
             edge_type: ints(self.edge_type.clone()),
@@ -281,15 +312,29 @@ mod tests {
         assert_eq!(batch.names[NAMES], 0);
         assert_eq!(batch.graph_id[NAMES - 1..NAMES + 1], [0, 1]);
         let n = NAMES as i64;
-        assert_eq!((batch.src.clone(), batch.dst.clone()), (vec![0, 2, n + 1], vec![1, 0, n]));
+        assert_eq!(
+            (batch.src.clone(), batch.dst.clone()),
+            (vec![0, 2, n + 1], vec![1, 0, n])
+        );
         assert_eq!(batch.edge_type, vec![2, 0, 1], "On, Close, Inside");
         assert_eq!(batch.features.len(), 2 * NAMES * NODE_FEATURES);
         let first = &batch.features[..NODE_FEATURES];
-        assert_eq!((first[0], first[1], first[2]), (1.0, 0.0, 1.0), "state bits 0 and 2");
+        assert_eq!(
+            (first[0], first[1], first[2]),
+            (1.0, 0.0, 1.0),
+            "state bits 0 and 2"
+        );
         assert_eq!(&first[STATES..STATES + 3], &[0.0, 1.0, 2.0], "size");
-        assert_eq!(&first[STATES + 6..STATES + 10], &[0.0, 0.0, 0.0, 1.0], "quaternion");
+        assert_eq!(
+            &first[STATES + 6..STATES + 10],
+            &[0.0, 0.0, 0.0, 1.0],
+            "quaternion"
+        );
         // Node 0 of graph a: "0 On 1" leaves it, "2 Close 0" enters it.
-        let ones: Vec<usize> = (ADJACENCY..NODE_FEATURES).filter(|&c| first[c] != 0.0).map(|c| c - ADJACENCY).collect();
+        let ones: Vec<usize> = (ADJACENCY..NODE_FEATURES)
+            .filter(|&c| first[c] != 0.0)
+            .map(|c| c - ADJACENCY)
+            .collect();
         assert_eq!(ones, vec![2 * NAMES + 1, EDGE_TYPES * NAMES + 2]);
         assert_eq!(batch.slots(), (0..2 * n).collect::<Vec<_>>());
         let t = batch.to_tensors(&Device::flex());
@@ -302,7 +347,10 @@ mod tests {
         let mut g = graph(&[], 0);
         g.orientations[..4].copy_from_slice(&[0.1, -0.2, 0.3, -0.9]);
         let batch = GraphBatch::new([&g], &NodeStats::identity());
-        assert_eq!(&batch.features[STATES + 6..STATES + 10], &[-0.1, 0.2, -0.3, 0.9]);
+        assert_eq!(
+            &batch.features[STATES + 6..STATES + 10],
+            &[-0.1, 0.2, -0.3, 0.9]
+        );
     }
 
     #[test]
@@ -317,17 +365,34 @@ mod tests {
         assert_eq!(stats.change[x], 4.0, "every node moved 4 m");
         assert_eq!(stats.change[0], MIN_CHANGE, "no state changed");
         assert_eq!((stats.mean[x], stats.std[x]), (2.0, 2.0));
-        assert_eq!((stats.mean[0], stats.std[0]), (0.0, 1.0), "state bits as they are");
-        assert_eq!(stats.std[STATES + 6], MIN_STD, "a constant column (quaternion x) is not blown up");
-        assert_eq!((stats.mean[ADJACENCY], stats.std[ADJACENCY]), (0.0, 1.0), "adjacency as it is");
+        assert_eq!(
+            (stats.mean[0], stats.std[0]),
+            (0.0, 1.0),
+            "state bits as they are"
+        );
+        assert_eq!(
+            stats.std[STATES + 6],
+            MIN_STD,
+            "a constant column (quaternion x) is not blown up"
+        );
+        assert_eq!(
+            (stats.mean[ADJACENCY], stats.std[ADJACENCY]),
+            (0.0, 1.0),
+            "adjacency as it is"
+        );
         let batch = GraphBatch::new([&a, &b], &stats);
         assert_eq!(batch.features[x], -1.0);
         assert_eq!(batch.features[NAMES * NODE_FEATURES + x], 1.0);
         assert_eq!(batch.features[0], 1.0);
-        assert_eq!((batch.changes[x], batch.changes[NAMES * NODE_FEATURES + x]), (0.0, 1.0), "positions over the 4 m change");
+        assert_eq!(
+            (batch.changes[x], batch.changes[NAMES * NODE_FEATURES + x]),
+            (0.0, 1.0),
+            "positions over the 4 m change"
+        );
         assert_eq!(batch.changes[0], 1.0 / MIN_CHANGE);
         // Saved and read back as JSON (as in a checkpoint's description), the same numbers.
-        let back: NodeStats = serde_json::from_str(&serde_json::to_string(&stats).unwrap()).unwrap();
+        let back: NodeStats =
+            serde_json::from_str(&serde_json::to_string(&stats).unwrap()).unwrap();
         assert_eq!(back, stats);
     }
 

@@ -39,7 +39,12 @@ pub struct EncoderConfig {
 
 impl Default for EncoderConfig {
     fn default() -> Self {
-        EncoderConfig { hidden: 128, layers: 3, name_dim: 32, mlp: false }
+        EncoderConfig {
+            hidden: 128,
+            layers: 3,
+            name_dim: 32,
+            mlp: false,
+        }
     }
 }
 
@@ -71,17 +76,37 @@ impl GatedGcnLayer {
     }
 
     /// New node and edge features from `h` [nodes, dim] and `e` [edges, dim].
-    pub fn forward(&self, h: Tensor<2>, e: Tensor<2>, src: Tensor<1, Int>, dst: Tensor<1, Int>) -> (Tensor<2>, Tensor<2>) {
+    pub fn forward(
+        &self,
+        h: Tensor<2>,
+        e: Tensor<2>,
+        src: Tensor<1, Int>,
+        dst: Tensor<1, Int>,
+    ) -> (Tensor<2>, Tensor<2>) {
         let [nodes, dim] = h.dims();
         let device = h.device();
-        let e_hat =
-            self.d.forward(h.clone()).select(0, dst.clone()) + self.e.forward(h.clone()).select(0, src.clone()) + self.c.forward(e.clone());
+        let e_hat = self.d.forward(h.clone()).select(0, dst.clone())
+            + self.e.forward(h.clone()).select(0, src.clone())
+            + self.c.forward(e.clone());
         let gate = sigmoid(e_hat.clone());
         let messages = gate.clone() * self.b.forward(h.clone()).select(0, src);
-        let numerator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(0, dst.clone(), messages, IndexingUpdateOp::Add);
-        let denominator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(0, dst, gate, IndexingUpdateOp::Add);
+        let numerator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(
+            0,
+            dst.clone(),
+            messages,
+            IndexingUpdateOp::Add,
+        );
+        let denominator = Tensor::<2>::zeros([nodes, dim], &device).select_assign(
+            0,
+            dst,
+            gate,
+            IndexingUpdateOp::Add,
+        );
         let h_hat = self.a.forward(h.clone()) + numerator / (denominator + 1e-6);
-        (h + relu(self.norm_h.forward(h_hat)), e + relu(self.norm_e.forward(e_hat)))
+        (
+            h + relu(self.norm_h.forward(h_hat)),
+            e + relu(self.norm_e.forward(e_hat)),
+        )
     }
 }
 
@@ -100,9 +125,19 @@ impl GraphEncoder {
     pub fn new(config: &EncoderConfig, device: &Device) -> GraphEncoder {
         let h = config.hidden;
         let (layers, mlp) = if config.mlp {
-            (Vec::new(), (0..config.layers).map(|_| LinearConfig::new(h, h).init(device)).collect())
+            (
+                Vec::new(),
+                (0..config.layers)
+                    .map(|_| LinearConfig::new(h, h).init(device))
+                    .collect(),
+            )
         } else {
-            ((0..config.layers).map(|_| GatedGcnLayer::new(h, device)).collect(), Vec::new())
+            (
+                (0..config.layers)
+                    .map(|_| GatedGcnLayer::new(h, device))
+                    .collect(),
+                Vec::new(),
+            )
         };
         GraphEncoder {
             names: EmbeddingConfig::new(NAMES, config.name_dim).init(device),
@@ -116,8 +151,14 @@ impl GraphEncoder {
     /// Per-node features [nodes, hidden], in the batch's node order.
     pub fn nodes(&self, g: &GraphTensors) -> Tensor<2> {
         let n = g.names.dims()[0];
-        let names: Tensor<2> = self.names.forward(g.names.clone().reshape([1, n])).reshape([n as i32, -1]);
-        let mut h = tanh(self.input.forward(Tensor::cat(vec![names, g.features.clone()], 1)));
+        let names: Tensor<2> = self
+            .names
+            .forward(g.names.clone().reshape([1, n]))
+            .reshape([n as i32, -1]);
+        let mut h = tanh(
+            self.input
+                .forward(Tensor::cat(vec![names, g.features.clone()], 1)),
+        );
         if self.layers.is_empty() {
             for layer in &self.mlp {
                 h = tanh(layer.forward(h));
@@ -125,7 +166,10 @@ impl GraphEncoder {
             return h;
         }
         let m = g.edge_type.dims()[0];
-        let mut e: Tensor<2> = self.edge_types.forward(g.edge_type.clone().reshape([1, m])).reshape([m as i32, -1]);
+        let mut e: Tensor<2> = self
+            .edge_types
+            .forward(g.edge_type.clone().reshape([1, m]))
+            .reshape([m as i32, -1]);
         for layer in &self.layers {
             let (h_next, e_next) = layer.forward(h, e, g.src.clone(), g.dst.clone());
             h = tanh(h_next);
@@ -154,7 +198,9 @@ mod tests {
         let mut rng = tal_server::scene::rng::SceneRng::new(seed);
         let (nodes, edges) = (NAMES, 3 * NAMES);
         pb::SceneGraph {
-            state_bits: (0..nodes).map(|_| rng.next_u64() as u32 & 0x0FFF_FFFF).collect(),
+            state_bits: (0..nodes)
+                .map(|_| rng.next_u64() as u32 & 0x0FFF_FFFF)
+                .collect(),
             sizes: (0..3 * nodes).map(|_| rng.uniform()).collect(),
             positions: (0..3 * nodes).map(|_| rng.uniform() * 4.0 - 2.0).collect(),
             orientations: (0..4 * nodes).map(|_| rng.uniform()).collect(),
@@ -173,8 +219,14 @@ mod tests {
         let f = NODE_FEATURES;
         GraphBatch {
             names: order.iter().map(|&o| b.names[o]).collect(),
-            features: order.iter().flat_map(|&o| b.features[o * f..(o + 1) * f].to_vec()).collect(),
-            changes: order.iter().flat_map(|&o| b.changes[o * f..(o + 1) * f].to_vec()).collect(),
+            features: order
+                .iter()
+                .flat_map(|&o| b.features[o * f..(o + 1) * f].to_vec())
+                .collect(),
+            changes: order
+                .iter()
+                .flat_map(|&o| b.changes[o * f..(o + 1) * f].to_vec())
+                .collect(),
             src: b.src.iter().map(|&s| row_of[s as usize]).collect(),
             dst: b.dst.iter().map(|&d| row_of[d as usize]).collect(),
             edge_type: b.edge_type.clone(),
@@ -198,7 +250,10 @@ mod tests {
         let graphs = [graph(1), graph(2), graph(3)];
         let t = batch(graphs.iter()).to_tensors(&device);
         for mlp in [false, true] {
-            let config = EncoderConfig { mlp, ..EncoderConfig::default() };
+            let config = EncoderConfig {
+                mlp,
+                ..EncoderConfig::default()
+            };
             let encoder = GraphEncoder::new(&config, &device);
             assert_eq!(encoder.nodes(&t).dims(), [3 * NAMES, 128]);
             assert_eq!(encoder.forward(&t).dims(), [3, NAMES, 128]);
@@ -216,13 +271,25 @@ mod tests {
         order.swap(3, 17);
         let original = encoder.forward(&batch([&g]).to_tensors(&device));
         let reordered = encoder.forward(&relisted(&batch([&g]), &order).to_tensors(&device));
-        assert!(close(&original, &reordered) < 1e-5, "difference {}", close(&original, &reordered));
+        assert!(
+            close(&original, &reordered) < 1e-5,
+            "difference {}",
+            close(&original, &reordered)
+        );
         // Moving one object changes its own row most.
         let mut moved = g.clone();
         moved.positions[3 * 7] += 1.0;
         let other = encoder.forward(&batch([&moved]).to_tensors(&device));
-        let change = (other - original).abs().sum_dim(2).reshape([NAMES]).into_data().try_to_vec::<f32>().unwrap();
-        let most = (0..NAMES).max_by(|&a, &b| change[a].total_cmp(&change[b])).unwrap();
+        let change = (other - original)
+            .abs()
+            .sum_dim(2)
+            .reshape([NAMES])
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let most = (0..NAMES)
+            .max_by(|&a, &b| change[a].total_cmp(&change[b]))
+            .unwrap();
         assert_eq!(most, 7, "{change:?}");
     }
 
@@ -236,7 +303,9 @@ mod tests {
         let grads = out.powi_scalar(2).sum().backward();
         let mut missing = Vec::new();
         let mut check = |name: &str, grad: Option<Tensor<2>>| {
-            let g = grad.map(|g| g.abs().sum().into_scalar::<f32>()).unwrap_or(0.0);
+            let g = grad
+                .map(|g| g.abs().sum().into_scalar::<f32>())
+                .unwrap_or(0.0);
             if g <= 0.0 {
                 missing.push(name.to_string());
             }
@@ -245,7 +314,13 @@ mod tests {
         check("input", encoder.input.weight.val().grad(&grads));
         check("edge_types", encoder.edge_types.weight.val().grad(&grads));
         for (i, l) in encoder.layers.iter().enumerate() {
-            for (n, linear) in [("a", &l.a), ("b", &l.b), ("c", &l.c), ("d", &l.d), ("e", &l.e)] {
+            for (n, linear) in [
+                ("a", &l.a),
+                ("b", &l.b),
+                ("c", &l.c),
+                ("d", &l.d),
+                ("e", &l.e),
+            ] {
                 check(&format!("layer {i} {n}"), linear.weight.val().grad(&grads));
             }
         }

@@ -29,7 +29,12 @@ pub fn block_cross_entropy(logits: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
 pub fn feature_cosine(features: Tensor<2>, labels: &[u32], margin: f32) -> Tensor<1> {
     let [n, _] = features.dims();
     let device = features.device();
-    let norms = features.clone().powi_scalar(2).sum_dim(1).sqrt().clamp_min(1e-8);
+    let norms = features
+        .clone()
+        .powi_scalar(2)
+        .sum_dim(1)
+        .sqrt()
+        .clamp_min(1e-8);
     let unit = features / norms;
     let cos = unit.clone().matmul(unit.transpose());
     let mut same = vec![0f32; n * n];
@@ -72,7 +77,10 @@ mod tests {
 
     fn t(rows: &[&[f32]]) -> Tensor<2> {
         let cols = rows[0].len();
-        Tensor::from_data(TensorData::new(rows.concat(), [rows.len(), cols]), &Device::flex())
+        Tensor::from_data(
+            TensorData::new(rows.concat(), [rows.len(), cols]),
+            &Device::flex(),
+        )
     }
 
     fn value(x: Tensor<1>) -> f32 {
@@ -82,7 +90,13 @@ mod tests {
     #[test]
     fn the_block_cross_entropy_is_the_sum_of_each_blocks_softmax_cross_entropy() {
         // Two rows of arbitrary logits, each with one target class per block.
-        let logits: Vec<Vec<f32>> = (0..2).map(|r| (0..PARTS_LEN).map(|i| ((i * 31 + r * 17) % 11) as f32 * 0.3 - 1.0).collect()).collect();
+        let logits: Vec<Vec<f32>> = (0..2)
+            .map(|r| {
+                (0..PARTS_LEN)
+                    .map(|i| ((i * 31 + r * 17) % 11) as f32 * 0.3 - 1.0)
+                    .collect()
+            })
+            .collect();
         let classes = [[3, 20, 35, 4], [0, 0, 7, 1]];
         let mut expected = 0.0f64;
         let mut targets = vec![vec![0f32; PARTS_LEN]; 2];
@@ -98,14 +112,20 @@ mod tests {
         let rows: Vec<&[f32]> = logits.iter().map(|r| r.as_slice()).collect();
         let trows: Vec<&[f32]> = targets.iter().map(|r| r.as_slice()).collect();
         let got = value(block_cross_entropy(t(&rows), t(&trows)));
-        assert!((got as f64 - expected).abs() < 1e-4, "{got} against {expected}");
+        assert!(
+            (got as f64 - expected).abs() < 1e-4,
+            "{got} against {expected}"
+        );
         // Confident and right costs almost nothing; four uniform blocks cost the sum of log sizes.
         let mut sure = vec![0f32; PARTS_LEN];
         for b in 0..4 {
             sure[PART_OFFSETS[b] + classes[0][b]] = 50.0;
         }
         assert!(value(block_cross_entropy(t(&[&sure]), t(&[&targets[0]]))) < 1e-4);
-        let uniform = value(block_cross_entropy(t(&[&vec![0.0; PARTS_LEN]]), t(&[&targets[0]])));
+        let uniform = value(block_cross_entropy(
+            t(&[&vec![0.0; PARTS_LEN]]),
+            t(&[&targets[0]]),
+        ));
         let log_sizes: f32 = PART_SIZES.iter().map(|&s| (s as f32).ln()).sum();
         assert!((uniform - log_sizes).abs() < 1e-4);
     }
@@ -120,7 +140,15 @@ mod tests {
         let expected = (2.0 * 1.0 + 4.0 * (c - margin)) / 6.0;
         assert!((value(feature_cosine(f.clone(), &[7, 7, 9], margin)) - expected).abs() < 1e-5);
         // Different actions already below the margin cost nothing.
-        assert!(value(feature_cosine(t(&[&[1.0, 0.0], &[-1.0, 0.0]]), &[1, 2], margin)).abs() < 1e-6);
+        assert!(
+            value(feature_cosine(
+                t(&[&[1.0, 0.0], &[-1.0, 0.0]]),
+                &[1, 2],
+                margin
+            ))
+            .abs()
+                < 1e-6
+        );
     }
 
     #[test]
@@ -132,9 +160,18 @@ mod tests {
         let expected = (1.0 / 71.0 + 4.0 / 12.0) / 2.0;
         assert!((value(additivity(f12.clone(), f23.clone(), f13.clone())) - expected).abs() < 1e-6);
         let scaled = value(additivity(f12 * 1000.0, f23 * 1000.0, f13 * 1000.0));
-        assert!((scaled - expected).abs() < 1e-5, "the same at a thousand times the scale: {scaled}");
+        assert!(
+            (scaled - expected).abs() < 1e-5,
+            "the same at a thousand times the scale: {scaled}"
+        );
         // An exact sum costs nothing, and so does an action followed by its inverse.
-        assert!(value(additivity(t(&[&[1.0, 2.0]]), t(&[&[-1.0, -2.0]]), t(&[&[0.0, 0.0]]))) < 1e-6);
+        assert!(
+            value(additivity(
+                t(&[&[1.0, 2.0]]),
+                t(&[&[-1.0, -2.0]]),
+                t(&[&[0.0, 0.0]])
+            )) < 1e-6
+        );
         assert!((value(mean_norm(t(&[&[3.0, 4.0], &[0.0, 1.0]]))) - 3.0).abs() < 1e-6);
     }
 }

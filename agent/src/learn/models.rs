@@ -56,7 +56,10 @@ impl Default for ModelConfig {
 
 /// Linear layers of the given sizes, in order.
 pub fn mlp(sizes: &[usize], device: &Device) -> Vec<Linear> {
-    sizes.windows(2).map(|w| LinearConfig::new(w[0], w[1]).init(device)).collect()
+    sizes
+        .windows(2)
+        .map(|w| LinearConfig::new(w[0], w[1]).init(device))
+        .collect()
 }
 
 /// ReLU between layers, none after the last.
@@ -103,8 +106,16 @@ impl StateEncoder {
     pub fn forward(&self, g: &GraphTensors) -> Tensor<2> {
         let graph = self.nodes.forward(self.graph.forward(g));
         let [graphs, names, dim] = graph.dims();
-        let changes = self.changes.forward(g.changes.clone().select(0, g.slots.clone()));
-        Tensor::cat(vec![graph.reshape([graphs, names * dim]), changes.reshape([graphs, names * dim])], 1)
+        let changes = self
+            .changes
+            .forward(g.changes.clone().select(0, g.slots.clone()));
+        Tensor::cat(
+            vec![
+                graph.reshape([graphs, names * dim]),
+                changes.reshape([graphs, names * dim]),
+            ],
+            1,
+        )
     }
 }
 
@@ -118,7 +129,10 @@ pub mod test_support {
     /// Shapes small enough to train in a test.
     pub fn small() -> ModelConfig {
         ModelConfig {
-            encoder: EncoderConfig { hidden: 16, ..EncoderConfig::default() },
+            encoder: EncoderConfig {
+                hidden: 16,
+                ..EncoderConfig::default()
+            },
             node_dim: 8,
             up: vec![64],
             relu_up: false,
@@ -155,7 +169,10 @@ pub mod test_support {
     }
 
     /// Batched with the statistics of the graphs themselves.
-    pub fn tensors<'a>(graphs: impl IntoIterator<Item = &'a pb::SceneGraph> + Clone, device: &Device) -> GraphTensors {
+    pub fn tensors<'a>(
+        graphs: impl IntoIterator<Item = &'a pb::SceneGraph> + Clone,
+        device: &Device,
+    ) -> GraphTensors {
         let stats = NodeStats::fit(graphs.clone(), &[]);
         GraphBatch::new(graphs, &stats).to_tensors(device)
     }

@@ -9,14 +9,22 @@ use tal_server::scene::catalog::OBJECTS;
 use tal_server::scene::{ActionKind, ActionSpace, Param, TargetState};
 
 /// Sizes of the four blocks: 11 names, 35 objects, 35 objects + none, 4 states + none.
-pub const PART_SIZES: [usize; 4] = [ActionKind::ALL.len(), OBJECTS.len(), OBJECTS.len() + 1, TargetState::ALL.len() + 1];
+pub const PART_SIZES: [usize; 4] = [
+    ActionKind::ALL.len(),
+    OBJECTS.len(),
+    OBJECTS.len() + 1,
+    TargetState::ALL.len() + 1,
+];
 /// All four blocks together.
 pub const PARTS_LEN: usize = PART_SIZES[0] + PART_SIZES[1] + PART_SIZES[2] + PART_SIZES[3];
 
 /// An action's class within each block (the last class of a block is "none").
 pub fn parts(space: &ActionSpace, action_id: u32) -> [usize; 4] {
     let a = space.get(action_id).expect("an id of the action space");
-    let kind = ActionKind::ALL.iter().position(|&k| k == a.kind).expect("every kind is listed");
+    let kind = ActionKind::ALL
+        .iter()
+        .position(|&k| k == a.kind)
+        .expect("every kind is listed");
     let (no_object, no_state) = (PART_SIZES[2] - 1, PART_SIZES[3] - 1);
     let (second, state) = match a.second {
         Param::None => (no_object, no_state),
@@ -38,11 +46,20 @@ pub fn one_hot(space: &ActionSpace, action_id: u32) -> Vec<f32> {
 }
 
 /// Where each block starts in a row.
-pub const PART_OFFSETS: [usize; 4] = [0, PART_SIZES[0], PART_SIZES[0] + PART_SIZES[1], PART_SIZES[0] + PART_SIZES[1] + PART_SIZES[2]];
+pub const PART_OFFSETS: [usize; 4] = [
+    0,
+    PART_SIZES[0],
+    PART_SIZES[0] + PART_SIZES[1],
+    PART_SIZES[0] + PART_SIZES[1] + PART_SIZES[2],
+];
 
 /// `f` applied to each block of `logits` [batch, PARTS_LEN] on its own.
 fn per_block(logits: Tensor<2>, f: impl Fn(Tensor<2>) -> Tensor<2>) -> Tensor<2> {
-    let blocks = PART_OFFSETS.iter().zip(PART_SIZES).map(|(&start, size)| f(logits.clone().narrow(1, start, size))).collect();
+    let blocks = PART_OFFSETS
+        .iter()
+        .zip(PART_SIZES)
+        .map(|(&start, size)| f(logits.clone().narrow(1, start, size)))
+        .collect();
     Tensor::cat(blocks, 1)
 }
 
@@ -65,7 +82,11 @@ pub fn right_in_every_block(row: &[f32], action: [usize; 4]) -> bool {
 /// The summed score of `action`'s four classes in `row`: an action's APN score (all four
 /// parts, the state's or its "none" included).
 pub fn score(row: &[f32], action: [usize; 4]) -> f32 {
-    PART_OFFSETS.iter().zip(action).map(|(&offset, class)| row[offset + class]).sum()
+    PART_OFFSETS
+        .iter()
+        .zip(action)
+        .map(|(&offset, class)| row[offset + class])
+        .sum()
 }
 
 /// Per block, whether the row's highest score is the action's class.
@@ -98,10 +119,19 @@ mod tests {
 
     #[test]
     fn each_block_is_its_own_distribution() {
-        let logits: Vec<f32> = (0..2 * PARTS_LEN).map(|i| ((i * 7919) % 13) as f32 / 3.0).collect();
-        let logits = Tensor::<2>::from_data(TensorData::new(logits, [2, PARTS_LEN]), &Device::flex());
-        let p = block_softmax(logits.clone()).into_data().try_to_vec::<f32>().unwrap();
-        let lp = block_log_softmax(logits).into_data().try_to_vec::<f32>().unwrap();
+        let logits: Vec<f32> = (0..2 * PARTS_LEN)
+            .map(|i| ((i * 7919) % 13) as f32 / 3.0)
+            .collect();
+        let logits =
+            Tensor::<2>::from_data(TensorData::new(logits, [2, PARTS_LEN]), &Device::flex());
+        let p = block_softmax(logits.clone())
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let lp = block_log_softmax(logits)
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         for row in 0..2 {
             for (b, &size) in PART_SIZES.iter().enumerate() {
                 let start = row * PARTS_LEN + PART_OFFSETS[b];

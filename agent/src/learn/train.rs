@@ -137,7 +137,12 @@ impl Graphs {
     }
 
     /// The graphs of `nodes`, standardised with `stats` and batched into one disjoint graph on `device`.
-    pub fn batch(&self, nodes: impl Iterator<Item = i64>, stats: &NodeStats, device: &Device) -> GraphTensors {
+    pub fn batch(
+        &self,
+        nodes: impl Iterator<Item = i64>,
+        stats: &NodeStats,
+        device: &Device,
+    ) -> GraphTensors {
         GraphBatch::new(nodes.map(|n| &self.0[&n]), stats).to_tensors(device)
     }
 }
@@ -161,19 +166,41 @@ pub struct Samples {
 impl Samples {
     /// The samples of `train` and `val` tasks, with their graphs from `kg`.
     pub fn new(kg: &KnowledgeGraph, train: Vec<Task>, val: &[Task]) -> Result<Samples> {
-        let graphs = Graphs::load(kg, train.iter().chain(val).flat_map(|t| t.nodes.iter().copied()))?;
-        let mut train_nodes: Vec<i64> = train.iter().flat_map(|t| t.nodes.iter().copied()).collect();
+        let graphs = Graphs::load(
+            kg,
+            train
+                .iter()
+                .chain(val)
+                .flat_map(|t| t.nodes.iter().copied()),
+        )?;
+        let mut train_nodes: Vec<i64> =
+            train.iter().flat_map(|t| t.nodes.iter().copied()).collect();
         train_nodes.sort_unstable();
         train_nodes.dedup();
-        let mut steps: Vec<(i64, i64)> = train.iter().flat_map(|t| t.nodes.windows(2).map(|w| (w[0], w[1]))).collect();
+        let mut steps: Vec<(i64, i64)> = train
+            .iter()
+            .flat_map(|t| t.nodes.windows(2).map(|w| (w[0], w[1])))
+            .collect();
         steps.sort_unstable();
         steps.dedup();
-        let steps: Vec<_> = steps.iter().map(|&(a, b)| (graphs.get(a), graphs.get(b))).collect();
+        let steps: Vec<_> = steps
+            .iter()
+            .map(|&(a, b)| (graphs.get(a), graphs.get(b)))
+            .collect();
         let stats = NodeStats::fit(train_nodes.iter().map(|&n| graphs.get(n)), &steps);
         Ok(Samples {
-            triplets: (crate::samples::all_triplets(&train), crate::samples::all_triplets(val)),
-            proposals: (crate::samples::all_proposals(&train), crate::samples::all_proposals(val)),
-            proposals_to_every_state: train.iter().flat_map(crate::samples::proposals_to_every_state).collect(),
+            triplets: (
+                crate::samples::all_triplets(&train),
+                crate::samples::all_triplets(val),
+            ),
+            proposals: (
+                crate::samples::all_proposals(&train),
+                crate::samples::all_proposals(val),
+            ),
+            proposals_to_every_state: train
+                .iter()
+                .flat_map(crate::samples::proposals_to_every_state)
+                .collect(),
             train_tasks: train,
             graphs,
             stats,
@@ -182,7 +209,11 @@ impl Samples {
 }
 
 /// The concatenated one-hots of `actions`, one row each.
-pub fn one_hots(space: &ActionSpace, actions: impl Iterator<Item = u32>, device: &Device) -> Tensor<2> {
+pub fn one_hots(
+    space: &ActionSpace,
+    actions: impl Iterator<Item = u32>,
+    device: &Device,
+) -> Tensor<2> {
     let rows: Vec<f32> = actions.flat_map(|a| one_hot(space, a)).collect();
     let n = rows.len() / PARTS_LEN;
     Tensor::from_data(TensorData::new(rows, [n, PARTS_LEN]), device)
@@ -232,15 +263,25 @@ pub fn subsample<S: Clone>(items: &[S], n: usize, seed: u64) -> Vec<S> {
 
 /// Runs `work` on up to `shards` consecutive parts of `items` at once, one thread each, and
 /// returns the results in part order.
-pub fn in_shards<S: Sync, R: Send>(items: &[S], shards: usize, work: impl Fn(&[S]) -> R + Sync) -> Vec<R> {
+pub fn in_shards<S: Sync, R: Send>(
+    items: &[S],
+    shards: usize,
+    work: impl Fn(&[S]) -> R + Sync,
+) -> Vec<R> {
     let size = items.len().div_ceil(shards.max(1)).max(1);
     if items.len() <= size {
         return vec![work(items)];
     }
     std::thread::scope(|s| {
         let work = &work;
-        let handles: Vec<_> = items.chunks(size).map(|part| s.spawn(move || work(part))).collect();
-        handles.into_iter().map(|h| h.join().expect("a training shard panicked")).collect()
+        let handles: Vec<_> = items
+            .chunks(size)
+            .map(|part| s.spawn(move || work(part)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a training shard panicked"))
+            .collect()
     })
 }
 
@@ -275,8 +316,19 @@ impl<'a> Objective<'a> {
     /// The objective of `config` over `graphs`, standardised with `stats`.
     pub fn new(graphs: &'a Graphs, stats: &'a NodeStats, config: &TrainConfig) -> Objective<'a> {
         let space = ActionSpace::new();
-        let executable = space.executable().iter().map(|&a| (a, parts(&space, a))).collect();
-        Objective { graphs, stats, space, executable, margin: config.margin, cls_only: config.cls_only }
+        let executable = space
+            .executable()
+            .iter()
+            .map(|&a| (a, parts(&space, a)))
+            .collect();
+        Objective {
+            graphs,
+            stats,
+            space,
+            executable,
+            margin: config.margin,
+            cls_only: config.cls_only,
+        }
     }
 
     fn batch(&self, nodes: impl Iterator<Item = i64>, device: &Device) -> GraphTensors {
@@ -291,21 +343,52 @@ impl<'a> Objective<'a> {
         let s3 = self.batch(batch.iter().map(|t| t.s3), d);
         let (f12, f23, f13) = model.afe.triplet(&s1, &s2, &s3);
         let logits12 = model.classifier.forward(f12.clone());
-        let cls = block_cross_entropy(logits12.clone(), one_hots(&self.space, batch.iter().map(|t| t.a12), d))
-            + block_cross_entropy(model.classifier.forward(f23.clone()), one_hots(&self.space, batch.iter().map(|t| t.a23), d));
-        let labels: Vec<u32> = batch.iter().map(|t| t.a12).chain(batch.iter().map(|t| t.a23)).collect();
-        let cosine = feature_cosine(Tensor::cat(vec![f12.clone(), f23.clone()], 0), &labels, self.margin);
+        let cls = block_cross_entropy(
+            logits12.clone(),
+            one_hots(&self.space, batch.iter().map(|t| t.a12), d),
+        ) + block_cross_entropy(
+            model.classifier.forward(f23.clone()),
+            one_hots(&self.space, batch.iter().map(|t| t.a23), d),
+        );
+        let labels: Vec<u32> = batch
+            .iter()
+            .map(|t| t.a12)
+            .chain(batch.iter().map(|t| t.a23))
+            .collect();
+        let cosine = feature_cosine(
+            Tensor::cat(vec![f12.clone(), f23.clone()], 0),
+            &labels,
+            self.margin,
+        );
         let norm = mean_norm(f12.clone()).detach();
         let add = additivity(f12, f23, f13);
-        let total = if self.cls_only { cls.clone() } else { cls.clone() + cosine.clone() + add.clone() };
-        (Loss { total, terms: vec![("cls", cls), ("cosine", cosine), ("additivity", add), ("feature_norm", norm)] }, logits12)
+        let total = if self.cls_only {
+            cls.clone()
+        } else {
+            cls.clone() + cosine.clone() + add.clone()
+        };
+        (
+            Loss {
+                total,
+                terms: vec![
+                    ("cls", cls),
+                    ("cosine", cosine),
+                    ("additivity", add),
+                    ("feature_norm", norm),
+                ],
+            },
+            logits12,
+        )
     }
 
     /// Per [`AFE_TALLY`] entry, the triplets of `batch` whose a12 the classifier gets right.
     pub fn afe_correct(&self, logits: &[f32], batch: &[Triplet]) -> Tally {
         let mut tally = vec![0; AFE_TALLY.len()];
         for (k, t) in batch.iter().enumerate() {
-            let right = right_per_block(&logits[k * PARTS_LEN..(k + 1) * PARTS_LEN], parts(&self.space, t.a12));
+            let right = right_per_block(
+                &logits[k * PARTS_LEN..(k + 1) * PARTS_LEN],
+                parts(&self.space, t.a12),
+            );
             tally[0] += right.iter().all(|&r| r) as usize;
             for b in 0..4 {
                 tally[1 + b] += right[b] as usize;
@@ -320,8 +403,17 @@ impl<'a> Objective<'a> {
         let current = model.encode(&self.batch(batch.iter().map(|s| s.current), d));
         let goal = model.encode(&self.batch(batch.iter().map(|s| s.goal), d));
         let logits = model.logits(current, goal);
-        let loss = block_cross_entropy(logits.clone(), one_hots(&self.space, batch.iter().map(|s| s.action), d));
-        (Loss { total: loss.clone(), terms: vec![("cls", loss)] }, super::parts::block_softmax(logits))
+        let loss = block_cross_entropy(
+            logits.clone(),
+            one_hots(&self.space, batch.iter().map(|s| s.action), d),
+        );
+        (
+            Loss {
+                total: loss.clone(),
+                terms: vec![("cls", loss)],
+            },
+            super::parts::block_softmax(logits),
+        )
     }
 
     /// Per [`APN_TALLY`] entry, the samples of `batch` that the APN gets right.
@@ -332,7 +424,10 @@ impl<'a> Objective<'a> {
             let ranked = self.apn_ranked(row, 5);
             tally[0] += (ranked.first() == Some(&s.action)) as usize;
             tally[1] += ranked.contains(&s.action) as usize;
-            for (b, right) in right_per_block(row, parts(&self.space, s.action)).into_iter().enumerate() {
+            for (b, right) in right_per_block(row, parts(&self.space, s.action))
+                .into_iter()
+                .enumerate()
+            {
                 tally[2 + b] += right as usize;
             }
         }
@@ -342,7 +437,11 @@ impl<'a> Objective<'a> {
     /// The `k` executable actions with the highest scores in one row of APN probabilities,
     /// highest first (ties: lower id first).
     pub fn apn_ranked(&self, row: &[f32], k: usize) -> Vec<u32> {
-        let mut scored: Vec<(f32, u32)> = self.executable.iter().map(|(a, p)| (score(row, *p), *a)).collect();
+        let mut scored: Vec<(f32, u32)> = self
+            .executable
+            .iter()
+            .map(|(a, p)| (score(row, *p), *a))
+            .collect();
         let k = k.min(scored.len());
         if k == 0 {
             return Vec::new();
@@ -368,10 +467,18 @@ pub fn gradients<M: Module + Sync, S: Sync>(
         let copy = model.clone().fork(&device);
         let weight = part.len() as f32 / batch.len() as f32;
         let l = loss(&copy, part);
-        let terms: Vec<(&'static str, f32)> = l.terms.iter().map(|(n, t)| (*n, t.clone().into_scalar::<f32>() * weight)).collect();
+        let terms: Vec<(&'static str, f32)> = l
+            .terms
+            .iter()
+            .map(|(n, t)| (*n, t.clone().into_scalar::<f32>() * weight))
+            .collect();
         let total = l.total.mul_scalar(weight);
         let value = total.clone().into_scalar::<f32>();
-        (value, terms, GradientsParams::from_grads(total.backward(), &copy))
+        (
+            value,
+            terms,
+            GradientsParams::from_grads(total.backward(), &copy),
+        )
     });
     let mut sum = GradientsAccumulator::new();
     let mut total = 0.0;
@@ -405,8 +512,14 @@ pub fn measure<M: Module + Sync, S: Sync>(
     for batch in samples.chunks(config.batch.max(64) * config.shards.max(1)) {
         for r in in_shards(batch, config.shards, |part| -> Result<(f32, Tally)> {
             let (l, out) = loss(model, part);
-            let out = out.into_data().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
-            Ok((l.total.into_scalar::<f32>() * part.len() as f32, correct(&out, part)))
+            let out = out
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            Ok((
+                l.total.into_scalar::<f32>() * part.len() as f32,
+                correct(&out, part),
+            ))
         }) {
             let (l, t) = r?;
             total += l;
@@ -445,9 +558,14 @@ impl Run<'_> {
         mut progress: impl FnMut(&str, usize, usize),
     ) -> Result<Vec<Epoch>> {
         let name = M::NAME;
-        anyhow::ensure!(!fit.train.is_empty() && !fit.val.is_empty(), "{name}: the training and validation splits must both have samples");
+        anyhow::ensure!(
+            !fit.train.is_empty() && !fit.val.is_empty(),
+            "{name}: the training and validation splits must both have samples"
+        );
         let val = subsample(fit.val, self.config.val_subsample.max(1), self.config.seed);
-        let mut optim = AdamWConfig::new().with_weight_decay(self.config.weight_decay).init();
+        let mut optim = AdamWConfig::new()
+            .with_weight_decay(self.config.weight_decay)
+            .init();
         let mut rng = SceneRng::new(self.config.seed ^ 0x7EA1);
         let steps_per_epoch = fit.train.len().div_ceil(self.config.batch);
         let total_steps = (steps_per_epoch * fit.epochs).max(1);
@@ -457,14 +575,20 @@ impl Run<'_> {
         for epoch in 1..=fit.epochs {
             let started = Instant::now();
             let order = match fit.pair_by {
-                Some(label) => paired(&shuffled(fit.train.len(), &mut rng), |i| label(&fit.train[i])),
+                Some(label) => paired(&shuffled(fit.train.len(), &mut rng), |i| {
+                    label(&fit.train[i])
+                }),
                 None => shuffled(fit.train.len(), &mut rng),
             };
             let (mut total, mut terms, mut steps, mut done) = (0.0, Vec::new(), 0, 0);
             for chunk in order.chunks(self.config.batch) {
                 let batch: Vec<S> = chunk.iter().map(|&i| fit.train[i].clone()).collect();
                 let (l, t, grads) = gradients(&model, &batch, self.config.shards, &loss_only);
-                model = optim.step(learning_rate(self.config.lr, step, total_steps), model, grads);
+                model = optim.step(
+                    learning_rate(self.config.lr, step, total_steps),
+                    model,
+                    grads,
+                );
                 step += 1;
                 total += l;
                 add_terms(&mut terms, &t);
@@ -479,7 +603,10 @@ impl Run<'_> {
             let record = Epoch {
                 epoch,
                 train_loss: total / steps.max(1) as f32,
-                terms: terms.iter().map(|(n, v)| (n.to_string(), v / steps.max(1) as f32)).collect(),
+                terms: terms
+                    .iter()
+                    .map(|(n, v)| (n.to_string(), v / steps.max(1) as f32))
+                    .collect(),
                 val_loss,
                 val_accuracy,
                 selection,
@@ -490,7 +617,14 @@ impl Run<'_> {
             history.push(record);
             if best {
                 let e = &history[epoch - 1];
-                checkpoint::save(&self.dir, &eval, epoch, e.selection, self.config, self.stats)?;
+                checkpoint::save(
+                    &self.dir,
+                    &eval,
+                    epoch,
+                    e.selection,
+                    self.config,
+                    self.stats,
+                )?;
             }
             self.save_history(name, &history)?;
         }
@@ -499,8 +633,15 @@ impl Run<'_> {
 
     fn save_history(&self, name: &str, history: &[Epoch]) -> Result<()> {
         let mut csv = Vec::new();
-        let terms: Vec<&str> = history.first().map(|e| e.terms.iter().map(|t| t.0.as_str()).collect()).unwrap_or_default();
-        writeln!(csv, "epoch,train_loss,{},val_loss,val_accuracy,selection,secs", terms.join(","))?;
+        let terms: Vec<&str> = history
+            .first()
+            .map(|e| e.terms.iter().map(|t| t.0.as_str()).collect())
+            .unwrap_or_default();
+        writeln!(
+            csv,
+            "epoch,train_loss,{},val_loss,val_accuracy,selection,secs",
+            terms.join(",")
+        )?;
         for e in history {
             let values: Vec<String> = e.terms.iter().map(|t| t.1.to_string()).collect();
             writeln!(
@@ -516,7 +657,11 @@ impl Run<'_> {
             )?;
         }
         write_atomic(&self.dir.join(format!("{name}_history.csv")), &csv)?;
-        let selection = if name == "afe" { "CAG recall@10" } else { "top-1" };
+        let selection = if name == "afe" {
+            "CAG recall@10"
+        } else {
+            "top-1"
+        };
         crate::plot::curves(
             &self.dir.join(format!("{name}_history.svg")),
             &format!("{name}: losses and validation figures"),
@@ -565,16 +710,31 @@ pub fn train(
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let device = training_device(config.seed);
     let objective = Objective::new(&samples.graphs, &samples.stats, config);
-    let run = Run { config, stats: &samples.stats, dir: dir.to_path_buf() };
+    let run = Run {
+        config,
+        stats: &samples.stats,
+        dir: dir.to_path_buf(),
+    };
     let mut out = Vec::new();
     // Each model is initialised from its own seeding, so training one alone gives the same
     // weights as training both.
     if which != Which::Apn {
         device.seed(config.seed);
         let model = AfeModel::new(&config.model, &device);
-        let recall_samples = subsample(&samples.proposals.1, config.val_subsample.max(1), config.seed);
+        let recall_samples = subsample(
+            &samples.proposals.1,
+            config.val_subsample.max(1),
+            config.seed,
+        );
         let selection = |m: &AfeModel, _: f32| -> Result<f32> {
-            let recall = cag_recall(&m.afe, samples, &samples.stats, &recall_samples, &[10], config)?;
+            let recall = cag_recall(
+                &m.afe,
+                samples,
+                &samples.stats,
+                &recall_samples,
+                &[10],
+                config,
+            )?;
             Ok(recall[0])
         };
         let fit = Fit {
@@ -584,7 +744,11 @@ pub fn train(
             loss: &|m, b| objective.afe(m, b),
             correct: &|o, b| objective.afe_correct(o, b),
             selection: &selection,
-            pair_by: if config.cls_only { None } else { Some(&|t: &Triplet| t.a12) },
+            pair_by: if config.cls_only {
+                None
+            } else {
+                Some(&|t: &Triplet| t.a12)
+            },
         };
         out.push(("afe".to_string(), run.fit(model, fit, &mut progress)?));
     }
@@ -593,7 +757,11 @@ pub fn train(
         let model = Apn::new(&config.model, &device);
         let fit = Fit {
             epochs: config.apn_epochs,
-            train: if config.every_goal { &samples.proposals_to_every_state } else { &samples.proposals.0 },
+            train: if config.every_goal {
+                &samples.proposals_to_every_state
+            } else {
+                &samples.proposals.0
+            },
             val: &samples.proposals.1,
             loss: &|m, b| objective.apn(m, b),
             correct: &|o, b| objective.apn_correct(o, b),
@@ -614,7 +782,11 @@ mod tests {
         let labels = [5u32, 7, 5, 9, 7, 5, 1, 9];
         let order = [3, 0, 6, 1, 2, 7, 4, 5];
         let p = paired(&order, |i| labels[i]);
-        assert_eq!(p, vec![0, 2, 3, 7, 1, 4, 6, 5], "pairs in the order they complete, then the singles in order");
+        assert_eq!(
+            p,
+            vec![0, 2, 3, 7, 1, 4, 6, 5],
+            "pairs in the order they complete, then the singles in order"
+        );
         let mut sorted = p.clone();
         sorted.sort_unstable();
         assert_eq!(sorted, (0..8).collect::<Vec<_>>());

@@ -91,7 +91,13 @@ pub fn majority_baseline(train: impl Iterator<Item = u32>, val: &[u32]) -> f32 {
         *counts.entry(a).or_default() += 1;
     }
     // Ties go to the smallest id, so the baseline does not depend on hash order.
-    let Some(top) = counts.iter().max_by(|x, y| x.1.cmp(y.1).then(y.0.cmp(x.0))).map(|x| *x.0) else { return 0.0 };
+    let Some(top) = counts
+        .iter()
+        .max_by(|x, y| x.1.cmp(y.1).then(y.0.cmp(x.0)))
+        .map(|x| *x.0)
+    else {
+        return 0.0;
+    };
     val.iter().filter(|&&a| a == top).count() as f32 / val.len().max(1) as f32
 }
 
@@ -107,22 +113,38 @@ pub fn cag_recall(
     config: &TrainConfig,
 ) -> Result<Vec<f32>> {
     let batch = config.batch.max(64);
-    let bank = Bank::build(afe, &samples.graphs, stats, &samples.train_tasks, batch, config.shards);
+    let bank = Bank::build(
+        afe,
+        &samples.graphs,
+        stats,
+        &samples.train_tasks,
+        batch,
+        config.shards,
+    );
     let cag = Cag::new(&bank, Some(PAPER_COMPONENTS))?;
     let device = afe.devices()[0].clone();
     let most = ks.iter().copied().max().unwrap_or(1);
     let mut hits = vec![0usize; ks.len()];
     let mut k = 0;
     for chunk in val.chunks(batch * config.shards.max(1)) {
-        let ranked: Vec<Vec<u32>> = in_shards(chunk, config.shards, |part| -> Result<Vec<Vec<u32>>> {
-            let from = samples.graphs.batch(part.iter().map(|s| s.current), stats, &device);
-            let to = samples.graphs.batch(part.iter().map(|s| s.goal), stats, &device);
-            let f_t = afe.forward(&from, &to).into_data().try_to_vec::<f32>().map_err(|e| anyhow!("{e:?}"))?;
-            Ok(cag.candidates_many(&f_t, most))
-        })
-        .into_iter()
-        .collect::<Result<Vec<_>>>()?
-        .concat();
+        let ranked: Vec<Vec<u32>> =
+            in_shards(chunk, config.shards, |part| -> Result<Vec<Vec<u32>>> {
+                let from = samples
+                    .graphs
+                    .batch(part.iter().map(|s| s.current), stats, &device);
+                let to = samples
+                    .graphs
+                    .batch(part.iter().map(|s| s.goal), stats, &device);
+                let f_t = afe
+                    .forward(&from, &to)
+                    .into_data()
+                    .try_to_vec::<f32>()
+                    .map_err(|e| anyhow!("{e:?}"))?;
+                Ok(cag.candidates_many(&f_t, most))
+            })
+            .into_iter()
+            .collect::<Result<Vec<_>>>()?
+            .concat();
         for (candidates, s) in ranked.iter().zip(chunk) {
             for (h, &at) in hits.iter_mut().zip(ks) {
                 *h += candidates.iter().take(at).any(|&a| a == s.action) as usize;
@@ -135,7 +157,13 @@ pub fn cag_recall(
 
 /// Mean cosine of F12 + F23 with F13 over `triplets`, and with the F13 of the triplet half a
 /// part further on (consecutive triplets share states, so the next one is no random partner).
-pub fn additivity_cos(afe: &Afe, graphs: &Graphs, stats: &NodeStats, triplets: &[Triplet], config: &TrainConfig) -> (f32, f32) {
+pub fn additivity_cos(
+    afe: &Afe,
+    graphs: &Graphs,
+    stats: &NodeStats,
+    triplets: &[Triplet],
+    config: &TrainConfig,
+) -> (f32, f32) {
     let device = afe.devices()[0].clone();
     let (mut own, mut other) = (0.0, 0.0);
     for batch in triplets.chunks(config.batch.max(64) * config.shards.max(1)) {
@@ -149,7 +177,10 @@ pub fn additivity_cos(afe: &Afe, graphs: &Graphs, stats: &NodeStats, triplets: &
             let sum12 = f12 + f23;
             let n = part.len();
             let shifted: Vec<i64> = (0..n).map(|k| ((k + n / 2) % n) as i64).collect();
-            let f13_other = f13.clone().select(0, Tensor::<1, Int>::from_data(TensorData::new(shifted, [n]), &device));
+            let f13_other = f13.clone().select(
+                0,
+                Tensor::<1, Int>::from_data(TensorData::new(shifted, [n]), &device),
+            );
             (cosine_sum(sum12.clone(), f13), cosine_sum(sum12, f13_other))
         }) {
             own += a;
@@ -171,38 +202,112 @@ fn cosine_sum(a: Tensor<2>, b: Tensor<2>) -> f32 {
 pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
     let device = Device::flex();
     let (triplets, proposals) = (&samples.triplets, &samples.proposals);
-    let mut v = Validation { afe_val_samples: triplets.1.len(), apn_val_samples: proposals.1.len(), ..Validation::default() };
+    let mut v = Validation {
+        afe_val_samples: triplets.1.len(),
+        apn_val_samples: proposals.1.len(),
+        ..Validation::default()
+    };
     let fraction = |n: usize, of: usize| Some(n as f32 / of.max(1) as f32);
     if dir.join("afe.json").exists() {
         let (model, meta) = checkpoint::load::<AfeModel>(dir, &device)?;
         let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
-        let (_, tally) = measure(&model, &triplets.1, &meta.config, &|m, b| objective.afe(m, b), &|o, b| objective.afe_correct(o, b))?;
+        let (_, tally) = measure(
+            &model,
+            &triplets.1,
+            &meta.config,
+            &|m, b| objective.afe(m, b),
+            &|o, b| objective.afe_correct(o, b),
+        )?;
         let n = triplets.1.len();
-        (v.afe_val_accuracy, v.afe_val_name, v.afe_val_object, v.afe_val_second, v.afe_val_state) =
-            (fraction(tally[0], n), fraction(tally[1], n), fraction(tally[2], n), fraction(tally[3], n), fraction(tally[4], n));
+        (
+            v.afe_val_accuracy,
+            v.afe_val_name,
+            v.afe_val_object,
+            v.afe_val_second,
+            v.afe_val_state,
+        ) = (
+            fraction(tally[0], n),
+            fraction(tally[1], n),
+            fraction(tally[2], n),
+            fraction(tally[3], n),
+            fraction(tally[4], n),
+        );
         let val: Vec<u32> = triplets.1.iter().map(|t| t.a12).collect();
         v.afe_val_baseline = Some(majority_baseline(triplets.0.iter().map(|t| t.a12), &val));
-        let recall = cag_recall(&model.afe, samples, &meta.inputs, &proposals.1, &RECALL_AT, &meta.config)?;
-        (v.cag_recall_at_1, v.cag_recall_at_5, v.cag_recall_at_10, v.cag_recall_at_30) =
-            (Some(recall[0]), Some(recall[1]), Some(recall[2]), Some(recall[3]));
-        let (own, other) = additivity_cos(&model.afe, &samples.graphs, &meta.inputs, &triplets.1, &meta.config);
+        let recall = cag_recall(
+            &model.afe,
+            samples,
+            &meta.inputs,
+            &proposals.1,
+            &RECALL_AT,
+            &meta.config,
+        )?;
+        (
+            v.cag_recall_at_1,
+            v.cag_recall_at_5,
+            v.cag_recall_at_10,
+            v.cag_recall_at_30,
+        ) = (
+            Some(recall[0]),
+            Some(recall[1]),
+            Some(recall[2]),
+            Some(recall[3]),
+        );
+        let (own, other) = additivity_cos(
+            &model.afe,
+            &samples.graphs,
+            &meta.inputs,
+            &triplets.1,
+            &meta.config,
+        );
         (v.additivity_cos, v.additivity_baseline) = (Some(own), Some(other));
         // The untrained reference on the fixed subsample only: it is a reference, not a result.
         device.seed(meta.config.seed);
         let untrained = Afe::new(&meta.config.model, &device);
-        let some = super::train::subsample(&triplets.1, meta.config.val_subsample.max(1), meta.config.seed);
-        v.additivity_untrained = Some(additivity_cos(&untrained, &samples.graphs, &meta.inputs, &some, &meta.config).0);
+        let some = super::train::subsample(
+            &triplets.1,
+            meta.config.val_subsample.max(1),
+            meta.config.seed,
+        );
+        v.additivity_untrained = Some(
+            additivity_cos(
+                &untrained,
+                &samples.graphs,
+                &meta.inputs,
+                &some,
+                &meta.config,
+            )
+            .0,
+        );
     }
     if dir.join("apn.json").exists() {
         let (model, meta) = checkpoint::load::<Apn>(dir, &device)?;
         let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
-        let (_, tally) = measure(&model, &proposals.1, &meta.config, &|m, b| objective.apn(m, b), &|o, b| objective.apn_correct(o, b))?;
+        let (_, tally) = measure(
+            &model,
+            &proposals.1,
+            &meta.config,
+            &|m, b| objective.apn(m, b),
+            &|o, b| objective.apn_correct(o, b),
+        )?;
         let n = proposals.1.len();
         (v.apn_val_top1, v.apn_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
-        (v.apn_val_name, v.apn_val_object, v.apn_val_second, v.apn_val_state) =
-            (fraction(tally[2], n), fraction(tally[3], n), fraction(tally[4], n), fraction(tally[5], n));
+        (
+            v.apn_val_name,
+            v.apn_val_object,
+            v.apn_val_second,
+            v.apn_val_state,
+        ) = (
+            fraction(tally[2], n),
+            fraction(tally[3], n),
+            fraction(tally[4], n),
+            fraction(tally[5], n),
+        );
         let val: Vec<u32> = proposals.1.iter().map(|s| s.action).collect();
-        v.apn_val_baseline = Some(majority_baseline(proposals.0.iter().map(|s| s.action), &val));
+        v.apn_val_baseline = Some(majority_baseline(
+            proposals.0.iter().map(|s| s.action),
+            &val,
+        ));
     }
     anyhow::ensure!(
         v.afe_val_accuracy.is_some() || v.apn_val_top1.is_some(),
@@ -218,7 +323,10 @@ mod tests {
 
     #[test]
     fn the_majority_baseline_counts_the_most_common_training_label() {
-        assert_eq!(majority_baseline([3, 5, 5, 7].into_iter(), &[5, 5, 3, 9]), 0.5);
+        assert_eq!(
+            majority_baseline([3, 5, 5, 7].into_iter(), &[5, 5, 3, 9]),
+            0.5
+        );
         // A tie goes to the smaller id.
         assert_eq!(majority_baseline([8, 2].into_iter(), &[2, 8, 8, 8]), 0.25);
         assert_eq!(majority_baseline(std::iter::empty(), &[1]), 0.0);

@@ -29,17 +29,26 @@ impl Cag {
         anyhow::ensure!(n > 0 && d > 0, "the action-feature bank is empty");
         let f_a = Mat::<f64>::from_fn(n, d, |i, j| bank.features[i * d + j] as f64);
         let map = match components {
-            None => f_a.thin_svd().map_err(|e| anyhow!("SVD of F_A: {e:?}"))?.pseudoinverse(),
+            None => f_a
+                .thin_svd()
+                .map_err(|e| anyhow!("SVD of F_A: {e:?}"))?
+                .pseudoinverse(),
             Some(k) => {
                 let svd = f_a.thin_svd().map_err(|e| anyhow!("SVD of F_A: {e:?}"))?;
                 let k = k.min(n).min(d).max(1);
                 let v = svd.V().subcols(0, k).to_owned();
                 let projected = &f_a * &v;
-                let pinv = projected.thin_svd().map_err(|e| anyhow!("SVD of F_A V: {e:?}"))?.pseudoinverse();
+                let pinv = projected
+                    .thin_svd()
+                    .map_err(|e| anyhow!("SVD of F_A V: {e:?}"))?
+                    .pseudoinverse();
                 &v * &pinv
             }
         };
-        Ok(Cag { actions: bank.actions.clone(), map })
+        Ok(Cag {
+            actions: bank.actions.clone(),
+            map,
+        })
     }
 
     /// The index: one weight per known action (in the bank's order) for the task feature `f_t`.
@@ -65,13 +74,30 @@ impl Cag {
         let rows = features.len() / d;
         let f_t = Mat::<f64>::from_fn(rows, d, |i, j| features[i * d + j] as f64);
         let out = &f_t * &self.map;
-        (0..rows).map(|i| self.top(&(0..self.actions.len()).map(|k| out[(i, k)]).collect::<Vec<f64>>(), size)).collect()
+        (0..rows)
+            .map(|i| {
+                self.top(
+                    &(0..self.actions.len())
+                        .map(|k| out[(i, k)])
+                        .collect::<Vec<f64>>(),
+                    size,
+                )
+            })
+            .collect()
     }
 
     fn top(&self, weights: &[f64], size: usize) -> Vec<u32> {
         let mut order: Vec<usize> = (0..self.actions.len()).collect();
-        order.sort_by(|&a, &b| weights[b].total_cmp(&weights[a]).then(self.actions[a].cmp(&self.actions[b])));
-        order.into_iter().take(size).map(|k| self.actions[k]).collect()
+        order.sort_by(|&a, &b| {
+            weights[b]
+                .total_cmp(&weights[a])
+                .then(self.actions[a].cmp(&self.actions[b]))
+        });
+        order
+            .into_iter()
+            .take(size)
+            .map(|k| self.actions[k])
+            .collect()
     }
 
     /// Known actions.
@@ -109,24 +135,47 @@ mod tests {
         for components in [Some(PAPER_COMPONENTS), Some(40), None] {
             let cag = Cag::new(&b, components).unwrap();
             let top = cag.candidates(&f_t, 2);
-            assert!(top.contains(&13) && top.contains(&37), "{components:?}: {top:?}");
+            assert!(
+                top.contains(&13) && top.contains(&37),
+                "{components:?}: {top:?}"
+            );
             let w = cag.index(&f_t);
-            assert!((w[3] - 1.0).abs() < 1e-6 && (w[27] - 1.0).abs() < 1e-6, "{components:?}: {} {}", w[3], w[27]);
-            assert!(w.iter().enumerate().filter(|&(k, _)| k != 3 && k != 27).all(|(_, x)| x.abs() < 1e-6));
+            assert!(
+                (w[3] - 1.0).abs() < 1e-6 && (w[27] - 1.0).abs() < 1e-6,
+                "{components:?}: {} {}",
+                w[3],
+                w[27]
+            );
+            assert!(
+                w.iter()
+                    .enumerate()
+                    .filter(|&(k, _)| k != 3 && k != 27)
+                    .all(|(_, x)| x.abs() < 1e-6)
+            );
         }
     }
 
     #[test]
     fn a_weighted_mixture_ranks_its_parts_by_weight_and_sets_nest() {
         let b = bank(30, 128);
-        let f_t: Vec<f32> = (0..128).map(|j| 0.5 * b.row(4)[j] + 2.0 * b.row(9)[j] + 1.0 * b.row(20)[j]).collect();
+        let f_t: Vec<f32> = (0..128)
+            .map(|j| 0.5 * b.row(4)[j] + 2.0 * b.row(9)[j] + 1.0 * b.row(20)[j])
+            .collect();
         let cag = Cag::new(&b, Some(30)).unwrap();
         assert_eq!(cag.candidates(&f_t, 3), vec![19, 30, 14]);
         let ten = cag.candidates(&f_t, 10);
-        assert_eq!(&ten[..3], &[19, 30, 14], "a larger set starts with the smaller one");
+        assert_eq!(
+            &ten[..3],
+            &[19, 30, 14],
+            "a larger set starts with the smaller one"
+        );
         let other: Vec<f32> = b.row(7).to_vec();
         let many = cag.candidates_many(&[f_t.clone(), other.clone()].concat(), 10);
-        assert_eq!(many, vec![ten, cag.candidates(&other, 10)], "many at once, the same as one at a time");
+        assert_eq!(
+            many,
+            vec![ten, cag.candidates(&other, 10)],
+            "many at once, the same as one at a time"
+        );
         assert_eq!(cag.len(), 30);
     }
 }

@@ -87,7 +87,10 @@ impl Chooser {
     /// `i/N*` or `all`, as the results name it.
     pub fn label(&self) -> String {
         match self {
-            Chooser::Candidates { size, early_stop: usize::MAX } => format!("{size}/-"),
+            Chooser::Candidates {
+                size,
+                early_stop: usize::MAX,
+            } => format!("{size}/-"),
             Chooser::Candidates { size, early_stop } => format!("{size}/{early_stop}"),
             Chooser::AllActions => "all".to_string(),
         }
@@ -95,7 +98,15 @@ impl Chooser {
 }
 
 /// The paper's MCAS: seven (size, early stop) pairs.
-pub const PAPER_MCAS: [(usize, usize); 7] = [(5, 2), (10, 5), (15, 5), (20, 5), (20, 10), (30, 5), (30, 10)];
+pub const PAPER_MCAS: [(usize, usize); 7] = [
+    (5, 2),
+    (10, 5),
+    (15, 5),
+    (20, 5),
+    (20, 10),
+    (30, 5),
+    (30, 10),
+];
 
 /// How to plan.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -113,7 +124,12 @@ pub struct PlanConfig {
 impl PlanConfig {
     /// BC: the APN's own choice, part by part, alone.
     pub fn bc() -> PlanConfig {
-        PlanConfig { choosers: vec![Chooser::AllActions], use_apn: true, max_steps: 60, skip_failed: false }
+        PlanConfig {
+            choosers: vec![Chooser::AllActions],
+            use_apn: true,
+            max_steps: 60,
+            skip_failed: false,
+        }
     }
 }
 
@@ -138,8 +154,20 @@ impl Policy {
     /// A policy of these networks.
     pub fn new(afe: (Afe, NodeStats), apn: (Apn, NodeStats), cag: Option<Cag>) -> Policy {
         let space = ActionSpace::new();
-        let executable = space.executable().iter().map(|&a| (a, parts(&space, a))).collect();
-        Policy { afe: afe.0, afe_inputs: afe.1, apn: apn.0, apn_inputs: apn.1, cag, space, executable }
+        let executable = space
+            .executable()
+            .iter()
+            .map(|&a| (a, parts(&space, a)))
+            .collect();
+        Policy {
+            afe: afe.0,
+            afe_inputs: afe.1,
+            apn: apn.0,
+            apn_inputs: apn.1,
+            cag,
+            space,
+            executable,
+        }
     }
 
     /// The action whose parts are, block by block, the most probable among the executable
@@ -147,9 +175,17 @@ impl Policy {
     /// action is excluded.
     pub fn part_by_part(&self, row: &[f32], excluded: &HashSet<u32>) -> Option<u32> {
         let offsets = PART_OFFSETS;
-        let mut left: Vec<&(u32, [usize; 4])> = self.executable.iter().filter(|a| !excluded.contains(&a.0)).collect();
+        let mut left: Vec<&(u32, [usize; 4])> = self
+            .executable
+            .iter()
+            .filter(|a| !excluded.contains(&a.0))
+            .collect();
         for b in 0..4 {
-            let best = left.iter().map(|a| a.1[b]).max_by(|&x, &y| row[offsets[b] + x].total_cmp(&row[offsets[b] + y]).then(y.cmp(&x)));
+            let best = left.iter().map(|a| a.1[b]).max_by(|&x, &y| {
+                row[offsets[b] + x]
+                    .total_cmp(&row[offsets[b] + y])
+                    .then(y.cmp(&x))
+            });
             left.retain(|a| Some(a.1[b]) == best);
         }
         left.first().map(|a| a.0)
@@ -232,7 +268,9 @@ impl Plan {
         match self.chooser {
             Chooser::AllActions => false,
             Chooser::Candidates { early_stop, .. } => {
-                self.candidates.is_empty() || self.since_made > early_stop || self.candidates.iter().all(|a| self.executed.contains(a))
+                self.candidates.is_empty()
+                    || self.since_made > early_stop
+                    || self.candidates.iter().all(|a| self.executed.contains(a))
             }
         }
     }
@@ -251,13 +289,20 @@ pub fn plan_wave(
     tasks: &[TaskStart],
     config: &PlanConfig,
 ) -> Result<Vec<TaskPlans>> {
-    anyhow::ensure!(bases.len() >= tasks.len(), "{} base instances for {} tasks", bases.len(), tasks.len());
+    anyhow::ensure!(
+        bases.len() >= tasks.len(),
+        "{} base instances for {} tasks",
+        bases.len(),
+        tasks.len()
+    );
     anyhow::ensure!(
         policy.cag.is_some() || config.choosers.iter().all(|c| *c == Chooser::AllActions),
         "candidate sets need an action-feature bank"
     );
     let device = policy.apn.devices()[0].clone();
-    let batch = |graphs: Vec<&pb::SceneGraph>, stats: &NodeStats| GraphBatch::new(graphs, stats).to_tensors(&device);
+    let batch = |graphs: Vec<&pb::SceneGraph>, stats: &NodeStats| {
+        GraphBatch::new(graphs, stats).to_tensors(&device)
+    };
     let goals: Vec<&pb::SceneGraph> = tasks.iter().map(|t| t.goal_graph).collect();
     let apn_goals = policy.apn.encode(&batch(goals.clone(), &policy.apn_inputs));
     let afe_goals = policy.afe.encode(&batch(goals, &policy.afe_inputs));
@@ -266,29 +311,65 @@ pub fn plan_wave(
         env.restore(bases[k], task.start)?;
         env.set_goal(bases[k], task.goal)?;
         for &chooser in &config.choosers {
-            plans.push(Plan::new(k, chooser, env.clone_instance(bases[k])?, task.start_graph.clone()));
+            plans.push(Plan::new(
+                k,
+                chooser,
+                env.clone_instance(bases[k])?,
+                task.start_graph.clone(),
+            ));
         }
     }
     loop {
-        let active: Vec<usize> = (0..plans.len()).filter(|&p| plans[p].end.is_none()).collect();
+        let active: Vec<usize> = (0..plans.len())
+            .filter(|&p| plans[p].end.is_none())
+            .collect();
         if active.is_empty() {
             break;
         }
         let index = |ids: &[usize]| {
             Tensor::<1, Int>::from_data(
-                TensorData::new(ids.iter().map(|&p| plans[p].task as i64).collect::<Vec<_>>(), [ids.len()]),
+                TensorData::new(
+                    ids.iter()
+                        .map(|&p| plans[p].task as i64)
+                        .collect::<Vec<_>>(),
+                    [ids.len()],
+                ),
                 &device,
             )
         };
-        let current = batch(active.iter().map(|&p| &plans[p].current).collect(), &policy.apn_inputs);
-        let scores = rows(policy.apn.probabilities(policy.apn.encode(&current), apn_goals.clone().select(0, index(&active))));
-        let renew: Vec<usize> = active.iter().copied().filter(|&p| plans[p].needs_candidates()).collect();
+        let current = batch(
+            active.iter().map(|&p| &plans[p].current).collect(),
+            &policy.apn_inputs,
+        );
+        let scores = rows(policy.apn.probabilities(
+            policy.apn.encode(&current),
+            apn_goals.clone().select(0, index(&active)),
+        ));
+        let renew: Vec<usize> = active
+            .iter()
+            .copied()
+            .filter(|&p| plans[p].needs_candidates())
+            .collect();
         if !renew.is_empty() {
-            let from = batch(renew.iter().map(|&p| &plans[p].current).collect(), &policy.afe_inputs);
-            let features = policy.afe.features(policy.afe.encode(&from), afe_goals.clone().select(0, index(&renew)));
+            let from = batch(
+                renew.iter().map(|&p| &plans[p].current).collect(),
+                &policy.afe_inputs,
+            );
+            let features = policy.afe.features(
+                policy.afe.encode(&from),
+                afe_goals.clone().select(0, index(&renew)),
+            );
             let cag = policy.cag.as_ref().expect("checked above");
-            let largest = renew.iter().map(|&p| plans[p].chooser.size()).max().unwrap_or(0);
-            for (ranked, &p) in cag.candidates_many(&rows(features), largest).into_iter().zip(&renew) {
+            let largest = renew
+                .iter()
+                .map(|&p| plans[p].chooser.size())
+                .max()
+                .unwrap_or(0);
+            for (ranked, &p) in cag
+                .candidates_many(&rows(features), largest)
+                .into_iter()
+                .zip(&renew)
+            {
                 let plan = &mut plans[p];
                 plan.candidates = ranked.into_iter().take(plan.chooser.size()).collect();
                 plan.executed.clear();
@@ -303,9 +384,16 @@ pub fn plan_wave(
             let action = match plan.chooser {
                 Chooser::AllActions => policy.part_by_part(row, &plan.failed_here),
                 Chooser::Candidates { .. } => {
-                    let open = plan.candidates.iter().copied().filter(|a| !plan.executed.contains(a) && !plan.failed_here.contains(a));
+                    let open =
+                        plan.candidates.iter().copied().filter(|a| {
+                            !plan.executed.contains(a) && !plan.failed_here.contains(a)
+                        });
                     if config.use_apn {
-                        open.max_by(|&x, &y| score(row, policy.parts_of(x)).total_cmp(&score(row, policy.parts_of(y))).then(y.cmp(&x)))
+                        open.max_by(|&x, &y| {
+                            score(row, policy.parts_of(x))
+                                .total_cmp(&score(row, policy.parts_of(y)))
+                                .then(y.cmp(&x))
+                        })
                     } else {
                         open.into_iter().next()
                     }
@@ -320,7 +408,10 @@ pub fn plan_wave(
                 None => plan.end = Some((Outcome::Error, Some("every_choice_failed".to_string()))),
             }
         }
-        for (&p, ((_, action), result)) in stepping.iter().zip(steps.iter().zip(env.batch_step(&steps)?)) {
+        for (&p, ((_, action), result)) in stepping
+            .iter()
+            .zip(steps.iter().zip(env.batch_step(&steps)?))
+        {
             let plan = &mut plans[p];
             plan.simulated += 1;
             plan.executed.insert(*action);
@@ -344,14 +435,24 @@ pub fn plan_wave(
             }
         }
     }
-    let mut out: Vec<TaskPlans> =
-        (0..tasks.len()).map(|_| TaskPlans { outcome: Outcome::Incorrect, plans: Vec::new(), simulated: 0 }).collect();
+    let mut out: Vec<TaskPlans> = (0..tasks.len())
+        .map(|_| TaskPlans {
+            outcome: Outcome::Incorrect,
+            plans: Vec::new(),
+            simulated: 0,
+        })
+        .collect();
     for plan in plans {
         env.destroy(plan.instance)?;
         let (outcome, failure) = plan.end.expect("every plan ended");
         let task = &mut out[plan.task];
         task.simulated += plan.simulated;
-        task.plans.push(PlanRecord { chooser: plan.chooser.label(), outcome, actions: plan.actions, failure });
+        task.plans.push(PlanRecord {
+            chooser: plan.chooser.label(),
+            outcome,
+            actions: plan.actions,
+            failure,
+        });
     }
     for task in &mut out {
         task.outcome = task_outcome(task.plans.iter().map(|p| p.outcome));
@@ -378,7 +479,10 @@ mod tests {
         use crate::learn::models::ModelConfig;
         let device = Device::flex();
         let config = ModelConfig {
-            encoder: EncoderConfig { hidden: 8, ..EncoderConfig::default() },
+            encoder: EncoderConfig {
+                hidden: 8,
+                ..EncoderConfig::default()
+            },
             node_dim: 2,
             up: vec![8],
             relu_up: false,
@@ -388,7 +492,11 @@ mod tests {
             head_hidden: 8,
         };
         let stats = NodeStats::identity();
-        Policy::new((Afe::new(&config, &device), stats.clone()), (Apn::new(&config, &device), stats), None)
+        Policy::new(
+            (Afe::new(&config, &device), stats.clone()),
+            (Apn::new(&config, &device), stats),
+            None,
+        )
     }
 
     fn plan(chooser: Chooser) -> Plan {
@@ -410,12 +518,19 @@ mod tests {
             offset += crate::learn::parts::PART_SIZES[b];
         }
         let none = HashSet::new();
-        assert_eq!(policy.part_by_part(&row, &none), Some(want("pushTo(tape, orange)")));
+        assert_eq!(
+            policy.part_by_part(&row, &none),
+            Some(want("pushTo(tape, orange)"))
+        );
         // An excluded action (one that failed in this state) is passed over for the next best.
         let failed = HashSet::from([want("pushTo(tape, orange)")]);
         let next = policy.part_by_part(&row, &failed).unwrap();
         assert_ne!(next, want("pushTo(tape, orange)"));
-        assert_eq!(parts(&space, next)[..2], target[..2], "still pushTo(tape, ...)");
+        assert_eq!(
+            parts(&space, next)[..2],
+            target[..2],
+            "still pushTo(tape, ...)"
+        );
         // A most probable object that no action of the chosen name takes is passed over: the
         // choice stays among executable actions.
         let mut row = vec![0.0f32; PARTS_LEN];
@@ -429,12 +544,17 @@ mod tests {
     }
 
     fn catalog_index(name: &str) -> usize {
-        tal_server::scene::ObjectId::from_name(name).expect("a catalog name").index()
+        tal_server::scene::ObjectId::from_name(name)
+            .expect("a catalog name")
+            .index()
     }
 
     #[test]
     fn a_set_is_made_again_after_early_stop_selections_or_when_exhausted() {
-        let mut p = plan(Chooser::Candidates { size: 3, early_stop: 2 });
+        let mut p = plan(Chooser::Candidates {
+            size: 3,
+            early_stop: 2,
+        });
         assert!(p.needs_candidates(), "no set yet");
         p.candidates = vec![4, 5, 6];
         assert!(!p.needs_candidates());
@@ -442,18 +562,34 @@ mod tests {
         p.since_made = 1;
         assert!(!p.needs_candidates());
         p.since_made = 2;
-        assert!(!p.needs_candidates(), "N* selections made: Algorithm 2 makes one more");
+        assert!(
+            !p.needs_candidates(),
+            "N* selections made: Algorithm 2 makes one more"
+        );
         p.since_made = 3;
         assert!(p.needs_candidates(), "more than N* selections made");
-        let mut q = plan(Chooser::Candidates { size: 2, early_stop: usize::MAX });
+        let mut q = plan(Chooser::Candidates {
+            size: 2,
+            early_stop: usize::MAX,
+        });
         q.candidates = vec![1, 2];
         q.executed.extend([1]);
         q.since_made = 50;
-        assert!(!q.needs_candidates(), "without early stop only an exhausted set is made again");
+        assert!(
+            !q.needs_candidates(),
+            "without early stop only an exhausted set is made again"
+        );
         q.executed.insert(2);
         assert!(q.needs_candidates());
         assert!(!plan(Chooser::AllActions).needs_candidates());
-        assert_eq!(Chooser::Candidates { size: 20, early_stop: 10 }.label(), "20/10");
+        assert_eq!(
+            Chooser::Candidates {
+                size: 20,
+                early_stop: 10
+            }
+            .label(),
+            "20/10"
+        );
     }
 
     /// An environment in which every action fails: enough to watch what a plan does after a
@@ -477,8 +613,12 @@ mod tests {
         }
         fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<crate::env::StepResult>> {
             self.asked.extend_from_slice(steps);
-            let failed =
-                crate::env::StepResult { ok: false, failure: "blocked".into(), observation: self.graph.clone(), goal_reached: Some(false) };
+            let failed = crate::env::StepResult {
+                ok: false,
+                failure: "blocked".into(),
+                observation: self.graph.clone(),
+                goal_reached: Some(false),
+            };
             Ok(steps.iter().map(|_| failed.clone()).collect())
         }
         fn clone_instance(&mut self, _instance: u64) -> Result<u64> {
@@ -507,12 +647,34 @@ mod tests {
     #[test]
     fn a_failed_action_ends_the_plan_unless_skip_failed_which_never_retries_it_in_that_state() {
         let policy = untrained_policy();
-        let graph = tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(0).observe());
-        let task = TaskStart { start: &[], goal: &[], start_graph: &graph, goal_graph: &graph };
+        let graph = tal_server::service::convert::graph_to_proto(
+            &tal_server::scene::Scene::new(0).observe(),
+        );
+        let task = TaskStart {
+            start: &[],
+            goal: &[],
+            start_graph: &graph,
+            goal_graph: &graph,
+        };
         let plan = |skip_failed: bool| {
-            let mut env = FailingEnv { graph: graph.clone(), next: 0, asked: Vec::new() };
-            let config = PlanConfig { max_steps: 5, skip_failed, ..PlanConfig::bc() };
-            let mut out = plan_wave(&mut env, &policy, &[0], std::slice::from_ref(&task), &config).unwrap();
+            let mut env = FailingEnv {
+                graph: graph.clone(),
+                next: 0,
+                asked: Vec::new(),
+            };
+            let config = PlanConfig {
+                max_steps: 5,
+                skip_failed,
+                ..PlanConfig::bc()
+            };
+            let mut out = plan_wave(
+                &mut env,
+                &policy,
+                &[0],
+                std::slice::from_ref(&task),
+                &config,
+            )
+            .unwrap();
             (out.remove(0), env.asked)
         };
         let (paper, paper_asked) = plan(false);
@@ -523,10 +685,18 @@ mod tests {
         );
         assert_eq!(paper.plans[0].failure.as_deref(), Some("blocked"));
         let (skipping, asked) = plan(true);
-        assert_eq!((skipping.outcome, skipping.simulated), (Outcome::Incorrect, 5), "failed attempts count toward the step limit");
+        assert_eq!(
+            (skipping.outcome, skipping.simulated),
+            (Outcome::Incorrect, 5),
+            "failed attempts count toward the step limit"
+        );
         assert!(skipping.plans[0].actions.is_empty());
         let tried: HashSet<u32> = asked.iter().map(|a| a.1).collect();
-        assert_eq!(tried.len(), 5, "never the same failed action twice in one state: {asked:?}");
+        assert_eq!(
+            tried.len(),
+            5,
+            "never the same failed action twice in one state: {asked:?}"
+        );
         assert_eq!(asked[0], paper_asked[0], "the first choice is the paper's");
     }
 }

@@ -79,7 +79,10 @@ impl ActionKind {
     /// The kinds of its parameters.
     pub fn signature(self) -> Signature {
         match self {
-            ActionKind::PushTo | ActionKind::PickNPlaceAonB | ActionKind::Apply | ActionKind::Stick => Signature::ObjectObject,
+            ActionKind::PushTo
+            | ActionKind::PickNPlaceAonB
+            | ActionKind::Apply
+            | ActionKind::Stick => Signature::ObjectObject,
             ActionKind::ChangeState => Signature::ObjectState,
             _ => Signature::Object,
         }
@@ -105,7 +108,12 @@ pub enum TargetState {
 
 impl TargetState {
     /// All four, in parameter order.
-    pub const ALL: [TargetState; 4] = [TargetState::Open, TargetState::Close, TargetState::On, TargetState::Off];
+    pub const ALL: [TargetState; 4] = [
+        TargetState::Open,
+        TargetState::Close,
+        TargetState::On,
+        TargetState::Off,
+    ];
 
     /// The name used in action texts.
     pub fn name(self) -> &'static str {
@@ -187,20 +195,32 @@ pub enum ParseActionError {
 impl Action {
     /// An action on one object.
     pub fn one(kind: ActionKind, object: ObjectId) -> Action {
-        Action { kind, object, second: Param::None }
+        Action {
+            kind,
+            object,
+            second: Param::None,
+        }
     }
 
     /// An action on two objects.
     pub fn two(kind: ActionKind, object: ObjectId, target: ObjectId) -> Action {
-        Action { kind, object, second: Param::Object(target) }
+        Action {
+            kind,
+            object,
+            second: Param::Object(target),
+        }
     }
 
     /// The canonical text, e.g. `pickNplaceAonB(book, table2)`.
     pub fn text(&self) -> String {
         match self.second {
             Param::None => format!("{}({})", self.kind.name(), self.object.name()),
-            Param::Object(t) => format!("{}({}, {})", self.kind.name(), self.object.name(), t.name()),
-            Param::State(s) => format!("{}({}, {})", self.kind.name(), self.object.name(), s.name()),
+            Param::Object(t) => {
+                format!("{}({}, {})", self.kind.name(), self.object.name(), t.name())
+            }
+            Param::State(s) => {
+                format!("{}({}, {})", self.kind.name(), self.object.name(), s.name())
+            }
         }
     }
 
@@ -211,12 +231,22 @@ impl Action {
         let open = trimmed.find('(').ok_or_else(syntax)?;
         let args = trimmed[open + 1..].strip_suffix(')').ok_or_else(syntax)?;
         let name = trimmed[..open].trim();
-        let kind = ActionKind::from_name(name).ok_or_else(|| ParseActionError::UnknownName { name: name.to_string() })?;
+        let kind = ActionKind::from_name(name).ok_or_else(|| ParseActionError::UnknownName {
+            name: name.to_string(),
+        })?;
         let args: Vec<&str> = args.split(',').map(str::trim).collect();
-        let expected = if kind.signature() == Signature::Object { 1 } else { 2 };
+        let expected = if kind.signature() == Signature::Object {
+            1
+        } else {
+            2
+        };
         if args.len() != expected || args.iter().any(|a| a.is_empty()) {
             let got = args.iter().filter(|a| !a.is_empty()).count();
-            return Err(ParseActionError::Arity { action: kind.name(), expected, got });
+            return Err(ParseActionError::Arity {
+                action: kind.name(),
+                expected,
+                got,
+            });
         }
         let object_at = |position: usize| {
             ObjectId::from_name(args[position - 1]).ok_or_else(|| ParseActionError::UnknownObject {
@@ -230,10 +260,18 @@ impl Action {
             Signature::Object => Param::None,
             Signature::ObjectObject => Param::Object(object_at(2)?),
             Signature::ObjectState => {
-                Param::State(TargetState::from_name(args[1]).ok_or_else(|| ParseActionError::UnknownState { name: args[1].to_string() })?)
+                Param::State(TargetState::from_name(args[1]).ok_or_else(|| {
+                    ParseActionError::UnknownState {
+                        name: args[1].to_string(),
+                    }
+                })?)
             }
         };
-        Ok(Action { kind, object, second })
+        Ok(Action {
+            kind,
+            object,
+            second,
+        })
     }
 
     /// The second object, for two-object actions.
@@ -273,7 +311,10 @@ impl Action {
                     return Err(Failure::NotASurface(t));
                 }
                 if !fits_somewhere(o, t) {
-                    return Err(Failure::TargetTooSmall { object: o, target: t });
+                    return Err(Failure::TargetTooSmall {
+                        object: o,
+                        target: t,
+                    });
                 }
                 Ok(())
             }
@@ -292,26 +333,40 @@ impl Action {
                 }
             }
             ActionKind::ChangeState => {
-                let Param::State(s) = self.second else { unreachable!("changeState has a state") };
+                let Param::State(s) = self.second else {
+                    unreachable!("changeState has a state")
+                };
                 let ok = match s {
                     TargetState::Open | TargetState::Close => o.has(CAN_OPEN),
                     TargetState::On | TargetState::Off => o.has(SWITCHABLE),
                 };
-                if ok { Ok(()) } else { Err(Failure::InvalidState(o, s)) }
+                if ok {
+                    Ok(())
+                } else {
+                    Err(Failure::InvalidState(o, s))
+                }
             }
             ActionKind::Apply => {
                 if !o.has(CAN_APPLY) {
                     return Err(Failure::NotApplicable(o));
                 }
                 let p = target.expect("apply has a target");
-                if p.has(STICKABLE) { Ok(()) } else { Err(Failure::NotStickable(p)) }
+                if p.has(STICKABLE) {
+                    Ok(())
+                } else {
+                    Err(Failure::NotStickable(p))
+                }
             }
             ActionKind::Stick => {
                 if !o.has(STICKABLE) {
                     return Err(Failure::NotStickable(o));
                 }
                 let w = target.expect("stick has a target");
-                if w == catalog::id("walls") { Ok(()) } else { Err(Failure::NotAWall(w)) }
+                if w == catalog::id("walls") {
+                    Ok(())
+                } else {
+                    Err(Failure::NotAWall(w))
+                }
             }
         }
     }
@@ -324,7 +379,11 @@ impl std::fmt::Display for Action {
 }
 
 fn movable(o: ObjectId) -> Result<(), Failure> {
-    if o.has(MOVABLE) { Ok(()) } else { Err(Failure::NotMovable(o)) }
+    if o.has(MOVABLE) {
+        Ok(())
+    } else {
+        Err(Failure::NotMovable(o))
+    }
 }
 
 /// Whether `o` fits on or in one of `t`'s support regions, upright, in either of the two
@@ -355,12 +414,20 @@ impl ActionSpace {
             for o in ObjectId::all() {
                 match kind.signature() {
                     Signature::Object => all.push(Action::one(kind, o)),
-                    Signature::ObjectObject => all.extend(ObjectId::all().map(|t| Action::two(kind, o, t))),
-                    Signature::ObjectState => all.extend(TargetState::ALL.map(|s| Action { kind, object: o, second: Param::State(s) })),
+                    Signature::ObjectObject => {
+                        all.extend(ObjectId::all().map(|t| Action::two(kind, o, t)))
+                    }
+                    Signature::ObjectState => all.extend(TargetState::ALL.map(|s| Action {
+                        kind,
+                        object: o,
+                        second: Param::State(s),
+                    })),
                 }
             }
         }
-        let executable = (0..all.len() as u32).filter(|&i| all[i as usize].static_check().is_ok()).collect();
+        let executable = (0..all.len() as u32)
+            .filter(|&i| all[i as usize].static_check().is_ok())
+            .collect();
         ActionSpace { all, executable }
     }
 
@@ -428,30 +495,59 @@ mod tests {
     fn parse_examples_and_errors_name_the_bad_part() {
         let a = Action::parse(" pickNplaceAonB( book ,table2 ) ").unwrap();
         assert_eq!(a.text(), "pickNplaceAonB(book, table2)");
-        assert_eq!(Action::parse("changeState(fridge, open)").unwrap().second, Param::State(TargetState::Open));
+        assert_eq!(
+            Action::parse("changeState(fridge, open)").unwrap().second,
+            Param::State(TargetState::Open)
+        );
         let e = Action::parse("fly(book)").unwrap_err();
         assert!(e.to_string().contains("\"fly\""), "{e}");
         let e = Action::parse("pick(unicorn)").unwrap_err();
-        assert!(matches!(e, ParseActionError::UnknownObject { position: 1, .. }), "{e}");
+        assert!(
+            matches!(e, ParseActionError::UnknownObject { position: 1, .. }),
+            "{e}"
+        );
         let e = Action::parse("pushTo(book, moon)").unwrap_err();
-        assert!(e.to_string().contains("parameter 2") && e.to_string().contains("moon"), "{e}");
+        assert!(
+            e.to_string().contains("parameter 2") && e.to_string().contains("moon"),
+            "{e}"
+        );
         let e = Action::parse("changeState(fridge, ajar)").unwrap_err();
         assert!(e.to_string().contains("ajar"), "{e}");
-        assert!(matches!(Action::parse("pick(book, table)").unwrap_err(), ParseActionError::Arity { expected: 1, got: 2, .. }));
-        assert!(matches!(Action::parse("pick book").unwrap_err(), ParseActionError::Syntax(_)));
-        assert!(matches!(Action::parse("pickNplaceAonB(book,)").unwrap_err(), ParseActionError::Arity { .. }));
+        assert!(matches!(
+            Action::parse("pick(book, table)").unwrap_err(),
+            ParseActionError::Arity {
+                expected: 1,
+                got: 2,
+                ..
+            }
+        ));
+        assert!(matches!(
+            Action::parse("pick book").unwrap_err(),
+            ParseActionError::Syntax(_)
+        ));
+        assert!(matches!(
+            Action::parse("pickNplaceAonB(book,)").unwrap_err(),
+            ParseActionError::Arity { .. }
+        ));
     }
 
     #[test]
     fn executable_filter_uses_the_static_rules() {
         let space = ActionSpace::new();
         assert_eq!(space.enumerated(), 35 * 35 * 4 + 35 * 6 + 35 * 4);
-        let exec: Vec<String> = space.executable().iter().map(|&i| space.get(i).unwrap().text()).collect();
+        let exec: Vec<String> = space
+            .executable()
+            .iter()
+            .map(|&i| space.get(i).unwrap().text())
+            .collect();
         assert!(exec.contains(&"pickNplaceAonB(book, table2)".to_string()));
         assert!(exec.contains(&"changeState(fridge, open)".to_string()));
         assert!(!exec.contains(&"changeState(apple, open)".to_string()));
         assert!(!exec.contains(&"pickNplaceAonB(book, apple)".to_string()));
-        assert!(!exec.contains(&"pickNplaceAonB(box, cube_red)".to_string()), "a box does not fit on a cube");
+        assert!(
+            !exec.contains(&"pickNplaceAonB(box, cube_red)".to_string()),
+            "a box does not fit on a cube"
+        );
         assert!(exec.contains(&"stick(paper, walls)".to_string()));
         assert!(exec.len() < space.enumerated() / 2);
     }

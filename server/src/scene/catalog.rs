@@ -9,7 +9,9 @@
 /// Index of one of the 35 objects, in the paper's vocabulary order (see [`OBJECTS`]). Ids come
 /// from names, [`ObjectId::from_index`] or the catalog, so they are always in range; the one
 /// place they are deserialized, a snapshot's symbolic state, is checked on restore.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, serde::Deserialize,
+)]
 pub struct ObjectId(pub(crate) u8);
 
 impl ObjectId {
@@ -31,7 +33,10 @@ impl ObjectId {
     }
     /// Looks an object up by name.
     pub fn from_name(name: &str) -> Option<ObjectId> {
-        OBJECTS.iter().position(|o| o.name == name).map(|i| ObjectId(i as u8))
+        OBJECTS
+            .iter()
+            .position(|o| o.name == name)
+            .map(|i| ObjectId(i as u8))
     }
     /// Every object, in table order.
     pub fn all() -> impl Iterator<Item = ObjectId> {
@@ -115,7 +120,10 @@ pub enum Part {
 }
 
 const fn cub(cx: f32, cy: f32, cz: f32, hx: f32, hy: f32, hz: f32) -> Part {
-    Part::Cuboid { centre: [cx, cy, cz], half: [hx, hy, hz] }
+    Part::Cuboid {
+        centre: [cx, cy, cz],
+        half: [hx, hy, hz],
+    }
 }
 
 /// A horizontal rectangle of the object (in its body frame) that supports placed objects, with
@@ -134,7 +142,11 @@ pub struct Region {
 pub const OPEN_TOP: f32 = 0.6;
 
 const fn reg(cx: f32, cy: f32, z: f32, hx: f32, hy: f32, clearance: f32) -> Region {
-    Region { centre: [cx, cy, z], half: [hx, hy], clearance }
+    Region {
+        centre: [cx, cy, z],
+        half: [hx, hy],
+        clearance,
+    }
 }
 
 /// Everything the scene needs to know about one object.
@@ -162,8 +174,25 @@ pub struct ObjectSpec {
     pub supports: &'static [Region],
 }
 
-const fn obj(name: &'static str, body: BodyKind, affordances: u16, parts: &'static [Part], position: [f32; 3]) -> ObjectSpec {
-    ObjectSpec { name, body, affordances, parts, position, mass: 0.0, standoff: 1.0, noise: false, upright: false, supports: &[] }
+const fn obj(
+    name: &'static str,
+    body: BodyKind,
+    affordances: u16,
+    parts: &'static [Part],
+    position: [f32; 3],
+) -> ObjectSpec {
+    ObjectSpec {
+        name,
+        body,
+        affordances,
+        parts,
+        position,
+        mass: 0.0,
+        standoff: 1.0,
+        noise: false,
+        upright: false,
+        supports: &[],
+    }
 }
 
 impl ObjectSpec {
@@ -218,7 +247,10 @@ pub fn part_bounds(part: &Part) -> ([f32; 3], [f32; 3]) {
     match *part {
         Part::Cuboid { centre, half } => (centre, half),
         Part::Ball { radius } => ([0.0; 3], [radius; 3]),
-        Part::Cylinder { half_height, radius } => ([0.0; 3], [radius, radius, half_height]),
+        Part::Cylinder {
+            half_height,
+            radius,
+        } => ([0.0; 3], [radius, radius, half_height]),
     }
 }
 
@@ -244,21 +276,42 @@ const CUBE_PARTS: &[Part] = &[cub(0.0, 0.0, 0.0, 0.0375, 0.0375, 0.0375)];
 const CUBE_TOP: &[Region] = &[reg(0.0, 0.0, 0.0375, 0.0375, 0.0375, OPEN_TOP)];
 
 /// Bottles stand upright; TANGO's lie on their side. Upright bottles have a narrow, uneven top.
-const BOTTLE_PARTS: &[Part] = &[Part::Cylinder { half_height: 0.26, radius: 0.07 }];
+const BOTTLE_PARTS: &[Part] = &[Part::Cylinder {
+    half_height: 0.26,
+    radius: 0.07,
+}];
 /// Fruit are balls of about TANGO's measured 0.1 m.
 const FRUIT_PARTS: &[Part] = &[Part::Ball { radius: 0.05 }];
 
-const DOOR_SPEC: DoorSpec =
-    DoorSpec { half: [0.04, 0.5, 0.8], closed_centre: [3.45, 4.0, 0.8], hinge: [3.45, 4.5], open_yaw: core::f32::consts::FRAC_PI_2 };
-const FRIDGE_DOOR: DoorSpec =
-    DoorSpec { half: [0.36, 0.02, 0.54], closed_centre: [-2.5, 4.28, 0.54], hinge: [-2.86, 4.28], open_yaw: -core::f32::consts::FRAC_PI_2 };
-const CUPBOARD_DOOR: DoorSpec =
-    DoorSpec { half: [0.5, 0.02, 0.75], closed_centre: [-2.5, -4.18, 0.75], hinge: [-3.0, -4.18], open_yaw: core::f32::consts::FRAC_PI_2 };
+const DOOR_SPEC: DoorSpec = DoorSpec {
+    half: [0.04, 0.5, 0.8],
+    closed_centre: [3.45, 4.0, 0.8],
+    hinge: [3.45, 4.5],
+    open_yaw: core::f32::consts::FRAC_PI_2,
+};
+const FRIDGE_DOOR: DoorSpec = DoorSpec {
+    half: [0.36, 0.02, 0.54],
+    closed_centre: [-2.5, 4.28, 0.54],
+    hinge: [-2.86, 4.28],
+    open_yaw: -core::f32::consts::FRAC_PI_2,
+};
+const CUPBOARD_DOOR: DoorSpec = DoorSpec {
+    half: [0.5, 0.02, 0.75],
+    closed_centre: [-2.5, -4.18, 0.75],
+    hinge: [-3.0, -4.18],
+    open_yaw: core::f32::consts::FRAC_PI_2,
+};
 
 /// The 35 objects, in the paper's order (Table I).
 pub static OBJECTS: [ObjectSpec; 35] = [
     // Floor slab: top at z = 0, reaching out through the doorway to the dumpster area.
-    obj("floor", BodyKind::Fixed, 0, &[cub(0.0, 0.0, 0.0, 4.5, 5.0, 0.1)], [1.0, 0.0, -0.1]),
+    obj(
+        "floor",
+        BodyKind::Fixed,
+        0,
+        &[cub(0.0, 0.0, 0.0, 4.5, 5.0, 0.1)],
+        [1.0, 0.0, -0.1],
+    ),
     // House shell: 0.1 m walls, 2 m high, the doorway in the east wall at y 3.5..4.5, z < 1.6.
     obj(
         "walls",
@@ -274,7 +327,13 @@ pub static OBJECTS: [ObjectSpec; 35] = [
         ],
         [0.0, 0.0, 1.0],
     ),
-    obj("door", BodyKind::Door(DOOR_SPEC), CAN_OPEN, &[], DOOR_SPEC.closed_centre),
+    obj(
+        "door",
+        BodyKind::Door(DOOR_SPEC),
+        CAN_OPEN,
+        &[],
+        DOOR_SPEC.closed_centre,
+    ),
     // Fridge shell: x -2.86..-2.14, y 4.30..4.70, z 0..1.08, opening facing -y, shelf at 0.41.
     obj(
         "fridge",
@@ -291,7 +350,10 @@ pub static OBJECTS: [ObjectSpec; 35] = [
         [-2.5, 4.5, 0.54],
     )
     .standoff(1.1)
-    .supports(&[reg(0.0, -0.025, -0.49, 0.31, 0.175, 0.36), reg(0.0, -0.025, -0.10, 0.31, 0.175, 0.59)]),
+    .supports(&[
+        reg(0.0, -0.025, -0.49, 0.31, 0.175, 0.36),
+        reg(0.0, -0.025, -0.10, 0.31, 0.175, 0.59),
+    ]),
     // Cupboard shell: x -3.0..-2.0, y -4.70..-4.20, z 0..1.5, opening facing +y, shelf at 0.55.
     obj(
         "cupboard",
@@ -308,34 +370,117 @@ pub static OBJECTS: [ObjectSpec; 35] = [
         [-2.5, -4.45, 0.75],
     )
     .standoff(1.2)
-    .supports(&[reg(0.0, 0.025, -0.70, 0.45, 0.225, 0.50), reg(0.0, 0.025, -0.16, 0.45, 0.225, 0.86)]),
+    .supports(&[
+        reg(0.0, 0.025, -0.70, 0.45, 0.225, 0.50),
+        reg(0.0, 0.025, -0.16, 0.45, 0.225, 0.86),
+    ]),
     // Tables: 1.5 x 1.0 tops at z 0.625, moved 0.1 m off the walls they overlapped in TANGO.
-    obj("table", BodyKind::Fixed, SURFACE, TABLE_PARTS, [0.0, 4.4, 0.3125]).standoff(1.5).supports(TABLE_TOP),
-    obj("table2", BodyKind::Fixed, SURFACE, TABLE_PARTS, [-1.0, -4.4, 0.3125]).supports(TABLE_TOP),
+    obj(
+        "table",
+        BodyKind::Fixed,
+        SURFACE,
+        TABLE_PARTS,
+        [0.0, 4.4, 0.3125],
+    )
+    .standoff(1.5)
+    .supports(TABLE_TOP),
+    obj(
+        "table2",
+        BodyKind::Fixed,
+        SURFACE,
+        TABLE_PARTS,
+        [-1.0, -4.4, 0.3125],
+    )
+    .supports(TABLE_TOP),
     // Couch: a seat at 0.45 m and a backrest on the wall side, x 1.98..3.0, y -4.2..-1.8.
     obj(
         "couch",
         BodyKind::Fixed,
         SURFACE,
-        &[cub(-0.1, 0.0, -0.245, 0.41, 1.2, 0.225), cub(0.41, 0.0, 0.0, 0.1, 1.2, 0.47)],
+        &[
+            cub(-0.1, 0.0, -0.245, 0.41, 1.2, 0.225),
+            cub(0.41, 0.0, 0.0, 0.1, 1.2, 0.47),
+        ],
         [2.49, -3.0, 0.47],
     )
     .supports(&[reg(-0.1, 0.0, -0.02, 0.41, 1.2, OPEN_TOP)]),
-    obj("book", BodyKind::Dynamic, MOVABLE | SURFACE, &[cub(0.0, 0.0, 0.0, 0.11, 0.125, 0.02)], [0.0, 4.2, 0.645])
-        .mass(2.0)
-        .standoff(1.2)
-        .noisy()
-        .upright()
-        .supports(&[reg(0.0, 0.0, 0.02, 0.11, 0.125, OPEN_TOP)]),
-    obj("paper", BodyKind::Dynamic, MOVABLE | SURFACE | STICKABLE, &[cub(0.0, 0.0, 0.0, 0.185, 0.255, 0.01)], [-1.4, -4.4, 0.635])
-        .mass(0.7)
-        .supports(&[reg(0.0, 0.0, 0.01, 0.185, 0.255, OPEN_TOP)]),
-    obj("cube_gray", BodyKind::Dynamic, MOVABLE | SURFACE, CUBE_PARTS, [-0.5, 4.2, 0.6625]).mass(2.0).noisy().upright().supports(CUBE_TOP),
-    obj("cube_green", BodyKind::Dynamic, MOVABLE | SURFACE, CUBE_PARTS, [-0.5, 4.3, 0.6625]).mass(1.0).noisy().upright().supports(CUBE_TOP),
-    obj("cube_red", BodyKind::Dynamic, MOVABLE | SURFACE, CUBE_PARTS, [-0.5, 4.4, 0.6625]).mass(1.0).noisy().upright().supports(CUBE_TOP),
+    obj(
+        "book",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        &[cub(0.0, 0.0, 0.0, 0.11, 0.125, 0.02)],
+        [0.0, 4.2, 0.645],
+    )
+    .mass(2.0)
+    .standoff(1.2)
+    .noisy()
+    .upright()
+    .supports(&[reg(0.0, 0.0, 0.02, 0.11, 0.125, OPEN_TOP)]),
+    obj(
+        "paper",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE | STICKABLE,
+        &[cub(0.0, 0.0, 0.0, 0.185, 0.255, 0.01)],
+        [-1.4, -4.4, 0.635],
+    )
+    .mass(0.7)
+    .supports(&[reg(0.0, 0.0, 0.01, 0.185, 0.255, OPEN_TOP)]),
+    obj(
+        "cube_gray",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        CUBE_PARTS,
+        [-0.5, 4.2, 0.6625],
+    )
+    .mass(2.0)
+    .noisy()
+    .upright()
+    .supports(CUBE_TOP),
+    obj(
+        "cube_green",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        CUBE_PARTS,
+        [-0.5, 4.3, 0.6625],
+    )
+    .mass(1.0)
+    .noisy()
+    .upright()
+    .supports(CUBE_TOP),
+    obj(
+        "cube_red",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        CUBE_PARTS,
+        [-0.5, 4.4, 0.6625],
+    )
+    .mass(1.0)
+    .noisy()
+    .upright()
+    .supports(CUBE_TOP),
     // Trays use TANGO's measured 0.24 x 0.43 collision size, as plates with 4 cm rims.
-    obj("tray", BodyKind::Dynamic, MOVABLE | SURFACE, TRAY_PARTS, [0.5, 4.5, 0.645]).mass(2.18).noisy().upright().supports(TRAY_TOP),
-    obj("tray2", BodyKind::Dynamic, MOVABLE | SURFACE, TRAY_PARTS, [-0.5, -4.5, 0.645]).mass(2.18).noisy().upright().supports(TRAY_TOP),
+    obj(
+        "tray",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        TRAY_PARTS,
+        [0.5, 4.5, 0.645],
+    )
+    .mass(2.18)
+    .noisy()
+    .upright()
+    .supports(TRAY_TOP),
+    obj(
+        "tray2",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        TRAY_PARTS,
+        [-0.5, -4.5, 0.645],
+    )
+    .mass(2.18)
+    .noisy()
+    .upright()
+    .supports(TRAY_TOP),
     // big-tray is not movable in TANGO: a fixed 0.6 m plate with rims on the floor.
     obj(
         "big-tray",
@@ -351,9 +496,36 @@ pub static OBJECTS: [ObjectSpec; 35] = [
         [2.5, 1.2, 0.07],
     )
     .supports(&[reg(0.0, 0.0, -0.03, 0.28, 0.28, OPEN_TOP)]),
-    obj("bottle_blue", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.0, -4.0, 0.26]).mass(1.03).noisy().upright(),
-    obj("bottle_gray", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.2, -4.0, 0.26]).mass(1.03).noisy().upright(),
-    obj("bottle_red", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, BOTTLE_PARTS, [1.4, -4.0, 0.26]).mass(1.03).noisy().upright(),
+    obj(
+        "bottle_blue",
+        BodyKind::Dynamic,
+        MOVABLE | UNEVEN_TOP,
+        BOTTLE_PARTS,
+        [1.0, -4.0, 0.26],
+    )
+    .mass(1.03)
+    .noisy()
+    .upright(),
+    obj(
+        "bottle_gray",
+        BodyKind::Dynamic,
+        MOVABLE | UNEVEN_TOP,
+        BOTTLE_PARTS,
+        [1.2, -4.0, 0.26],
+    )
+    .mass(1.03)
+    .noisy()
+    .upright(),
+    obj(
+        "bottle_red",
+        BodyKind::Dynamic,
+        MOVABLE | UNEVEN_TOP,
+        BOTTLE_PARTS,
+        [1.4, -4.0, 0.26],
+    )
+    .mass(1.03)
+    .noisy()
+    .upright(),
     // Chair: seat at 0.47 m on four legs, backrest on its +x side. 5 kg, not TANGO's 0.1 kg: at
     // 0.1 kg anything placed on it (20x heavier) makes the contact solver jitter.
     obj(
@@ -376,7 +548,15 @@ pub static OBJECTS: [ObjectSpec; 35] = [
     .upright()
     .supports(&[reg(-0.025, 0.0, -0.075, 0.315, 0.365, OPEN_TOP)]),
     // The stick is a 1 m rod lying on the floor.
-    obj("stick", BodyKind::Dynamic, MOVABLE, &[cub(0.0, 0.0, 0.0, 0.5, 0.02, 0.02)], [2.7, 0.0, 0.02]).mass(1.0).standoff(1.3),
+    obj(
+        "stick",
+        BodyKind::Dynamic,
+        MOVABLE,
+        &[cub(0.0, 0.0, 0.0, 0.5, 0.02, 0.02)],
+        [2.7, 0.0, 0.02],
+    )
+    .mass(1.0)
+    .standoff(1.3),
     // Box: an open-top 0.5 x 0.5 x 0.4 bin with 2 cm walls.
     obj(
         "box",
@@ -395,8 +575,26 @@ pub static OBJECTS: [ObjectSpec; 35] = [
     .noisy()
     .upright()
     .supports(&[reg(0.0, 0.0, -0.18, 0.23, 0.23, 0.38)]),
-    obj("apple", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, FRUIT_PARTS, [-1.0, -4.5, 0.675]).mass(5.0).standoff(1.2).noisy(),
-    obj("orange", BodyKind::Dynamic, MOVABLE | UNEVEN_TOP, FRUIT_PARTS, [-1.0, -4.7, 0.675]).mass(5.0).standoff(1.4).noisy(),
+    obj(
+        "apple",
+        BodyKind::Dynamic,
+        MOVABLE | UNEVEN_TOP,
+        FRUIT_PARTS,
+        [-1.0, -4.5, 0.675],
+    )
+    .mass(5.0)
+    .standoff(1.2)
+    .noisy(),
+    obj(
+        "orange",
+        BodyKind::Dynamic,
+        MOVABLE | UNEVEN_TOP,
+        FRUIT_PARTS,
+        [-1.0, -4.7, 0.675],
+    )
+    .mass(5.0)
+    .standoff(1.4)
+    .noisy(),
     // Dumpster: outside the house, an open bin x 4.05..4.96, y 3.14..4.46, 0.64 m high.
     obj(
         "dumpster",
@@ -413,8 +611,24 @@ pub static OBJECTS: [ObjectSpec; 35] = [
     )
     .standoff(0.5)
     .supports(&[reg(0.0, 0.0, -0.29, 0.425, 0.63, 0.61)]),
-    obj("light", BodyKind::Fixed, SWITCHABLE, &[cub(0.0, 0.0, 0.0, 0.08, 0.03, 0.145)], [2.0, 4.87, 0.67]).standoff(1.5),
-    obj("milk", BodyKind::Dynamic, MOVABLE, &[cub(0.0, 0.0, 0.0, 0.05, 0.05, 0.15)], [-2.5, 4.5, 1.23]).mass(5.0).noisy().upright(),
+    obj(
+        "light",
+        BodyKind::Fixed,
+        SWITCHABLE,
+        &[cub(0.0, 0.0, 0.0, 0.08, 0.03, 0.145)],
+        [2.0, 4.87, 0.67],
+    )
+    .standoff(1.5),
+    obj(
+        "milk",
+        BodyKind::Dynamic,
+        MOVABLE,
+        &[cub(0.0, 0.0, 0.0, 0.05, 0.05, 0.15)],
+        [-2.5, 4.5, 1.23],
+    )
+    .mass(5.0)
+    .noisy()
+    .upright(),
     // Shelf: a plinth, a middle board and a top board between side panels, open towards -x.
     obj(
         "shelf",
@@ -435,35 +649,70 @@ pub static OBJECTS: [ObjectSpec; 35] = [
         reg(-0.0175, 0.0, 0.03, 0.1725, 0.57, 0.54),
         reg(0.0, 0.0, 0.6, 0.19, 0.6, OPEN_TOP),
     ]),
-    obj("glue", BodyKind::Dynamic, MOVABLE | CAN_APPLY, &[cub(0.0, 0.0, 0.0, 0.035, 0.03, 0.07)], [0.7, 4.4, 0.695]).mass(5.0).noisy(),
-    obj("tape", BodyKind::Dynamic, MOVABLE | CAN_APPLY, &[cub(0.0, 0.0, 0.0, 0.06, 0.06, 0.015)], [0.2, 4.4, 0.64])
-        .mass(5.0)
-        .standoff(1.2)
-        .noisy(),
-    obj("stool", BodyKind::Dynamic, MOVABLE | SURFACE, &[cub(0.0, 0.0, 0.0, 0.135, 0.135, 0.2)], [0.2, -4.4, 0.2])
-        .mass(1.99)
-        .upright()
-        .supports(&[reg(0.0, 0.0, 0.2, 0.135, 0.135, OPEN_TOP)]),
+    obj(
+        "glue",
+        BodyKind::Dynamic,
+        MOVABLE | CAN_APPLY,
+        &[cub(0.0, 0.0, 0.0, 0.035, 0.03, 0.07)],
+        [0.7, 4.4, 0.695],
+    )
+    .mass(5.0)
+    .noisy(),
+    obj(
+        "tape",
+        BodyKind::Dynamic,
+        MOVABLE | CAN_APPLY,
+        &[cub(0.0, 0.0, 0.0, 0.06, 0.06, 0.015)],
+        [0.2, 4.4, 0.64],
+    )
+    .mass(5.0)
+    .standoff(1.2)
+    .noisy(),
+    obj(
+        "stool",
+        BodyKind::Dynamic,
+        MOVABLE | SURFACE,
+        &[cub(0.0, 0.0, 0.0, 0.135, 0.135, 0.2)],
+        [0.2, -4.4, 0.2],
+    )
+    .mass(1.99)
+    .upright()
+    .supports(&[reg(0.0, 0.0, 0.2, 0.135, 0.135, OPEN_TOP)]),
     // Mop: a head on the floor and a 1.2 m handle, standing.
     obj(
         "mop",
         BodyKind::Dynamic,
         MOVABLE | CLEANING_AGENT,
-        &[cub(0.0, 0.0, -0.6, 0.15, 0.05, 0.025), cub(0.0, 0.0, 0.025, 0.015, 0.015, 0.6)],
+        &[
+            cub(0.0, 0.0, -0.6, 0.15, 0.05, 0.025),
+            cub(0.0, 0.0, 0.025, 0.015, 0.015, 0.6),
+        ],
         [-1.5, 4.0, 0.625],
     )
     .mass(0.2)
     .upright(),
-    obj("sponge", BodyKind::Dynamic, MOVABLE | CLEANING_AGENT, &[cub(0.0, 0.0, 0.0, 0.05, 0.03, 0.02)], [2.5, 1.2, 0.06])
-        .mass(0.99)
-        .standoff(0.8)
-        .noisy()
-        .upright(),
-    obj("vacuum", BodyKind::Dynamic, MOVABLE | CLEANING_AGENT, &[cub(0.0, 0.0, 0.0, 0.14, 0.56, 0.175)], [2.5, -0.8, 0.175])
-        .mass(0.99)
-        .standoff(0.8)
-        .noisy()
-        .upright(),
+    obj(
+        "sponge",
+        BodyKind::Dynamic,
+        MOVABLE | CLEANING_AGENT,
+        &[cub(0.0, 0.0, 0.0, 0.05, 0.03, 0.02)],
+        [2.5, 1.2, 0.06],
+    )
+    .mass(0.99)
+    .standoff(0.8)
+    .noisy()
+    .upright(),
+    obj(
+        "vacuum",
+        BodyKind::Dynamic,
+        MOVABLE | CLEANING_AGENT,
+        &[cub(0.0, 0.0, 0.0, 0.14, 0.56, 0.175)],
+        [2.5, -0.8, 0.175],
+    )
+    .mass(0.99)
+    .standoff(0.8)
+    .noisy()
+    .upright(),
     // The dirt stain has no collider (as in TANGO); it is a 1 m patch on the floor.
     obj("dirt", BodyKind::Ghost, IS_DIRTY, &[], [-2.5, -0.8, 0.005]).standoff(1.5),
 ];
@@ -502,7 +751,11 @@ mod tests {
         for o in &OBJECTS {
             if o.body == BodyKind::Dynamic {
                 assert!(o.mass > 0.0, "{} has no mass", o.name);
-                assert!(o.affordances & MOVABLE != 0, "{} is dynamic but not movable", o.name);
+                assert!(
+                    o.affordances & MOVABLE != 0,
+                    "{} is dynamic but not movable",
+                    o.name
+                );
             }
         }
     }
@@ -512,8 +765,16 @@ mod tests {
         for o in &OBJECTS {
             let half = o.half_extents();
             for r in o.supports {
-                assert!(r.centre[0].abs() + r.half[0] <= half[0] + 1e-4, "{} support too wide", o.name);
-                assert!(r.centre[1].abs() + r.half[1] <= half[1] + 1e-4, "{} support too deep", o.name);
+                assert!(
+                    r.centre[0].abs() + r.half[0] <= half[0] + 1e-4,
+                    "{} support too wide",
+                    o.name
+                );
+                assert!(
+                    r.centre[1].abs() + r.half[1] <= half[1] + 1e-4,
+                    "{} support too deep",
+                    o.name
+                );
             }
         }
     }

@@ -62,7 +62,10 @@ pub struct StepOutcome {
     pub still: bool,
 }
 
-fn serialize_result<S: serde::Serializer>(r: &Result<(), Failure>, s: S) -> Result<S::Ok, S::Error> {
+fn serialize_result<S: serde::Serializer>(
+    r: &Result<(), Failure>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
     match r {
         Ok(()) => s.serialize_none(),
         Err(f) => s.serialize_some(f.code()),
@@ -78,7 +81,13 @@ impl Scene {
         let result = action.static_check().and_then(|()| self.execute(action));
         self.state.actions += 1;
         let ticks = (self.state.ticks - ticks_before) as u32;
-        StepOutcome { action: *action, result, ticks, escaped: self.escaped(), still: self.settled }
+        StepOutcome {
+            action: *action,
+            result,
+            ticks,
+            escaped: self.escaped(),
+            still: self.settled,
+        }
     }
 
     fn execute(&mut self, a: &Action) -> Result<(), Failure> {
@@ -119,12 +128,23 @@ impl Scene {
     /// The height rules of moveTo for a point at height `z` belonging to `o`.
     fn check_height(&self, o: ObjectId, z: f32, limit: f32) -> Result<(), Failure> {
         let dz = z - self.state.robot.position[2];
-        let limit = limit + if self.holding_stick() { STICK_BONUS } else { 0.0 };
+        let limit = limit
+            + if self.holding_stick() {
+                STICK_BONUS
+            } else {
+                0.0
+            };
         if dz > limit {
-            return Err(Failure::TooHigh { object: o, height: dz });
+            return Err(Failure::TooHigh {
+                object: o,
+                height: dz,
+            });
         }
         if dz < -MAX_DEPTH {
-            return Err(Failure::TooLow { object: o, depth: -dz });
+            return Err(Failure::TooLow {
+                object: o,
+                depth: -dz,
+            });
         }
         Ok(())
     }
@@ -145,7 +165,11 @@ impl Scene {
         if !self.state.on_stool {
             let (dx, dy) = (from.position[0] - target.x, from.position[1] - target.y);
             let len = libm::hypotf(dx, dy);
-            let (ux, uy) = if len > 1e-3 { (dx / len, dy / len) } else { (-1.0, 0.0) };
+            let (ux, uy) = if len > 1e-3 {
+                (dx / len, dy / len)
+            } else {
+                (-1.0, 0.0)
+            };
             let d = o.spec().standoff;
             position[0] = (target.x + ux * d).clamp(ROBOT_BOUNDS[0], ROBOT_BOUNDS[1]);
             position[1] = (target.y + uy * d).clamp(ROBOT_BOUNDS[2], ROBOT_BOUNDS[3]);
@@ -176,13 +200,19 @@ impl Scene {
         let (s, c) = (libm::sinf(robot.yaw), libm::cosf(robot.yaw));
         let p = robot.position;
         let z = p[2] + GRIP_HEIGHT.max(half[2] + 0.3);
-        Pose::from_parts(Vector::new(p[0] + c * ahead, p[1] + s * ahead, z), yaw_rotation(robot.yaw))
+        Pose::from_parts(
+            Vector::new(p[0] + c * ahead, p[1] + s * ahead, z),
+            yaw_rotation(robot.yaw),
+        )
     }
 
     /// The closed fridge or cupboard whose interior holds `o`'s centre, if any.
     fn closed_enclosure_around(&self, o: ObjectId) -> Option<ObjectId> {
         let p = self.position(o);
-        ["fridge", "cupboard"].map(catalog::id).into_iter().find(|&e| e != o && self.is_closed(e) == Some(true) && self.point_inside(p, e))
+        ["fridge", "cupboard"]
+            .map(catalog::id)
+            .into_iter()
+            .find(|&e| e != o && self.is_closed(e) == Some(true) && self.point_inside(p, e))
     }
 
     /// Things outside the house are reached through the door only when it is open.
@@ -215,7 +245,10 @@ impl Scene {
         let p = self.position(o);
         let distance = self.planar_distance(p);
         if distance > REACH {
-            return Err(Failure::TooFar { object: o, distance });
+            return Err(Failure::TooFar {
+                object: o,
+                distance,
+            });
         }
         self.check_height(o, p.z, PICK_HEIGHT)
     }
@@ -273,8 +306,11 @@ impl Scene {
     fn wake_around(&mut self, o: ObjectId) {
         let Some(aabb) = self.aabb(o) else { return };
         let probe = aabb.loosened(0.05);
-        let bodies: Vec<RigidBodyHandle> =
-            self.physics.intersect_aabb_conservative(probe, QueryFilter::only_dynamic()).filter_map(|(_, c)| c.parent()).collect();
+        let bodies: Vec<RigidBodyHandle> = self
+            .physics
+            .intersect_aabb_conservative(probe, QueryFilter::only_dynamic())
+            .filter_map(|(_, c)| c.parent())
+            .collect();
         for h in bodies {
             self.physics.bodies[h].wake_up(true);
         }
@@ -286,7 +322,10 @@ impl Scene {
         }
         let pose = self.gripper_pose(o, &self.state.robot);
         if let Some(blocked_by) = self.first_overlap(o, &pose) {
-            return Err(Failure::NoRoomToDrop { object: o, blocked_by });
+            return Err(Failure::NoRoomToDrop {
+                object: o,
+                blocked_by,
+            });
         }
         self.release(o, pose);
         Ok(())
@@ -298,7 +337,10 @@ impl Scene {
             return Err(Failure::HandFull(t));
         }
         if self.supports_of(t).contains(&o) {
-            return Err(Failure::TargetRestsOnObject { object: o, target: t });
+            return Err(Failure::TargetRestsOnObject {
+                object: o,
+                target: t,
+            });
         }
         if self.state.on_stool && self.planar_distance(self.position(t)) > REACH {
             return Err(Failure::OnStool(t));
@@ -310,10 +352,19 @@ impl Scene {
             return Err(Failure::ContainerClosed(e));
         }
         self.check_through_door(t)?;
-        let reach = self.state.robot.position[2] + MOVE_HEIGHT + if self.holding_stick() { STICK_BONUS } else { 0.0 };
+        let reach = self.state.robot.position[2]
+            + MOVE_HEIGHT
+            + if self.holding_stick() {
+                STICK_BONUS
+            } else {
+                0.0
+            };
         let spot = self.free_spot(o, t, reach).map_err(|e| match e {
             SpotError::NoFreeSpot => Failure::NoFreeSpot(t),
-            SpotError::OutOfReach => Failure::TooHigh { object: t, height: self.position(t).z - self.state.robot.position[2] },
+            SpotError::OutOfReach => Failure::TooHigh {
+                object: t,
+                height: self.position(t).z - self.state.robot.position[2],
+            },
         })?;
         self.fetch(o);
         self.move_to(t);
@@ -362,7 +413,10 @@ impl Scene {
             speed = (speed + PUSH_ACCEL * super::world::TICK_SECONDS).min(PUSH_SPEED);
             let b = &mut self.physics.bodies[body];
             let vz = b.linvel().z;
-            b.set_linvel(Vector::new(dx / distance * speed, dy / distance * speed, vz), true);
+            b.set_linvel(
+                Vector::new(dx / distance * speed, dy / distance * speed, vz),
+                true,
+            );
             self.tick();
         }
         let b = &mut self.physics.bodies[body];
@@ -376,7 +430,12 @@ impl Scene {
             let (ticks, settled) = (self.state.ticks, self.settled);
             *self = saved;
             (self.state.ticks, self.settled) = (ticks, settled); // the simulated time was spent, even if rolled back
-            return Err(Failure::Blocked { object: o, target: t, blocked_by, short_by });
+            return Err(Failure::Blocked {
+                object: o,
+                target: t,
+                blocked_by,
+                short_by,
+            });
         }
         self.move_to(o);
         Ok(())
@@ -395,7 +454,9 @@ impl Scene {
                 let c = b.center();
                 (c.x - here.x) * (goal.x - here.x) + (c.y - here.y) * (goal.y - here.y) > 0.0
             })
-            .min_by(|a, b| super::geometry::gap(&own, &a.1).total_cmp(&super::geometry::gap(&own, &b.1)))
+            .min_by(|a, b| {
+                super::geometry::gap(&own, &a.1).total_cmp(&super::geometry::gap(&own, &b.1))
+            })
             .map(|(x, _)| x)
     }
 
@@ -412,7 +473,10 @@ impl Scene {
         let p = self.position(stool);
         let top = p.z + stool.spec().half_extents()[2];
         let yaw = self.state.robot.yaw;
-        self.set_robot(RobotPose { position: [p.x, p.y, top], yaw });
+        self.set_robot(RobotPose {
+            position: [p.x, p.y, top],
+            yaw,
+        });
         self.state.on_stool = true;
         Ok(())
     }
@@ -426,7 +490,10 @@ impl Scene {
         let y = if p.y < 0.0 { p.y + 1.7 } else { p.y - 1.7 };
         let yaw = libm::atan2f(p.y - y, 0.0);
         self.state.on_stool = false;
-        self.set_robot(RobotPose { position: [p.x.clamp(ROBOT_BOUNDS[0], ROBOT_BOUNDS[1]), y, 0.0], yaw });
+        self.set_robot(RobotPose {
+            position: [p.x.clamp(ROBOT_BOUNDS[0], ROBOT_BOUNDS[1]), y, 0.0],
+            yaw,
+        });
         Ok(())
     }
 
@@ -489,11 +556,18 @@ impl Scene {
             return Err(Failure::ContainerClosed(e));
         }
         // Where the robot will stand at the paper, and so where it lets go of the glue.
-        let at_a = if self.state.held == Some(a) { self.state.robot } else { self.standoff_pose(a, &self.state.robot) };
+        let at_a = if self.state.held == Some(a) {
+            self.state.robot
+        } else {
+            self.standoff_pose(a, &self.state.robot)
+        };
         let at_p = self.standoff_pose(p, &at_a);
         let release = self.gripper_pose(a, &at_p);
         if let Some(blocked_by) = self.first_overlap(a, &release) {
-            return Err(Failure::NoRoomToDrop { object: a, blocked_by });
+            return Err(Failure::NoRoomToDrop {
+                object: a,
+                blocked_by,
+            });
         }
         self.check_move_to(p, self.position(p).z)?;
         self.fetch(a);
@@ -514,13 +588,21 @@ impl Scene {
             return Err(Failure::OnStool(catalog::id("walls")));
         }
         self.check_fetch(p)?;
-        let pose =
-            Pose::from_parts(Vector::new(STUCK_AT[0], STUCK_AT[1], STUCK_AT[2]), Rotation::from_rotation_y(core::f32::consts::FRAC_PI_2));
+        let pose = Pose::from_parts(
+            Vector::new(STUCK_AT[0], STUCK_AT[1], STUCK_AT[2]),
+            Rotation::from_rotation_y(core::f32::consts::FRAC_PI_2),
+        );
         if let Some(blocked_by) = self.first_overlap(p, &pose) {
-            return Err(Failure::NoRoomToDrop { object: p, blocked_by });
+            return Err(Failure::NoRoomToDrop {
+                object: p,
+                blocked_by,
+            });
         }
         self.fetch(p);
-        self.set_robot(RobotPose { position: [STUCK_AT[0] + 1.4, STUCK_AT[1], 0.0], yaw: core::f32::consts::PI });
+        self.set_robot(RobotPose {
+            position: [STUCK_AT[0] + 1.4, STUCK_AT[1], 0.0],
+            yaw: core::f32::consts::PI,
+        });
         let body = self.main_body(p).expect("paper has a body");
         self.physics.bodies[body].set_body_type(RigidBodyType::Fixed, false);
         self.state.paper_stuck = true;

@@ -49,14 +49,22 @@ impl Scene {
         let filter = QueryFilter::default().predicate(&keep);
         object_parts(o).iter().find_map(|(local, shape)| {
             let at = *pose * *local;
-            self.physics.intersect_shape(at, shape.as_ref(), filter).next().map(|(_, c)| ObjectId(c.user_data as u8))
+            self.physics
+                .intersect_shape(at, shape.as_ref(), filter)
+                .next()
+                .map(|(_, c)| ObjectId(c.user_data as u8))
         })
     }
 
     /// A free spot for `o` on or in `t`: the first grid point, nearest the region centre first,
     /// where `o` released just above the surface touches nothing. Regions are tried in catalog
     /// order; `max_surface_z` excludes regions out of the robot's reach.
-    pub(crate) fn free_spot(&self, o: ObjectId, t: ObjectId, max_surface_z: f32) -> Result<Pose, SpotError> {
+    pub(crate) fn free_spot(
+        &self,
+        o: ObjectId,
+        t: ObjectId,
+        max_surface_z: f32,
+    ) -> Result<Pose, SpotError> {
         let t_pose = self.pose(t);
         if (t_pose.rotation * Vector::Z).z < 0.95 {
             return Err(SpotError::NoFreeSpot); // the surface is not level (a tilted or stuck paper)
@@ -64,7 +72,8 @@ impl Scene {
         let half = o.spec().half_extents();
         let mut reachable = false;
         for region in t.spec().supports {
-            let surface = t_pose * Vector::new(region.centre[0], region.centre[1], region.centre[2]);
+            let surface =
+                t_pose * Vector::new(region.centre[0], region.centre[1], region.centre[2]);
             if surface.z > max_surface_z {
                 continue;
             }
@@ -73,17 +82,35 @@ impl Scene {
                 continue;
             }
             for turned in [false, true] {
-                let (hx, hy) = if turned { (half[1], half[0]) } else { (half[0], half[1]) };
-                if let Some(pose) = self.spot_in_region(o, &t_pose, region, hx, hy, half[2], turned) {
+                let (hx, hy) = if turned {
+                    (half[1], half[0])
+                } else {
+                    (half[0], half[1])
+                };
+                if let Some(pose) = self.spot_in_region(o, &t_pose, region, hx, hy, half[2], turned)
+                {
                     return Ok(pose);
                 }
             }
         }
-        Err(if reachable { SpotError::NoFreeSpot } else { SpotError::OutOfReach })
+        Err(if reachable {
+            SpotError::NoFreeSpot
+        } else {
+            SpotError::OutOfReach
+        })
     }
 
     #[allow(clippy::too_many_arguments)]
-    fn spot_in_region(&self, o: ObjectId, t_pose: &Pose, region: &Region, hx: f32, hy: f32, hz: f32, turned: bool) -> Option<Pose> {
+    fn spot_in_region(
+        &self,
+        o: ObjectId,
+        t_pose: &Pose,
+        region: &Region,
+        hx: f32,
+        hy: f32,
+        hz: f32,
+        turned: bool,
+    ) -> Option<Pose> {
         let (ax, ay) = (region.half[0] - hx, region.half[1] - hy);
         if ax < 0.0 || ay < 0.0 {
             return None;
@@ -95,12 +122,23 @@ impl Scene {
             v
         };
         let (xs, ys) = (grid(ax), grid(ay));
-        let mut offsets: Vec<(f32, f32)> = xs.iter().flat_map(|&x| ys.iter().map(move |&y| (x, y))).collect();
+        let mut offsets: Vec<(f32, f32)> = xs
+            .iter()
+            .flat_map(|&x| ys.iter().map(move |&y| (x, y)))
+            .collect();
         offsets.sort_by(|p, q| (p.0 * p.0 + p.1 * p.1).total_cmp(&(q.0 * q.0 + q.1 * q.1)));
-        let yaw = if turned { core::f32::consts::FRAC_PI_2 } else { 0.0 };
+        let yaw = if turned {
+            core::f32::consts::FRAC_PI_2
+        } else {
+            0.0
+        };
         let rotation = t_pose.rotation * yaw_rotation(yaw);
         offsets.into_iter().find_map(|(dx, dy)| {
-            let local = Vector::new(region.centre[0] + dx, region.centre[1] + dy, region.centre[2] + hz + RELEASE_HEIGHT);
+            let local = Vector::new(
+                region.centre[0] + dx,
+                region.centre[1] + dy,
+                region.centre[2] + hz + RELEASE_HEIGHT,
+            );
             let pose = Pose::from_parts(*t_pose * local, rotation);
             self.first_overlap(o, &pose).is_none().then_some(pose)
         })
@@ -109,15 +147,23 @@ impl Scene {
     /// What `o` rests on: the objects touched by a thin probe just under the middle of its
     /// bottom face (half its footprint, reaching 1.5 cm down). Empty for held objects.
     pub fn supports_of(&self, o: ObjectId) -> Vec<ObjectId> {
-        let Some(body) = self.main_body(o) else { return Vec::new() };
+        let Some(body) = self.main_body(o) else {
+            return Vec::new();
+        };
         if !self.physics.bodies[body].is_enabled() {
             return Vec::new();
         }
-        let Some(aabb) = self.aabb(o) else { return Vec::new() };
+        let Some(aabb) = self.aabb(o) else {
+            return Vec::new();
+        };
         let half = aabb.half_extents();
         let centre = aabb.center();
         let sole = Cuboid::new(Vector::new(half.x * 0.5, half.y * 0.5, SOLE_DEPTH * 0.5));
-        let at = Pose::from_translation(Vector::new(centre.x, centre.y, aabb.mins.z - SOLE_DEPTH * 0.5 + 0.002));
+        let at = Pose::from_translation(Vector::new(
+            centre.x,
+            centre.y,
+            aabb.mins.z - SOLE_DEPTH * 0.5 + 0.002,
+        ));
         let skip = o.0 as u128;
         let keep = move |_: ColliderHandle, c: &Collider| c.is_enabled() && c.user_data != skip;
         let mut found: Vec<ObjectId> = self

@@ -83,7 +83,9 @@ pub enum Mismatch {
         expected: bool,
     },
     /// Too far from where it should be relative to its reference.
-    #[error("{object}: {distance:.2} m from its goal place relative to {reference} (threshold {threshold:.2} m)")]
+    #[error(
+        "{object}: {distance:.2} m from its goal place relative to {reference} (threshold {threshold:.2} m)"
+    )]
     Distance {
         /// Object name.
         object: String,
@@ -100,7 +102,9 @@ impl Mismatch {
     /// The object that does not match.
     pub fn object(&self) -> &str {
         match self {
-            Mismatch::State { object, .. } | Mismatch::Relation { object, .. } | Mismatch::Distance { object, .. } => object,
+            Mismatch::State { object, .. }
+            | Mismatch::Relation { object, .. }
+            | Mismatch::Distance { object, .. } => object,
         }
     }
 }
@@ -128,7 +132,11 @@ fn compared_state(i: usize) -> bool {
 }
 
 fn support_edges(g: &SceneGraph, node: usize) -> Vec<(Relation, usize)> {
-    g.edges.iter().filter(|e| e.from == node && e.relation != Relation::Close).map(|e| (e.relation, e.to)).collect()
+    g.edges
+        .iter()
+        .filter(|e| e.from == node && e.relation != Relation::Close)
+        .map(|e| (e.relation, e.to))
+        .collect()
 }
 
 fn position(g: &SceneGraph, node: usize) -> [f32; 3] {
@@ -143,7 +151,10 @@ fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
 fn nearest(g: &SceneGraph, node: usize) -> Option<usize> {
     (2..g.nodes.len())
         .filter(|&n| n != node && n != ROBOT_NODE)
-        .min_by(|&a, &b| distance(position(g, a), position(g, node)).total_cmp(&distance(position(g, b), position(g, node))))
+        .min_by(|&a, &b| {
+            distance(position(g, a), position(g, node))
+                .total_cmp(&distance(position(g, b), position(g, node)))
+        })
 }
 
 impl Goal {
@@ -151,7 +162,9 @@ impl Goal {
     pub fn new(start: &SceneGraph, goal: &SceneGraph) -> Goal {
         let mut objects = Vec::new();
         for node in 0..goal.nodes.len() {
-            let states_differ = (0..28).any(|i| compared_state(i) && start.nodes[node].states[i] != goal.nodes[node].states[i]);
+            let states_differ = (0..28).any(|i| {
+                compared_state(i) && start.nodes[node].states[i] != goal.nodes[node].states[i]
+            });
             let supports_differ = support_edges(start, node) != support_edges(goal, node);
             let moved = distance(position(start, node), position(goal, node)) > MOVED;
             let (kind, reference, threshold) = if node == ROBOT_NODE {
@@ -171,9 +184,18 @@ impl Goal {
             } else {
                 continue;
             };
-            objects.push(TaskObject { node, name: goal.nodes[node].name.clone(), kind, reference, threshold });
+            objects.push(TaskObject {
+                node,
+                name: goal.nodes[node].name.clone(),
+                kind,
+                reference,
+                threshold,
+            });
         }
-        Goal { graph: goal.clone(), objects }
+        Goal {
+            graph: goal.clone(),
+            objects,
+        }
     }
 
     /// Checks `current` against the goal.
@@ -183,7 +205,11 @@ impl Goal {
         for t in &self.objects {
             let (cur, want) = (&current.nodes[t.node], &goal.nodes[t.node]);
             for i in (0..28).filter(|&i| compared_state(i) && cur.states[i] != want.states[i]) {
-                mismatches.push(Mismatch::State { object: t.name.clone(), state: STATE_NAMES[i].to_string(), expected: want.states[i] });
+                mismatches.push(Mismatch::State {
+                    object: t.name.clone(),
+                    state: STATE_NAMES[i].to_string(),
+                    expected: want.states[i],
+                });
             }
             let (have, need) = (support_edges(current, t.node), support_edges(goal, t.node));
             for &(relation, to) in need.iter().filter(|e| !have.contains(e)) {
@@ -208,12 +234,26 @@ impl Goal {
                 }
             }
         }
-        GoalReport { reached: mismatches.is_empty(), mismatches }
+        GoalReport {
+            reached: mismatches.is_empty(),
+            mismatches,
+        }
     }
 }
 
-fn relation_mismatch(g: &SceneGraph, t: &TaskObject, relation: Relation, to: usize, expected: bool) -> Mismatch {
-    Mismatch::Relation { object: t.name.clone(), relation: relation.name().to_string(), target: g.nodes[to].name.clone(), expected }
+fn relation_mismatch(
+    g: &SceneGraph,
+    t: &TaskObject,
+    relation: Relation,
+    to: usize,
+    expected: bool,
+) -> Mismatch {
+    Mismatch::Relation {
+        object: t.name.clone(),
+        relation: relation.name().to_string(),
+        target: g.nodes[to].name.clone(),
+        expected,
+    }
 }
 
 /// Whether `current` reaches the goal of the task that goes from `start` to `goal`.

@@ -73,7 +73,9 @@ pub struct SceneGraph {
 impl SceneGraph {
     /// Whether the graph has this edge.
     pub fn has(&self, from: usize, relation: Relation, to: usize) -> bool {
-        self.edges.binary_search(&Edge { from, to, relation }).is_ok()
+        self.edges
+            .binary_search(&Edge { from, to, relation })
+            .is_ok()
     }
 
     /// Whether a node has a state.
@@ -84,8 +86,18 @@ impl SceneGraph {
     /// The graph as readable facts: `book On table2` for edges, `fridge is Open` for the
     /// states that can change (Same/Different_Height and the constant ones are left out).
     pub fn facts(&self) -> BTreeSet<String> {
-        let mut facts: BTreeSet<String> =
-            self.edges.iter().map(|e| format!("{} {} {}", self.nodes[e.from].name, e.relation.name(), self.nodes[e.to].name)).collect();
+        let mut facts: BTreeSet<String> = self
+            .edges
+            .iter()
+            .map(|e| {
+                format!(
+                    "{} {} {}",
+                    self.nodes[e.from].name,
+                    e.relation.name(),
+                    self.nodes[e.to].name
+                )
+            })
+            .collect();
         for node in &self.nodes {
             for (i, &on) in node.states.iter().enumerate() {
                 if on && !matches!(i, 26 | 27) {
@@ -114,8 +126,16 @@ impl Scene {
                 if let (Some(x), Some(y)) = (&boxes[a.0 as usize], &boxes[b.0 as usize])
                     && gap(x, y) <= CLOSE_GAP
                 {
-                    edges.push(Edge { from: a.0 as usize, to: b.0 as usize, relation: Relation::Close });
-                    edges.push(Edge { from: b.0 as usize, to: a.0 as usize, relation: Relation::Close });
+                    edges.push(Edge {
+                        from: a.0 as usize,
+                        to: b.0 as usize,
+                        relation: Relation::Close,
+                    });
+                    edges.push(Edge {
+                        from: b.0 as usize,
+                        to: a.0 as usize,
+                        relation: Relation::Close,
+                    });
                 }
             }
         }
@@ -123,8 +143,16 @@ impl Scene {
         for o in ObjectId::all().filter(|o| !skip_close.contains(o)) {
             let p = self.position(o);
             if libm::hypotf(p.x - r[0], p.y - r[1]) <= REACH {
-                edges.push(Edge { from: ROBOT_NODE, to: o.0 as usize, relation: Relation::Close });
-                edges.push(Edge { from: o.0 as usize, to: ROBOT_NODE, relation: Relation::Close });
+                edges.push(Edge {
+                    from: ROBOT_NODE,
+                    to: o.0 as usize,
+                    relation: Relation::Close,
+                });
+                edges.push(Edge {
+                    from: o.0 as usize,
+                    to: ROBOT_NODE,
+                    relation: Relation::Close,
+                });
             }
         }
         let containers: Vec<ObjectId> = ObjectId::all().filter(|o| o.has(CONTAINER)).collect();
@@ -133,17 +161,37 @@ impl Scene {
                 continue;
             }
             let centre = self.position(a);
-            let inside: Vec<ObjectId> = containers.iter().copied().filter(|&c| c != a && self.point_inside(centre, c)).collect();
+            let inside: Vec<ObjectId> = containers
+                .iter()
+                .copied()
+                .filter(|&c| c != a && self.point_inside(centre, c))
+                .collect();
             for &c in &inside {
-                edges.push(Edge { from: a.0 as usize, to: c.0 as usize, relation: Relation::Inside });
+                edges.push(Edge {
+                    from: a.0 as usize,
+                    to: c.0 as usize,
+                    relation: Relation::Inside,
+                });
             }
-            for b in self.supports_of(a).into_iter().filter(|b| !inside.contains(b)) {
-                edges.push(Edge { from: a.0 as usize, to: b.0 as usize, relation: Relation::On });
+            for b in self
+                .supports_of(a)
+                .into_iter()
+                .filter(|b| !inside.contains(b))
+            {
+                edges.push(Edge {
+                    from: a.0 as usize,
+                    to: b.0 as usize,
+                    relation: Relation::On,
+                });
             }
         }
         if self.state.paper_stuck {
             let (p, w) = (catalog::id("paper"), catalog::id("walls"));
-            edges.push(Edge { from: p.0 as usize, to: w.0 as usize, relation: Relation::Stuck });
+            edges.push(Edge {
+                from: p.0 as usize,
+                to: w.0 as usize,
+                relation: Relation::Stuck,
+            });
         }
         edges.sort();
         edges.dedup();
@@ -157,21 +205,41 @@ impl Scene {
         let mut states = [false; 28];
         let mut set = |s: State| states[s as usize] = true;
         let outside = p.x > EAST_WALL || p.x < -EAST_WALL || p.y.abs() > 4.9;
-        set(if outside { State::Outside } else { State::Inside });
+        set(if outside {
+            State::Outside
+        } else {
+            State::Inside
+        });
         if o.has(SWITCHABLE) {
-            set(if self.state.light_on { State::On } else { State::Off });
+            set(if self.state.light_on {
+                State::On
+            } else {
+                State::Off
+            });
         }
         if let Some(closed) = self.is_closed(o) {
             set(if closed { State::Close } else { State::Open });
         }
         if o.has(STICKABLE) {
-            set(if self.state.paper_sticky { State::Sticky } else { State::NonSticky });
+            set(if self.state.paper_sticky {
+                State::Sticky
+            } else {
+                State::NonSticky
+            });
         }
         if o.has(IS_DIRTY) {
-            set(if self.state.dirt_clean { State::Clean } else { State::Dirty });
+            set(if self.state.dirt_clean {
+                State::Clean
+            } else {
+                State::Dirty
+            });
         }
         if o.has(MOVABLE) {
-            set(if self.state.held == Some(o) { State::Grabbed } else { State::Free });
+            set(if self.state.held == Some(o) {
+                State::Grabbed
+            } else {
+                State::Free
+            });
         }
         set(height_state(p.z, robot_z));
         let half = o.spec().half_extents();
@@ -188,14 +256,28 @@ impl Scene {
         let r = &self.state.robot;
         let mut states = [false; 28];
         states[State::Inside as usize] = true;
-        states[if self.state.on_stool { State::Up } else { State::Down } as usize] = true;
+        states[if self.state.on_stool {
+            State::Up
+        } else {
+            State::Down
+        } as usize] = true;
         states[State::Free as usize] = true;
         states[State::SameHeight as usize] = true;
         let q = super::world::yaw_rotation(r.yaw);
-        Node { name: ROBOT_NAME.to_string(), states, size: ROBOT_SIZE, position: r.position, orientation: [q.x, q.y, q.z, q.w] }
+        Node {
+            name: ROBOT_NAME.to_string(),
+            states,
+            size: ROBOT_SIZE,
+            position: r.position,
+            orientation: [q.x, q.y, q.z, q.w],
+        }
     }
 }
 
 fn height_state(z: f32, robot_z: f32) -> State {
-    if (z - robot_z).abs() > HEIGHT_DIFFERENCE { State::DifferentHeight } else { State::SameHeight }
+    if (z - robot_z).abs() > HEIGHT_DIFFERENCE {
+        State::DifferentHeight
+    } else {
+        State::SameHeight
+    }
 }

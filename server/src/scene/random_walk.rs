@@ -28,7 +28,13 @@ pub struct WalkConfig {
 
 impl Default for WalkConfig {
     fn default() -> Self {
-        WalkConfig { seed: 0, actions: 2000, restore_probability: 0.2, pool: 256, check_every: 10 }
+        WalkConfig {
+            seed: 0,
+            actions: 2000,
+            restore_probability: 0.2,
+            pool: 256,
+            check_every: 10,
+        }
     }
 }
 
@@ -64,7 +70,10 @@ pub struct WalkReport {
 }
 
 /// Runs a walk; `observe` sees every scene after its step, with the time the step took.
-pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcome, Duration)) -> WalkReport {
+pub fn random_walk(
+    cfg: &WalkConfig,
+    mut observe: impl FnMut(&Scene, &StepOutcome, Duration),
+) -> WalkReport {
     let space = ActionSpace::new();
     let executable = space.executable();
     let mut rng = SceneRng::new(cfg.seed ^ 0x7A1_5CE4E);
@@ -79,7 +88,9 @@ pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcom
             scene.restore(bytes).expect("our own snapshots restore");
             report.restores += 1;
         }
-        let action = space.get(executable[rng.below(executable.len())]).expect("executable ids exist");
+        let action = space
+            .get(executable[rng.below(executable.len())])
+            .expect("executable ids exist");
         let check = cfg.check_every > 0 && i % cfg.check_every == 0;
         let twins = check.then(|| (scene.snapshot(), scene.clone()));
         let started = Instant::now();
@@ -92,11 +103,17 @@ pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcom
             let from_restore = restored.step(&action);
             let from_clone = clone.step(&action);
             let after = scene.snapshot();
-            let same = from_restore == outcome && from_clone == outcome && restored.snapshot() == after && clone.snapshot() == after;
+            let same = from_restore == outcome
+                && from_clone == outcome
+                && restored.snapshot() == after
+                && clone.snapshot() == after;
             if !same {
                 report.determinism_failures += 1;
             }
-            if outcome.result.is_err() && !scene.same_world(&Scene::from_snapshot(&bytes).expect("our own snapshots restore")) {
+            if outcome.result.is_err()
+                && !scene
+                    .same_world(&Scene::from_snapshot(&bytes).expect("our own snapshots restore"))
+            {
                 report.failures_that_changed_the_world += 1;
             }
         }
@@ -112,15 +129,31 @@ pub fn random_walk(cfg: &WalkConfig, mut observe: impl FnMut(&Scene, &StepOutcom
                     pool[slot] = scene.snapshot();
                 }
             }
-            Err(f) => *report.failed_by_reason.entry(f.code().to_string()).or_default() += 1,
+            Err(f) => {
+                *report
+                    .failed_by_reason
+                    .entry(f.code().to_string())
+                    .or_default() += 1
+            }
         }
         report.escapes += usize::from(!outcome.escaped.is_empty());
         report.not_still += usize::from(!outcome.still);
-        report.non_finite += usize::from(!scene.physics().bodies.iter().all(|(_, b)| b.position().is_finite()));
+        report.non_finite += usize::from(
+            !scene
+                .physics()
+                .bodies
+                .iter()
+                .all(|(_, b)| b.position().is_finite()),
+        );
         observe(&scene, &outcome, took);
     }
     ticks.sort_unstable();
-    let pct = |q: f64| ticks.get(((ticks.len() as f64 - 1.0) * q).round() as usize).copied().unwrap_or(0);
+    let pct = |q: f64| {
+        ticks
+            .get(((ticks.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0)
+    };
     report.ticks_p50 = pct(0.5);
     report.ticks_p99 = pct(0.99);
     report.actions_per_sec = report.actions as f64 / stepping.as_secs_f64().max(1e-9);

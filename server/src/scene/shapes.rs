@@ -28,18 +28,26 @@ pub fn object_parts(o: ObjectId) -> &'static PartShapes {
 
 /// The shape of a door panel, centred on its body.
 pub fn door_shape(door: &DoorSpec) -> (Pose, SharedShape) {
-    (Pose::IDENTITY, SharedShape::cuboid(door.half[0], door.half[1], door.half[2]))
+    (
+        Pose::IDENTITY,
+        SharedShape::cuboid(door.half[0], door.half[1], door.half[2]),
+    )
 }
 
 fn part_shape(part: &Part) -> (Pose, SharedShape) {
     match *part {
-        Part::Cuboid { centre, half } => {
-            (Pose::from_translation(Vector::new(centre[0], centre[1], centre[2])), SharedShape::cuboid(half[0], half[1], half[2]))
-        }
+        Part::Cuboid { centre, half } => (
+            Pose::from_translation(Vector::new(centre[0], centre[1], centre[2])),
+            SharedShape::cuboid(half[0], half[1], half[2]),
+        ),
         Part::Ball { radius } => (Pose::IDENTITY, SharedShape::ball(radius)),
         // Rapier's cylinders stand along y; turn them to stand along z.
-        Part::Cylinder { half_height, radius } => {
-            (Pose::from_rotation(Rotation::from_rotation_x(core::f32::consts::FRAC_PI_2)), SharedShape::cylinder(half_height, radius))
-        }
+        Part::Cylinder {
+            half_height,
+            radius,
+        } => (
+            Pose::from_rotation(Rotation::from_rotation_x(core::f32::consts::FRAC_PI_2)),
+            SharedShape::cylinder(half_height, radius),
+        ),
     }
 }

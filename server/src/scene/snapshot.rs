@@ -22,7 +22,8 @@ const HEADER_LEN: usize = 8 + 2 + 4 + 8 + 4;
 const DECODE_LIMIT: usize = 64 << 20;
 
 /// A fingerprint of the catalog: snapshots of a differently built house are refused.
-pub static SCENE_FINGERPRINT: LazyLock<u32> = LazyLock::new(|| crc32fast::hash(format!("{OBJECTS:?}").as_bytes()));
+pub static SCENE_FINGERPRINT: LazyLock<u32> =
+    LazyLock::new(|| crc32fast::hash(format!("{OBJECTS:?}").as_bytes()));
 
 /// Why bytes could not be restored.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -37,13 +38,17 @@ pub enum SnapshotError {
     #[error("not a tal snapshot: the bytes do not start with TALSNAP")]
     NotASnapshot,
     /// Written by another format version.
-    #[error("snapshot format version {found} is not supported (this build reads version {FORMAT_VERSION})")]
+    #[error(
+        "snapshot format version {found} is not supported (this build reads version {FORMAT_VERSION})"
+    )]
     Version {
         /// The version found.
         found: u16,
     },
     /// Taken from a house built from a different catalog.
-    #[error("snapshot is of a different house (fingerprint {found:08x}, this build's is {expected:08x})")]
+    #[error(
+        "snapshot is of a different house (fingerprint {found:08x}, this build's is {expected:08x})"
+    )]
     ForeignScene {
         /// The fingerprint found.
         found: u32,
@@ -51,7 +56,9 @@ pub enum SnapshotError {
         expected: u32,
     },
     /// The payload length does not match the header.
-    #[error("snapshot payload is {got} bytes but the header says {expected}: it was truncated or padded")]
+    #[error(
+        "snapshot payload is {got} bytes but the header says {expected}: it was truncated or padded"
+    )]
     Length {
         /// Bytes present.
         got: usize,
@@ -81,14 +88,21 @@ struct Payload {
 }
 
 fn config() -> impl bincode::config::Config {
-    bincode::config::standard().with_fixed_int_encoding().with_limit::<DECODE_LIMIT>()
+    bincode::config::standard()
+        .with_fixed_int_encoding()
+        .with_limit::<DECODE_LIMIT>()
 }
 
 impl Scene {
     /// The whole instance as bytes.
     pub fn snapshot(&self) -> Vec<u8> {
-        let payload = PayloadRef { physics: &self.physics, bodies: &self.bodies, state: &self.state };
-        let body = bincode::serde::encode_to_vec(&payload, config()).expect("scene state always serializes");
+        let payload = PayloadRef {
+            physics: &self.physics,
+            bodies: &self.bodies,
+            state: &self.state,
+        };
+        let body = bincode::serde::encode_to_vec(&payload, config())
+            .expect("scene state always serializes");
         let mut out = Vec::with_capacity(HEADER_LEN + body.len());
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -103,9 +117,18 @@ impl Scene {
     /// counters. A failed action must leave the world the same in this sense.
     pub fn same_world(&self, other: &Scene) -> bool {
         let bytes = |scene: &Scene| {
-            let state = SymbolicState { actions: 0, ticks: 0, ..scene.state.clone() };
-            let payload = PayloadRef { physics: &scene.physics, bodies: &scene.bodies, state: &state };
-            bincode::serde::encode_to_vec(&payload, config()).expect("scene state always serializes")
+            let state = SymbolicState {
+                actions: 0,
+                ticks: 0,
+                ..scene.state.clone()
+            };
+            let payload = PayloadRef {
+                physics: &scene.physics,
+                bodies: &scene.bodies,
+                state: &state,
+            };
+            bincode::serde::encode_to_vec(&payload, config())
+                .expect("scene state always serializes")
         };
         bytes(self) == bytes(other)
     }
@@ -128,27 +151,42 @@ impl Scene {
         }
         let fingerprint = u32::from_le_bytes(bytes[10..14].try_into().expect("4 bytes"));
         if fingerprint != *SCENE_FINGERPRINT {
-            return Err(SnapshotError::ForeignScene { found: fingerprint, expected: *SCENE_FINGERPRINT });
+            return Err(SnapshotError::ForeignScene {
+                found: fingerprint,
+                expected: *SCENE_FINGERPRINT,
+            });
         }
         let expected = u64::from_le_bytes(bytes[14..22].try_into().expect("8 bytes"));
         let crc = u32::from_le_bytes(bytes[22..26].try_into().expect("4 bytes"));
         let body = &bytes[HEADER_LEN..];
         if body.len() as u64 != expected {
-            return Err(SnapshotError::Length { got: body.len(), expected });
+            return Err(SnapshotError::Length {
+                got: body.len(),
+                expected,
+            });
         }
         if crc32fast::hash(body) != crc {
             return Err(SnapshotError::Checksum);
         }
         let (payload, used): (Payload, usize) =
-            bincode::serde::decode_from_slice(body, config()).map_err(|e| SnapshotError::Malformed(e.to_string()))?;
+            bincode::serde::decode_from_slice(body, config())
+                .map_err(|e| SnapshotError::Malformed(e.to_string()))?;
         if used != body.len() {
-            return Err(SnapshotError::Malformed(format!("{} trailing bytes", body.len() - used)));
+            return Err(SnapshotError::Malformed(format!(
+                "{} trailing bytes",
+                body.len() - used
+            )));
         }
         validate(&payload)?;
         let mut physics = payload.physics;
         // Scratch parts are skipped by serde; fresh ones are equivalent (env-server-anchors §4.1).
         physics.physics_pipeline = Default::default();
-        Ok(Scene { physics, bodies: payload.bodies, state: payload.state, settled: true })
+        Ok(Scene {
+            physics,
+            bodies: payload.bodies,
+            state: payload.state,
+            settled: true,
+        })
     }
 
     /// Replaces this instance with the snapshot; on error this instance is unchanged.
@@ -163,12 +201,19 @@ impl Scene {
 fn validate(p: &Payload) -> Result<(), SnapshotError> {
     let bad = |what: String| Err(SnapshotError::Malformed(what));
     if p.bodies.len() != OBJECTS.len() {
-        return bad(format!("{} objects, expected {}", p.bodies.len(), OBJECTS.len()));
+        return bad(format!(
+            "{} objects, expected {}",
+            p.bodies.len(),
+            OBJECTS.len()
+        ));
     }
     for (i, b) in p.bodies.iter().enumerate() {
         for h in [b.main, b.door].into_iter().flatten() {
             if !p.physics.bodies.contains(h) {
-                return bad(format!("object {} refers to a missing body", OBJECTS[i].name));
+                return bad(format!(
+                    "object {} refers to a missing body",
+                    OBJECTS[i].name
+                ));
             }
         }
     }
@@ -177,7 +222,12 @@ fn validate(p: &Payload) -> Result<(), SnapshotError> {
     {
         return bad(format!("held object {i} does not exist"));
     }
-    let finite = p.physics.bodies.iter().all(|(_, b)| b.position().is_finite()) && p.state.robot.position.iter().all(|v| v.is_finite());
+    let finite = p
+        .physics
+        .bodies
+        .iter()
+        .all(|(_, b)| b.position().is_finite())
+        && p.state.robot.position.iter().all(|v| v.is_finite());
     if !finite {
         return bad("a pose is not finite".to_string());
     }

@@ -24,8 +24,11 @@ pub fn noisy_positions(rng: &mut SceneRng) -> Vec<Vector> {
         let nominal = positions[o.0 as usize];
         let support = support_part(o, nominal, &positions);
         for _ in 0..TRIES {
-            let candidate = nominal + Vector::new(rng.normal(SPAWN_NOISE), rng.normal(SPAWN_NOISE), 0.0);
-            let supported = support.is_none_or(|(lo, hi)| (0..2).all(|k| candidate[k] > lo[k] + 0.02 && candidate[k] < hi[k] - 0.02));
+            let candidate =
+                nominal + Vector::new(rng.normal(SPAWN_NOISE), rng.normal(SPAWN_NOISE), 0.0);
+            let supported = support.is_none_or(|(lo, hi)| {
+                (0..2).all(|k| candidate[k] > lo[k] + 0.02 && candidate[k] < hi[k] - 0.02)
+            });
             if supported && !overlaps_any(o, candidate, &positions) {
                 positions[o.0 as usize] = candidate;
                 break;
@@ -44,7 +47,9 @@ fn part_aabbs(o: ObjectId, at: Vector) -> Vec<Aabb> {
     });
     match spec.body {
         BodyKind::Ghost => Vec::new(),
-        BodyKind::Door(door) | BodyKind::Enclosure(door) => parts.chain([aabb(vec3(door.closed_centre), door.half)]).collect(),
+        BodyKind::Door(door) | BodyKind::Enclosure(door) => parts
+            .chain([aabb(vec3(door.closed_centre), door.half)])
+            .collect(),
         BodyKind::Fixed | BodyKind::Dynamic => parts.collect(),
     }
 }
@@ -60,7 +65,12 @@ fn overlaps_any(o: ObjectId, at: Vector, positions: &[Vector]) -> bool {
     ObjectId::all().filter(|&other| other != o).any(|other| {
         part_aabbs(other, positions[other.0 as usize])
             .iter()
-            .any(|b| mine.iter().any(|m| (0..3).all(|k| m.0[k] < b.1[k] + GAP && b.0[k] < m.1[k] + GAP) && !resting_on(m, b)))
+            .any(|b| {
+                mine.iter().any(|m| {
+                    (0..3).all(|k| m.0[k] < b.1[k] + GAP && b.0[k] < m.1[k] + GAP)
+                        && !resting_on(m, b)
+                })
+            })
     })
 }
 
@@ -70,12 +80,19 @@ fn resting_on(m: &Aabb, b: &Aabb) -> bool {
 }
 
 /// The footprint of the part an object stands on at its nominal place, if any.
-fn support_part(o: ObjectId, nominal: Vector, positions: &[Vector]) -> Option<([f32; 3], [f32; 3])> {
+fn support_part(
+    o: ObjectId,
+    nominal: Vector,
+    positions: &[Vector],
+) -> Option<([f32; 3], [f32; 3])> {
     let bottom = nominal.z - o.spec().half_extents()[2];
     ObjectId::all()
         .filter(|&other| other != o)
         .flat_map(|other| part_aabbs(other, positions[other.0 as usize]))
-        .filter(|b| (b.1[2] - bottom).abs() < 0.015 && (0..2).all(|k| nominal[k] > b.0[k] && nominal[k] < b.1[k]))
+        .filter(|b| {
+            (b.1[2] - bottom).abs() < 0.015
+                && (0..2).all(|k| nominal[k] > b.0[k] && nominal[k] < b.1[k])
+        })
         .max_by(|a, b| a.1[2].total_cmp(&b.1[2]))
 }
 
@@ -87,7 +104,11 @@ mod tests {
     fn nominal_layout_has_no_overlaps_and_noise_is_seeded() {
         let nominal: Vec<Vector> = OBJECTS.iter().map(|o| vec3(o.position)).collect();
         for o in ObjectId::all().filter(|o| o.spec().body == BodyKind::Dynamic) {
-            assert!(!overlaps_any(o, nominal[o.0 as usize], &nominal), "{} overlaps in world 0", o.name());
+            assert!(
+                !overlaps_any(o, nominal[o.0 as usize], &nominal),
+                "{} overlaps in world 0",
+                o.name()
+            );
         }
         let a = noisy_positions(&mut SceneRng::new(3));
         let b = noisy_positions(&mut SceneRng::new(3));
@@ -97,6 +118,9 @@ mod tests {
         let book = ObjectId::from_name("book").unwrap();
         let table = ObjectId::from_name("table").unwrap();
         assert_ne!(a[book.0 as usize], nominal[book.0 as usize]);
-        assert_eq!(a[table.0 as usize], nominal[table.0 as usize], "fixed furniture gets no noise");
+        assert_eq!(
+            a[table.0 as usize], nominal[table.0 as usize],
+            "fixed furniture gets no noise"
+        );
     }
 }

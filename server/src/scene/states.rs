@@ -76,7 +76,9 @@ impl State {
 }
 
 /// The four edge relations of the scene graph.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum Relation {
     /// Near each other (see `graph.rs` for the rule).
     Close,
@@ -90,7 +92,12 @@ pub enum Relation {
 
 impl Relation {
     /// Every relation, in edge-type order.
-    pub const ALL: [Relation; 4] = [Relation::Close, Relation::Inside, Relation::On, Relation::Stuck];
+    pub const ALL: [Relation; 4] = [
+        Relation::Close,
+        Relation::Inside,
+        Relation::On,
+        Relation::Stuck,
+    ];
 
     /// The relation's name as printed in facts.
     pub fn name(self) -> &'static str {

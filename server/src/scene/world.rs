@@ -101,14 +101,24 @@ impl Clone for Scene {
             soft_bodies: p.soft_bodies.clone(),
             ccd_solver: CCDSolver::new(),
         };
-        Scene { physics, bodies: self.bodies.clone(), state: self.state.clone(), settled: self.settled }
+        Scene {
+            physics,
+            bodies: self.bodies.clone(),
+            state: self.state.clone(),
+            settled: self.settled,
+        }
     }
 }
 
 impl Scene {
     /// A fresh house, reset with `seed`.
     pub fn new(seed: u64) -> Scene {
-        let mut scene = Scene { physics: PhysicsWorld::new(), bodies: Vec::new(), state: initial_state(seed), settled: true };
+        let mut scene = Scene {
+            physics: PhysicsWorld::new(),
+            bodies: Vec::new(),
+            state: initial_state(seed),
+            settled: true,
+        };
         scene.reset(seed);
         scene
     }
@@ -125,9 +135,16 @@ impl Scene {
             .iter()
             .zip(positions)
             .enumerate()
-            .map(|(i, (spec, position))| insert_object(&mut physics, ObjectId(i as u8), spec.body, position))
+            .map(|(i, (spec, position))| {
+                insert_object(&mut physics, ObjectId(i as u8), spec.body, position)
+            })
             .collect();
-        *self = Scene { physics, bodies, state, settled: true };
+        *self = Scene {
+            physics,
+            bodies,
+            state,
+            settled: true,
+        };
         let ticks = self.settle();
         self.state.ticks = 0;
         ticks
@@ -145,7 +162,10 @@ impl Scene {
 
     /// The current pose of an object: its body's, or for the dirt its catalog pose.
     pub fn pose(&self, o: ObjectId) -> Pose {
-        match self.bodies[o.0 as usize].main.or(self.bodies[o.0 as usize].door) {
+        match self.bodies[o.0 as usize]
+            .main
+            .or(self.bodies[o.0 as usize].door)
+        {
             Some(h) => *self.physics.bodies[h].position(),
             None => Pose::from_translation(vec3(o.spec().position)),
         }
@@ -189,13 +209,15 @@ impl Scene {
             }
             ticks += STILL_WINDOW;
             let now = self.awake_poses();
-            let still = now.iter().all(|(h, pose)| match before.iter().find(|(b, _)| b == h) {
-                Some((_, old)) => {
-                    (pose.translation - old.translation).length() < STILL_DISPLACEMENT
-                        && pose.rotation.angle_between(old.rotation) < STILL_ROTATION
-                }
-                None => false,
-            });
+            let still = now
+                .iter()
+                .all(|(h, pose)| match before.iter().find(|(b, _)| b == h) {
+                    Some((_, old)) => {
+                        (pose.translation - old.translation).length() < STILL_DISPLACEMENT
+                            && pose.rotation.angle_between(old.rotation) < STILL_ROTATION
+                    }
+                    None => false,
+                });
             if still {
                 return ticks;
             }
@@ -234,7 +256,10 @@ impl Scene {
 
 fn initial_state(seed: u64) -> SymbolicState {
     SymbolicState {
-        robot: RobotPose { position: ROBOT_START, yaw: 0.0 },
+        robot: RobotPose {
+            position: ROBOT_START,
+            yaw: 0.0,
+        },
         on_stool: false,
         held: None,
         light_on: true,
@@ -275,10 +300,18 @@ pub(crate) fn door_pose(door: &DoorSpec, fraction: f32) -> Pose {
     Pose::from_parts(hinge + rotation * arm, rotation)
 }
 
-fn insert_object(physics: &mut PhysicsWorld, o: ObjectId, kind: BodyKind, position: Vector) -> ObjectBodies {
+fn insert_object(
+    physics: &mut PhysicsWorld,
+    o: ObjectId,
+    kind: BodyKind,
+    position: Vector,
+) -> ObjectBodies {
     let spec = o.spec();
     let tag = o.0 as u128;
-    let mut bodies = ObjectBodies { main: None, door: None };
+    let mut bodies = ObjectBodies {
+        main: None,
+        door: None,
+    };
     let builder = match kind {
         BodyKind::Ghost | BodyKind::Door(_) => None,
         BodyKind::Fixed | BodyKind::Enclosure(_) => Some(RigidBodyBuilder::fixed()),
@@ -287,30 +320,50 @@ fn insert_object(physics: &mut PhysicsWorld, o: ObjectId, kind: BodyKind, positi
             // apple stops rolling within seconds instead of crossing the house.
             // CCD only for the thin objects that could tunnel through a 2 cm plate in one tick.
             let thin = spec.half_extents().iter().any(|&h| h < 0.03);
-            let b = RigidBodyBuilder::dynamic().ccd_enabled(thin).angular_damping(3.0).linear_damping(0.1);
+            let b = RigidBodyBuilder::dynamic()
+                .ccd_enabled(thin)
+                .angular_damping(3.0)
+                .linear_damping(0.1);
             Some(if spec.upright { b.lock_rotations() } else { b })
         }
     };
     if let Some(builder) = builder {
-        let handle = physics.bodies.insert(builder.translation(position).user_data(tag).build());
+        let handle = physics
+            .bodies
+            .insert(builder.translation(position).user_data(tag).build());
         let parts = object_parts(o);
-        let volume: f32 = parts.iter().map(|(_, s)| s.mass_properties(1.0).mass()).sum();
+        let volume: f32 = parts
+            .iter()
+            .map(|(_, s)| s.mass_properties(1.0).mass())
+            .sum();
         for (local, shape) in parts {
             let collider = ColliderBuilder::new(shape.clone())
                 .position(*local)
-                .density(if kind == BodyKind::Dynamic { spec.mass / volume } else { 1.0 })
+                .density(if kind == BodyKind::Dynamic {
+                    spec.mass / volume
+                } else {
+                    1.0
+                })
                 .friction(0.7)
                 .user_data(tag);
-            physics.colliders.insert_with_parent(collider, handle, &mut physics.bodies);
+            physics
+                .colliders
+                .insert_with_parent(collider, handle, &mut physics.bodies);
         }
         bodies.main = Some(handle);
     }
     if let BodyKind::Door(door) | BodyKind::Enclosure(door) = kind {
-        let body = RigidBodyBuilder::kinematic_position_based().pose(door_pose(&door, 0.0)).user_data(tag).build();
+        let body = RigidBodyBuilder::kinematic_position_based()
+            .pose(door_pose(&door, 0.0))
+            .user_data(tag)
+            .build();
         let handle = physics.bodies.insert(body);
         let (local, shape) = door_shape(&door);
         physics.colliders.insert_with_parent(
-            ColliderBuilder::new(shape).position(local).friction(0.7).user_data(tag),
+            ColliderBuilder::new(shape)
+                .position(local)
+                .friction(0.7)
+                .user_data(tag),
             handle,
             &mut physics.bodies,
         );

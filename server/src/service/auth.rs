@@ -12,7 +12,9 @@ pub struct TokenCheck {
 impl TokenCheck {
     /// A check for this token; `None` lets every call through.
     pub fn new(token: Option<String>) -> TokenCheck {
-        TokenCheck { expected: token.map(|t| format!("Bearer {t}")) }
+        TokenCheck {
+            expected: token.map(|t| format!("Bearer {t}")),
+        }
     }
 }
 
@@ -23,9 +25,13 @@ fn same(a: &[u8], b: &[u8]) -> bool {
 
 impl tonic::service::Interceptor for TokenCheck {
     fn call(&mut self, request: Request<()>) -> Result<Request<()>, Status> {
-        let Some(expected) = &self.expected else { return Ok(request) };
+        let Some(expected) = &self.expected else {
+            return Ok(request);
+        };
         match request.metadata().get("authorization") {
-            None => Err(Status::unauthenticated("this server needs a token: send the metadata `authorization: Bearer <token>`")),
+            None => Err(Status::unauthenticated(
+                "this server needs a token: send the metadata `authorization: Bearer <token>`",
+            )),
             Some(given) if same(given.as_bytes(), expected.as_bytes()) => Ok(request),
             Some(_) => Err(Status::unauthenticated("the bearer token is wrong")),
         }
@@ -49,8 +55,18 @@ mod tests {
     fn only_the_exact_bearer_token_passes() {
         let mut check = TokenCheck::new(Some("s3cret".into()));
         assert_eq!(call(&mut check, Some("Bearer s3cret")), Ok(()));
-        for bad in [None, Some("Bearer s3cre"), Some("Bearer s3cret2"), Some("s3cret"), Some("Basic s3cret")] {
-            assert_eq!(call(&mut check, bad), Err(tonic::Code::Unauthenticated), "{bad:?}");
+        for bad in [
+            None,
+            Some("Bearer s3cre"),
+            Some("Bearer s3cret2"),
+            Some("s3cret"),
+            Some("Basic s3cret"),
+        ] {
+            assert_eq!(
+                call(&mut check, bad),
+                Err(tonic::Code::Unauthenticated),
+                "{bad:?}"
+            );
         }
         assert_eq!(call(&mut TokenCheck::new(None), None), Ok(()));
     }

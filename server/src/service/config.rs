@@ -62,6 +62,9 @@ impl Default for ServerConfig {
 impl ServerConfig {
     /// The default configuration on a free loopback port: what tests and embedded servers use.
     pub fn local() -> ServerConfig {
-        ServerConfig { addr: SocketAddr::from(([127, 0, 0, 1], 0)), ..ServerConfig::default() }
+        ServerConfig {
+            addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+            ..ServerConfig::default()
+        }
     }
 }

@@ -7,7 +7,8 @@ use tal_proto::v1 as pb;
 
 use super::error::ServiceError;
 use crate::scene::{
-    Action, ActionSpace, Edge, GoalReport, Node, ObjectId, Param, ROBOT_NAME, Relation, STATE_NAMES, SceneGraph, StepOutcome, TargetState,
+    Action, ActionSpace, Edge, GoalReport, Node, ObjectId, Param, ROBOT_NAME, Relation,
+    STATE_NAMES, SceneGraph, StepOutcome, TargetState,
 };
 
 /// Nodes in every scene graph: the 35 objects, then the robot.
@@ -26,7 +27,12 @@ pub fn graph_to_proto(graph: &SceneGraph) -> pb::SceneGraph {
         edge_relation: Vec::with_capacity(graph.edges.len()),
     };
     for node in &graph.nodes {
-        g.state_bits.push(node.states.iter().enumerate().fold(0, |bits, (i, &on)| bits | ((on as u32) << i)));
+        g.state_bits.push(
+            node.states
+                .iter()
+                .enumerate()
+                .fold(0, |bits, (i, &on)| bits | ((on as u32) << i)),
+        );
         g.sizes.extend(node.size);
         g.positions.extend(node.position);
         g.orientations.extend(node.orientation);
@@ -54,7 +60,10 @@ fn node_name(index: usize) -> &'static str {
 
 /// A scene graph from a message, checked to be a graph of this house: 36 nodes with 3/3/4
 /// finite floats each and known states, edges of known relations between nodes.
-pub fn graph_from_proto(field: &'static str, graph: &pb::SceneGraph) -> Result<SceneGraph, ServiceError> {
+pub fn graph_from_proto(
+    field: &'static str,
+    graph: &pb::SceneGraph,
+) -> Result<SceneGraph, ServiceError> {
     let bad = |problem: String| ServiceError::BadObservation { field, problem };
     let columns = [
         ("state_bits", graph.state_bits.len(), 1),
@@ -69,8 +78,16 @@ pub fn graph_from_proto(field: &'static str, graph: &pb::SceneGraph) -> Result<S
             )));
         }
     }
-    let finite = |name: &str, values: &[f32], per_node: usize| match values.iter().position(|v| !v.is_finite()) {
-        Some(k) => Err(bad(format!("{name}: node {} ({}) has {}", k / per_node, node_name(k / per_node), values[k]))),
+    let finite = |name: &str, values: &[f32], per_node: usize| match values
+        .iter()
+        .position(|v| !v.is_finite())
+    {
+        Some(k) => Err(bad(format!(
+            "{name}: node {} ({}) has {}",
+            k / per_node,
+            node_name(k / per_node),
+            values[k]
+        ))),
         None => Ok(()),
     };
     finite("sizes", &graph.sizes, 3)?;
@@ -79,7 +96,10 @@ pub fn graph_from_proto(field: &'static str, graph: &pb::SceneGraph) -> Result<S
     let mut nodes = Vec::with_capacity(NODES);
     for (i, &bits) in graph.state_bits.iter().enumerate() {
         if bits >> STATE_NAMES.len() != 0 {
-            return Err(bad(format!("state_bits of node {i} ({}) is {bits:#x}, which sets bits above the 28 states", node_name(i))));
+            return Err(bad(format!(
+                "state_bits of node {i} ({}) is {bits:#x}, which sets bits above the 28 states",
+                node_name(i)
+            )));
         }
         let column = |values: &[f32], per_node: usize, k: usize| values[per_node * i + k];
         nodes.push(Node {
@@ -101,18 +121,27 @@ pub fn graph_from_proto(field: &'static str, graph: &pb::SceneGraph) -> Result<S
     }
     let mut edges = Vec::with_capacity(edges_len);
     for k in 0..edges_len {
-        let (from, to, relation) = (graph.edge_from[k] as usize, graph.edge_to[k] as usize, graph.edge_relation[k]);
+        let (from, to, relation) = (
+            graph.edge_from[k] as usize,
+            graph.edge_to[k] as usize,
+            graph.edge_relation[k],
+        );
         let relation = match pb::Relation::try_from(relation) {
             Ok(pb::Relation::Close) => Relation::Close,
             Ok(pb::Relation::Inside) => Relation::Inside,
             Ok(pb::Relation::On) => Relation::On,
             Ok(pb::Relation::Stuck) => Relation::Stuck,
             Ok(pb::Relation::Unspecified) | Err(_) => {
-                return Err(bad(format!("edge {k} has relation {relation}, not CLOSE/INSIDE/ON/STUCK")));
+                return Err(bad(format!(
+                    "edge {k} has relation {relation}, not CLOSE/INSIDE/ON/STUCK"
+                )));
             }
         };
         if from >= NODES || to >= NODES {
-            return Err(bad(format!("edge {k} goes from node {from} to node {to}; nodes run from 0 to {}", NODES - 1)));
+            return Err(bad(format!(
+                "edge {k} goes from node {from} to node {to}; nodes run from 0 to {}",
+                NODES - 1
+            )));
         }
         edges.push(Edge { from, to, relation });
     }
@@ -122,14 +151,23 @@ pub fn graph_from_proto(field: &'static str, graph: &pb::SceneGraph) -> Result<S
 }
 
 /// The action a request names, by id or by text.
-pub fn action_from_proto(space: &ActionSpace, action: Option<&pb::ActionRef>) -> Result<Action, ServiceError> {
+pub fn action_from_proto(
+    space: &ActionSpace,
+    action: Option<&pb::ActionRef>,
+) -> Result<Action, ServiceError> {
     match action.and_then(|a| a.action.as_ref()) {
         None => Err(ServiceError::MissingField("action (an id or a text)")),
         Some(pb::action_ref::Action::Id(id)) => {
-            space.get(*id).ok_or(ServiceError::ActionIdOutOfRange { id: *id, enumerated: space.enumerated() as u32 })
+            space.get(*id).ok_or(ServiceError::ActionIdOutOfRange {
+                id: *id,
+                enumerated: space.enumerated() as u32,
+            })
         }
         Some(pb::action_ref::Action::Text(text)) => {
-            Action::parse(text).map_err(|error| ServiceError::BadActionText { text: text.clone(), error })
+            Action::parse(text).map_err(|error| ServiceError::BadActionText {
+                text: text.clone(),
+                error,
+            })
         }
     }
 }
@@ -142,7 +180,14 @@ pub fn action_info(space: &ActionSpace, id: u32) -> pb::ActionInfo {
         Param::Object(t) => (t.name().to_string(), pb::TargetState::Unspecified),
         Param::State(s) => (String::new(), target_state_to_proto(s)),
     };
-    pb::ActionInfo { id, name: a.kind.name().to_string(), object: a.object.name().to_string(), target, state: state as i32, text: a.text() }
+    pb::ActionInfo {
+        id,
+        name: a.kind.name().to_string(),
+        object: a.object.name().to_string(),
+        target,
+        state: state as i32,
+        text: a.text(),
+    }
 }
 
 fn target_state_to_proto(s: TargetState) -> pb::TargetState {
@@ -158,7 +203,11 @@ fn target_state_to_proto(s: TargetState) -> pb::TargetState {
 pub fn outcome_to_proto(space: &ActionSpace, outcome: &StepOutcome) -> pb::Outcome {
     let (failure, failure_code, failure_message) = match &outcome.result {
         Ok(()) => (pb::FailureReason::Unspecified, String::new(), String::new()),
-        Err(f) => (failure_reason(f.code()), f.code().to_string(), f.to_string()),
+        Err(f) => (
+            failure_reason(f.code()),
+            f.code().to_string(),
+            f.to_string(),
+        ),
     };
     pb::Outcome {
         action_id: space.id_of(&outcome.action),
@@ -169,21 +218,33 @@ pub fn outcome_to_proto(space: &ActionSpace, outcome: &StepOutcome) -> pb::Outco
         failure_message,
         settle_ticks: outcome.ticks,
         still: outcome.still,
-        escaped: outcome.escaped.iter().map(|o| o.name().to_string()).collect(),
+        escaped: outcome
+            .escaped
+            .iter()
+            .map(|o| o.name().to_string())
+            .collect(),
     }
 }
 
 /// The wire enum of a failure code: `too_far` is `FAILURE_REASON_TOO_FAR`. The scene's
 /// `Failure::code` is the one exhaustive list; a test checks that the proto knows every code.
 pub fn failure_reason(code: &str) -> pb::FailureReason {
-    pb::FailureReason::from_str_name(&format!("FAILURE_REASON_{}", code.to_ascii_uppercase())).unwrap_or(pb::FailureReason::Unspecified)
+    pb::FailureReason::from_str_name(&format!("FAILURE_REASON_{}", code.to_ascii_uppercase()))
+        .unwrap_or(pb::FailureReason::Unspecified)
 }
 
 /// A goal report as a message.
 pub fn goal_status(report: &GoalReport, task_objects: &[String]) -> pb::GoalStatus {
     pb::GoalStatus {
         reached: report.reached,
-        mismatches: report.mismatches.iter().map(|m| pb::Mismatch { object: m.object().to_string(), message: m.to_string() }).collect(),
+        mismatches: report
+            .mismatches
+            .iter()
+            .map(|m| pb::Mismatch {
+                object: m.object().to_string(),
+                message: m.to_string(),
+            })
+            .collect(),
         task_objects: task_objects.to_vec(),
     }
 }
@@ -196,7 +257,10 @@ mod tests {
     #[test]
     fn graphs_round_trip_exactly() {
         let graph = Scene::new(3).observe();
-        assert_eq!(graph_from_proto("g", &graph_to_proto(&graph)).unwrap(), graph);
+        assert_eq!(
+            graph_from_proto("g", &graph_to_proto(&graph)).unwrap(),
+            graph
+        );
     }
 
     #[test]
@@ -210,7 +274,10 @@ mod tests {
         let e = refusal(&|g| {
             g.state_bits.pop();
         });
-        assert!(e.starts_with("goal: state_bits has 35 values") && e.contains("36 nodes"), "{e}");
+        assert!(
+            e.starts_with("goal: state_bits has 35 values") && e.contains("36 nodes"),
+            "{e}"
+        );
         let e = refusal(&|g| g.positions[7] = f32::NAN);
         assert!(e.contains("positions: node 2 (door) has NaN"), "{e}");
         let e = refusal(&|g| {
@@ -218,7 +285,10 @@ mod tests {
         });
         assert!(e.contains("orientations has 143 values"), "{e}");
         let e = refusal(&|g| g.state_bits[4] = 1 << 30);
-        assert!(e.contains("node 4 (cupboard)") && e.contains("above the 28 states"), "{e}");
+        assert!(
+            e.contains("node 4 (cupboard)") && e.contains("above the 28 states"),
+            "{e}"
+        );
         let e = refusal(&|g| g.edge_to[0] = 99);
         assert!(e.contains("to node 99"), "{e}");
         let e = refusal(&|g| g.edge_relation[0] = 0);
@@ -233,17 +303,32 @@ mod tests {
     fn every_failure_seen_on_a_random_walk_has_its_wire_reason() {
         use crate::scene::random_walk::{WalkConfig, random_walk};
         let mut seen = std::collections::BTreeSet::new();
-        let cfg = WalkConfig { seed: 5, actions: 400, check_every: 0, ..WalkConfig::default() };
+        let cfg = WalkConfig {
+            seed: 5,
+            actions: 400,
+            check_every: 0,
+            ..WalkConfig::default()
+        };
         random_walk(&cfg, |_, outcome, _| {
             if let Err(f) = &outcome.result {
                 seen.insert(f.code());
             }
         });
-        assert!(seen.len() >= 8, "the walk should meet many reasons: {seen:?}");
+        assert!(
+            seen.len() >= 8,
+            "the walk should meet many reasons: {seen:?}"
+        );
         for code in seen {
             let reason = failure_reason(code);
-            assert_ne!(reason, pb::FailureReason::Unspecified, "{code} is missing from FailureReason in scene.proto");
-            assert_eq!(reason.as_str_name(), format!("FAILURE_REASON_{}", code.to_ascii_uppercase()));
+            assert_ne!(
+                reason,
+                pb::FailureReason::Unspecified,
+                "{code} is missing from FailureReason in scene.proto"
+            );
+            assert_eq!(
+                reason.as_str_name(),
+                format!("FAILURE_REASON_{}", code.to_ascii_uppercase())
+            );
         }
     }
 }

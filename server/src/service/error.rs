@@ -10,10 +10,14 @@ use crate::scene::{ParseActionError, SnapshotError};
 #[derive(Debug, thiserror::Error)]
 pub enum ServiceError {
     /// No live instance has this id.
-    #[error("instance {0} does not exist (it was never created, was destroyed, or was evicted after idling)")]
+    #[error(
+        "instance {0} does not exist (it was never created, was destroyed, or was evicted after idling)"
+    )]
     UnknownInstance(u64),
     /// No server-side snapshot has this id.
-    #[error("snapshot {0} does not exist (it was never created, was deleted, or was evicted after idling)")]
+    #[error(
+        "snapshot {0} does not exist (it was never created, was deleted, or was evicted after idling)"
+    )]
     UnknownSnapshot(u64),
     /// A required field was not set.
     #[error("{0} is required")]
@@ -46,7 +50,9 @@ pub enum ServiceError {
         problem: String,
     },
     /// The same instance twice in one batch.
-    #[error("batch items {first} and {second} both step instance {instance}; a batch steps each instance at most once")]
+    #[error(
+        "batch items {first} and {second} both step instance {instance}; a batch steps each instance at most once"
+    )]
     DuplicateInBatch {
         /// The instance.
         instance: u64,
@@ -106,9 +112,9 @@ impl ServiceError {
             | ServiceError::BadObservation { .. }
             | ServiceError::DuplicateInBatch { .. } => Code::InvalidArgument,
             ServiceError::BatchItem { error, .. } => error.code(),
-            ServiceError::BatchTooLarge { .. } | ServiceError::TooManyInstances { .. } | ServiceError::TooManySnapshots { .. } => {
-                Code::ResourceExhausted
-            }
+            ServiceError::BatchTooLarge { .. }
+            | ServiceError::TooManyInstances { .. }
+            | ServiceError::TooManySnapshots { .. } => Code::ResourceExhausted,
             ServiceError::NoGoal(_) => Code::FailedPrecondition,
             ServiceError::ShuttingDown => Code::Unavailable,
             ServiceError::Internal(_) => Code::Internal,

@@ -26,13 +26,22 @@ fn reply<T>(result: Result<T, super::ServiceError>) -> Reply<T> {
 
 #[tonic::async_trait]
 impl pb::house_server::House for HouseGrpc {
-    async fn create_instance(&self, r: Request<pb::CreateInstanceRequest>) -> Reply<pb::CreateInstanceResponse> {
+    async fn create_instance(
+        &self,
+        r: Request<pb::CreateInstanceRequest>,
+    ) -> Reply<pb::CreateInstanceResponse> {
         reply(self.core.create_instance(r.into_inner()).await)
     }
-    async fn clone_instance(&self, r: Request<pb::CloneInstanceRequest>) -> Reply<pb::CloneInstanceResponse> {
+    async fn clone_instance(
+        &self,
+        r: Request<pb::CloneInstanceRequest>,
+    ) -> Reply<pb::CloneInstanceResponse> {
         reply(self.core.clone_instance(r.into_inner()).await)
     }
-    async fn destroy_instance(&self, r: Request<pb::DestroyInstanceRequest>) -> Reply<pb::DestroyInstanceResponse> {
+    async fn destroy_instance(
+        &self,
+        r: Request<pb::DestroyInstanceRequest>,
+    ) -> Reply<pb::DestroyInstanceResponse> {
         reply(self.core.destroy_instance(r.into_inner()).await)
     }
     async fn reset(&self, r: Request<pb::ResetRequest>) -> Reply<pb::ResetResponse> {
@@ -47,16 +56,28 @@ impl pb::house_server::House for HouseGrpc {
     async fn observe(&self, r: Request<pb::ObserveRequest>) -> Reply<pb::ObserveResponse> {
         reply(self.core.observe(r.into_inner()).await)
     }
-    async fn create_snapshot(&self, r: Request<pb::CreateSnapshotRequest>) -> Reply<pb::CreateSnapshotResponse> {
+    async fn create_snapshot(
+        &self,
+        r: Request<pb::CreateSnapshotRequest>,
+    ) -> Reply<pb::CreateSnapshotResponse> {
         reply(self.core.create_snapshot(r.into_inner()).await)
     }
-    async fn export_snapshot(&self, r: Request<pb::ExportSnapshotRequest>) -> Reply<pb::ExportSnapshotResponse> {
+    async fn export_snapshot(
+        &self,
+        r: Request<pb::ExportSnapshotRequest>,
+    ) -> Reply<pb::ExportSnapshotResponse> {
         reply(self.core.export_snapshot(r.into_inner()).await)
     }
-    async fn import_snapshot(&self, r: Request<pb::ImportSnapshotRequest>) -> Reply<pb::ImportSnapshotResponse> {
+    async fn import_snapshot(
+        &self,
+        r: Request<pb::ImportSnapshotRequest>,
+    ) -> Reply<pb::ImportSnapshotResponse> {
         reply(self.core.import_snapshot(r.into_inner()).await)
     }
-    async fn delete_snapshot(&self, r: Request<pb::DeleteSnapshotRequest>) -> Reply<pb::DeleteSnapshotResponse> {
+    async fn delete_snapshot(
+        &self,
+        r: Request<pb::DeleteSnapshotRequest>,
+    ) -> Reply<pb::DeleteSnapshotResponse> {
         reply(self.core.delete_snapshot(r.into_inner()).await)
     }
     async fn restore(&self, r: Request<pb::RestoreRequest>) -> Reply<pb::RestoreResponse> {
@@ -71,16 +92,29 @@ impl pb::house_server::House for HouseGrpc {
     async fn clear_goal(&self, r: Request<pb::ClearGoalRequest>) -> Reply<pb::ClearGoalResponse> {
         reply(self.core.clear_goal(r.into_inner()).await)
     }
-    async fn get_action_space(&self, r: Request<pb::GetActionSpaceRequest>) -> Reply<pb::GetActionSpaceResponse> {
+    async fn get_action_space(
+        &self,
+        r: Request<pb::GetActionSpaceRequest>,
+    ) -> Reply<pb::GetActionSpaceResponse> {
         Ok(Response::new(self.core.action_space(r.into_inner())))
     }
-    async fn get_server_info(&self, _: Request<pb::GetServerInfoRequest>) -> Reply<pb::GetServerInfoResponse> {
+    async fn get_server_info(
+        &self,
+        _: Request<pb::GetServerInfoRequest>,
+    ) -> Reply<pb::GetServerInfoResponse> {
         Ok(Response::new(self.core.server_info()))
     }
 
     type SessionStream = Pin<Box<dyn Stream<Item = Result<pb::SessionResponse, Status>> + Send>>;
 
-    async fn session(&self, r: Request<Streaming<pb::SessionRequest>>) -> Reply<Self::SessionStream> {
-        Ok(Response::new(session::serve(self.core.clone(), r.into_inner(), self.shutting_down.clone())))
+    async fn session(
+        &self,
+        r: Request<Streaming<pb::SessionRequest>>,
+    ) -> Reply<Self::SessionStream> {
+        Ok(Response::new(session::serve(
+            self.core.clone(),
+            r.into_inner(),
+            self.shutting_down.clone(),
+        )))
     }
 }

@@ -14,12 +14,16 @@ use tal_proto::v1 as pb;
 use tokio::sync::{Mutex, OwnedMutexGuard};
 
 use super::config::{Limits, ServerConfig};
-use super::convert::{action_from_proto, action_info, goal_status, graph_from_proto, graph_to_proto, outcome_to_proto};
+use super::convert::{
+    action_from_proto, action_info, goal_status, graph_from_proto, graph_to_proto, outcome_to_proto,
+};
 use super::error::ServiceError;
 use super::pool::PhysicsPool;
 use super::registry::Registry;
 use crate::scene::snapshot::{FORMAT_VERSION, SCENE_FINGERPRINT};
-use crate::scene::{Action, ActionKind, ActionSpace, Goal, ObjectId, ROBOT_NAME, STATE_NAMES, Scene, SceneGraph};
+use crate::scene::{
+    Action, ActionKind, ActionSpace, Goal, ObjectId, ROBOT_NAME, STATE_NAMES, Scene, SceneGraph,
+};
 
 /// One hosted instance: its world and, once set, its goal.
 #[derive(Clone)]
@@ -93,16 +97,28 @@ impl HouseCore {
 
     /// Evicts instances and snapshots idle for longer than the TTL; returns how many of each.
     pub fn evict_idle(&self) -> (usize, usize) {
-        let Some(ttl) = self.limits.idle_ttl else { return (0, 0) };
-        let (instances, snapshots) = (self.instances.evict_idle(ttl), self.snapshots.evict_idle(ttl));
+        let Some(ttl) = self.limits.idle_ttl else {
+            return (0, 0);
+        };
+        let (instances, snapshots) = (
+            self.instances.evict_idle(ttl),
+            self.snapshots.evict_idle(ttl),
+        );
         if !instances.is_empty() || !snapshots.is_empty() {
-            tracing::info!(?instances, ?snapshots, ttl_secs = ttl.as_secs_f64(), "evicted idle");
+            tracing::info!(
+                ?instances,
+                ?snapshots,
+                ttl_secs = ttl.as_secs_f64(),
+                "evicted idle"
+            );
         }
         (instances.len(), snapshots.len())
     }
 
     fn cell(&self, id: u64) -> Result<Arc<InstanceCell>, ServiceError> {
-        self.instances.get(id).ok_or(ServiceError::UnknownInstance(id))
+        self.instances
+            .get(id)
+            .ok_or(ServiceError::UnknownInstance(id))
     }
 
     async fn lock(&self, id: u64) -> Result<Locked, ServiceError> {
@@ -110,26 +126,41 @@ impl HouseCore {
     }
 
     fn snapshot(&self, id: u64) -> Result<Arc<Scene>, ServiceError> {
-        self.snapshots.get(id).ok_or(ServiceError::UnknownSnapshot(id))
+        self.snapshots
+            .get(id)
+            .ok_or(ServiceError::UnknownSnapshot(id))
     }
 
     fn add_instance(&self, instance: Instance) -> Result<u64, ServiceError> {
-        self.instances.insert(Mutex::new(instance)).map_err(|_| ServiceError::TooManyInstances { max: self.instances.limit() })
+        self.instances
+            .insert(Mutex::new(instance))
+            .map_err(|_| ServiceError::TooManyInstances {
+                max: self.instances.limit(),
+            })
     }
 
     fn add_snapshot(&self, scene: Scene) -> Result<u64, ServiceError> {
-        self.snapshots.insert(scene).map_err(|_| ServiceError::TooManySnapshots { max: self.snapshots.limit() })
+        self.snapshots
+            .insert(scene)
+            .map_err(|_| ServiceError::TooManySnapshots {
+                max: self.snapshots.limit(),
+            })
     }
 
     fn check_instance_room(&self) -> Result<(), ServiceError> {
         if self.instances.len() >= self.instances.limit() {
-            return Err(ServiceError::TooManyInstances { max: self.instances.limit() });
+            return Err(ServiceError::TooManyInstances {
+                max: self.instances.limit(),
+            });
         }
         Ok(())
     }
 
     /// CreateInstance.
-    pub async fn create_instance(&self, req: pb::CreateInstanceRequest) -> Result<pb::CreateInstanceResponse, ServiceError> {
+    pub async fn create_instance(
+        &self,
+        req: pb::CreateInstanceRequest,
+    ) -> Result<pb::CreateInstanceResponse, ServiceError> {
         self.check_instance_room()?;
         let (scene, observation) = self
             .pool
@@ -141,11 +172,17 @@ impl HouseCore {
             .await?;
         let instance_id = self.add_instance(Instance { scene, goal: None })?;
         tracing::info!(instance_id, seed = req.seed, "created instance");
-        Ok(pb::CreateInstanceResponse { instance_id, observation })
+        Ok(pb::CreateInstanceResponse {
+            instance_id,
+            observation,
+        })
     }
 
     /// CloneInstance.
-    pub async fn clone_instance(&self, req: pb::CloneInstanceRequest) -> Result<pb::CloneInstanceResponse, ServiceError> {
+    pub async fn clone_instance(
+        &self,
+        req: pb::CloneInstanceRequest,
+    ) -> Result<pb::CloneInstanceResponse, ServiceError> {
         let source = self.lock(req.instance_id).await?;
         self.check_instance_room()?;
         let copy = source.clone();
@@ -156,7 +193,10 @@ impl HouseCore {
     }
 
     /// DestroyInstance.
-    pub async fn destroy_instance(&self, req: pb::DestroyInstanceRequest) -> Result<pb::DestroyInstanceResponse, ServiceError> {
+    pub async fn destroy_instance(
+        &self,
+        req: pb::DestroyInstanceRequest,
+    ) -> Result<pb::DestroyInstanceResponse, ServiceError> {
         if !self.instances.remove(req.instance_id) {
             return Err(ServiceError::UnknownInstance(req.instance_id));
         }
@@ -171,7 +211,10 @@ impl HouseCore {
             .run(move || {
                 let settle_ticks = instance.scene.reset(req.seed);
                 instance.goal = None;
-                pb::ResetResponse { observation: observation(&instance.scene, req.omit_observation), settle_ticks }
+                pb::ResetResponse {
+                    observation: observation(&instance.scene, req.omit_observation),
+                    settle_ticks,
+                }
             })
             .await
     }
@@ -181,21 +224,36 @@ impl HouseCore {
         let action = action_from_proto(&self.space, req.action.as_ref())?;
         let mut instance = self.lock(req.instance_id).await?;
         let space = self.space.clone();
-        self.pool.run(move || step_instance(&space, &mut instance, &action, req.omit_observation)).await
+        self.pool
+            .run(move || step_instance(&space, &mut instance, &action, req.omit_observation))
+            .await
     }
 
     /// BatchStep: every item is validated and every instance locked (in id order, so two
     /// batches never wait on each other in a cycle) before any step runs.
-    pub async fn batch_step(&self, req: pb::BatchStepRequest) -> Result<pb::BatchStepResponse, ServiceError> {
+    pub async fn batch_step(
+        &self,
+        req: pb::BatchStepRequest,
+    ) -> Result<pb::BatchStepResponse, ServiceError> {
         if req.steps.len() > self.limits.max_batch {
-            return Err(ServiceError::BatchTooLarge { len: req.steps.len(), max: self.limits.max_batch });
+            return Err(ServiceError::BatchTooLarge {
+                len: req.steps.len(),
+                max: self.limits.max_batch,
+            });
         }
         let mut first_item: HashMap<u64, usize> = HashMap::new();
         let mut items = Vec::with_capacity(req.steps.len());
         for (index, step) in req.steps.iter().enumerate() {
-            let item = |error| ServiceError::BatchItem { index, error: Box::new(error) };
+            let item = |error| ServiceError::BatchItem {
+                index,
+                error: Box::new(error),
+            };
             if let Some(&first) = first_item.get(&step.instance_id) {
-                return Err(ServiceError::DuplicateInBatch { instance: step.instance_id, first, second: index });
+                return Err(ServiceError::DuplicateInBatch {
+                    instance: step.instance_id,
+                    first,
+                    second: index,
+                });
             }
             first_item.insert(step.instance_id, index);
             let action = action_from_proto(&self.space, step.action.as_ref()).map_err(item)?;
@@ -218,47 +276,78 @@ impl HouseCore {
             .collect();
         let mut results = self.pool.run_all(jobs).await?;
         results.sort_by_key(|&(index, _)| index);
-        Ok(pb::BatchStepResponse { results: results.into_iter().map(|(_, r)| r).collect() })
+        Ok(pb::BatchStepResponse {
+            results: results.into_iter().map(|(_, r)| r).collect(),
+        })
     }
 
     /// Observe.
-    pub async fn observe(&self, req: pb::ObserveRequest) -> Result<pb::ObserveResponse, ServiceError> {
+    pub async fn observe(
+        &self,
+        req: pb::ObserveRequest,
+    ) -> Result<pb::ObserveResponse, ServiceError> {
         let instance = self.lock(req.instance_id).await?;
         self.pool
             .run(move || {
                 let s = instance.scene.state();
-                pb::ObserveResponse { observation: observation(&instance.scene, false), actions: s.actions, ticks: s.ticks, seed: s.seed }
+                pb::ObserveResponse {
+                    observation: observation(&instance.scene, false),
+                    actions: s.actions,
+                    ticks: s.ticks,
+                    seed: s.seed,
+                }
             })
             .await
     }
 
     /// CreateSnapshot: an in-memory copy; bytes are made only on export.
-    pub async fn create_snapshot(&self, req: pb::CreateSnapshotRequest) -> Result<pb::CreateSnapshotResponse, ServiceError> {
+    pub async fn create_snapshot(
+        &self,
+        req: pb::CreateSnapshotRequest,
+    ) -> Result<pb::CreateSnapshotResponse, ServiceError> {
         let instance = self.lock(req.instance_id).await?;
         let scene = instance.scene.clone();
         drop(instance);
-        Ok(pb::CreateSnapshotResponse { snapshot_id: self.add_snapshot(scene)? })
+        Ok(pb::CreateSnapshotResponse {
+            snapshot_id: self.add_snapshot(scene)?,
+        })
     }
 
     /// ExportSnapshot.
-    pub async fn export_snapshot(&self, req: pb::ExportSnapshotRequest) -> Result<pb::ExportSnapshotResponse, ServiceError> {
+    pub async fn export_snapshot(
+        &self,
+        req: pb::ExportSnapshotRequest,
+    ) -> Result<pb::ExportSnapshotResponse, ServiceError> {
         let scene = self.snapshot(req.snapshot_id)?;
         let data = self.pool.run(move || scene.snapshot()).await?;
         Ok(pb::ExportSnapshotResponse { data: data.into() })
     }
 
     /// ImportSnapshot.
-    pub async fn import_snapshot(&self, req: pb::ImportSnapshotRequest) -> Result<pb::ImportSnapshotResponse, ServiceError> {
+    pub async fn import_snapshot(
+        &self,
+        req: pb::ImportSnapshotRequest,
+    ) -> Result<pb::ImportSnapshotResponse, ServiceError> {
         // Refuse before decoding: a full server should not spend 100 µs on bytes it cannot keep.
         if self.snapshots.len() >= self.snapshots.limit() {
-            return Err(ServiceError::TooManySnapshots { max: self.snapshots.limit() });
+            return Err(ServiceError::TooManySnapshots {
+                max: self.snapshots.limit(),
+            });
         }
-        let scene = self.pool.run(move || Scene::from_snapshot(&req.data)).await??;
-        Ok(pb::ImportSnapshotResponse { snapshot_id: self.add_snapshot(scene)? })
+        let scene = self
+            .pool
+            .run(move || Scene::from_snapshot(&req.data))
+            .await??;
+        Ok(pb::ImportSnapshotResponse {
+            snapshot_id: self.add_snapshot(scene)?,
+        })
     }
 
     /// DeleteSnapshot.
-    pub async fn delete_snapshot(&self, req: pb::DeleteSnapshotRequest) -> Result<pb::DeleteSnapshotResponse, ServiceError> {
+    pub async fn delete_snapshot(
+        &self,
+        req: pb::DeleteSnapshotRequest,
+    ) -> Result<pb::DeleteSnapshotResponse, ServiceError> {
         if !self.snapshots.remove(req.snapshot_id) {
             return Err(ServiceError::UnknownSnapshot(req.snapshot_id));
         }
@@ -266,7 +355,10 @@ impl HouseCore {
     }
 
     /// Restore: the instance's world is replaced only once the source has been found and decoded.
-    pub async fn restore(&self, req: pb::RestoreRequest) -> Result<pb::RestoreResponse, ServiceError> {
+    pub async fn restore(
+        &self,
+        req: pb::RestoreRequest,
+    ) -> Result<pb::RestoreResponse, ServiceError> {
         use pb::restore_request::Source;
         let omit = req.omit_observation;
         match req.source {
@@ -275,14 +367,21 @@ impl HouseCore {
                 let scene = self.snapshot(snapshot_id)?;
                 let mut instance = self.lock(req.instance_id).await?;
                 instance.scene = (*scene).clone();
-                Ok(pb::RestoreResponse { observation: self.pool.run(move || observation(&instance.scene, omit)).await? })
+                Ok(pb::RestoreResponse {
+                    observation: self
+                        .pool
+                        .run(move || observation(&instance.scene, omit))
+                        .await?,
+                })
             }
             Some(Source::Data(data)) => {
                 let mut instance = self.lock(req.instance_id).await?;
                 self.pool
                     .run(move || {
                         instance.scene.restore(&data)?;
-                        Ok(pb::RestoreResponse { observation: observation(&instance.scene, omit) })
+                        Ok(pb::RestoreResponse {
+                            observation: observation(&instance.scene, omit),
+                        })
                     })
                     .await?
             }
@@ -290,27 +389,41 @@ impl HouseCore {
     }
 
     /// The scene graph of a goal given by snapshot id, bytes or observation.
-    async fn goal_graph(&self, goal: Option<pb::set_goal_request::Goal>) -> Result<SceneGraph, ServiceError> {
+    async fn goal_graph(
+        &self,
+        goal: Option<pb::set_goal_request::Goal>,
+    ) -> Result<SceneGraph, ServiceError> {
         use pb::set_goal_request::Goal as Source;
         match goal {
-            None => Err(ServiceError::MissingField("goal (a goal_snapshot_id, goal_snapshot_data or goal_observation)")),
+            None => Err(ServiceError::MissingField(
+                "goal (a goal_snapshot_id, goal_snapshot_data or goal_observation)",
+            )),
             Some(Source::GoalSnapshotId(id)) => {
                 let scene = self.snapshot(id)?;
                 self.pool.run(move || scene.observe()).await
             }
-            Some(Source::GoalSnapshotData(data)) => {
-                self.pool.run(move || Scene::from_snapshot(&data).map(|s| s.observe())).await?.map_err(Into::into)
-            }
+            Some(Source::GoalSnapshotData(data)) => self
+                .pool
+                .run(move || Scene::from_snapshot(&data).map(|s| s.observe()))
+                .await?
+                .map_err(Into::into),
             Some(Source::GoalObservation(graph)) => graph_from_proto("goal_observation", &graph),
         }
     }
 
     /// SetGoal.
-    pub async fn set_goal(&self, req: pb::SetGoalRequest) -> Result<pb::SetGoalResponse, ServiceError> {
+    pub async fn set_goal(
+        &self,
+        req: pb::SetGoalRequest,
+    ) -> Result<pb::SetGoalResponse, ServiceError> {
         // Validate everything before waiting for the instance.
         self.cell(req.instance_id)?;
         let goal = self.goal_graph(req.goal).await?;
-        let start = req.start_observation.as_ref().map(|g| graph_from_proto("start_observation", g)).transpose()?;
+        let start = req
+            .start_observation
+            .as_ref()
+            .map(|g| graph_from_proto("start_observation", g))
+            .transpose()?;
         let mut instance = self.lock(req.instance_id).await?;
         self.pool
             .run(move || {
@@ -318,38 +431,56 @@ impl HouseCore {
                 let active = ActiveGoal::new(start.as_ref().unwrap_or(&current), &goal);
                 let status = active.status(&current);
                 instance.goal = Some(active);
-                pb::SetGoalResponse { status: Some(status) }
+                pb::SetGoalResponse {
+                    status: Some(status),
+                }
             })
             .await
     }
 
     /// CheckGoal.
-    pub async fn check_goal(&self, req: pb::CheckGoalRequest) -> Result<pb::CheckGoalResponse, ServiceError> {
+    pub async fn check_goal(
+        &self,
+        req: pb::CheckGoalRequest,
+    ) -> Result<pb::CheckGoalResponse, ServiceError> {
         let instance = self.lock(req.instance_id).await?;
         if instance.goal.is_none() {
             return Err(ServiceError::NoGoal(req.instance_id));
         }
         self.pool
             .run(move || {
-                let status = instance.goal.as_ref().map(|g| g.status(&instance.scene.observe()));
+                let status = instance
+                    .goal
+                    .as_ref()
+                    .map(|g| g.status(&instance.scene.observe()));
                 pb::CheckGoalResponse { status }
             })
             .await
     }
 
     /// ClearGoal.
-    pub async fn clear_goal(&self, req: pb::ClearGoalRequest) -> Result<pb::ClearGoalResponse, ServiceError> {
+    pub async fn clear_goal(
+        &self,
+        req: pb::ClearGoalRequest,
+    ) -> Result<pb::ClearGoalResponse, ServiceError> {
         self.lock(req.instance_id).await?.goal = None;
         Ok(pb::ClearGoalResponse {})
     }
 
     /// GetActionSpace.
     pub fn action_space(&self, req: pb::GetActionSpaceRequest) -> pb::GetActionSpaceResponse {
-        let ids: Vec<u32> = if req.include_all { (0..self.space.enumerated() as u32).collect() } else { self.space.executable().to_vec() };
+        let ids: Vec<u32> = if req.include_all {
+            (0..self.space.enumerated() as u32).collect()
+        } else {
+            self.space.executable().to_vec()
+        };
         pb::GetActionSpaceResponse {
             enumerated: self.space.enumerated() as u32,
             executable: self.space.executable().len() as u32,
-            actions: ids.into_iter().map(|id| action_info(&self.space, id)).collect(),
+            actions: ids
+                .into_iter()
+                .map(|id| action_info(&self.space, id))
+                .collect(),
         }
     }
 
@@ -371,15 +502,24 @@ impl HouseCore {
             }),
             live_instances: self.instances.len() as u32,
             live_snapshots: self.snapshots.len() as u32,
-            node_names: ObjectId::all().map(|o| o.name().to_string()).chain([ROBOT_NAME.to_string()]).collect(),
+            node_names: ObjectId::all()
+                .map(|o| o.name().to_string())
+                .chain([ROBOT_NAME.to_string()])
+                .collect(),
             state_names: STATE_NAMES.iter().map(|s| s.to_string()).collect(),
-            action_names: ActionKind::ALL.iter().map(|k| k.name().to_string()).collect(),
+            action_names: ActionKind::ALL
+                .iter()
+                .map(|k| k.name().to_string())
+                .collect(),
             auth_required: self.auth_required,
         }
     }
 
     /// One Session request, answered by the same operation as its unary RPC.
-    pub async fn dispatch(&self, request: pb::session_request::Request) -> Result<pb::session_response::Response, ServiceError> {
+    pub async fn dispatch(
+        &self,
+        request: pb::session_request::Request,
+    ) -> Result<pb::session_response::Response, ServiceError> {
         use pb::session_request::Request as Q;
         use pb::session_response::Response as A;
         Ok(match request {
@@ -403,13 +543,24 @@ impl HouseCore {
 }
 
 /// One step of one locked instance: the action, the observation, the goal status.
-fn step_instance(space: &ActionSpace, instance: &mut Instance, action: &Action, omit_observation: bool) -> pb::StepResponse {
+fn step_instance(
+    space: &ActionSpace,
+    instance: &mut Instance,
+    action: &Action,
+    omit_observation: bool,
+) -> pb::StepResponse {
     let outcome = instance.scene.step(action);
     let graph = (!omit_observation || instance.goal.is_some()).then(|| instance.scene.observe());
-    let goal = instance.goal.as_ref().zip(graph.as_ref()).map(|(g, current)| g.status(current));
+    let goal = instance
+        .goal
+        .as_ref()
+        .zip(graph.as_ref())
+        .map(|(g, current)| g.status(current));
     pb::StepResponse {
         outcome: Some(outcome_to_proto(space, &outcome)),
-        observation: graph.filter(|_| !omit_observation).map(|g| graph_to_proto(&g)),
+        observation: graph
+            .filter(|_| !omit_observation)
+            .map(|g| graph_to_proto(&g)),
         goal,
     }
 }

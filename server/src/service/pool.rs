@@ -27,26 +27,36 @@ pub struct PhysicsPool {
 impl PhysicsPool {
     /// A pool of `threads` threads (0: one per core).
     pub fn new(threads: usize) -> std::io::Result<PhysicsPool> {
-        let threads = if threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { threads };
+        let threads = if threads == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            threads
+        };
         let (queue, jobs) = mpsc::channel::<Job>();
         let jobs = Arc::new(Mutex::new(jobs));
         for i in 0..threads {
             let jobs = jobs.clone();
-            std::thread::Builder::new().name(format!("tal-physics-{i}")).spawn(move || {
-                loop {
-                    // The lock is held only while waiting for the next job, never while running one.
-                    let job = match jobs.lock() {
-                        Ok(jobs) => jobs.recv(),
-                        Err(_) => return,
-                    };
-                    match job {
-                        Ok(job) => job(),
-                        Err(_) => return, // the pool was dropped
+            std::thread::Builder::new()
+                .name(format!("tal-physics-{i}"))
+                .spawn(move || {
+                    loop {
+                        // The lock is held only while waiting for the next job, never while running one.
+                        let job = match jobs.lock() {
+                            Ok(jobs) => jobs.recv(),
+                            Err(_) => return,
+                        };
+                        match job {
+                            Ok(job) => job(),
+                            Err(_) => return, // the pool was dropped
+                        }
                     }
-                }
-            })?;
+                })?;
         }
-        Ok(PhysicsPool { queue, threads, in_flight: Arc::new(AtomicUsize::new(0)) })
+        Ok(PhysicsPool {
+            queue,
+            threads,
+            in_flight: Arc::new(AtomicUsize::new(0)),
+        })
     }
 
     /// How many threads it has.
@@ -68,7 +78,10 @@ impl PhysicsPool {
         let _ = self.queue.send(Box::new(move || job(counted)));
     }
 
-    fn submit<R: Send + 'static>(&self, job: impl FnOnce() -> R + Send + 'static) -> oneshot::Receiver<std::thread::Result<R>> {
+    fn submit<R: Send + 'static>(
+        &self,
+        job: impl FnOnce() -> R + Send + 'static,
+    ) -> oneshot::Receiver<std::thread::Result<R>> {
         let (done, result) = oneshot::channel();
         self.enqueue(move |counted| {
             let result = catch_unwind(AssertUnwindSafe(job));
@@ -80,14 +93,20 @@ impl PhysicsPool {
 
     /// Runs `job` on the pool and waits for its result. A panic in the job is an internal
     /// error, not a crash of the server.
-    pub async fn run<R: Send + 'static>(&self, job: impl FnOnce() -> R + Send + 'static) -> Result<R, ServiceError> {
+    pub async fn run<R: Send + 'static>(
+        &self,
+        job: impl FnOnce() -> R + Send + 'static,
+    ) -> Result<R, ServiceError> {
         collect(self.submit(job).await)
     }
 
     /// Runs every job on the pool, as many at once as there are threads, and returns their
     /// results in the jobs' order. The caller is woken once, when the last job is done: a wake
     /// per job would take the cores from the very threads doing the jobs.
-    pub async fn run_all<R: Send + 'static, F: FnOnce() -> R + Send + 'static>(&self, jobs: Vec<F>) -> Result<Vec<R>, ServiceError> {
+    pub async fn run_all<R: Send + 'static, F: FnOnce() -> R + Send + 'static>(
+        &self,
+        jobs: Vec<F>,
+    ) -> Result<Vec<R>, ServiceError> {
         struct Batch<R> {
             results: Mutex<Vec<Option<std::thread::Result<R>>>>,
             remaining: AtomicUsize,
@@ -117,10 +136,15 @@ impl PhysicsPool {
             });
         }
         if finished.await.is_err() {
-            return Err(ServiceError::Internal("the physics pool is gone".to_string()));
+            return Err(ServiceError::Internal(
+                "the physics pool is gone".to_string(),
+            ));
         }
         let results = std::mem::take(&mut *lock(&batch.results));
-        results.into_iter().map(|r| collect(r.ok_or(Missing))).collect()
+        results
+            .into_iter()
+            .map(|r| collect(r.ok_or(Missing)))
+            .collect()
     }
 }
 
@@ -144,12 +168,17 @@ fn collect<R, E>(result: Result<std::thread::Result<R>, E>) -> Result<R, Service
     match result {
         Ok(Ok(value)) => Ok(value),
         Ok(Err(panic)) => {
-            let message = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned());
+            let message = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned());
             let message = message.unwrap_or_else(|| "a physics job panicked".to_string());
             tracing::error!(%message, "physics job panicked");
             Err(ServiceError::Internal(message))
         }
-        Err(_) => Err(ServiceError::Internal("the physics pool is gone".to_string())),
+        Err(_) => Err(ServiceError::Internal(
+            "the physics pool is gone".to_string(),
+        )),
     }
 }
 
@@ -178,7 +207,10 @@ mod tests {
     async fn a_panicking_job_is_an_internal_error_and_the_pool_lives_on() {
         let pool = PhysicsPool::new(1).unwrap();
         let e = pool.run(|| -> u32 { panic!("boom") }).await.unwrap_err();
-        assert!(matches!(&e, ServiceError::Internal(m) if m == "boom"), "{e}");
+        assert!(
+            matches!(&e, ServiceError::Internal(m) if m == "boom"),
+            "{e}"
+        );
         assert_eq!(pool.run(|| 7).await.unwrap(), 7);
     }
 }

@@ -28,12 +28,18 @@ pub struct Full;
 impl<T> Registry<T> {
     /// An empty registry that holds at most `limit` objects.
     pub fn new(limit: usize) -> Registry<T> {
-        Registry { entries: Mutex::new(HashMap::new()), next_id: Mutex::new(1), limit }
+        Registry {
+            entries: Mutex::new(HashMap::new()),
+            next_id: Mutex::new(1),
+            limit,
+        }
     }
 
     fn lock(&self) -> MutexGuard<'_, HashMap<u64, Entry<T>>> {
         // No code panics while holding the lock, but a poisoned map is still consistent.
-        self.entries.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+        self.entries
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
     }
 
     /// Adds an object and returns its new id.
@@ -48,7 +54,13 @@ impl<T> Registry<T> {
             *next += 1;
             id
         };
-        entries.insert(id, Entry { value: Arc::new(value), last_used: Instant::now() });
+        entries.insert(
+            id,
+            Entry {
+                value: Arc::new(value),
+                last_used: Instant::now(),
+            },
+        );
         Ok(id)
     }
 
@@ -81,7 +93,9 @@ impl<T> Registry<T> {
         let mut entries = self.lock();
         let idle: Vec<u64> = entries
             .iter()
-            .filter(|(_, e)| now.duration_since(e.last_used) > ttl && Arc::strong_count(&e.value) == 1)
+            .filter(|(_, e)| {
+                now.duration_since(e.last_used) > ttl && Arc::strong_count(&e.value) == 1
+            })
             .map(|(&id, _)| id)
             .collect();
         for id in &idle {

@@ -59,24 +59,41 @@ impl RunningServer {
     /// Binds `config.addr` and starts serving. Returns once the port is bound, so clients
     /// can connect right away.
     pub async fn start(config: ServerConfig) -> Result<RunningServer, StartError> {
-        let listener = TcpListener::bind(config.addr).await.map_err(|source| StartError::Bind { addr: config.addr, source })?;
-        let addr = listener.local_addr().map_err(|source| StartError::Bind { addr: config.addr, source })?;
+        let listener = TcpListener::bind(config.addr)
+            .await
+            .map_err(|source| StartError::Bind {
+                addr: config.addr,
+                source,
+            })?;
+        let addr = listener.local_addr().map_err(|source| StartError::Bind {
+            addr: config.addr,
+            source,
+        })?;
         let core = Arc::new(HouseCore::new(&config).map_err(|e| StartError::Setup(e.to_string()))?);
         let (closing, shutting_down) = watch::channel(false);
 
         let (health, health_service) = tonic_health::server::health_reporter();
-        health.set_serving::<pb::house_server::HouseServer<HouseGrpc>>().await;
+        health
+            .set_serving::<pb::house_server::HouseServer<HouseGrpc>>()
+            .await;
         let reflection = || {
             tonic_reflection::server::Builder::configure()
                 .register_encoded_file_descriptor_set(pb::FILE_DESCRIPTOR_SET)
                 .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         };
-        let reflection_v1 = reflection().build_v1().map_err(|e| StartError::Setup(e.to_string()))?;
-        let reflection_v1alpha = reflection().build_v1alpha().map_err(|e| StartError::Setup(e.to_string()))?;
+        let reflection_v1 = reflection()
+            .build_v1()
+            .map_err(|e| StartError::Setup(e.to_string()))?;
+        let reflection_v1alpha = reflection()
+            .build_v1alpha()
+            .map_err(|e| StartError::Setup(e.to_string()))?;
         let limit = config.limits.max_message_bytes;
-        let house = pb::house_server::HouseServer::new(HouseGrpc { core: core.clone(), shutting_down: shutting_down.clone() })
-            .max_decoding_message_size(limit)
-            .max_encoding_message_size(limit);
+        let house = pb::house_server::HouseServer::new(HouseGrpc {
+            core: core.clone(),
+            shutting_down: shutting_down.clone(),
+        })
+        .max_decoding_message_size(limit)
+        .max_encoding_message_size(limit);
 
         let router = Server::builder()
             .layer(InterceptorLayer::new(TokenCheck::new(config.token.clone())))
@@ -93,7 +110,14 @@ impl RunningServer {
             tokio::spawn(sweep_idle(core.clone(), ttl, shutting_down));
         }
         tracing::info!(%addr, physics_threads = core.server_info().limits.map_or(0, |l| l.physics_threads), auth = config.token.is_some(), "serving tal.v1.House");
-        Ok(RunningServer { addr, core, closing, serving, health, grace: config.shutdown_grace })
+        Ok(RunningServer {
+            addr,
+            core,
+            closing,
+            serving,
+            health,
+            grace: config.shutdown_grace,
+        })
     }
 
     /// The bound address.
@@ -115,7 +139,9 @@ impl RunningServer {
     /// returns once the server has stopped.
     pub async fn shutdown(self) -> Shutdown {
         tracing::info!("shutting down: finishing calls in flight");
-        self.health.set_not_serving::<pb::house_server::HouseServer<HouseGrpc>>().await;
+        self.health
+            .set_not_serving::<pb::house_server::HouseServer<HouseGrpc>>()
+            .await;
         let _ = self.closing.send(true);
         let mut serving = self.serving;
         match tokio::time::timeout(self.grace, &mut serving).await {
@@ -128,7 +154,10 @@ impl RunningServer {
             }
             Err(_) => {
                 serving.abort();
-                tracing::warn!(grace_secs = self.grace.as_secs_f64(), "connections still open after the grace period were closed");
+                tracing::warn!(
+                    grace_secs = self.grace.as_secs_f64(),
+                    "connections still open after the grace period were closed"
+                );
                 Shutdown::Forced
             }
         }

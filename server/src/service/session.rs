@@ -21,7 +21,11 @@ const QUEUE: usize = 64;
 type Responses = Pin<Box<dyn Stream<Item = Result<pb::SessionResponse, Status>> + Send>>;
 
 /// Starts answering one session's requests.
-pub fn serve(core: Arc<HouseCore>, mut requests: Streaming<pb::SessionRequest>, mut shutting_down: watch::Receiver<bool>) -> Responses {
+pub fn serve(
+    core: Arc<HouseCore>,
+    mut requests: Streaming<pb::SessionRequest>,
+    mut shutting_down: watch::Receiver<bool>,
+) -> Responses {
     let (responses, queue) = mpsc::channel(QUEUE);
     tokio::spawn(async move {
         loop {
@@ -50,10 +54,20 @@ pub fn serve(core: Arc<HouseCore>, mut requests: Streaming<pb::SessionRequest>, 
                 Ok(payload) => payload,
                 Err(e) => {
                     e.log();
-                    pb::session_response::Response::Error(pb::Status { code: e.code() as i32, message: e.to_string() })
+                    pb::session_response::Response::Error(pb::Status {
+                        code: e.code() as i32,
+                        message: e.to_string(),
+                    })
                 }
             };
-            if responses.send(Ok(pb::SessionResponse { tag: request.tag, response: Some(response) })).await.is_err() {
+            if responses
+                .send(Ok(pb::SessionResponse {
+                    tag: request.tag,
+                    response: Some(response),
+                }))
+                .await
+                .is_err()
+            {
                 break;
             }
         }

@@ -11,7 +11,10 @@ fn move_to_and_pick_and_drop() {
     ok(&mut s, &["moveTo(book)"]);
     let r = s.state().robot.position;
     let b = s.position(id("book"));
-    assert!((libm_hypot(r[0] - b.x, r[1] - b.y) - 1.2).abs() < 0.05, "the robot stands 1.2 m (the book's stand-off) from it");
+    assert!(
+        (libm_hypot(r[0] - b.x, r[1] - b.y) - 1.2).abs() < 0.05,
+        "the robot stands 1.2 m (the book's stand-off) from it"
+    );
     ok(&mut s, &["pick(book)"]);
     assert!(has(&s.observe(), "book is Grabbed"));
     fails(&mut s, "pick(book)", "already_held");
@@ -19,7 +22,10 @@ fn move_to_and_pick_and_drop() {
     ok(&mut s, &["moveTo(table2)"]);
     let held = s.position(id("book"));
     let r = s.state().robot.position;
-    assert!(libm_hypot(held.x - r[0], held.y - r[1]) < 1.0, "the held book followed the gripper");
+    assert!(
+        libm_hypot(held.x - r[0], held.y - r[1]) < 1.0,
+        "the held book followed the gripper"
+    );
     ok(&mut s, &["drop(book)"]);
     assert!(has(&s.observe(), "book is Free"));
 }
@@ -35,14 +41,26 @@ fn pick_and_place_failures() {
     fails(&mut s, "pickNplaceAonB(book, glue)", "not_a_surface");
     fails(&mut s, "pickNplaceAonB(book, book)", "same_object");
     fails(&mut s, "pickNplaceAonB(box, cube_red)", "target_too_small");
-    fails(&mut s, "pickNplaceAonB(cube_red, fridge)", "container_closed");
+    fails(
+        &mut s,
+        "pickNplaceAonB(cube_red, fridge)",
+        "container_closed",
+    );
     fails(&mut s, "pickNplaceAonB(book, dumpster)", "door_closed");
     fails(&mut s, "pickNplaceAonB(table, couch)", "not_movable");
     // Only one cube fits on a cube.
     ok(&mut s, &["pickNplaceAonB(cube_green, cube_gray)"]);
     assert!(has(&s.observe(), "cube_green On cube_gray"));
-    fails(&mut s, "pickNplaceAonB(cube_red, cube_gray)", "no_free_spot");
-    fails(&mut s, "pickNplaceAonB(cube_gray, cube_green)", "target_rests_on_object");
+    fails(
+        &mut s,
+        "pickNplaceAonB(cube_red, cube_gray)",
+        "no_free_spot",
+    );
+    fails(
+        &mut s,
+        "pickNplaceAonB(cube_gray, cube_green)",
+        "target_rests_on_object",
+    );
 }
 
 #[test]
@@ -62,7 +80,10 @@ fn climb_up_and_down() {
     ok(&mut s, &["climbUp(stool)"]);
     let g = s.observe();
     assert!(has(&g, "robot is Up"));
-    assert!((s.state().robot.position[2] - 0.4).abs() < 0.01, "standing on the 0.4 m stool");
+    assert!(
+        (s.state().robot.position[2] - 0.4).abs() < 0.01,
+        "standing on the 0.4 m stool"
+    );
     fails(&mut s, "climbUp(stool)", "already_on_stool");
     fails(&mut s, "moveTo(box)", "on_stool");
     fails(&mut s, "pick(stool)", "standing_on_it");
@@ -82,7 +103,10 @@ fn clean_with_a_held_cleaner() {
     fails(&mut s, "clean(dirt)", "no_cleaner");
     ok(&mut s, &["moveTo(book)", "pick(book)"]);
     fails(&mut s, "clean(dirt)", "no_cleaner");
-    ok(&mut s, &["drop(book)", "moveTo(mop)", "pick(mop)", "clean(dirt)"]);
+    ok(
+        &mut s,
+        &["drop(book)", "moveTo(mop)", "pick(mop)", "clean(dirt)"],
+    );
     assert!(has(&s.observe(), "dirt is Clean"));
     fails(&mut s, "clean(dirt)", "already_clean");
 }
@@ -97,7 +121,13 @@ fn change_state() {
     assert!(has(&s.observe(), "cupboard is Open"));
     ok(&mut s, &["moveTo(book)", "pick(book)"]);
     fails(&mut s, "changeState(cupboard, close)", "hand_full");
-    ok(&mut s, &["pickNplaceAonB(book, cupboard)", "changeState(cupboard, close)"]);
+    ok(
+        &mut s,
+        &[
+            "pickNplaceAonB(book, cupboard)",
+            "changeState(cupboard, close)",
+        ],
+    );
     let g = s.observe();
     assert!(has(&g, "cupboard is Close") && has(&g, "book Inside cupboard"));
 }
@@ -111,14 +141,23 @@ fn apply_and_stick() {
     fails(&mut s, "stick(paper, table)", "not_a_wall");
     ok(&mut s, &["apply(glue, paper)"]);
     let g = s.observe();
-    assert!(has(&g, "paper is Sticky") && !has(&g, "glue is Grabbed"), "the glue is let go near the paper");
+    assert!(
+        has(&g, "paper is Sticky") && !has(&g, "glue is Grabbed"),
+        "the glue is let go near the paper"
+    );
     fails(&mut s, "apply(tape, paper)", "already_sticky");
     ok(&mut s, &["stick(paper, walls)"]);
     let g = s.observe();
     assert!(has(&g, "paper Stuck walls"));
     let p = s.position(id("paper"));
-    assert!(p.x < -3.3 && (p.z - 1.0).abs() < 0.01, "the paper hangs on the west wall: {p:?}");
+    assert!(
+        p.x < -3.3 && (p.z - 1.0).abs() < 0.01,
+        "the paper hangs on the west wall: {p:?}"
+    );
     fails(&mut s, "stick(paper, walls)", "already_stuck");
     ok(&mut s, &["moveTo(paper)", "pick(paper)"]);
-    assert!(!has(&s.observe(), "paper Stuck walls"), "taking the paper off the wall unsticks it");
+    assert!(
+        !has(&s.observe(), "paper Stuck walls"),
+        "taking the paper off the wall unsticks it"
+    );
 }

@@ -6,24 +6,48 @@ use tal_server::scene::random_walk::{WalkConfig, random_walk};
 #[test]
 fn random_actions_from_random_states_stay_sane() {
     for seed in [11, 12] {
-        let cfg = WalkConfig { seed, actions: 2500, check_every: 25, ..WalkConfig::default() };
+        let cfg = WalkConfig {
+            seed,
+            actions: 2500,
+            check_every: 25,
+            ..WalkConfig::default()
+        };
         let mut escaped_reported = 0;
         let report = random_walk(&cfg, |scene, outcome, _| {
             let escaped = scene.escaped();
-            assert_eq!(escaped, outcome.escaped, "escapes are reported in the outcome");
+            assert_eq!(
+                escaped, outcome.escaped,
+                "escapes are reported in the outcome"
+            );
             escaped_reported += escaped.len();
             for node in &scene.observe().nodes {
-                assert!(node.position.iter().chain(&node.orientation).all(|v| v.is_finite()), "{} is not finite", node.name);
+                assert!(
+                    node.position
+                        .iter()
+                        .chain(&node.orientation)
+                        .all(|v| v.is_finite()),
+                    "{} is not finite",
+                    node.name
+                );
             }
         });
         assert_eq!(report.actions, 2500);
-        assert!(report.ok > 500, "a random walk succeeds often enough to explore: {report:?}");
+        assert!(
+            report.ok > 500,
+            "a random walk succeeds often enough to explore: {report:?}"
+        );
         assert_eq!(report.non_finite, 0);
         assert_eq!(report.not_still, 0, "every action ends still: {report:?}");
-        assert_eq!(report.escapes, 0, "nothing leaves the house's grounds: {report:?}");
+        assert_eq!(
+            report.escapes, 0,
+            "nothing leaves the house's grounds: {report:?}"
+        );
         assert_eq!(escaped_reported, 0);
         assert_eq!(report.determinism_checks, 100);
         assert_eq!(report.determinism_failures, 0);
-        assert_eq!(report.failures_that_changed_the_world, 0, "a failed action leaves the world as it was");
+        assert_eq!(
+            report.failures_that_changed_the_world, 0,
+            "a failed action leaves the world as it was"
+        );
     }
 }

@@ -42,14 +42,30 @@ fn initial_graph_holds_the_reference_layout() {
     ] {
         assert!(has(&g, fact), "missing `{fact}`");
     }
-    assert!(!has(&g, "milk Inside fridge"), "the milk starts on top of the fridge");
-    assert!(!has(&g, "robot Close book"), "the book is 4.2 m from the robot");
+    assert!(
+        !has(&g, "milk Inside fridge"),
+        "the milk starts on top of the fridge"
+    );
+    assert!(
+        !has(&g, "robot Close book"),
+        "the book is 4.2 m from the robot"
+    );
     // Things on tables rest on the 0.625 m top.
     let scene = Scene::new(0);
     for name in ["book", "cube_red", "tray", "paper"] {
-        assert!((bottom(&scene, name) - 0.625).abs() < 0.01, "{name} bottom at {}", bottom(&scene, name));
+        assert!(
+            (bottom(&scene, name) - 0.625).abs() < 0.01,
+            "{name} bottom at {}",
+            bottom(&scene, name)
+        );
     }
-    assert!(g.state(id("milk").index(), tal_server::scene::State::DifferentHeight), "milk at 1.2 m is out of the robot's height");
+    assert!(
+        g.state(
+            id("milk").index(),
+            tal_server::scene::State::DifferentHeight
+        ),
+        "milk at 1.2 m is out of the robot's height"
+    );
 }
 
 #[test]
@@ -59,17 +75,30 @@ fn same_seed_same_world_bit_for_bit() {
     let mut reused = Scene::new(9);
     ok(&mut reused, &["pickNplaceAonB(book, table2)"]);
     reused.reset(3);
-    assert_eq!(reused.snapshot(), Scene::new(3).snapshot(), "reset forgets everything");
+    assert_eq!(
+        reused.snapshot(),
+        Scene::new(3).snapshot(),
+        "reset forgets everything"
+    );
 }
 
 #[test]
 fn spawn_noise_moves_noisy_objects_only_and_keeps_them_supported() {
     let (a, b) = (Scene::new(1), Scene::new(2));
     assert_ne!(a.position(id("book")), b.position(id("book")));
-    assert_eq!(a.position(id("stool")), b.position(id("stool")), "the stool has no noise in the reference");
+    assert_eq!(
+        a.position(id("stool")),
+        b.position(id("stool")),
+        "the stool has no noise in the reference"
+    );
     for seed in 0..10 {
         let g = Scene::new(seed).observe();
-        for fact in ["book On table", "cube_red On table", "milk On fridge", "apple On table2"] {
+        for fact in [
+            "book On table",
+            "cube_red On table",
+            "milk On fridge",
+            "apple On table2",
+        ] {
             assert!(has(&g, fact), "seed {seed}: missing `{fact}`");
         }
     }

@@ -25,7 +25,12 @@ pub fn act(scene: &mut Scene, text: &str) -> StepOutcome {
 pub fn ok(scene: &mut Scene, texts: &[&str]) {
     for text in texts {
         let outcome = act(scene, text);
-        assert_eq!(outcome.result, Ok(()), "{text} failed: {:?}", outcome.result.as_ref().err().map(|f| f.to_string()));
+        assert_eq!(
+            outcome.result,
+            Ok(()),
+            "{text} failed: {:?}",
+            outcome.result.as_ref().err().map(|f| f.to_string())
+        );
         assert!(outcome.still, "{text} did not settle");
     }
 }
@@ -37,10 +42,26 @@ pub fn fails(scene: &mut Scene, text: &str, code: &str) {
     let world_before = scene.clone();
     let outcome = act(scene, text);
     let reason = outcome.result.as_ref().err().map(|f| f.code());
-    assert_eq!(reason, Some(code), "{text}: expected {code}, got {:?}", outcome.result);
-    assert_eq!(scene.observe(), before, "{text} failed but changed the scene graph");
-    assert_eq!(without_counters(scene), state_before, "{text} failed but changed the symbolic state");
-    assert!(scene.same_world(&world_before), "{text} failed but changed the physics world");
+    assert_eq!(
+        reason,
+        Some(code),
+        "{text}: expected {code}, got {:?}",
+        outcome.result
+    );
+    assert_eq!(
+        scene.observe(),
+        before,
+        "{text} failed but changed the scene graph"
+    );
+    assert_eq!(
+        without_counters(scene),
+        state_before,
+        "{text} failed but changed the symbolic state"
+    );
+    assert!(
+        scene.same_world(&world_before),
+        "{text} failed but changed the physics world"
+    );
 }
 
 fn without_counters(scene: &Scene) -> tal_server::scene::SymbolicState {

@@ -51,13 +51,29 @@ fn corrupt_truncated_and_foreign_bytes_are_refused_and_change_nothing() {
     foreign_house[10] ^= 1;
     type Case = (&'static str, Vec<u8>, fn(&SnapshotError) -> bool);
     let cases: Vec<Case> = vec![
-        ("empty", vec![], |e| matches!(e, SnapshotError::Truncated { .. })),
-        ("truncated header", good[..12].to_vec(), |e| matches!(e, SnapshotError::Truncated { .. })),
-        ("truncated payload", good[..good.len() / 2].to_vec(), |e| matches!(e, SnapshotError::Length { .. })),
-        ("a flipped byte", flipped, |e| matches!(e, SnapshotError::Checksum)),
-        ("not a snapshot", b"PNG\x89 certainly not a tal snapshot at all".to_vec(), |e| matches!(e, SnapshotError::NotASnapshot)),
-        ("another version", foreign_version, |e| matches!(e, SnapshotError::Version { found: 9 })),
-        ("another house", foreign_house, |e| matches!(e, SnapshotError::ForeignScene { .. })),
+        ("empty", vec![], |e| {
+            matches!(e, SnapshotError::Truncated { .. })
+        }),
+        ("truncated header", good[..12].to_vec(), |e| {
+            matches!(e, SnapshotError::Truncated { .. })
+        }),
+        ("truncated payload", good[..good.len() / 2].to_vec(), |e| {
+            matches!(e, SnapshotError::Length { .. })
+        }),
+        ("a flipped byte", flipped, |e| {
+            matches!(e, SnapshotError::Checksum)
+        }),
+        (
+            "not a snapshot",
+            b"PNG\x89 certainly not a tal snapshot at all".to_vec(),
+            |e| matches!(e, SnapshotError::NotASnapshot),
+        ),
+        ("another version", foreign_version, |e| {
+            matches!(e, SnapshotError::Version { found: 9 })
+        }),
+        ("another house", foreign_house, |e| {
+            matches!(e, SnapshotError::ForeignScene { .. })
+        }),
     ];
     for (what, bytes, expected) in cases {
         let err = target.restore(&bytes).expect_err(what);
@@ -88,7 +104,11 @@ fn crc32fast_hash(bytes: &[u8]) -> u32 {
     for &b in bytes {
         crc ^= b as u32;
         for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0xEDB8_8320 } else { crc >> 1 };
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
         }
     }
     !crc

@@ -12,7 +12,11 @@ use super::*;
 
 fn tal_server(args: &[&str]) -> Command {
     let mut command = Command::new(env!("CARGO_BIN_EXE_tal-server"));
-    command.args(args).env_remove("TAL_TOKEN").stdout(Stdio::piped()).stderr(Stdio::piped());
+    command
+        .args(args)
+        .env_remove("TAL_TOKEN")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
     command
 }
 
@@ -20,26 +24,42 @@ fn tal_server(args: &[&str]) -> Command {
 fn spawn(command: &mut Command) -> (Child, String) {
     let mut child = command.spawn().expect("tal-server starts");
     let mut line = String::new();
-    BufReader::new(child.stdout.as_mut().unwrap()).read_line(&mut line).expect("a first line");
+    BufReader::new(child.stdout.as_mut().unwrap())
+        .read_line(&mut line)
+        .expect("a first line");
     let addr = line.trim().to_string();
-    assert!(addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"), "the first line is the bound address, got {line:?}");
+    assert!(
+        addr.starts_with("127.0.0.1:") && !addr.ends_with(":0"),
+        "the first line is the bound address, got {line:?}"
+    );
     (child, format!("http://{addr}"))
 }
 
 /// Sends SIGTERM and waits for the exit; returns whether it succeeded and what it logged.
 fn terminate(mut child: Child) -> (bool, String) {
-    let killed = Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap();
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
     assert!(killed.success());
     let started = Instant::now();
     let status = loop {
         if let Some(status) = child.try_wait().unwrap() {
             break status;
         }
-        assert!(started.elapsed() < Duration::from_secs(20), "tal-server did not stop after SIGTERM");
+        assert!(
+            started.elapsed() < Duration::from_secs(20),
+            "tal-server did not stop after SIGTERM"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     let mut logs = String::new();
-    child.stderr.take().unwrap().read_to_string(&mut logs).unwrap();
+    child
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut logs)
+        .unwrap();
     (status.success(), logs)
 }
 
@@ -47,32 +67,68 @@ fn terminate(mut child: Child) -> (bool, String) {
 async fn serves_on_a_free_port_with_a_token_file_and_stops_on_sigterm() {
     let token_file = std::env::temp_dir().join(format!("tal-token-{}", std::process::id()));
     std::fs::write(&token_file, "  tok-123\n").unwrap();
-    let (child, url) =
-        spawn(tal_server(&["--addr", "127.0.0.1:0", "--token-file", token_file.to_str().unwrap()]).env("TAL_TOKEN", "ignored"));
+    let (child, url) = spawn(
+        tal_server(&[
+            "--addr",
+            "127.0.0.1:0",
+            "--token-file",
+            token_file.to_str().unwrap(),
+        ])
+        .env("TAL_TOKEN", "ignored"),
+    );
     let mut anonymous = client::connect(&url, None).await.unwrap();
-    assert_refused(anonymous.get_server_info(pb::GetServerInfoRequest {}).await, Code::Unauthenticated, &["token"]);
+    assert_refused(
+        anonymous.get_server_info(pb::GetServerInfoRequest {}).await,
+        Code::Unauthenticated,
+        &["token"],
+    );
     let mut c = client::connect(&url, Some("tok-123")).await.unwrap();
     let id = create(&mut c, 0).await;
-    assert!(step(&mut c, id, "pickNplaceAonB(book, table2)").await.outcome.unwrap().ok);
+    assert!(
+        step(&mut c, id, "pickNplaceAonB(book, table2)")
+            .await
+            .outcome
+            .unwrap()
+            .ok
+    );
     drop((c, anonymous));
     let (ok, logs) = terminate(child);
     assert!(ok, "exit status after SIGTERM; logs:\n{logs}");
-    assert!(logs.contains("SIGTERM received") && logs.contains("shut down gracefully"), "{logs}");
-    assert!(logs.contains("created instance"), "structured logs name what happened:\n{logs}");
+    assert!(
+        logs.contains("SIGTERM received") && logs.contains("shut down gracefully"),
+        "{logs}"
+    );
+    assert!(
+        logs.contains("created instance"),
+        "structured logs name what happened:\n{logs}"
+    );
     std::fs::remove_file(token_file).unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn tal_token_from_the_environment_and_json_logs() {
-    let (child, url) = spawn(tal_server(&["--addr", "127.0.0.1:0", "--log-format", "json"]).env("TAL_TOKEN", "env-token"));
+    let (child, url) = spawn(
+        tal_server(&["--addr", "127.0.0.1:0", "--log-format", "json"])
+            .env("TAL_TOKEN", "env-token"),
+    );
     let mut c = client::connect(&url, Some("env-token")).await.unwrap();
-    assert!(c.get_server_info(pb::GetServerInfoRequest {}).await.unwrap().into_inner().auth_required);
+    assert!(
+        c.get_server_info(pb::GetServerInfoRequest {})
+            .await
+            .unwrap()
+            .into_inner()
+            .auth_required
+    );
     drop(c);
     let (ok, logs) = terminate(child);
     assert!(ok, "{logs}");
     for line in logs.lines() {
-        let value: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("not JSON ({e}): {line}"));
-        assert!(value.get("level").is_some() && value.get("fields").is_some(), "{line}");
+        let value: serde_json::Value =
+            serde_json::from_str(line).unwrap_or_else(|e| panic!("not JSON ({e}): {line}"));
+        assert!(
+            value.get("level").is_some() && value.get("fields").is_some(),
+            "{line}"
+        );
     }
 }
 
@@ -80,12 +136,20 @@ async fn tal_token_from_the_environment_and_json_logs() {
 fn bad_flags_are_errors_that_name_the_flag() {
     let run = |args: &[&str]| {
         let out = tal_server(args).output().unwrap();
-        (out.status.code(), String::from_utf8_lossy(&out.stderr).to_string())
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
     };
     let (code, err) = run(&["--idle-ttl", "5x"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("--idle-ttl") && err.contains("unit"), "{err}");
-    let (code, err) = run(&["--addr", "127.0.0.1:0", "--token-file", "/nonexistent/token"]);
+    let (code, err) = run(&[
+        "--addr",
+        "127.0.0.1:0",
+        "--token-file",
+        "/nonexistent/token",
+    ]);
     assert_eq!(code, Some(2));
     assert!(err.contains("--token-file /nonexistent/token"), "{err}");
     let (code, err) = run(&["--addr", "not-an-address"]);
@@ -95,5 +159,8 @@ fn bad_flags_are_errors_that_name_the_flag() {
     let addr = taken.local_addr().unwrap().to_string();
     let (code, err) = run(&["--addr", &addr]);
     assert_eq!(code, Some(2));
-    assert!(err.contains("cannot listen on") && err.contains(&addr), "{err}");
+    assert!(
+        err.contains("cannot listen on") && err.contains(&addr),
+        "{err}"
+    );
 }

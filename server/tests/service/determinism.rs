@@ -31,27 +31,76 @@ async fn continue_with(c: &mut Client, id: u64) -> Vec<pb::StepResponse> {
 async fn clones_and_restores_continue_bit_identically() {
     let (server, mut c) = start().await;
     let original = create(&mut c, 11).await;
-    for text in ["pickNplaceAonB(book, table2)", "pushTo(chair, couch)", "moveTo(shelf)"] {
+    for text in [
+        "pickNplaceAonB(book, table2)",
+        "pushTo(chair, couch)",
+        "moveTo(shelf)",
+    ] {
         step(&mut c, original, text).await;
     }
-    let snapshot_id = c.create_snapshot(pb::CreateSnapshotRequest { instance_id: original }).await.unwrap().into_inner().snapshot_id;
-    let exported = c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id }).await.unwrap().into_inner().data;
-    let clone = c.clone_instance(pb::CloneInstanceRequest { instance_id: original }).await.unwrap().into_inner().instance_id;
+    let snapshot_id = c
+        .create_snapshot(pb::CreateSnapshotRequest {
+            instance_id: original,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .snapshot_id;
+    let exported = c
+        .export_snapshot(pb::ExportSnapshotRequest { snapshot_id })
+        .await
+        .unwrap()
+        .into_inner()
+        .data;
+    let clone = c
+        .clone_instance(pb::CloneInstanceRequest {
+            instance_id: original,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .instance_id;
     let by_id = create(&mut c, 99).await;
     use pb::restore_request::Source;
-    restore(&mut c, by_id, Source::SnapshotId(snapshot_id)).await.unwrap();
+    restore(&mut c, by_id, Source::SnapshotId(snapshot_id))
+        .await
+        .unwrap();
     let by_bytes = create(&mut c, 98).await;
-    restore(&mut c, by_bytes, Source::Data(exported.clone())).await.unwrap();
-    let imported = c.import_snapshot(pb::ImportSnapshotRequest { data: exported }).await.unwrap().into_inner().snapshot_id;
+    restore(&mut c, by_bytes, Source::Data(exported.clone()))
+        .await
+        .unwrap();
+    let imported = c
+        .import_snapshot(pb::ImportSnapshotRequest { data: exported })
+        .await
+        .unwrap()
+        .into_inner()
+        .snapshot_id;
     let by_import = create(&mut c, 97).await;
-    restore(&mut c, by_import, Source::SnapshotId(imported)).await.unwrap();
+    restore(&mut c, by_import, Source::SnapshotId(imported))
+        .await
+        .unwrap();
 
     let reference = continue_with(&mut c, original).await;
-    assert!(reference.iter().filter(|r| r.outcome.as_ref().unwrap().ok).count() >= 5, "the continuation must do real work");
+    assert!(
+        reference
+            .iter()
+            .filter(|r| r.outcome.as_ref().unwrap().ok)
+            .count()
+            >= 5,
+        "the continuation must do real work"
+    );
     let final_bytes = bytes_of(&mut c, original).await;
     for id in [clone, by_id, by_bytes, by_import] {
-        assert_eq!(continue_with(&mut c, id).await, reference, "instance {id} diverged");
-        assert_eq!(bytes_of(&mut c, id).await, final_bytes, "instance {id} ended in another state");
+        assert_eq!(
+            continue_with(&mut c, id).await,
+            reference,
+            "instance {id} diverged"
+        );
+        assert_eq!(
+            bytes_of(&mut c, id).await,
+            final_bytes,
+            "instance {id} ended in another state"
+        );
     }
     server.shutdown().await;
 }
@@ -70,17 +119,29 @@ async fn a_batch_step_equals_the_same_steps_one_by_one() {
     for round in 0..12 {
         // Items in reverse id order: results must still come back in request order.
         let order: Vec<usize> = (0..n as usize).rev().collect();
-        let request = pb::BatchStepRequest { steps: order.iter().map(|&i| by_id(batched[i], plans[i][round])).collect() };
+        let request = pb::BatchStepRequest {
+            steps: order
+                .iter()
+                .map(|&i| by_id(batched[i], plans[i][round]))
+                .collect(),
+        };
         let results = c.batch_step(request).await.unwrap().into_inner().results;
         assert_eq!(results.len(), order.len());
         for (result, &i) in results.iter().zip(&order) {
-            let one = c.step(by_id(single[i], plans[i][round])).await.unwrap().into_inner();
+            let one = c
+                .step(by_id(single[i], plans[i][round]))
+                .await
+                .unwrap()
+                .into_inner();
             assert_eq!(result, &one, "round {round}, instance {i}");
             assert_eq!(result.outcome.as_ref().unwrap().action_id, plans[i][round]);
         }
     }
     for i in 0..n as usize {
-        assert_eq!(bytes_of(&mut c, batched[i]).await, bytes_of(&mut c, single[i]).await);
+        assert_eq!(
+            bytes_of(&mut c, batched[i]).await,
+            bytes_of(&mut c, single[i]).await
+        );
     }
     server.shutdown().await;
 }
@@ -129,10 +190,16 @@ async fn eight_concurrent_clients_get_correct_independent_results() {
     for (k, handle) in clients.into_iter().enumerate() {
         let (outcomes, bytes) = handle.await.unwrap();
         assert_eq!(outcomes, expected[k].0, "client {k}'s outcomes");
-        assert!(bytes == expected[k].1, "client {k}'s final state differs from the in-process run");
+        assert!(
+            bytes == expected[k].1,
+            "client {k}'s final state differs from the in-process run"
+        );
         let succeeded = outcomes.iter().filter(|o| o.0).count();
         eprintln!("client {k}: {succeeded} ok");
-        assert!(succeeded >= 5, "client {k} should succeed sometimes, not {succeeded} times of {STEPS}");
+        assert!(
+            succeeded >= 5,
+            "client {k} should succeed sometimes, not {succeeded} times of {STEPS}"
+        );
     }
     assert_eq!(server.core().live_instances(), CLIENTS as usize);
     server.shutdown().await;

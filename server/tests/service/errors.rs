@@ -15,25 +15,99 @@ async fn unknown_instances_and_snapshots_are_not_found() {
     let id = create(&mut c, 0).await;
     let before = bytes_of(&mut c, id).await;
     let words = &["instance 424242", "does not exist"];
-    assert_refused(c.step(by_text(MISSING, "moveTo(table)")).await, Code::NotFound, words);
-    assert_refused(c.observe(pb::ObserveRequest { instance_id: MISSING }).await, Code::NotFound, words);
-    assert_refused(c.reset(pb::ResetRequest { instance_id: MISSING, seed: 1, omit_observation: true }).await, Code::NotFound, words);
-    assert_refused(c.clone_instance(pb::CloneInstanceRequest { instance_id: MISSING }).await, Code::NotFound, words);
-    assert_refused(c.destroy_instance(pb::DestroyInstanceRequest { instance_id: MISSING }).await, Code::NotFound, words);
-    assert_refused(c.create_snapshot(pb::CreateSnapshotRequest { instance_id: MISSING }).await, Code::NotFound, words);
-    assert_refused(c.clear_goal(pb::ClearGoalRequest { instance_id: MISSING }).await, Code::NotFound, words);
+    assert_refused(
+        c.step(by_text(MISSING, "moveTo(table)")).await,
+        Code::NotFound,
+        words,
+    );
+    assert_refused(
+        c.observe(pb::ObserveRequest {
+            instance_id: MISSING,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
+    assert_refused(
+        c.reset(pb::ResetRequest {
+            instance_id: MISSING,
+            seed: 1,
+            omit_observation: true,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
+    assert_refused(
+        c.clone_instance(pb::CloneInstanceRequest {
+            instance_id: MISSING,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
+    assert_refused(
+        c.destroy_instance(pb::DestroyInstanceRequest {
+            instance_id: MISSING,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
+    assert_refused(
+        c.create_snapshot(pb::CreateSnapshotRequest {
+            instance_id: MISSING,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
+    assert_refused(
+        c.clear_goal(pb::ClearGoalRequest {
+            instance_id: MISSING,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
     let words = &["snapshot 424242", "does not exist"];
-    assert_refused(c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id: MISSING }).await, Code::NotFound, words);
-    assert_refused(c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id: MISSING }).await, Code::NotFound, words);
-    let restore =
-        pb::RestoreRequest { instance_id: id, source: Some(pb::restore_request::Source::SnapshotId(MISSING)), omit_observation: true };
+    assert_refused(
+        c.export_snapshot(pb::ExportSnapshotRequest {
+            snapshot_id: MISSING,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
+    assert_refused(
+        c.delete_snapshot(pb::DeleteSnapshotRequest {
+            snapshot_id: MISSING,
+        })
+        .await,
+        Code::NotFound,
+        words,
+    );
+    let restore = pb::RestoreRequest {
+        instance_id: id,
+        source: Some(pb::restore_request::Source::SnapshotId(MISSING)),
+        omit_observation: true,
+    };
     assert_refused(c.restore(restore).await, Code::NotFound, words);
-    let goal =
-        pb::SetGoalRequest { instance_id: id, goal: Some(pb::set_goal_request::Goal::GoalSnapshotId(MISSING)), start_observation: None };
+    let goal = pb::SetGoalRequest {
+        instance_id: id,
+        goal: Some(pb::set_goal_request::Goal::GoalSnapshotId(MISSING)),
+        start_observation: None,
+    };
     assert_refused(c.set_goal(goal).await, Code::NotFound, words);
     // A destroyed instance is gone for good; its id is not reused.
-    c.destroy_instance(pb::DestroyInstanceRequest { instance_id: id }).await.unwrap();
-    assert_refused(c.observe(pb::ObserveRequest { instance_id: id }).await, Code::NotFound, &["does not exist"]);
+    c.destroy_instance(pb::DestroyInstanceRequest { instance_id: id })
+        .await
+        .unwrap();
+    assert_refused(
+        c.observe(pb::ObserveRequest { instance_id: id }).await,
+        Code::NotFound,
+        &["does not exist"],
+    );
     let next = create(&mut c, 0).await;
     assert!(next > id);
     assert_eq!(bytes_of(&mut c, next).await, before);
@@ -46,15 +120,43 @@ async fn malformed_actions_are_invalid_arguments_that_change_nothing() {
     let id = create(&mut c, 0).await;
     step(&mut c, id, "pushTo(chair, table)").await;
     let before = bytes_of(&mut c, id).await;
-    assert_refused(c.step(by_id(id, 5250)).await, Code::InvalidArgument, &["action id 5250", "0 to 5249"]);
-    assert_refused(c.step(by_text(id, "pushTo(book, moon)")).await, Code::InvalidArgument, &["parameter 2", "moon"]);
-    assert_refused(c.step(by_text(id, "fly(book)")).await, Code::InvalidArgument, &["fly"]);
-    assert_refused(c.step(by_text(id, "pick(book, table)")).await, Code::InvalidArgument, &["pick"]);
+    assert_refused(
+        c.step(by_id(id, 5250)).await,
+        Code::InvalidArgument,
+        &["action id 5250", "0 to 5249"],
+    );
+    assert_refused(
+        c.step(by_text(id, "pushTo(book, moon)")).await,
+        Code::InvalidArgument,
+        &["parameter 2", "moon"],
+    );
+    assert_refused(
+        c.step(by_text(id, "fly(book)")).await,
+        Code::InvalidArgument,
+        &["fly"],
+    );
+    assert_refused(
+        c.step(by_text(id, "pick(book, table)")).await,
+        Code::InvalidArgument,
+        &["pick"],
+    );
     let mut no_action = by_text(id, "x");
     no_action.action = None;
-    assert_refused(c.step(no_action).await, Code::InvalidArgument, &["action", "required"]);
-    let restore = pb::RestoreRequest { instance_id: id, source: None, omit_observation: true };
-    assert_refused(c.restore(restore).await, Code::InvalidArgument, &["source", "required"]);
+    assert_refused(
+        c.step(no_action).await,
+        Code::InvalidArgument,
+        &["action", "required"],
+    );
+    let restore = pb::RestoreRequest {
+        instance_id: id,
+        source: None,
+        omit_observation: true,
+    };
+    assert_refused(
+        c.restore(restore).await,
+        Code::InvalidArgument,
+        &["source", "required"],
+    );
     assert_eq!(bytes_of(&mut c, id).await, before);
     server.shutdown().await;
 }
@@ -74,8 +176,14 @@ async fn corrupt_or_foreign_snapshot_bytes_are_refused_everywhere() {
     version[8] = 99;
     let cases: Vec<(Vec<u8>, &[&str])> = vec![
         (flipped, &["snapshot bytes", "checksum"]),
-        (good[..good.len() / 2].to_vec(), &["snapshot bytes", "truncated"]),
-        (b"PNG\r\n this is not a snapshot at all, just some bytes".to_vec(), &["snapshot bytes", "not a tal snapshot"]),
+        (
+            good[..good.len() / 2].to_vec(),
+            &["snapshot bytes", "truncated"],
+        ),
+        (
+            b"PNG\r\n this is not a snapshot at all, just some bytes".to_vec(),
+            &["snapshot bytes", "not a tal snapshot"],
+        ),
         (version, &["snapshot bytes", "version 99"]),
         (vec![], &["snapshot bytes", "truncated"]),
     ];
@@ -86,7 +194,14 @@ async fn corrupt_or_foreign_snapshot_bytes_are_refused_everywhere() {
             omit_observation: true,
         };
         assert_refused(c.restore(restore).await, Code::InvalidArgument, words);
-        assert_refused(c.import_snapshot(pb::ImportSnapshotRequest { data: bytes.clone().into() }).await, Code::InvalidArgument, words);
+        assert_refused(
+            c.import_snapshot(pb::ImportSnapshotRequest {
+                data: bytes.clone().into(),
+            })
+            .await,
+            Code::InvalidArgument,
+            words,
+        );
         let goal = pb::SetGoalRequest {
             instance_id: other,
             goal: Some(pb::set_goal_request::Goal::GoalSnapshotData(bytes.into())),
@@ -94,9 +209,22 @@ async fn corrupt_or_foreign_snapshot_bytes_are_refused_everywhere() {
         };
         assert_refused(c.set_goal(goal).await, Code::InvalidArgument, words);
     }
-    assert_eq!(bytes_of(&mut c, other).await, before, "refused restores leave the instance as it was");
-    assert_refused(c.check_goal(pb::CheckGoalRequest { instance_id: other }).await, Code::FailedPrecondition, &["no goal"]);
-    assert_eq!(server.core().live_snapshots(), 0, "refused imports keep nothing");
+    assert_eq!(
+        bytes_of(&mut c, other).await,
+        before,
+        "refused restores leave the instance as it was"
+    );
+    assert_refused(
+        c.check_goal(pb::CheckGoalRequest { instance_id: other })
+            .await,
+        Code::FailedPrecondition,
+        &["no goal"],
+    );
+    assert_eq!(
+        server.core().live_snapshots(),
+        0,
+        "refused imports keep nothing"
+    );
     server.shutdown().await;
 }
 
@@ -104,12 +232,25 @@ async fn corrupt_or_foreign_snapshot_bytes_are_refused_everywhere() {
 async fn bad_goal_observations_name_the_field_and_the_problem() {
     let (server, mut c) = start().await;
     let id = create(&mut c, 0).await;
-    let good = c.observe(pb::ObserveRequest { instance_id: id }).await.unwrap().into_inner().observation.unwrap();
+    let good = c
+        .observe(pb::ObserveRequest { instance_id: id })
+        .await
+        .unwrap()
+        .into_inner()
+        .observation
+        .unwrap();
     let mut short = good.clone();
     short.positions.truncate(10);
-    let goal =
-        pb::SetGoalRequest { instance_id: id, goal: Some(pb::set_goal_request::Goal::GoalObservation(short)), start_observation: None };
-    assert_refused(c.set_goal(goal).await, Code::InvalidArgument, &["goal_observation", "positions has 10 values"]);
+    let goal = pb::SetGoalRequest {
+        instance_id: id,
+        goal: Some(pb::set_goal_request::Goal::GoalObservation(short)),
+        start_observation: None,
+    };
+    assert_refused(
+        c.set_goal(goal).await,
+        Code::InvalidArgument,
+        &["goal_observation", "positions has 10 values"],
+    );
     let mut bad_edge = good.clone();
     bad_edge.edge_from[0] = 77;
     let goal = pb::SetGoalRequest {
@@ -117,34 +258,84 @@ async fn bad_goal_observations_name_the_field_and_the_problem() {
         goal: Some(pb::set_goal_request::Goal::GoalObservation(good.clone())),
         start_observation: Some(bad_edge),
     };
-    assert_refused(c.set_goal(goal).await, Code::InvalidArgument, &["start_observation", "from node 77"]);
-    let goal = pb::SetGoalRequest { instance_id: id, goal: None, start_observation: None };
-    assert_refused(c.set_goal(goal).await, Code::InvalidArgument, &["goal", "required"]);
-    assert_refused(c.check_goal(pb::CheckGoalRequest { instance_id: id }).await, Code::FailedPrecondition, &["no goal"]);
+    assert_refused(
+        c.set_goal(goal).await,
+        Code::InvalidArgument,
+        &["start_observation", "from node 77"],
+    );
+    let goal = pb::SetGoalRequest {
+        instance_id: id,
+        goal: None,
+        start_observation: None,
+    };
+    assert_refused(
+        c.set_goal(goal).await,
+        Code::InvalidArgument,
+        &["goal", "required"],
+    );
+    assert_refused(
+        c.check_goal(pb::CheckGoalRequest { instance_id: id }).await,
+        Code::FailedPrecondition,
+        &["no goal"],
+    );
     server.shutdown().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_refused_batch_changes_no_instance() {
-    let config = ServerConfig { limits: Limits { max_batch: 4, ..Limits::default() }, ..ServerConfig::local() };
+    let config = ServerConfig {
+        limits: Limits {
+            max_batch: 4,
+            ..Limits::default()
+        },
+        ..ServerConfig::local()
+    };
     let (server, mut c) = start_with(config).await;
-    let ids = [create(&mut c, 0).await, create(&mut c, 1).await, create(&mut c, 2).await];
+    let ids = [
+        create(&mut c, 0).await,
+        create(&mut c, 1).await,
+        create(&mut c, 2).await,
+    ];
     let mut before = Vec::new();
     for &id in &ids {
         before.push(bytes_of(&mut c, id).await);
     }
     let batch = |steps: Vec<pb::StepRequest>| pb::BatchStepRequest { steps };
     let push = |id| by_text(id, "pushTo(chair, table)");
-    let r = c.batch_step(batch(vec![push(ids[0]), push(ids[1]), push(ids[0])])).await;
-    assert_refused(r, Code::InvalidArgument, &["items 0 and 2", &format!("instance {}", ids[0]), "at most once"]);
-    let r = c.batch_step(batch(vec![push(ids[0]), push(ids[1]), push(MISSING)])).await;
+    let r = c
+        .batch_step(batch(vec![push(ids[0]), push(ids[1]), push(ids[0])]))
+        .await;
+    assert_refused(
+        r,
+        Code::InvalidArgument,
+        &[
+            "items 0 and 2",
+            &format!("instance {}", ids[0]),
+            "at most once",
+        ],
+    );
+    let r = c
+        .batch_step(batch(vec![push(ids[0]), push(ids[1]), push(MISSING)]))
+        .await;
     assert_refused(r, Code::NotFound, &["batch item 2", "instance 424242"]);
-    let r = c.batch_step(batch(vec![push(ids[0]), by_text(ids[1], "pushTo(chair, moon)"), push(ids[2])])).await;
+    let r = c
+        .batch_step(batch(vec![
+            push(ids[0]),
+            by_text(ids[1], "pushTo(chair, moon)"),
+            push(ids[2]),
+        ]))
+        .await;
     assert_refused(r, Code::InvalidArgument, &["batch item 1", "moon"]);
-    let r = c.batch_step(batch((0..5).map(|_| push(ids[0])).collect())).await;
+    let r = c
+        .batch_step(batch((0..5).map(|_| push(ids[0])).collect()))
+        .await;
     assert_refused(r, Code::ResourceExhausted, &["5 steps", "limit of 4"]);
     for (k, &id) in ids.iter().enumerate() {
-        assert_eq!(bytes_of(&mut c, id).await, before[k], "instance {id} changed");
+        assert_eq!(
+            bytes_of(&mut c, id).await,
+            before[k],
+            "instance {id} changed"
+        );
     }
     let empty = c.batch_step(batch(vec![])).await.unwrap().into_inner();
     assert!(empty.results.is_empty());
@@ -153,21 +344,68 @@ async fn a_refused_batch_changes_no_instance() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn limits_are_resource_exhausted_and_free_up_again() {
-    let config = ServerConfig { limits: Limits { max_instances: 2, max_snapshots: 1, ..Limits::default() }, ..ServerConfig::local() };
+    let config = ServerConfig {
+        limits: Limits {
+            max_instances: 2,
+            max_snapshots: 1,
+            ..Limits::default()
+        },
+        ..ServerConfig::local()
+    };
     let (server, mut c) = start_with(config).await;
     let a = create(&mut c, 0).await;
     let b = create(&mut c, 1).await;
     let words = &["2 instances", "--max-instances"];
-    assert_refused(c.create_instance(pb::CreateInstanceRequest { seed: 2, omit_observation: true }).await, Code::ResourceExhausted, words);
-    assert_refused(c.clone_instance(pb::CloneInstanceRequest { instance_id: a }).await, Code::ResourceExhausted, words);
-    let snap = c.create_snapshot(pb::CreateSnapshotRequest { instance_id: a }).await.unwrap().into_inner().snapshot_id;
-    let data = c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id: snap }).await.unwrap().into_inner().data;
+    assert_refused(
+        c.create_instance(pb::CreateInstanceRequest {
+            seed: 2,
+            omit_observation: true,
+        })
+        .await,
+        Code::ResourceExhausted,
+        words,
+    );
+    assert_refused(
+        c.clone_instance(pb::CloneInstanceRequest { instance_id: a })
+            .await,
+        Code::ResourceExhausted,
+        words,
+    );
+    let snap = c
+        .create_snapshot(pb::CreateSnapshotRequest { instance_id: a })
+        .await
+        .unwrap()
+        .into_inner()
+        .snapshot_id;
+    let data = c
+        .export_snapshot(pb::ExportSnapshotRequest { snapshot_id: snap })
+        .await
+        .unwrap()
+        .into_inner()
+        .data;
     let words = &["1 snapshots", "--max-snapshots"];
-    assert_refused(c.create_snapshot(pb::CreateSnapshotRequest { instance_id: b }).await, Code::ResourceExhausted, words);
-    assert_refused(c.import_snapshot(pb::ImportSnapshotRequest { data }).await, Code::ResourceExhausted, words);
-    c.destroy_instance(pb::DestroyInstanceRequest { instance_id: b }).await.unwrap();
-    c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id: snap }).await.unwrap();
-    c.clone_instance(pb::CloneInstanceRequest { instance_id: a }).await.unwrap();
-    c.create_snapshot(pb::CreateSnapshotRequest { instance_id: a }).await.unwrap();
+    assert_refused(
+        c.create_snapshot(pb::CreateSnapshotRequest { instance_id: b })
+            .await,
+        Code::ResourceExhausted,
+        words,
+    );
+    assert_refused(
+        c.import_snapshot(pb::ImportSnapshotRequest { data }).await,
+        Code::ResourceExhausted,
+        words,
+    );
+    c.destroy_instance(pb::DestroyInstanceRequest { instance_id: b })
+        .await
+        .unwrap();
+    c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id: snap })
+        .await
+        .unwrap();
+    c.clone_instance(pb::CloneInstanceRequest { instance_id: a })
+        .await
+        .unwrap();
+    c.create_snapshot(pb::CreateSnapshotRequest { instance_id: a })
+        .await
+        .unwrap();
     server.shutdown().await;
 }

@@ -31,59 +31,110 @@ pub async fn start() -> (RunningServer, Client) {
 /// A server with this configuration and a client (without a token) connected to it.
 pub async fn start_with(config: ServerConfig) -> (RunningServer, Client) {
     let server = RunningServer::start(config).await.expect("server starts");
-    let client = client::connect(&server.url(), None).await.expect("client connects");
+    let client = client::connect(&server.url(), None)
+        .await
+        .expect("client connects");
     (server, client)
 }
 
 /// Creates an instance and returns its id.
 pub async fn create(c: &mut Client, seed: u64) -> u64 {
-    c.create_instance(pb::CreateInstanceRequest { seed, omit_observation: true }).await.unwrap().into_inner().instance_id
+    c.create_instance(pb::CreateInstanceRequest {
+        seed,
+        omit_observation: true,
+    })
+    .await
+    .unwrap()
+    .into_inner()
+    .instance_id
 }
 
 /// A step request naming the action by text.
 pub fn by_text(instance_id: u64, text: &str) -> pb::StepRequest {
     pb::StepRequest {
         instance_id,
-        action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Text(text.into())) }),
+        action: Some(pb::ActionRef {
+            action: Some(pb::action_ref::Action::Text(text.into())),
+        }),
         omit_observation: false,
     }
 }
 
 /// A step request naming the action by id.
 pub fn by_id(instance_id: u64, id: u32) -> pb::StepRequest {
-    pb::StepRequest { instance_id, action: Some(pb::ActionRef { action: Some(pb::action_ref::Action::Id(id)) }), omit_observation: false }
+    pb::StepRequest {
+        instance_id,
+        action: Some(pb::ActionRef {
+            action: Some(pb::action_ref::Action::Id(id)),
+        }),
+        omit_observation: false,
+    }
 }
 
 /// Steps by text and returns the response.
 pub async fn step(c: &mut Client, instance_id: u64, text: &str) -> pb::StepResponse {
-    c.step(by_text(instance_id, text)).await.unwrap_or_else(|s| panic!("{text}: {s}")).into_inner()
+    c.step(by_text(instance_id, text))
+        .await
+        .unwrap_or_else(|s| panic!("{text}: {s}"))
+        .into_inner()
 }
 
 /// Restores an instance from a snapshot id or bytes, without asking for the observation.
-pub async fn restore(c: &mut Client, instance_id: u64, source: pb::restore_request::Source) -> Result<(), tonic::Status> {
-    c.restore(pb::RestoreRequest { instance_id, source: Some(source), omit_observation: true }).await.map(|_| ())
+pub async fn restore(
+    c: &mut Client,
+    instance_id: u64,
+    source: pb::restore_request::Source,
+) -> Result<(), tonic::Status> {
+    c.restore(pb::RestoreRequest {
+        instance_id,
+        source: Some(source),
+        omit_observation: true,
+    })
+    .await
+    .map(|_| ())
 }
 
 /// The instance's whole state as snapshot bytes (through a temporary server-side snapshot).
 pub async fn bytes_of(c: &mut Client, instance_id: u64) -> Vec<u8> {
-    let snapshot_id = c.create_snapshot(pb::CreateSnapshotRequest { instance_id }).await.unwrap().into_inner().snapshot_id;
-    let data = c.export_snapshot(pb::ExportSnapshotRequest { snapshot_id }).await.unwrap().into_inner().data;
-    c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id }).await.unwrap();
+    let snapshot_id = c
+        .create_snapshot(pb::CreateSnapshotRequest { instance_id })
+        .await
+        .unwrap()
+        .into_inner()
+        .snapshot_id;
+    let data = c
+        .export_snapshot(pb::ExportSnapshotRequest { snapshot_id })
+        .await
+        .unwrap()
+        .into_inner()
+        .data;
+    c.delete_snapshot(pb::DeleteSnapshotRequest { snapshot_id })
+        .await
+        .unwrap();
     data.to_vec()
 }
 
 /// The observation as the scene library's graph.
 pub fn graph(observation: Option<&pb::SceneGraph>) -> SceneGraph {
-    graph_from_proto("observation", observation.expect("an observation")).expect("a graph of the house")
+    graph_from_proto("observation", observation.expect("an observation"))
+        .expect("a graph of the house")
 }
 
 /// Asserts that a call failed with `code` and a message containing every one of `words`.
 #[track_caller]
-pub fn assert_refused<T: std::fmt::Debug>(result: Result<T, tonic::Status>, code: Code, words: &[&str]) {
+pub fn assert_refused<T: std::fmt::Debug>(
+    result: Result<T, tonic::Status>,
+    code: Code,
+    words: &[&str],
+) {
     let status = result.expect_err("the call should be refused");
     assert_eq!(status.code(), code, "{status:?}");
     for word in words {
-        assert!(status.message().contains(word), "{:?} should mention {word:?}", status.message());
+        assert!(
+            status.message().contains(word),
+            "{:?} should mention {word:?}",
+            status.message()
+        );
     }
 }
 
@@ -91,5 +142,7 @@ pub fn assert_refused<T: std::fmt::Debug>(result: Result<T, tonic::Status>, code
 pub fn random_actions(seed: u64, n: usize) -> Vec<u32> {
     let space = tal_server::scene::ActionSpace::new();
     let mut rng = tal_server::scene::rng::SceneRng::new(seed);
-    (0..n).map(|_| space.executable()[rng.below(space.executable().len())]).collect()
+    (0..n)
+        .map(|_| space.executable()[rng.below(space.executable().len())])
+        .collect()
 }

@@ -30,7 +30,12 @@ fn time_us(repeats: usize, mut f: impl FnMut()) -> f64 {
 pub fn run(rounds: usize, actions: usize, repeats: usize, json: bool) -> Result<()> {
     let per_round: Vec<f64> = (0..rounds)
         .map(|r| {
-            let cfg = WalkConfig { seed: 1000 + r as u64, actions, check_every: 0, ..WalkConfig::default() };
+            let cfg = WalkConfig {
+                seed: 1000 + r as u64,
+                actions,
+                check_every: 0,
+                ..WalkConfig::default()
+            };
             random_walk(&cfg, |_, _, _| {}).actions_per_sec
         })
         .collect();
@@ -38,13 +43,22 @@ pub fn run(rounds: usize, actions: usize, repeats: usize, json: bool) -> Result<
 
     // A scene in a typical mid-task state: a few objects moved, some bodies resting on others.
     let mut scene = Scene::new(7);
-    for text in ["pickNplaceAonB(book, table2)", "pickNplaceAonB(cube_red, tray)", "changeState(fridge, open)", "moveTo(box)"] {
+    for text in [
+        "pickNplaceAonB(book, table2)",
+        "pickNplaceAonB(cube_red, tray)",
+        "changeState(fridge, open)",
+        "moveTo(box)",
+    ] {
         scene.step(&Action::parse(text).expect("valid action"));
     }
     let bytes = scene.snapshot();
     let snapshot_us = time_us(repeats, || drop(std::hint::black_box(scene.snapshot())));
     let mut target = Scene::new(8);
-    let restore_us = time_us(repeats, || target.restore(std::hint::black_box(&bytes)).expect("restores"));
+    let restore_us = time_us(repeats, || {
+        target
+            .restore(std::hint::black_box(&bytes))
+            .expect("restores")
+    });
     let clone_us = time_us(repeats, || drop(std::hint::black_box(scene.clone())));
 
     // Baseline: one tick of the whole world with every dynamic body awake.
@@ -67,12 +81,20 @@ pub fn run(rounds: usize, actions: usize, repeats: usize, json: bool) -> Result<
         });
         println!("{value}");
     } else {
-        println!("settled actions/s (median of {rounds} x {actions}): {actions_per_sec:.0}  (rounds: {per_round:.0?})");
-        println!("snapshot to bytes:   {snapshot_us:>8.1} us  ({} bytes)", bytes.len());
+        println!(
+            "settled actions/s (median of {rounds} x {actions}): {actions_per_sec:.0}  (rounds: {per_round:.0?})"
+        );
+        println!(
+            "snapshot to bytes:   {snapshot_us:>8.1} us  ({} bytes)",
+            bytes.len()
+        );
         println!("restore from bytes:  {restore_us:>8.1} us");
         println!("snapshot + restore:  {:>8.1} us", snapshot_us + restore_us);
         println!("clone in memory:     {clone_us:>8.1} us");
-        println!("baseline, 1 tick all awake: {tick_us:.1} us; one settled action costs {:.1} such ticks", action_us / tick_us);
+        println!(
+            "baseline, 1 tick all awake: {tick_us:.1} us; one settled action costs {:.1} such ticks",
+            action_us / tick_us
+        );
     }
     Ok(())
 }

@@ -9,14 +9,20 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use serde_json::json;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
-use tal_server::scene::{Action, ActionKind, ActionSpace, ObjectId, ROBOT_NAME, STATE_NAMES, Scene};
+use tal_server::scene::{
+    Action, ActionKind, ActionSpace, ObjectId, ROBOT_NAME, STATE_NAMES, Scene,
+};
 
 /// mimalloc rather than glibc's allocator: see the workspace Cargo.toml.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[derive(Parser)]
-#[command(name = "tal-scene", version, about = "The TAL house (Rapier3d) on the command line: inspect, act, walk, benchmark")]
+#[command(
+    name = "tal-scene",
+    version,
+    about = "The TAL house (Rapier3d) on the command line: inspect, act, walk, benchmark"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -111,22 +117,48 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { json } => info(json),
         Command::Actions { all } => {
             let space = ActionSpace::new();
-            let ids: Vec<u32> = if all { (0..space.enumerated() as u32).collect() } else { space.executable().to_vec() };
+            let ids: Vec<u32> = if all {
+                (0..space.enumerated() as u32).collect()
+            } else {
+                space.executable().to_vec()
+            };
             for id in ids {
                 println!("{id}\t{}", space.get(id).expect("listed ids exist"));
             }
             Ok(())
         }
         Command::Observe { seed } => {
-            println!("{}", serde_json::to_string_pretty(&Scene::new(seed).observe())?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&Scene::new(seed).observe())?
+            );
             Ok(())
         }
-        Command::Run { seed, json, no_close, actions } => run_actions(seed, json, no_close, &actions),
-        Command::Random { seed, actions, check_every, restore_probability, json } => {
+        Command::Run {
+            seed,
+            json,
+            no_close,
+            actions,
+        } => run_actions(seed, json, no_close, &actions),
+        Command::Random {
+            seed,
+            actions,
+            check_every,
+            restore_probability,
+            json,
+        } => {
             if !(0.0..=1.0).contains(&restore_probability) {
-                anyhow::bail!("--restore-probability must be between 0 and 1, got {restore_probability}");
+                anyhow::bail!(
+                    "--restore-probability must be between 0 and 1, got {restore_probability}"
+                );
             }
-            let cfg = WalkConfig { seed, actions, check_every, restore_probability, ..WalkConfig::default() };
+            let cfg = WalkConfig {
+                seed,
+                actions,
+                check_every,
+                restore_probability,
+                ..WalkConfig::default()
+            };
             let report = random_walk(&cfg, |_, _, _| {});
             if json {
                 println!("{}", serde_json::to_string(&report)?);
@@ -135,7 +167,12 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench { rounds, actions, repeats, json } => bench::run(rounds.max(1), actions.max(1), repeats.max(1), json),
+        Command::Bench {
+            rounds,
+            actions,
+            repeats,
+            json,
+        } => bench::run(rounds.max(1), actions.max(1), repeats.max(1), json),
     }
 }
 
@@ -158,7 +195,11 @@ fn info(json: bool) -> Result<()> {
         println!("robot: {ROBOT_NAME}");
         println!("actions ({}): {}", actions.len(), actions.join(", "));
         println!("states ({}): {}", STATE_NAMES.len(), STATE_NAMES.join(", "));
-        println!("action space: {} enumerated, {} executable", space.enumerated(), space.executable().len());
+        println!(
+            "action space: {} enumerated, {} executable",
+            space.enumerated(),
+            space.executable().len()
+        );
     }
     Ok(())
 }
@@ -191,7 +232,11 @@ fn run_actions(seed: u64, json: bool, no_close: bool, texts: &[String]) -> Resul
         } else {
             match &message {
                 None => println!("{action}: ok, {} ticks", outcome.ticks),
-                Some(m) => println!("{action}: failed ({}): {m}, {} ticks", reason.unwrap_or_default(), outcome.ticks),
+                Some(m) => println!(
+                    "{action}: failed ({}): {m}, {} ticks",
+                    reason.unwrap_or_default(),
+                    outcome.ticks
+                ),
             }
             for f in &added {
                 println!("  + {f}");

@@ -17,7 +17,10 @@ use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown};
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[derive(Parser)]
-#[command(version, about = "Serves the TAL house over gRPC (tal.v1.House, grpc.health.v1, server reflection)")]
+#[command(
+    version,
+    about = "Serves the TAL house over gRPC (tal.v1.House, grpc.health.v1, server reflection)"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -68,8 +71,12 @@ struct ServeArgs {
 }
 
 fn parse_duration(text: &str) -> Result<Duration, String> {
-    let (number, unit) = text.find(|c: char| !c.is_ascii_digit()).map_or((text, ""), |i| text.split_at(i));
-    let n: u64 = number.parse().map_err(|_| format!("{text:?} is not a duration: use seconds (`90`) or a unit (`90s`, `15m`, `2h`)"))?;
+    let (number, unit) = text
+        .find(|c: char| !c.is_ascii_digit())
+        .map_or((text, ""), |i| text.split_at(i));
+    let n: u64 = number.parse().map_err(|_| {
+        format!("{text:?} is not a duration: use seconds (`90`) or a unit (`90s`, `15m`, `2h`)")
+    })?;
     let secs = match unit {
         "" | "s" => n,
         "m" => n * 60,
@@ -80,31 +87,47 @@ fn parse_duration(text: &str) -> Result<Duration, String> {
 }
 
 fn init_logs(format: &str) {
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let logs = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
-    if format == "json" { logs.json().init() } else { logs.init() }
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let logs = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    if format == "json" {
+        logs.json().init()
+    } else {
+        logs.init()
+    }
 }
 
 fn read_token(args: &ServeArgs) -> Result<Option<String>, String> {
     let token = match &args.token_file {
         Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("--token-file {}: {e}", path.display()))?;
-            Some((text.trim().to_string(), format!("--token-file {}", path.display())))
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("--token-file {}: {e}", path.display()))?;
+            Some((
+                text.trim().to_string(),
+                format!("--token-file {}", path.display()),
+            ))
         }
-        None => std::env::var("TAL_TOKEN").ok().map(|t| (t.trim().to_string(), "TAL_TOKEN".to_string())),
+        None => std::env::var("TAL_TOKEN")
+            .ok()
+            .map(|t| (t.trim().to_string(), "TAL_TOKEN".to_string())),
     };
     match token {
-        Some((t, from)) if t.is_empty() => Err(format!("{from} is empty: give a token, or neither --token-file nor TAL_TOKEN")),
-        Some((t, from)) if t.chars().any(|c| c.is_whitespace() || c.is_control()) => {
-            Err(format!("{from}: the token must be one word of visible characters"))
-        }
+        Some((t, from)) if t.is_empty() => Err(format!(
+            "{from} is empty: give a token, or neither --token-file nor TAL_TOKEN"
+        )),
+        Some((t, from)) if t.chars().any(|c| c.is_whitespace() || c.is_control()) => Err(format!(
+            "{from}: the token must be one word of visible characters"
+        )),
         Some((t, _)) => Ok(Some(t)),
         None => Ok(None),
     }
 }
 
 async fn shutdown_signal() {
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).expect("SIGTERM handler");
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
+        .expect("SIGTERM handler");
     tokio::select! {
         _ = tokio::signal::ctrl_c() => tracing::info!("SIGINT received"),
         _ = term.recv() => tracing::info!("SIGTERM received"),
@@ -125,7 +148,9 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         physics_threads: args.physics_threads,
         shutdown_grace: args.shutdown_grace,
     };
-    let server = RunningServer::start(config).await.map_err(|e| format!("--addr {}: {e}", args.addr))?;
+    let server = RunningServer::start(config)
+        .await
+        .map_err(|e| format!("--addr {}: {e}", args.addr))?;
     println!("{}", server.addr());
     use std::io::Write;
     let _ = std::io::stdout().flush();
