@@ -1,24 +1,14 @@
-//! tal-agent: the method of the paper against tal-server.
+//! tal-agent: the method of the paper, and the baselines it is measured against, against
+//! tal-server.
 //!
-//! - [`env`]: the one interface to an environment (a remote tal-server, or an embedded one).
-//! - [`kg`]: the knowledge graph in SQLite; [`explore`]: Algorithm 1 into it.
-//! - [`stats`]: what an exploration reached, with plots; [`export`]: DOT and GraphML.
-//! - [`dataset`]: Datasets I and II sampled from the graph; [`samples`]: what learning derives from them.
-//! - [`learn`]: the AFE and the APN, trained with burn; [`plan`]: candidate sets and plans for new tasks;
-//!   [`evaluate`]: R_S, R_I, R_E over a dataset split; [`report`]: the run's Markdown report.
-//! - [`files`]: atomic writes.
+//! - [`harness`]: what every method shares (environment, knowledge graph, exploration,
+//!   datasets, the run folder, the evaluation loop, metrics, report).
+//! - [`models`]: the networks (AFE, APN) and their training.
+//! - [`methods`]: one file per method (TAL, BC), each a [`methods::Method`] the harness plans
+//!   with, registered by name in [`methods::METHODS`].
 
-pub mod dataset;
-pub mod env;
-pub mod evaluate;
-pub mod explore;
-pub mod export;
-pub mod files;
-pub mod kg;
-pub mod learn;
-pub mod plan;
-pub mod plot;
-pub mod replay;
-pub mod report;
-pub mod samples;
-pub mod stats;
+#![deny(missing_docs)]
+
+pub mod harness;
+pub mod methods;
+pub mod models;

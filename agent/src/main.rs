@@ -68,8 +68,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Plans every task of a dataset split with TAL or BC, for the models of each seed, into
-    /// RUN_DIR/eval/DATASET/VARIANT.jsonl and VARIANT.summary.json.
+    /// Plans every task of a dataset split with a method (TAL, BC), for the models of each seed,
+    /// into RUN_DIR/eval/DATASET/VARIANT.jsonl, VARIANT.summary.json and VARIANT.timing.json.
     Eval(EvalArgs),
     /// Writes RUN_DIR/report.md (tables shaped like the paper's, ours beside theirs) and a plot
     /// of R_S by plan length, from the evaluation summaries.

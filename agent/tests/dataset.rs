@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use tal_agent::dataset;
+use tal_agent::harness::dataset;
+use tal_agent::harness::run_dir::RunDir;
 
 fn agent<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_tal-agent"))
@@ -71,7 +72,7 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
             (Some(6), Some(2), Some(2))
         );
     }
-    let tasks = dataset::load(&dir, "I", "test").unwrap();
+    let tasks = dataset::load(&RunDir::new(&dir), "I", "test").unwrap();
     assert_eq!(tasks.len(), 10);
     for t in &tasks {
         assert_eq!(
@@ -131,8 +132,8 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
     );
     assert_eq!(counts["val"]["6"], 3);
     assert_eq!(counts["test"]["4"], 3);
-    let val = dataset::load(&dir, "II", "val").unwrap();
-    let test = dataset::load(&dir, "II", "test").unwrap();
+    let val = dataset::load(&RunDir::new(&dir), "II", "val").unwrap();
+    let test = dataset::load(&RunDir::new(&dir), "II", "test").unwrap();
     assert!(val.iter().all(|v| {
         test.iter()
             .all(|t| t.id != v.id && (t.start_node, t.goal_node) != (v.start_node, v.goal_node))
@@ -141,7 +142,7 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
     let again = agent(&with(&["--name", "II-again"]));
     assert!(again.status.success());
     assert_eq!(
-        dataset::load(&dir, "II-again", "val")
+        dataset::load(&RunDir::new(&dir), "II-again", "val")
             .unwrap()
             .iter()
             .map(|t| &t.nodes)
@@ -155,8 +156,11 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
 fn bad_inputs_are_clear_errors() {
     let missing = agent(&["dataset", "--run", "/nonexistent/run", "--kind", "1"]);
     assert_eq!(missing.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&missing.stderr);
     assert!(
-        String::from_utf8_lossy(&missing.stderr).contains("does not exist: run `tal-agent explore")
+        stderr
+            .contains("kg.sqlite is missing; `tal-agent explore --out /nonexistent/run` makes it"),
+        "{stderr}"
     );
 
     let foreign = std::env::temp_dir().join(format!("tal-dataset-foreign-{}", std::process::id()));
@@ -217,7 +221,7 @@ fn bad_inputs_are_clear_errors() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--kind"));
     let out = agent(&["check-dataset", "--run", run(&dir), "--dataset", "nope"]);
     assert!(
-        String::from_utf8_lossy(&out.stderr).contains("run `tal-agent dataset"),
+        String::from_utf8_lossy(&out.stderr).contains("is missing; `tal-agent dataset --run "),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );

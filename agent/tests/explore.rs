@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use tal_agent::kg::KnowledgeGraph;
+use tal_agent::harness::kg::KnowledgeGraph;
 
 fn agent(args: &[&str]) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_tal-agent"));
@@ -42,7 +42,7 @@ fn explore(dir: &Path, rounds: u32) -> serde_json::Value {
 }
 
 /// Everything that must match between two runs: edges, and each node's facts.
-fn contents(dir: &Path) -> (Vec<tal_agent::kg::Edge>, Vec<String>) {
+fn contents(dir: &Path) -> (Vec<tal_agent::harness::kg::Edge>, Vec<String>) {
     let kg = KnowledgeGraph::open(&dir.join("kg.sqlite")).unwrap();
     (kg.edges().unwrap(), kg.facts().unwrap())
 }
@@ -185,7 +185,68 @@ fn resuming_with_other_settings_is_refused_and_exports_are_written() {
     .output()
     .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("run `tal-agent explore"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("`tal-agent explore --out /nonexistent/run` makes it")
+    );
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn a_run_of_another_house_is_refused_on_resume() {
+    let dir = run_dir("house");
+    explore(&dir, 2);
+    let info: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    let ours = info["scene_fingerprint"].as_str().unwrap().to_string();
+    assert_eq!(ours.len(), 8, "8 hex digits from GetServerInfo: {info}");
+    assert_eq!(info["format_version"], 1);
+    let resume = || {
+        let out = agent(&[
+            "explore",
+            "--out",
+            dir.to_str().unwrap(),
+            "--rounds",
+            "3",
+            "--seed",
+            "3",
+        ])
+        .output()
+        .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).to_string(),
+        )
+    };
+    // The knowledge graph's own record of the house.
+    let kg = rusqlite::Connection::open(dir.join("kg.sqlite")).unwrap();
+    let set = |value: &str| {
+        kg.execute(
+            "UPDATE meta SET value = ?1 WHERE key = 'scene_fingerprint'",
+            [value],
+        )
+        .unwrap()
+    };
+    set("deadbeef");
+    let (code, err) = resume();
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("scene fingerprint deadbeef") && err.contains(&ours),
+        "{err}"
+    );
+    set(&ours);
+    // run.json's.
+    let text = std::fs::read_to_string(dir.join("run.json")).unwrap();
+    std::fs::write(dir.join("run.json"), text.replace(&ours, "deadbeef")).unwrap();
+    let (code, err) = resume();
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("run.json") && err.contains("deadbeef"),
+        "{err}"
+    );
+    std::fs::write(dir.join("run.json"), text).unwrap();
+    let (code, err) = resume();
+    assert_eq!(code, Some(0), "the same house resumes: {err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
 

@@ -201,9 +201,10 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         (vec!["--mcas", "5"], "SIZE/EARLY_STOP"),
         (
             vec!["--method", "bc", "--no-apn"],
-            "apply to --method tal only",
+            "--method bc takes none of TAL's options",
         ),
-        (vec!["--seeds", "7"], "seed-7"),
+        (vec!["--method", "dqn"], "[possible values: tal, bc]"),
+        (vec!["--seeds", "7"], "`tal-agent train --run"),
         (vec!["--max-steps", "0"], "--max-steps"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))

@@ -21,6 +21,7 @@ from tal_gym.connection import LocalServer
 
 
 def single_env_rate(address: str, steps: int) -> float:
+    """Steps per second of one env taking random actions."""
     env = TalHouseEnv(address=address)
     env.reset(seed=0)
     actions = np.random.default_rng(0).integers(0, env.action_space.n, size=steps)
@@ -35,6 +36,7 @@ def single_env_rate(address: str, steps: int) -> float:
 
 
 def vector_rate(envs, steps: int) -> float:
+    """Env steps per second of a vector env taking random actions."""
     envs.reset(seed=0)
     rng = np.random.default_rng(1)
     plan = [rng.integers(0, envs.single_action_space.n, size=envs.num_envs) for _ in range(steps)]
@@ -47,10 +49,12 @@ def vector_rate(envs, steps: int) -> float:
 
 
 def make_single(address: str):
+    """A constructor of single envs on the server at ``address``."""
     return lambda: TalHouseEnv(address=address)
 
 
 def main():
+    """Runs the benchmark and prints its figures."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--address", help="a running tal-server (default: start a local one)")
     parser.add_argument("--envs", type=int, default=64, help="envs in the vector comparison (default 64)")

@@ -4,6 +4,8 @@
 //! messages, the tonic `House` client and server traits, and the encoded file descriptor set
 //! that server reflection serves; [`client`] connects a client with the bearer token.
 
+#![deny(missing_docs)]
+
 pub mod client;
 
 /// Package `tal.v1`: messages, `house_client::HouseClient`, `house_server::{House, HouseServer}`.

@@ -9,13 +9,14 @@ use std::time::Instant;
 use anyhow::Result;
 use burn::optim::AdamWConfig;
 use clap::Subcommand;
-use tal_agent::evaluate::{Ablations, EvalConfig, Method, evaluate};
-use tal_agent::kg::KnowledgeGraph;
-use tal_agent::learn::afe::AfeModel;
-use tal_agent::learn::apn::Apn;
-use tal_agent::learn::train::{Loss, Objective, TrainConfig, gradients, training_device};
-use tal_agent::plan::planner::PAPER_MCAS;
-use tal_agent::replay::replay;
+use tal_agent::harness::evaluate::{EvalConfig, evaluate};
+use tal_agent::harness::kg::KnowledgeGraph;
+use tal_agent::harness::replay::replay;
+use tal_agent::harness::run_dir::RunDir;
+use tal_agent::models::afe::AfeModel;
+use tal_agent::models::apn::Apn;
+use tal_agent::models::train::{Loss, Objective, gradients, training_device};
+use tal_agent::models::train_config::TrainConfig;
 use tal_server::scene::rng::SceneRng;
 
 use super::learn::ModelData;
@@ -56,7 +57,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Median samples/s of `steps` training steps of `model` on random batches of `samples`.
-fn samples_per_second<M: tal_agent::learn::checkpoint::Checkpointed + Sync, S: Copy + Sync>(
+fn samples_per_second<M: tal_agent::models::checkpoint::Checkpointed + Sync, S: Copy + Sync>(
     mut model: M,
     samples: &[S],
     config: &TrainConfig,
@@ -138,24 +139,15 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             side_by_side,
             json,
         } => {
-            let mut env = tal_agent::env::open(None)?;
+            let mut env = tal_agent::harness::env::open(None)?;
             let config = EvalConfig {
-                dataset: data.dataset.clone(),
-                split: "test".into(),
-                method: Method::Tal,
-                seeds: vec![data.seed],
-                ablations: Ablations::default(),
-                mcas: PAPER_MCAS.to_vec(),
-                max_steps: 60,
-                wave: 8,
                 limit: tasks,
-                per_length: 0,
-                keep_seeds: false,
-                skip_failed: false,
+                ..EvalConfig::new(&data.dataset, "test", "tal", vec![data.seed])
             };
             // The baseline: the same tasks' dataset plans replayed, the physics alone.
-            let kg = KnowledgeGraph::open(&data.run.join("kg.sqlite"))?;
-            let test: Vec<_> = tal_agent::dataset::load(&data.run, &data.dataset, "test")?
+            let run = RunDir::new(&data.run);
+            let kg = KnowledgeGraph::open(&run.require_kg()?)?;
+            let test: Vec<_> = tal_agent::harness::dataset::load(&run, &data.dataset, "test")?
                 .into_iter()
                 .take(tasks)
                 .collect();
@@ -168,11 +160,11 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             env.destroy(instance)?;
             let replayed: usize = test.iter().map(|t| t.length).sum();
             // A bench's results are not the run's: they are not saved.
-            let (summary, _) = evaluate(env.as_ref(), &data.run, &config, |_, _| {})?;
+            let (summary, timing, _) = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
             let mut out = serde_json::json!({
                 "tasks": summary.tasks,
-                "tal_tasks_per_minute": summary.tasks_per_minute,
-                "tal_simulated_actions_per_second": summary.simulated_actions_per_second,
+                "tal_tasks_per_minute": timing.tasks_per_minute,
+                "tal_simulated_actions_per_second": timing.simulated_actions_per_second,
                 "replay_actions_per_second": replayed as f64 / replay_secs,
                 "tal_R_S": summary.R_S,
             });
@@ -181,11 +173,11 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     seeds: side_by_side.clone(),
                     ..config
                 };
-                let (many, _) = evaluate(env.as_ref(), &data.run, &config, |_, _| {})?;
+                let (_, many, _) = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
                 out["side_by_side_seeds"] = serde_json::json!(side_by_side);
                 out["side_by_side_tasks_per_minute"] = serde_json::json!(many.tasks_per_minute);
                 out["side_by_side_speedup"] =
-                    serde_json::json!(many.tasks_per_minute / summary.tasks_per_minute);
+                    serde_json::json!(many.tasks_per_minute / timing.tasks_per_minute);
             }
             if json {
                 println!("{out}");
@@ -194,8 +186,8 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     "TAL with MCAS on the first {} test tasks of {}: {:.1} tasks/min, {:.0} simulated actions/s",
                     summary.tasks,
                     data.dataset,
-                    summary.tasks_per_minute,
-                    summary.simulated_actions_per_second
+                    timing.tasks_per_minute,
+                    timing.simulated_actions_per_second
                 );
                 println!(
                     "baseline, the same tasks' dataset plans replayed one step at a time: {:.0} actions/s",

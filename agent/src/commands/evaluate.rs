@@ -1,14 +1,16 @@
-//! The last stages: evaluating TAL or BC on a dataset split, and the run's report.
+//! The last stages: evaluating a method on a dataset split, and the run's report.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use tal_agent::evaluate::{
-    Ablations, EvalConfig, Method, Summary, evaluate, results_dir, save_results,
-};
-use tal_agent::plan::planner::PAPER_MCAS;
+use tal_agent::harness::evaluate::{EvalConfig, evaluate, save_results};
+use tal_agent::harness::lockstep::PlanRules;
+use tal_agent::harness::metrics::{Summary, Timing};
+use tal_agent::harness::run_dir::RunDir;
+use tal_agent::methods::tal::Ablations;
+use tal_agent::methods::{self, MethodOptions};
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -21,13 +23,14 @@ pub struct EvalArgs {
     /// The split whose tasks are planned.
     #[arg(long, default_value = "test", value_parser = ["train", "val", "test"])]
     pub split: String,
-    /// TAL (candidate sets ordered by the APN, plus the all-actions plan) or BC (the APN alone, part by part).
-    #[arg(long, value_enum, default_value = "tal")]
-    pub method: Method,
+    /// The method: `tal` (candidate sets from the AFE ordered by the APN, plus the all-actions
+    /// plan) or `bc` (the APN alone, part by part).
+    #[arg(long, default_value = "tal", value_parser = clap::builder::PossibleValuesParser::new(methods::names()))]
+    pub method: String,
     /// The seeds whose models (RUN_DIR/models/DATASET/seed-S) are evaluated, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "0")]
     pub seeds: Vec<u64>,
-    /// MCAS as SIZE/EARLY_STOP pairs, comma-separated (default: the paper's seven).
+    /// TAL: MCAS as SIZE/EARLY_STOP pairs, comma-separated (default: the paper's seven).
     #[arg(long, value_delimiter = ',', value_parser = parse_set)]
     pub mcas: Vec<(usize, usize)>,
     /// Steps before a plan stops as incorrect (paper: 60).
@@ -99,39 +102,38 @@ impl EvalArgs {
             no_pca: self.no_pca,
             no_all: self.no_all,
         };
-        anyhow::ensure!(
-            self.method == Method::Tal || ablations == Ablations::default(),
-            "the --no-* ablations apply to --method tal only"
-        );
         anyhow::ensure!(self.max_steps > 0, "--max-steps must be at least 1");
         anyhow::ensure!(self.wave > 0, "--wave must be at least 1");
         anyhow::ensure!(
             !self.seeds.is_empty(),
             "--seeds must name at least one seed"
         );
-        Ok(EvalConfig {
-            dataset: self.dataset.clone(),
-            split: self.split.clone(),
-            method: self.method,
-            seeds: self.seeds.clone(),
-            ablations,
-            mcas: if self.mcas.is_empty() {
-                PAPER_MCAS.to_vec()
-            } else {
-                self.mcas.clone()
+        let config = EvalConfig {
+            options: MethodOptions {
+                ablations,
+                mcas: if self.mcas.is_empty() {
+                    None
+                } else {
+                    Some(self.mcas.clone())
+                },
             },
-            max_steps: self.max_steps,
+            rules: PlanRules {
+                max_steps: self.max_steps,
+                skip_failed: self.skip_failed,
+            },
             wave: self.wave,
             limit: self.limit,
             per_length: self.per_length,
             keep_seeds: self.keep_seeds,
-            skip_failed: self.skip_failed,
-        })
+            ..EvalConfig::new(&self.dataset, &self.split, &self.method, self.seeds.clone())
+        };
+        config.variant()?;
+        Ok(config)
     }
 }
 
 /// Prints a summary as a short table (or JSON).
-pub fn print_summary(s: &Summary, json: bool) -> Result<()> {
+pub fn print_summary(s: &Summary, timing: &Timing, json: bool) -> Result<()> {
     if json {
         println!("{}", serde_json::to_string(s)?);
         return Ok(());
@@ -142,7 +144,7 @@ pub fn print_summary(s: &Summary, json: bool) -> Result<()> {
         .map_or(String::new(), |b| format!(" (best single set: {b})"));
     println!(
         "{} on {}/{}, seeds {:?}{best}: {} tasks in {:.0} s",
-        s.method, s.dataset, s.split, s.seeds, s.tasks, s.secs
+        s.method, s.dataset, s.split, s.seeds, s.tasks, timing.secs
     );
     println!(
         "  R_S {:6.2} (± {:.2})   R_I {:6.2}   R_E {:6.2}",
@@ -156,14 +158,14 @@ pub fn print_summary(s: &Summary, json: bool) -> Result<()> {
     }
     println!(
         "  {:.1} tasks/min, {:.0} simulated actions/s",
-        s.tasks_per_minute, s.simulated_actions_per_second
+        timing.tasks_per_minute, timing.simulated_actions_per_second
     );
     Ok(())
 }
 
 pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     let config = args.config()?;
-    let env = tal_agent::env::open(args.server.as_deref())?;
+    let env = tal_agent::harness::env::open(args.server.as_deref())?;
     let bar = if args.json {
         ProgressBar::hidden()
     } else {
@@ -178,23 +180,22 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     );
     bar.set_message(format!(
         "{} on {}/{}",
-        config.variant(),
+        config.variant()?.name,
         config.dataset,
         config.split
     ));
-    let (summary, lines) = evaluate(env.as_ref(), &args.run, &config, |done, total| {
+    let run = RunDir::new(&args.run);
+    let (summary, timing, lines) = evaluate(env.as_ref(), &run, &config, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
     bar.finish_and_clear();
-    save_results(&args.run, &summary, &lines)?;
-    print_summary(&summary, args.json)?;
+    save_results(&run, &summary, &timing, &lines)?;
+    print_summary(&summary, &timing, args.json)?;
     if !args.json {
-        let dir = results_dir(&args.run, &config.dataset);
         println!(
-            "wrote {}/{}.jsonl and {}.summary.json",
-            dir.display(),
-            summary.method,
+            "wrote {}/{}.{{jsonl,summary.json,timing.json}}",
+            run.eval(&config.dataset).display(),
             summary.method
         );
     }
@@ -202,11 +203,13 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
 }
 
 pub fn run_report(run: PathBuf) -> Result<()> {
-    let md = tal_agent::report::write_report(&run, &["I", "II"])?;
+    let run = RunDir::new(run);
+    let md = tal_agent::harness::report::write_report(&run, &["I", "II"])?;
     println!("{md}");
     println!(
-        "wrote {}/report.md and report_success_by_length.svg",
-        run.display()
+        "wrote {} and {}",
+        run.report().display(),
+        run.report_plot().display()
     );
     Ok(())
 }

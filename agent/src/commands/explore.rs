@@ -6,13 +6,14 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use tal_agent::dataset::{self, DatasetSpec};
-use tal_agent::explore::{ExploreConfig, explore, open_kg};
-use tal_agent::export::{Format, export};
-use tal_agent::files::write_atomic;
-use tal_agent::kg::KnowledgeGraph;
-use tal_agent::replay::replay;
-use tal_agent::stats::ExploreStats;
+use tal_agent::harness::dataset::{self, DatasetSpec};
+use tal_agent::harness::explore::{ExploreConfig, explore, open_kg};
+use tal_agent::harness::export::{Format, export};
+use tal_agent::harness::files::write_atomic;
+use tal_agent::harness::kg::KnowledgeGraph;
+use tal_agent::harness::replay::replay;
+use tal_agent::harness::run_dir::{RUN_FORMAT_VERSION, RunDir, RunInfo};
+use tal_agent::harness::stats::ExploreStats;
 
 #[derive(Subcommand)]
 pub enum KgCommand {
@@ -108,9 +109,16 @@ pub fn run_explore(args: ExploreArgs) -> Result<()> {
         attempts: args.attempts,
     };
     anyhow::ensure!(cfg.attempts > 0, "--attempts must be at least 1");
-    std::fs::create_dir_all(&args.out).with_context(|| format!("--out {}", args.out.display()))?;
-    let mut env = tal_agent::env::open(args.server.as_deref())?;
-    let (mut kg, instance) = open_kg(env.as_mut(), &args.out.join("kg.sqlite"), &cfg)?;
+    let run = RunDir::new(&args.out);
+    let mut env = tal_agent::harness::env::open(args.server.as_deref())?;
+    run.create(&RunInfo {
+        format_version: RUN_FORMAT_VERSION,
+        scene_fingerprint: env.scene_fingerprint(),
+        agent_version: env!("CARGO_PKG_VERSION").to_string(),
+        explore: serde_json::from_str(&cfg.identity())?,
+    })
+    .with_context(|| format!("--out {}", args.out.display()))?;
+    let (mut kg, instance) = open_kg(env.as_mut(), &run.kg(), &cfg)?;
     let done = kg.finished_rounds()?;
     if done > 0 {
         tracing::info!(rounds_done = done, "resuming");
@@ -133,7 +141,7 @@ pub fn run_explore(args: ExploreArgs) -> Result<()> {
     bar.finish_and_clear();
     env.destroy(instance)?;
     let stats = ExploreStats::of(&kg)?;
-    stats.save(&args.out)?;
+    stats.save(run.stats_dir())?;
     if args.json {
         println!("{}", serde_json::to_string(&stats)?);
     } else {
@@ -151,7 +159,8 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
         args.min_length >= 1 && args.min_length <= args.max_length,
         "--min-length must be at least 1 and at most --max-length"
     );
-    let kg = KnowledgeGraph::open(&args.run.join("kg.sqlite"))?;
+    let run = RunDir::new(&args.run);
+    let kg = KnowledgeGraph::open(&run.require_kg()?)?;
     let spec = if args.kind == 1 {
         DatasetSpec::one(
             args.per_length,
@@ -175,7 +184,7 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
     };
     let name = args.name.unwrap_or_else(|| spec.name.clone());
     let data = dataset::sample(&dataset::tree_of(&kg)?, &spec)?;
-    let dir = dataset::save(&args.run, &name, &data)?;
+    let dir = dataset::save(&run, &name, &data)?;
     let counts = dataset::counts(&data);
     for (length, asked, found) in &data.short {
         eprintln!("length {length}: {asked} tasks asked, only {found} distinct paths exist");
@@ -202,9 +211,11 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
 }
 
 pub fn run_check(run: PathBuf, name: String, split: String, server: Option<String>) -> Result<()> {
-    let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
+    let run = RunDir::new(run);
+    let kg = KnowledgeGraph::open(&run.require_kg()?)?;
     let tasks = dataset::load(&run, &name, &split)?;
-    let mut env = tal_agent::env::open(server.as_deref())?;
+    let mut env = tal_agent::harness::env::open(server.as_deref())?;
+    run.check_scene(&env.scene_fingerprint())?;
     let (instance, _) = env.create(0)?;
     let bar = ProgressBar::new(tasks.len() as u64);
     let mut failed = Vec::new();
@@ -243,7 +254,7 @@ pub fn run_check(run: PathBuf, name: String, split: String, server: Option<Strin
 pub fn run_kg(command: KgCommand) -> Result<()> {
     match command {
         KgCommand::Export { run, format, out } => {
-            let kg = KnowledgeGraph::open(&run.join("kg.sqlite"))?;
+            let kg = KnowledgeGraph::open(&RunDir::new(&run).require_kg()?)?;
             let out = out.unwrap_or_else(|| {
                 run.join(if format == Format::Dot {
                     "kg.dot"

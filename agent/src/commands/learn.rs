@@ -6,16 +6,18 @@ use anyhow::Result;
 use burn::prelude::Device;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use tal_agent::dataset;
-use tal_agent::files::write_atomic;
-use tal_agent::kg::KnowledgeGraph;
-use tal_agent::learn::afe::AfeModel;
-use tal_agent::learn::checkpoint::{self, models_dir};
-use tal_agent::learn::gnn::EncoderConfig;
-use tal_agent::learn::models::ModelConfig;
-use tal_agent::learn::train::{Samples, TrainConfig, Which, train};
-use tal_agent::learn::validate::{Validation, validate};
-use tal_agent::plan::bank::Bank;
+use tal_agent::harness::dataset;
+use tal_agent::harness::files::write_atomic;
+use tal_agent::harness::kg::KnowledgeGraph;
+use tal_agent::harness::run_dir::RunDir;
+use tal_agent::methods::tal::bank::Bank;
+use tal_agent::models::afe::AfeModel;
+use tal_agent::models::checkpoint;
+use tal_agent::models::encoder::ModelConfig;
+use tal_agent::models::gnn::EncoderConfig;
+use tal_agent::models::train::{Samples, Which, train};
+use tal_agent::models::train_config::TrainConfig;
+use tal_agent::models::validate::{Validation, validate};
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -101,14 +103,15 @@ pub struct ModelRun {
 
 impl ModelData {
     pub fn load(&self) -> Result<ModelRun> {
-        let kg = KnowledgeGraph::open(&self.run.join("kg.sqlite"))?;
+        let run = RunDir::new(&self.run);
+        let kg = KnowledgeGraph::open(&run.require_kg()?)?;
         let (train, val) = (
-            dataset::load(&self.run, &self.dataset, "train")?,
-            dataset::load(&self.run, &self.dataset, "val")?,
+            dataset::load(&run, &self.dataset, "train")?,
+            dataset::load(&run, &self.dataset, "val")?,
         );
         Ok(ModelRun {
             samples: Samples::new(&kg, train, &val)?,
-            models: models_dir(&self.run, &self.dataset, self.seed),
+            models: run.models(&self.dataset, self.seed),
         })
     }
 }

@@ -14,6 +14,7 @@ import tal_gym  # noqa: F401  (registers tal/House-v0)
 
 
 def main():
+    """Runs the example."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--address", help="a running tal-server (default: start a local one)")
     parser.add_argument("--token", help="the server's bearer token, if it has one")

@@ -15,6 +15,7 @@ import tal_gym  # noqa: F401
 
 
 def main():
+    """Runs the example."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("actions", nargs="+", help="action texts, e.g. 'pickNplaceAonB(book, table2)'")
     parser.add_argument("--address", help="a running tal-server (default: start a local one)")

@@ -12,7 +12,6 @@ import shutil
 import subprocess
 import tempfile
 import threading
-import time
 
 import grpc
 
@@ -27,7 +26,8 @@ MAX_MESSAGE_BYTES = 64 << 20
 
 class ServerError(RuntimeError):
     """A request the server refused or failed: ``code`` is the gRPC status code name
-    (``"INVALID_ARGUMENT"``, ``"NOT_FOUND"``, ...), ``message`` the server's explanation."""
+    (``"INVALID_ARGUMENT"``, ``"NOT_FOUND"``, ...), ``message`` the server's explanation.
+    """
 
     def __init__(self, code: str, message: str, method: str):
         super().__init__(f"{method}: {code}: {message}")
@@ -66,10 +66,12 @@ class LocalServer:
         self.address = line
 
     def logs(self) -> str:
+        """Everything the server wrote to stdout and stderr so far."""
         self._log.seek(0)
         return self._log.read().decode(errors="replace")
 
     def stop(self) -> None:
+        """Stops the server (terminates it, then kills it if it does not exit)."""
         if self.process.poll() is None:
             self.process.terminate()
             try:
@@ -83,7 +85,8 @@ class LocalServer:
 
 class Connection:
     """A channel to a tal-server, shared by every env that uses it (clones included) and closed
-    with the last of them. Without ``address`` it starts a local server."""
+    with the last of them. Without ``address`` it starts a local server.
+    """
 
     def __init__(self, address: str | None = None, token: str | None = None, timeout_s: float = CONNECT_TIMEOUT_S):
         self.local = LocalServer(timeout_s) if address is None else None
@@ -116,11 +119,13 @@ class Connection:
             raise ServerError(e.code().name, e.details() or "", method) from None
 
     def acquire(self) -> "Connection":
+        """Counts one more user of this connection; returns it."""
         with self._lock:
             self._users += 1
         return self
 
     def release(self) -> None:
+        """Counts one user less; the last one closes the channel (and a local server)."""
         with self._lock:
             self._users -= 1
             last = self._users <= 0

@@ -52,7 +52,8 @@ def _snapshot_bytes(value, what: str) -> bytes:
 
 class Episode:
     """One server instance and its episode's bookkeeping (steps, limit, goal). The single env
-    and the vector env both drive instances through this, so they behave the same."""
+    and the vector env both drive instances through this, so they behave the same.
+    """
 
     def __init__(self, connection: Connection, step_limit: int, terminate_on_failure: bool):
         if step_limit < 1:
@@ -66,6 +67,7 @@ class Episode:
         self.has_goal = False
 
     def reset(self, server_seed: int, options: dict | None) -> tuple[dict, dict]:
+        """Starts an episode: a new or reset instance with ``server_seed``, then the options' start and goal."""
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
         if unknown:
@@ -98,11 +100,13 @@ class Episode:
         return to_arrays(graph), info
 
     def step_request(self, action_id: int) -> pb.StepRequest:
+        """The request that steps this episode's instance with ``action_id``."""
         if self.instance_id is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
         return pb.StepRequest(instance_id=self.instance_id, action=scene_pb2.ActionRef(id=action_id))
 
     def transition(self, response: pb.StepResponse) -> tuple[dict, float, bool, bool, dict]:
+        """The Gymnasium step tuple of a step's response; counts the step."""
         self.steps += 1
         o = response.outcome
         reached = response.HasField("goal") and response.goal.reached
@@ -121,6 +125,7 @@ class Episode:
         return to_arrays(response.observation), 1.0 if reached else 0.0, terminated, truncated, info
 
     def destroy(self) -> None:
+        """Frees the server instance (quietly, if the server is gone)."""
         if self.instance_id is not None:
             try:
                 self.connection.call("DestroyInstance", pb.DestroyInstanceRequest(instance_id=self.instance_id))
@@ -138,10 +143,76 @@ def check_action(action, n: int) -> int:
 
 
 class TalHouseEnv(gymnasium.Env):
-    """The house as a Gymnasium env. ``address`` (``host:port``) and ``token`` connect to a
-    running tal-server; without ``address`` a local ``tal-server`` is started (``TAL_SERVER_BIN``
-    or the PATH) and stopped on ``close()``. A server that does not answer within
-    ``connect_timeout_s`` is a ``ConnectionError`` naming the address."""
+    """The TAL house as a Gymnasium env.
+
+    ## Description
+
+    The TAL house: one instance of an indoor scene with a mobile robot and 35 objects (a fridge,
+    cupboards, a light, chairs, a table, cubes, milk, a book...), simulated with Rapier3d on a
+    tal-server and driven by symbolic actions, as in "Task-Agnostic Learning to Accomplish New
+    Tasks". A task is a goal state (a snapshot of another state of the house): reach it.
+
+    ## Action Space
+
+    ``Discrete(n)``: the server's executable actions in id order (``n == 1053`` for the default
+    house), of 11 kinds: ``pushTo``, ``pickNplaceAonB``, ``moveTo``, ``drop``, ``pick``,
+    ``climbUp``, ``climbDown``, ``clean``, ``changeState``, ``apply`` and ``stick``, each with
+    one or two parameters (objects, or an object and a state), e.g. ``pushTo(tape, orange)``,
+    ``changeState(fridge, Open)``. ``action_text(i)`` and ``action_id(text)``
+    translate; an index outside ``0..n-1`` is a ``ValueError``. An action the house refuses
+    (out of reach, hand full, blocked) leaves the world unchanged and says why in ``info``.
+
+    ## Observation Space
+
+    The scene graph as a ``Dict`` of fixed-shape arrays (``tal_gym.observation``); rows are the
+    35 objects in catalog order, then the robot:
+
+    | Key            | Shape        | Type    | Meaning                                           |
+    |----------------|--------------|---------|---------------------------------------------------|
+    | ``states``     | (36, 28)     | int8    | multi-hot states (Open, On, Grabbed...)           |
+    | ``sizes``      | (36, 3)      | float32 | bounding-box size, metres                         |
+    | ``positions``  | (36, 3)      | float32 | centre, metres, z up, clipped to ±100             |
+    | ``orientations`` | (36, 4)    | float32 | quaternion (x, y, z, w)                           |
+    | ``adjacency``  | (4, 36, 36)  | int8    | one matrix per relation: Close, Inside, On, Stuck |
+
+    ## Rewards
+
+    1.0 on the step that reaches the goal, else 0.0. Without a goal the reward is always 0.0.
+
+    ## Starting State
+
+    ``reset(seed=s)`` resets the server instance with seed ``s`` (the same world as the Rust
+    ``Scene::new(s)``); ``reset()`` draws the server seed from ``self.np_random``. Options:
+    ``goal`` (snapshot bytes, or base64 of them), ``start`` (snapshot bytes to start from),
+    ``step_limit``, or ``task`` (a dict of those, e.g. a line of a tal-agent dataset).
+
+    ## Episode End
+
+    - Termination: the goal is reached, or (with ``terminate_on_failure=True``) an action failed.
+    - Truncation: ``step_limit`` steps were taken (60 by default, the paper's).
+
+    ``info`` holds ``ok``, ``failure`` (the server's reason code, ``""`` when ok), ``message``,
+    ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached`` and ``mismatches`` (the
+    goal's facts that do not hold yet). Nothing in it changes between identical runs.
+
+    ## Arguments
+
+    - ``address`` (``host:port``) and ``token``: a running tal-server. Without ``address`` a
+      local ``tal-server`` is started (``TAL_SERVER_BIN`` or the PATH) and stopped on ``close()``.
+    - ``step_limit``: steps before truncation (60).
+    - ``terminate_on_failure``: end the episode at the first failed action (False).
+    - ``render_mode``: none is supported (the house has no renderer).
+    - ``connection``: share one ``Connection`` between envs (``clone()`` does).
+    - ``connect_timeout_s``: a server that does not answer in time is a ``ConnectionError``
+      naming the address.
+
+    Beyond Gymnasium: ``clone()``, ``snapshot() -> bytes`` and ``restore(bytes)`` make exact
+    copies of the instance (planning runs candidate plans side by side in clones).
+
+    ## Version History
+
+    - v0: the first version (``gymnasium.make("tal/House-v0")``).
+    """
 
     metadata = {"render_modes": []}
 
@@ -164,11 +235,13 @@ class TalHouseEnv(gymnasium.Env):
         self._closed = False
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Resets the env (see Starting State); returns ``(observation, info)``."""
         super().reset(seed=seed)
         server_seed = seed if seed is not None else draw_server_seed(self.np_random)
         return self._episode.reset(server_seed, options)
 
     def step(self, action):
+        """Executes action ``action`` (an index into the action space); returns ``(obs, reward, terminated, truncated, info)``."""
         index = check_action(action, self.action_space.n)
         request = self._episode.step_request(self._connection.action_ids[index])
         return self._episode.transition(self._connection.call("Step", request))
@@ -195,17 +268,20 @@ class TalHouseEnv(gymnasium.Env):
 
     def restore(self, data: bytes) -> dict:
         """Replaces the instance's world by a snapshot; returns the observation. The episode's
-        step count and goal are kept."""
+        step count and goal are kept.
+        """
         request = pb.RestoreRequest(instance_id=self._require_instance(), data=_snapshot_bytes(data, "the snapshot"))
         return to_arrays(self._connection.call("Restore", request).observation)
 
     def clone(self) -> "TalHouseEnv":
         """A new env on the same server whose instance is an exact copy of this one (world, goal,
-        step count and RNG); stepping both the same way gives the same results."""
+        step count and RNG); stepping both the same way gives the same results.
+        """
         copy_id = self._connection.call("CloneInstance", pb.CloneInstanceRequest(instance_id=self._require_instance())).instance_id
-        twin = TalHouseEnv(step_limit=self._episode.default_step_limit, terminate_on_failure=self._episode.terminate_on_failure, connection=self._connection)
+        mine = self._episode
+        twin = TalHouseEnv(step_limit=mine.default_step_limit, terminate_on_failure=mine.terminate_on_failure, connection=self._connection)
         episode = twin._episode
-        episode.instance_id, episode.steps, episode.step_limit, episode.has_goal = copy_id, self._episode.steps, self._episode.step_limit, self._episode.has_goal
+        episode.instance_id, episode.steps, episode.step_limit, episode.has_goal = copy_id, mine.steps, mine.step_limit, mine.has_goal
         twin._np_random = copy.deepcopy(self._np_random)
         twin._np_random_seed = self._np_random_seed
         return twin
@@ -216,6 +292,7 @@ class TalHouseEnv(gymnasium.Env):
         return self._episode.instance_id
 
     def close(self):
+        """Frees the instance and, with the last env of a local server, stops the server."""
         if self._closed:
             return
         self._closed = True

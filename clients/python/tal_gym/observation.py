@@ -22,6 +22,7 @@ POSITION_BOUND = 100.0
 
 
 def observation_space() -> spaces.Dict:
+    """The ``Dict`` space of a scene graph's arrays (see the module docstring)."""
     return spaces.Dict(
         {
             "states": spaces.MultiBinary((NODES, STATES)),

@@ -51,6 +51,7 @@ class TalHouseVectorEnv(VectorEnv):
         return {key: np.stack([o[key] for o in observations]) for key in self.single_observation_space.spaces}
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        """Resets every env: an int seed gives env ``i`` the seed ``seed + i``; a list gives one per env."""
         super().reset(seed=seed if isinstance(seed, int) else None)
         seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, int) else list(seed or [None] * self.num_envs)
         if len(seeds) != self.num_envs:
@@ -66,6 +67,7 @@ class TalHouseVectorEnv(VectorEnv):
         return self._stack(observations), infos
 
     def step(self, actions):
+        """Steps every env with one BatchStep; an env whose episode ended resets instead (NEXT_STEP autoreset)."""
         actions = np.asarray(actions)
         if actions.shape != (self.num_envs,):
             raise ValueError(f"expected {self.num_envs} actions, got an array of shape {actions.shape}")
@@ -95,6 +97,7 @@ class TalHouseVectorEnv(VectorEnv):
         return self._connection.actions[check_action(index, self.single_action_space.n)].text
 
     def close_extras(self, **kwargs):
+        """Frees the instances and releases the connection."""
         for episode in self._episodes:
             episode.destroy()
         self._connection.release()

@@ -1,5 +1,6 @@
 """Starts one tal-server for the whole session (TAL_SERVER_BIN, else the repository's release
-build) and hands its address to the tests."""
+build) and hands its address to the tests.
+"""
 
 import os
 import pathlib

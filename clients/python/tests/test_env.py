@@ -1,9 +1,9 @@
 """TalHouseEnv against a real tal-server: the Gymnasium checker, seeding, clone / snapshot /
-restore, episodes, goals and rewards, the local server's lifetime."""
+restore, episodes, goals and rewards, the local server's lifetime.
+"""
 
 import gymnasium
 import numpy as np
-import pytest
 from gymnasium.utils.env_checker import check_env
 
 import tal_gym  # noqa: F401  (registers tal/House-v0)
@@ -64,7 +64,8 @@ def test_clone_snapshot_and_restore_round_trip(server):
     twin = env.clone()
     saved = env.snapshot()
     assert saved[:8] == b"TALSNAP\0"
-    plan = [env.action_id(t) for t in ("pushTo(box, stick)", "pickNplaceAonB(cube_red, tray)", "moveTo(fridge)", "changeState(fridge, open)")]
+    texts = ("pushTo(box, stick)", "pickNplaceAonB(cube_red, tray)", "moveTo(fridge)", "changeState(fridge, open)")
+    plan = [env.action_id(t) for t in texts]
     first = [env.step(a) for a in plan]
     assert [twin.step(a)[1:] for a in plan] == [r[1:] for r in first]
     restored_obs = env.restore(saved)

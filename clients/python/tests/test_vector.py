@@ -1,5 +1,6 @@
 """The batched vector env against SyncVectorEnv of single envs: same seeds and actions give
-the same observations, rewards and flags, through autoresets."""
+the same observations, rewards and flags, through autoresets.
+"""
 
 import gymnasium
 import numpy as np

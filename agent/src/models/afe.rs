@@ -22,8 +22,8 @@
 use burn::nn::Linear;
 use burn::prelude::*;
 
+use super::encoder::{ModelConfig, StateEncoder, mlp, run};
 use super::featurize::GraphTensors;
-use super::models::{ModelConfig, StateEncoder, mlp, run};
 use super::parts::PARTS_LEN;
 
 /// The Action Feature Extractor.
@@ -130,9 +130,9 @@ impl AfeModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::loss::block_cross_entropy;
-    use crate::learn::models::test_support::{one_object_changed, small, tensors};
-    use crate::learn::parts::{PART_OFFSETS, PART_SIZES, right_per_block};
+    use crate::models::encoder::test_support::{one_object_changed, small, tensors};
+    use crate::models::loss::block_cross_entropy;
+    use crate::models::parts::{PART_OFFSETS, PART_SIZES, right_per_block};
     use burn::optim::{AdamConfig, GradientsParams};
 
     #[test]
@@ -173,9 +173,9 @@ mod tests {
         let after: Vec<&_> = changed.iter().map(|c| &c.1).collect();
         let all: Vec<&_> = before.iter().chain(&after).copied().collect();
         let _ = all;
-        let stats = crate::learn::models::test_support::change_stats(&base, &changed);
+        let stats = crate::models::encoder::test_support::change_stats(&base, &changed);
         let batch = |g: &[&tal_proto::v1::SceneGraph]| {
-            crate::learn::featurize::GraphBatch::new(g.iter().copied(), &stats).to_tensors(&device)
+            crate::models::featurize::GraphBatch::new(g.iter().copied(), &stats).to_tensors(&device)
         };
         let (from, to) = (batch(&before), batch(&after));
         // Only the object block is asked for: which object changed.

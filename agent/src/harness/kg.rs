@@ -93,6 +93,7 @@ impl KnowledgeGraph {
     pub fn create_or_resume(
         path: &Path,
         config: &str,
+        scene_fingerprint: &str,
         initial: impl FnOnce() -> Result<NewNode>,
     ) -> Result<KnowledgeGraph> {
         let mut db =
@@ -115,6 +116,13 @@ impl KnowledgeGraph {
                     path.display()
                 );
             }
+            let house = kg.meta("scene_fingerprint")?.unwrap_or_default();
+            if house != scene_fingerprint {
+                bail!(
+                    "{} was explored in a house with scene fingerprint {house}; the server's is {scene_fingerprint}: resume it with a server of that house, or use another --out",
+                    path.display()
+                );
+            }
             return Ok(kg);
         }
         let node = initial()?;
@@ -127,10 +135,7 @@ impl KnowledgeGraph {
         tx.execute("INSERT INTO meta VALUES ('config', ?1)", params![config])?;
         tx.execute(
             "INSERT INTO meta VALUES ('scene_fingerprint', ?1)",
-            params![format!(
-                "{:08x}",
-                *tal_server::scene::snapshot::SCENE_FINGERPRINT
-            )],
+            params![scene_fingerprint],
         )?;
         insert_node(&tx, &node, -1)?;
         tx.commit()?;

@@ -114,7 +114,7 @@ impl Cag {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::bank::BANK_VERSION;
+    use crate::methods::tal::bank::BANK_VERSION;
 
     /// `n` random-ish action features of `dim` numbers for actions 10, 11, ...
     fn bank(n: usize, dim: usize) -> Bank {

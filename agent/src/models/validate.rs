@@ -26,10 +26,11 @@ use super::afe::{Afe, AfeModel};
 use super::apn::Apn;
 use super::checkpoint;
 use super::featurize::NodeStats;
-use super::train::{Graphs, Objective, Samples, TrainConfig, in_shards, measure};
-use crate::plan::bank::Bank;
-use crate::plan::cag::{Cag, PAPER_COMPONENTS};
-use crate::samples::{ProposalSample, Triplet};
+use super::train::{Graphs, Objective, Samples, in_shards, measure};
+use super::train_config::TrainConfig;
+use crate::harness::samples::{ProposalSample, Triplet};
+use crate::methods::tal::bank::Bank;
+use crate::methods::tal::cag::{Cag, PAPER_COMPONENTS};
 
 /// The k of CAG recall@k.
 pub const RECALL_AT: [usize; 4] = [1, 5, 10, 30];

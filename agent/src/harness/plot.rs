@@ -7,8 +7,8 @@ use std::path::Path;
 use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 
-use crate::files::write_atomic_with;
-use crate::learn::train::Epoch;
+use crate::harness::files::write_atomic_with;
+use crate::models::train_config::Epoch;
 
 /// A horizontal bar chart of counts, largest first, as SVG.
 pub fn bar_chart(path: &Path, title: &str, counts: &BTreeMap<String, u64>) -> Result<()> {

@@ -28,7 +28,6 @@ use std::time::Instant;
 use anyhow::{Context, Result, anyhow};
 use burn::optim::{AdamWConfig, GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
-use serde::{Deserialize, Serialize};
 use tal_proto::v1 as pb;
 use tal_server::scene::ActionSpace;
 use tal_server::scene::rng::SceneRng;
@@ -38,83 +37,13 @@ use super::apn::Apn;
 use super::checkpoint::{self, Checkpointed};
 use super::featurize::{GraphBatch, GraphTensors, NodeStats};
 use super::loss::{additivity, block_cross_entropy, feature_cosine, mean_norm};
-use super::models::ModelConfig;
-use super::parts::{PARTS_LEN, one_hot, parts, right_per_block, score};
+use super::parts::{PARTS_LEN, executable_parts, one_hot, parts, right_per_block, score};
+use super::train_config::{Epoch, TrainConfig};
 use super::validate::cag_recall;
-use crate::dataset::Task;
-use crate::files::write_atomic;
-use crate::kg::KnowledgeGraph;
-use crate::samples::{ProposalSample, Triplet};
-
-/// How to train.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct TrainConfig {
-    /// The networks' shapes.
-    pub model: ModelConfig,
-    /// Passes of the AFE over the training split's triplets.
-    pub afe_epochs: usize,
-    /// Passes of the APN over its training samples.
-    pub apn_epochs: usize,
-    /// Samples per step.
-    pub batch: usize,
-    /// Parts of a step computed in parallel (see the module comment).
-    pub shards: usize,
-    /// Adam's learning rate at the start; it falls along a cosine to a tenth of it by the last step.
-    pub lr: f64,
-    /// AdamW's decoupled weight decay.
-    pub weight_decay: f32,
-    /// Seeds initialisation and shuffling.
-    pub seed: u64,
-    /// ε of the cosine loss.
-    pub margin: f32,
-    /// Train the AFE with L_cls only (ablation).
-    pub cls_only: bool,
-    /// Validation samples measured after every epoch (a fixed, seeded subsample; the whole
-    /// split is measured once at the end).
-    pub val_subsample: usize,
-    /// Train the APN towards every later state of each training path, not only its last (beyond
-    /// the paper: the same paths give the APN 4 times the samples on Dataset-I, and its top-1
-    /// rose from 55% after six epochs to 72% after two).
-    pub every_goal: bool,
-}
-
-impl Default for TrainConfig {
-    fn default() -> Self {
-        TrainConfig {
-            model: ModelConfig::default(),
-            afe_epochs: 3,
-            apn_epochs: 2,
-            batch: 32,
-            shards: 2,
-            lr: 1e-3,
-            weight_decay: 0.0,
-            seed: 0,
-            margin: 0.1,
-            cls_only: false,
-            val_subsample: 2000,
-            every_goal: true,
-        }
-    }
-}
-
-/// One epoch's figures.
-#[derive(Clone, Debug, Serialize)]
-pub struct Epoch {
-    /// 1-based.
-    pub epoch: usize,
-    /// Mean training loss.
-    pub train_loss: f32,
-    /// Mean of each loss term (and the mean feature norm) over the epoch's steps.
-    pub terms: Vec<(String, f32)>,
-    /// Mean validation loss on the subsample.
-    pub val_loss: f32,
-    /// Validation accuracy on the subsample, 0..1 (AFE: all four parts; APN: top-1).
-    pub val_accuracy: f32,
-    /// The figure the checkpoint is chosen by (AFE: CAG recall@10; APN: top-1), 0..1.
-    pub selection: f32,
-    /// Wall time of the epoch.
-    pub secs: f64,
-}
+use crate::harness::dataset::Task;
+use crate::harness::files::write_atomic;
+use crate::harness::kg::KnowledgeGraph;
+use crate::harness::samples::{ProposalSample, Triplet};
 
 /// The scene graphs training needs, by knowledge-graph node.
 pub struct Graphs(HashMap<i64, pb::SceneGraph>);
@@ -190,16 +119,16 @@ impl Samples {
         let stats = NodeStats::fit(train_nodes.iter().map(|&n| graphs.get(n)), &steps);
         Ok(Samples {
             triplets: (
-                crate::samples::all_triplets(&train),
-                crate::samples::all_triplets(val),
+                crate::harness::samples::all_triplets(&train),
+                crate::harness::samples::all_triplets(val),
             ),
             proposals: (
-                crate::samples::all_proposals(&train),
-                crate::samples::all_proposals(val),
+                crate::harness::samples::all_proposals(&train),
+                crate::harness::samples::all_proposals(val),
             ),
             proposals_to_every_state: train
                 .iter()
-                .flat_map(crate::samples::proposals_to_every_state)
+                .flat_map(crate::harness::samples::proposals_to_every_state)
                 .collect(),
             train_tasks: train,
             graphs,
@@ -316,11 +245,7 @@ impl<'a> Objective<'a> {
     /// The objective of `config` over `graphs`, standardised with `stats`.
     pub fn new(graphs: &'a Graphs, stats: &'a NodeStats, config: &TrainConfig) -> Objective<'a> {
         let space = ActionSpace::new();
-        let executable = space
-            .executable()
-            .iter()
-            .map(|&a| (a, parts(&space, a)))
-            .collect();
+        let executable = executable_parts(&space);
         Objective {
             graphs,
             stats,
@@ -662,7 +587,7 @@ impl Run<'_> {
         } else {
             "top-1"
         };
-        crate::plot::curves(
+        crate::harness::plot::curves(
             &self.dir.join(format!("{name}_history.svg")),
             &format!("{name}: losses and validation figures"),
             selection,

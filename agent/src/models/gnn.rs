@@ -190,7 +190,7 @@ impl GraphEncoder {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::featurize::{GraphBatch, NodeStats};
+    use crate::models::featurize::{GraphBatch, NodeStats};
     use tal_proto::v1 as pb;
 
     /// A random house-sized graph (node i's name is i).

@@ -34,6 +34,15 @@ pub fn parts(space: &ActionSpace, action_id: u32) -> [usize; 4] {
     [kind, a.object.index(), second, state]
 }
 
+/// Every executable action of `space` with its four parts, by ascending id.
+pub fn executable_parts(space: &ActionSpace) -> Vec<(u32, [usize; 4])> {
+    space
+        .executable()
+        .iter()
+        .map(|&a| (a, parts(space, a)))
+        .collect()
+}
+
 /// The concatenated one-hots of an action, [`PARTS_LEN`] numbers.
 pub fn one_hot(space: &ActionSpace, action_id: u32) -> Vec<f32> {
     let mut v = vec![0.0; PARTS_LEN];

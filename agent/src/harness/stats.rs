@@ -9,9 +9,9 @@ use serde::Serialize;
 
 use tal_server::scene::{ActionSpace, Param};
 
-use crate::files::write_atomic;
-use crate::kg::KnowledgeGraph;
-use crate::plot::bar_chart;
+use crate::harness::files::write_atomic;
+use crate::harness::kg::KnowledgeGraph;
+use crate::harness::plot::bar_chart;
 
 /// The statistics of a knowledge graph.
 #[derive(Clone, Debug, Serialize)]

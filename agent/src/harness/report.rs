@@ -10,8 +10,10 @@ use std::path::Path;
 use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 
-use crate::evaluate::{OverSeeds, Summary, load_summary};
-use crate::files::{write_atomic, write_atomic_with};
+use crate::harness::evaluate::load_summary;
+use crate::harness::files::{write_atomic, write_atomic_with};
+use crate::harness::metrics::{OverSeeds, Summary};
+use crate::harness::run_dir::RunDir;
 
 /// The paper's R_S, R_I, R_E (Tables II and IV).
 pub fn paper_overall(dataset: &str, method: &str) -> Option<(f64, f64, f64)> {
@@ -80,9 +82,9 @@ fn ours(o: &OverSeeds) -> String {
 
 /// Writes `RUN_DIR/report.md` and `RUN_DIR/report_success_by_length.svg` from the summaries of
 /// `datasets`; returns the Markdown.
-pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
+pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
     let mut md = String::new();
-    writeln!(md, "# TAL report: {}\n", run.display())?;
+    writeln!(md, "# TAL report: {}\n", run.root().display())?;
     writeln!(
         md,
         "R_S success, R_I incorrect (step limit), R_E error (an action failed), in percent of test tasks; ours are the mean over seeds (± the standard deviation of R_S when there are several).\n"
@@ -238,12 +240,12 @@ pub fn write_report(run: &Path, datasets: &[&str]) -> Result<String> {
     anyhow::ensure!(
         any,
         "{}: no evaluation summaries; run `tal-agent eval` first",
-        run.display()
+        run.root().display()
     );
-    let plot = run.join("report_success_by_length.svg");
+    let plot = run.report_plot();
     success_plot(&plot, &curves)?;
     writeln!(md, "![R_S by plan length](report_success_by_length.svg)")?;
-    write_atomic(&run.join("report.md"), md.as_bytes())?;
+    write_atomic(&run.report(), md.as_bytes())?;
     Ok(md)
 }
 

@@ -14,8 +14,8 @@ use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
+use super::encoder::{ModelConfig, StateEncoder, mlp, run};
 use super::featurize::GraphTensors;
-use super::models::{ModelConfig, StateEncoder, mlp, run};
 use super::parts::{PART_SIZES, block_softmax};
 
 /// The Action Proposal Network.
@@ -94,10 +94,10 @@ impl Apn {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::featurize::GraphBatch;
-    use crate::learn::loss::block_cross_entropy;
-    use crate::learn::models::test_support::{house, one_object_changed, small, tensors};
-    use crate::learn::parts::{PARTS_LEN, one_hot, parts, right_in_every_block};
+    use crate::models::encoder::test_support::{house, one_object_changed, small, tensors};
+    use crate::models::featurize::GraphBatch;
+    use crate::models::loss::block_cross_entropy;
+    use crate::models::parts::{PARTS_LEN, one_hot, parts, right_in_every_block};
     use burn::optim::{AdamConfig, GradientsParams};
     use tal_server::scene::{Action, ActionSpace};
 
@@ -130,7 +130,7 @@ mod tests {
             .collect();
         let current: Vec<&_> = changed.iter().map(|c| &c.1).collect();
         let goal: Vec<&_> = changed.iter().map(|_| &base).collect();
-        let stats = crate::learn::models::test_support::change_stats(&base, &changed);
+        let stats = crate::models::encoder::test_support::change_stats(&base, &changed);
         let (c, g) = (
             GraphBatch::new(current, &stats).to_tensors(&device),
             GraphBatch::new(goal, &stats).to_tensors(&device),
@@ -155,7 +155,7 @@ mod tests {
                 right_in_every_block(row, parts(&space, a)),
                 "sample {k}: {} {:?}",
                 space.get(a).unwrap().text(),
-                crate::learn::parts::right_per_block(row, parts(&space, a))
+                crate::models::parts::right_per_block(row, parts(&space, a))
             );
         }
     }

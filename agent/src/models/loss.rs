@@ -73,7 +73,7 @@ pub fn mean_norm(features: Tensor<2>) -> Tensor<1> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::parts::{PART_OFFSETS, PART_SIZES, PARTS_LEN};
+    use crate::models::parts::{PART_OFFSETS, PART_SIZES, PARTS_LEN};
 
     fn t(rows: &[&[f32]]) -> Tensor<2> {
         let cols = rows[0].len();

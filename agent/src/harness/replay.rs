@@ -4,9 +4,9 @@
 
 use anyhow::Result;
 
-use crate::dataset::Task;
-use crate::env::Environment;
-use crate::kg::KnowledgeGraph;
+use crate::harness::dataset::Task;
+use crate::harness::env::Environment;
+use crate::harness::kg::KnowledgeGraph;
 
 /// How one task's replay ended.
 #[derive(Clone, Debug, PartialEq)]

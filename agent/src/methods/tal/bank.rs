@@ -10,11 +10,11 @@ use anyhow::{Context, Result, bail};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::dataset::Task;
-use crate::files::write_atomic;
-use crate::learn::afe::Afe;
-use crate::learn::featurize::NodeStats;
-use crate::learn::train::{Graphs, in_shards};
+use crate::harness::dataset::Task;
+use crate::harness::files::write_atomic;
+use crate::models::afe::Afe;
+use crate::models::featurize::NodeStats;
+use crate::models::train::{Graphs, in_shards};
 
 /// Bumped whenever the bank's layout changes.
 pub const BANK_VERSION: u32 = 2;

@@ -1,10 +1,12 @@
-//! TAL's learning (paper §III-B, §III-D), with burn on its pure-Rust CPU backend (flex).
+//! The networks (paper §III-B, §III-D) and their training, with burn on its pure-Rust CPU
+//! backend (flex): what methods learn from the harness's samples. TAL uses both networks; BC
+//! the APN alone.
 //!
 //! - `featurize.rs`: scene graphs to standardised node features, edge lists and edge types, many
 //!   graphs batched into one disjoint graph with a slot per (graph, object).
 //! - `gnn.rs`: the residual Gated-GCN layer and the graph encoder (3 layers, tanh, hidden 128),
 //!   per-node output, or an MLP in its place for the ablation.
-//! - `models.rs`: the shapes both networks share and the state encoding that lays a state's
+//! - `encoder.rs`: the shapes both networks share and the state encoding that lays a state's
 //!   nodes side by side, so two states are compared object by object.
 //! - `afe.rs`: the AFE and its classifier; `apn.rs`: the APN.
 //! - `parts.rs`: actions as four one-hot parts (name, object 1, object 2, state).
@@ -12,6 +14,8 @@
 //!   additivity loss, each tested on its formula.
 //! - `train.rs`: the objectives, data-parallel steps and the epoch loop for both, CSV and SVG
 //!   history, checkpoints chosen by what planning uses.
+//! - `train_config.rs`: how a run is configured and what an epoch measured (shared by the
+//!   trainer, the checkpoints and the history plot).
 //! - `checkpoint.rs`: weights with their configuration, input statistics and format version;
 //!   mismatches refused.
 //! - `validate.rs`: the validation figures of saved checkpoints beside their baselines.
@@ -19,10 +23,11 @@
 pub mod afe;
 pub mod apn;
 pub mod checkpoint;
+pub mod encoder;
 pub mod featurize;
 pub mod gnn;
 pub mod loss;
-pub mod models;
 pub mod parts;
 pub mod train;
+pub mod train_config;
 pub mod validate;

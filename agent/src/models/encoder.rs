@@ -123,7 +123,7 @@ impl StateEncoder {
 #[cfg(test)]
 pub mod test_support {
     use super::*;
-    use crate::learn::featurize::{GraphBatch, NodeStats, STATES};
+    use crate::models::featurize::{GraphBatch, NodeStats, STATES};
     use tal_proto::v1 as pb;
 
     /// Shapes small enough to train in a test.

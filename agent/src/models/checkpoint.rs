@@ -12,18 +12,11 @@ use serde::{Deserialize, Serialize};
 
 use super::afe::AfeModel;
 use super::apn::Apn;
+use super::encoder::ModelConfig;
 use super::featurize::{NAMES, NODE_FEATURES, NodeStats};
-use super::models::ModelConfig;
 use super::parts::PARTS_LEN;
-use super::train::TrainConfig;
-use crate::files::{write_atomic, write_atomic_with};
-
-/// Where the models trained on `dataset` with `seed` live: `RUN_DIR/models/DATASET/seed-S`.
-pub fn models_dir(run: &Path, dataset: &str, seed: u64) -> std::path::PathBuf {
-    run.join("models")
-        .join(dataset)
-        .join(format!("seed-{seed}"))
-}
+use super::train_config::TrainConfig;
+use crate::harness::files::{write_atomic, write_atomic_with};
 
 /// Bumped whenever the checkpoint layout or the models' structure changes.
 pub const FORMAT_VERSION: u32 = 3;
@@ -200,8 +193,8 @@ pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, Checkpoi
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::learn::featurize::GraphBatch;
-    use crate::learn::gnn::EncoderConfig;
+    use crate::models::featurize::GraphBatch;
+    use crate::models::gnn::EncoderConfig;
     use tal_proto::v1 as pb;
 
     fn config() -> TrainConfig {

@@ -3,12 +3,63 @@
 //! ([`EmbeddedEnv`], the default, so no command needs a server started by hand).
 //!
 //! The agent is synchronous (loops, rayon later); each implementation owns a small tokio
-//! runtime and blocks on its calls.
+//! runtime and blocks on its calls. Calls fail with an [`EnvError`] that keeps the server's
+//! gRPC code, so a caller can tell NOT_FOUND from RESOURCE_EXHAUSTED.
 
-use anyhow::{Context, Result, anyhow};
 use tal_proto::client::{self, Client};
 use tal_proto::v1 as pb;
 use tal_server::service::{RunningServer, ServerConfig};
+
+/// Why a call to an environment failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// No server could be reached or started.
+    #[error("{server}: {message}")]
+    Connect {
+        /// The server's URL, or `the embedded tal-server`.
+        server: String,
+        /// What went wrong.
+        message: String,
+    },
+    /// The server refused or failed a call, with its gRPC status.
+    #[error("{server}: {call}: {code:?}: {message}")]
+    Status {
+        /// The server's URL.
+        server: String,
+        /// The RPC.
+        call: &'static str,
+        /// The status code the server returned.
+        code: tonic::Code,
+        /// Its message.
+        message: String,
+    },
+    /// The server answered something the contract does not allow.
+    #[error("{server}: {call}: {message}")]
+    Contract {
+        /// The server's URL.
+        server: String,
+        /// The RPC.
+        call: &'static str,
+        /// What was wrong with the answer.
+        message: String,
+    },
+    /// The environment cannot do what was asked (e.g. a second connection to a test double).
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+impl EnvError {
+    /// The gRPC code, when the server returned a status.
+    pub fn code(&self) -> Option<tonic::Code> {
+        match self {
+            EnvError::Status { code, .. } => Some(*code),
+            _ => None,
+        }
+    }
+}
+
+/// What an environment's calls return.
+pub type Result<T, E = EnvError> = std::result::Result<T, E>;
 
 /// One executable action of the environment's action space (its parts come from
 /// `tal_server::scene::ActionSpace::get(id)`).
@@ -56,6 +107,9 @@ pub trait Environment {
     fn destroy(&mut self, instance: u64) -> Result<()>;
     /// Where it runs, for logs and reports.
     fn describe(&self) -> String;
+    /// The house's fingerprint as the server reports it (`GetServerInfo`), as 8 hex digits:
+    /// artifacts made with one house are refused by another.
+    fn scene_fingerprint(&self) -> String;
     /// Another connection to the same server, for driving it from another thread (instances
     /// are shared: an id made through one connection is valid through the other).
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>>;
@@ -68,6 +122,7 @@ pub struct RemoteEnv {
     actions: Vec<ActionEntry>,
     url: String,
     token: Option<String>,
+    fingerprint: String,
 }
 
 impl RemoteEnv {
@@ -76,15 +131,34 @@ impl RemoteEnv {
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
-            .context("starting the client runtime")?;
-        let mut client = runtime
-            .block_on(client::connect(url, token))
-            .with_context(|| format!("--server {url}"))?;
-        let space = runtime
-            .block_on(client.get_action_space(pb::GetActionSpaceRequest { include_all: false }))
-            .map_err(|s| anyhow!("{url}: GetActionSpace: {}", s.message()))?
-            .into_inner();
-        let actions = space
+            .map_err(|e| EnvError::Connect {
+                server: url.to_string(),
+                message: format!("starting the client runtime: {e}"),
+            })?;
+        let client =
+            runtime
+                .block_on(client::connect(url, token))
+                .map_err(|e| EnvError::Connect {
+                    server: url.to_string(),
+                    message: e.to_string(),
+                })?;
+        let mut env = RemoteEnv {
+            runtime,
+            client,
+            actions: Vec::new(),
+            url: url.to_string(),
+            token: token.map(str::to_string),
+            fingerprint: String::new(),
+        };
+        let info = env.call("GetServerInfo", async |c| {
+            c.get_server_info(pb::GetServerInfoRequest {}).await
+        })?;
+        env.fingerprint = format!("{:08x}", info.scene_fingerprint);
+        let space = env.call("GetActionSpace", async |c| {
+            c.get_action_space(pb::GetActionSpaceRequest { include_all: false })
+                .await
+        })?;
+        env.actions = space
             .actions
             .into_iter()
             .map(|a| ActionEntry {
@@ -92,18 +166,20 @@ impl RemoteEnv {
                 text: a.text,
             })
             .collect();
-        Ok(RemoteEnv {
-            runtime,
-            client,
-            actions,
-            url: url.to_string(),
-            token: token.map(str::to_string),
-        })
+        Ok(env)
+    }
+
+    fn contract(&self, call: &'static str, message: impl Into<String>) -> EnvError {
+        EnvError::Contract {
+            server: self.url.clone(),
+            call,
+            message: message.into(),
+        }
     }
 
     fn call<T>(
         &mut self,
-        what: &str,
+        call: &'static str,
         f: impl AsyncFnOnce(&mut Client) -> Result<tonic::Response<T>, tonic::Status>,
     ) -> Result<T> {
         let Self {
@@ -115,7 +191,12 @@ impl RemoteEnv {
         runtime
             .block_on(f(client))
             .map(tonic::Response::into_inner)
-            .map_err(|s| anyhow!("{url}: {what}: {:?}: {}", s.code(), s.message()))
+            .map_err(|s| EnvError::Status {
+                server: url.clone(),
+                call,
+                code: s.code(),
+                message: s.message().to_string(),
+            })
     }
 }
 
@@ -132,18 +213,17 @@ impl Environment for RemoteEnv {
             })
             .await
         })?;
-        Ok((
-            r.instance_id,
-            r.observation
-                .context("CreateInstance returned no observation")?,
-        ))
+        let observation = r
+            .observation
+            .ok_or_else(|| self.contract("CreateInstance", "no observation"))?;
+        Ok((r.instance_id, observation))
     }
 
     fn step(&mut self, instance_id: u64, action_id: u32) -> Result<StepResult> {
         let r = self.call("Step", async |c| {
             c.step(step_request(instance_id, action_id)).await
         })?;
-        step_result(r)
+        step_result(r).map_err(|m| self.contract("Step", m))
     }
 
     fn batch_step(&mut self, steps: &[(u64, u32)]) -> Result<Vec<StepResult>> {
@@ -151,13 +231,17 @@ impl Environment for RemoteEnv {
             steps: steps.iter().map(|&(i, a)| step_request(i, a)).collect(),
         };
         let r = self.call("BatchStep", async |c| c.batch_step(request).await)?;
-        anyhow::ensure!(
-            r.results.len() == steps.len(),
-            "BatchStep returned {} results for {} steps",
-            r.results.len(),
-            steps.len()
-        );
-        r.results.into_iter().map(step_result).collect()
+        if r.results.len() != steps.len() {
+            return Err(self.contract(
+                "BatchStep",
+                format!("{} results for {} steps", r.results.len(), steps.len()),
+            ));
+        }
+        r.results
+            .into_iter()
+            .map(step_result)
+            .collect::<Result<_, String>>()
+            .map_err(|m| self.contract("BatchStep", m))
     }
 
     fn clone_instance(&mut self, instance_id: u64) -> Result<u64> {
@@ -229,6 +313,10 @@ impl Environment for RemoteEnv {
         format!("tal-server at {}", self.url)
     }
 
+    fn scene_fingerprint(&self) -> String {
+        self.fingerprint.clone()
+    }
+
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
         Ok(Box::new(RemoteEnv::connect(
             &self.url,
@@ -247,9 +335,9 @@ fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
     }
 }
 
-fn step_result(r: pb::StepResponse) -> Result<StepResult> {
-    let outcome = r.outcome.context("Step returned no outcome")?;
-    let observation = r.observation.context("Step returned no observation")?;
+fn step_result(r: pb::StepResponse) -> Result<StepResult, String> {
+    let outcome = r.outcome.ok_or("no outcome")?;
+    let observation = r.observation.ok_or("no observation")?;
     Ok(StepResult {
         ok: outcome.ok,
         failure: outcome.failure_code,
@@ -269,11 +357,14 @@ pub struct EmbeddedEnv {
 impl EmbeddedEnv {
     /// Starts the embedded server and connects to it.
     pub fn start() -> Result<EmbeddedEnv> {
-        let server_runtime =
-            tokio::runtime::Runtime::new().context("starting the embedded server's runtime")?;
+        let failed = |e: &dyn std::fmt::Display| EnvError::Connect {
+            server: "the embedded tal-server".into(),
+            message: format!("cannot start: {e}"),
+        };
+        let server_runtime = tokio::runtime::Runtime::new().map_err(|e| failed(&e))?;
         let server = server_runtime
             .block_on(RunningServer::start(ServerConfig::local()))
-            .context("starting the embedded tal-server")?;
+            .map_err(|e| failed(&e))?;
         let remote = RemoteEnv::connect(&server.url(), None)?;
         tracing::info!(addr = %server.addr(), "embedded tal-server started");
         Ok(EmbeddedEnv {
@@ -330,6 +421,12 @@ impl Environment for EmbeddedEnv {
     }
     fn describe(&self) -> String {
         "an embedded tal-server".to_string()
+    }
+    fn scene_fingerprint(&self) -> String {
+        self.remote
+            .as_ref()
+            .expect("connected until dropped")
+            .scene_fingerprint()
     }
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
         self.remote

@@ -16,14 +16,15 @@
 
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::io::{BufRead, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 use tal_server::scene::rng::SceneRng;
 
-use crate::files::write_atomic;
-use crate::kg::{Edge, KnowledgeGraph};
+use crate::harness::files::write_atomic;
+use crate::harness::kg::{Edge, KnowledgeGraph};
+use crate::harness::run_dir::RunDir;
 
 /// One task: a path of the knowledge graph.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -353,14 +354,10 @@ fn task(
     }
 }
 
-/// The folder of a dataset in a run.
-pub fn dir(run: &Path, name: &str) -> PathBuf {
-    run.join("datasets").join(name)
-}
-
-/// Writes the splits as `train.jsonl`, `val.jsonl`, `test.jsonl` (each atomically).
-pub fn save(run: &Path, name: &str, dataset: &Dataset) -> Result<PathBuf> {
-    let dir = dir(run, name);
+/// Writes the splits as `train.jsonl`, `val.jsonl`, `test.jsonl` (each atomically) and returns
+/// the dataset's folder.
+pub fn save(run: &RunDir, name: &str, dataset: &Dataset) -> Result<PathBuf> {
+    let dir = run.dataset(name);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     for (split, tasks) in &dataset.splits {
         let mut lines = Vec::new();
@@ -368,21 +365,15 @@ pub fn save(run: &Path, name: &str, dataset: &Dataset) -> Result<PathBuf> {
             serde_json::to_writer(&mut lines, t)?;
             lines.write_all(b"\n")?;
         }
-        write_atomic(&dir.join(format!("{split}.jsonl")), &lines)?;
+        write_atomic(&run.dataset_split(name, split), &lines)?;
     }
     Ok(dir)
 }
 
 /// Reads one split of a dataset.
-pub fn load(run: &Path, name: &str, split: &str) -> Result<Vec<Task>> {
-    let path = dir(run, name).join(format!("{split}.jsonl"));
-    let file = std::fs::File::open(&path).with_context(|| {
-        format!(
-            "{}: run `tal-agent dataset --run {}` first",
-            path.display(),
-            run.display()
-        )
-    })?;
+pub fn load(run: &RunDir, name: &str, split: &str) -> Result<Vec<Task>> {
+    let path = run.require_dataset_split(name, split)?;
+    let file = std::fs::File::open(&path).with_context(|| format!("reading {}", path.display()))?;
     let mut tasks = Vec::new();
     for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
         let task: Task = serde_json::from_str(&line?)

@@ -15,8 +15,8 @@ use serde::{Deserialize, Serialize};
 use tal_server::scene::rng::SceneRng;
 use tal_server::service::convert::graph_from_proto;
 
-use crate::env::Environment;
-use crate::kg::{Edge, KnowledgeGraph, NewNode, Round};
+use crate::harness::env::Environment;
+use crate::harness::kg::{Edge, KnowledgeGraph, NewNode, Round};
 
 /// The exploration's parameters (the paper's by default).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -72,15 +72,16 @@ pub fn open_kg(
     cfg: &ExploreConfig,
 ) -> Result<(KnowledgeGraph, u64)> {
     let (instance, first) = env.create(cfg.seed)?;
-    let kg = KnowledgeGraph::create_or_resume(path, &cfg.identity(), || {
-        let graph = graph_from_proto("observation", &first)?;
-        Ok(NewNode {
-            id: 0,
-            facts: facts_of(&graph),
-            graph: first.clone(),
-            snapshot: env.snapshot(instance)?,
-        })
-    })?;
+    let kg =
+        KnowledgeGraph::create_or_resume(path, &cfg.identity(), &env.scene_fingerprint(), || {
+            let graph = graph_from_proto("observation", &first)?;
+            Ok(NewNode {
+                id: 0,
+                facts: facts_of(&graph),
+                graph: first.clone(),
+                snapshot: env.snapshot(instance)?,
+            })
+        })?;
     Ok((kg, instance))
 }
 

@@ -1,0 +1,542 @@
+//! Evaluation (paper §IV): every task of a dataset split planned by a method with the models
+//! of each seed, one JSON line per task and seed, and a summary of the success, incorrect and
+//! error rates (R_S, R_I, R_E) per plan length and overall, mean and spread over seeds.
+//!
+//! [`save_results`] writes them to `RUN_DIR/eval/DATASET/VARIANT.jsonl`, `VARIANT.summary.json`
+//! and `VARIANT.timing.json` (each atomically), where VARIANT names the method, its options and
+//! the planning rules (`tal`, `bc`, `tal-no-apn`, `bc-skip-failed`).
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+
+use super::dataset::{self, Task};
+use super::env::Environment;
+use super::files::write_atomic;
+use super::kg::KnowledgeGraph;
+use super::lockstep::{Outcome, PlanRules, TaskPlans, TaskStart, plan_wave};
+use super::metrics::{OverSeeds, Summary, Timing, summarize};
+use super::run_dir::RunDir;
+use crate::methods::{self, LoadContext, Method, MethodOptions, Variant};
+use tal_server::scene::ActionSpace;
+
+/// What to evaluate.
+#[derive(Clone, Debug)]
+pub struct EvalConfig {
+    /// The dataset's name.
+    pub dataset: String,
+    /// Its split.
+    pub split: String,
+    /// The method's name (see [`methods::METHODS`]).
+    pub method: String,
+    /// The seeds whose models are evaluated.
+    pub seeds: Vec<u64>,
+    /// The method's options.
+    pub options: MethodOptions,
+    /// The step limit, and whether a failed action ends a plan.
+    pub rules: PlanRules,
+    /// Tasks planned side by side.
+    pub wave: usize,
+    /// Evaluate only the first this many tasks (0: all).
+    pub limit: usize,
+    /// Evaluate only the first this many tasks of each plan length (0: all), before `limit`.
+    pub per_length: usize,
+    /// Keep the earlier results of seeds not in `seeds` and summarize them too.
+    pub keep_seeds: bool,
+}
+
+impl EvalConfig {
+    /// The evaluation of `method` with its default options under the paper's rules.
+    pub fn new(dataset: &str, split: &str, method: &str, seeds: Vec<u64>) -> EvalConfig {
+        EvalConfig {
+            dataset: dataset.into(),
+            split: split.into(),
+            method: method.into(),
+            seeds,
+            options: MethodOptions::default(),
+            rules: PlanRules::default(),
+            wave: 8,
+            limit: 0,
+            per_length: 0,
+            keep_seeds: false,
+        }
+    }
+
+    /// The variant: the method's name and options' tags, then the planning rules' (or an error
+    /// naming an unknown method or an option it does not take).
+    pub fn variant(&self) -> Result<Variant> {
+        let mut variant = (methods::find(&self.method)?.variant)(&self.options)?;
+        if self.rules.skip_failed {
+            variant.name.push_str("-skip-failed");
+        }
+        Ok(variant)
+    }
+}
+
+/// One JSON line: one task planned with one seed's models.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskLine {
+    /// The task's id.
+    pub task: String,
+    /// The variant (method and ablations).
+    pub method: String,
+    /// The models' seed.
+    pub seed: u64,
+    /// The dataset plan's length.
+    pub length: usize,
+    /// The task's outcome.
+    pub outcome: Outcome,
+    /// The reported plan: the first plan that reached the goal, else the first plan.
+    pub plan: Vec<String>,
+    /// Actions of the reported plan that succeeded.
+    pub executed_steps: usize,
+    /// Actions simulated over all of the task's plans.
+    pub simulated_actions: usize,
+    /// The step limit its plans ran under (absent in lines written before it was recorded).
+    #[serde(default)]
+    pub max_steps: Option<usize>,
+    /// Every plan: its chooser, outcome and length.
+    pub plans: Vec<PlanLine>,
+}
+
+/// One plan in a [`TaskLine`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanLine {
+    /// `size/early-stop` or `all`.
+    pub chooser: String,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Actions that succeeded.
+    pub steps: usize,
+    /// The failure's reason code, when an action failed.
+    pub failure: Option<String>,
+}
+
+/// One seed's planner: its method with that seed's models, its own connection to the server and
+/// its own base instances, so that the seeds of an evaluation plan side by side on threads (one
+/// seed's networks run while another's actions are simulated).
+struct SeedPlanner {
+    seed: u64,
+    method: Box<dyn Method>,
+    env: Box<dyn Environment + Send>,
+    bases: Vec<u64>,
+}
+
+/// Evaluates `config` on `run`'s dataset split on `server`'s instances, every seed on its own
+/// connection and thread; `progress(done, total)` after every wave. Returns the summary, the
+/// timing and the lines (with `keep_seeds`, the earlier lines of the other seeds too), for
+/// [`save_results`].
+pub fn evaluate(
+    server: &dyn Environment,
+    run: &RunDir,
+    config: &EvalConfig,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(Summary, Timing, Vec<TaskLine>)> {
+    anyhow::ensure!(!config.seeds.is_empty(), "no seeds to evaluate");
+    anyhow::ensure!(
+        config
+            .seeds
+            .iter()
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+            == config.seeds.len(),
+        "--seeds names a seed twice: {:?}",
+        config.seeds
+    );
+    anyhow::ensure!(
+        config.wave > 0 && config.rules.max_steps > 0,
+        "the wave and the step limit must be at least 1"
+    );
+    let variant = config.variant()?;
+    let entry = methods::find(&config.method)?;
+    run.check_scene(&server.scene_fingerprint())?;
+    let kg = KnowledgeGraph::open(&run.require_kg()?)?;
+    let mut tasks: Vec<Task> = dataset::load(run, &config.dataset, &config.split)?;
+    if config.per_length > 0 {
+        let mut seen: BTreeMap<usize, usize> = BTreeMap::new();
+        tasks.retain(|t| {
+            let n = seen.entry(t.length).or_default();
+            *n += 1;
+            *n <= config.per_length
+        });
+    }
+    if config.limit > 0 {
+        tasks.truncate(config.limit);
+    }
+    anyhow::ensure!(
+        !tasks.is_empty(),
+        "{}/{} has no tasks",
+        config.dataset,
+        config.split
+    );
+    let space = ActionSpace::new();
+    // Every seed's models first, so a missing one stops the evaluation before it starts.
+    let mut planners: Vec<SeedPlanner> = config
+        .seeds
+        .iter()
+        .map(|&seed| {
+            run.require_models(&config.dataset, seed)?;
+            let cx = LoadContext {
+                run,
+                dataset: &config.dataset,
+                seed,
+                options: &config.options,
+            };
+            Ok(SeedPlanner {
+                seed,
+                method: (entry.load)(&cx)?,
+                env: server.connect_another()?,
+                bases: Vec::new(),
+            })
+        })
+        .collect::<Result<_>>()?;
+    let labels = planners[0].method.plan_labels();
+    let kept = if config.keep_seeds {
+        earlier_lines(run, config, &variant.name, &tasks, &labels)?
+    } else {
+        Vec::new()
+    };
+    for planner in &mut planners {
+        for _ in 0..config.wave.min(tasks.len()) {
+            let base = planner.env.create(0)?.0;
+            planner.bases.push(base);
+        }
+    }
+    let started = Instant::now();
+    let total = tasks.len() * config.seeds.len();
+    let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
+    // A wave's states are read once and planned with every seed's models at the same time.
+    for wave in tasks.chunks(config.wave) {
+        let snapshots: Vec<(Vec<u8>, Vec<u8>)> = wave
+            .iter()
+            .map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?)))
+            .collect::<Result<_>>()?;
+        let graphs: Vec<_> = wave
+            .iter()
+            .map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?)))
+            .collect::<Result<_>>()?;
+        let starts: Vec<TaskStart> = (0..wave.len())
+            .map(|k| TaskStart {
+                start: &snapshots[k].0,
+                goal: &snapshots[k].1,
+                start_graph: &graphs[k].0,
+                goal_graph: &graphs[k].1,
+            })
+            .collect();
+        let (starts, rules) = (&starts, &config.rules);
+        let planned: Vec<Vec<TaskPlans>> = std::thread::scope(|scope| {
+            let running: Vec<_> = planners
+                .iter_mut()
+                .map(|p| {
+                    scope.spawn(move || {
+                        plan_wave(p.env.as_mut(), p.method.as_mut(), &p.bases, starts, rules)
+                    })
+                })
+                .collect();
+            running
+                .into_iter()
+                .map(|r| {
+                    r.join()
+                        .unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked")))
+                })
+                .collect::<Result<_>>()
+        })?;
+        for (planner, results) in planners.iter().zip(planned) {
+            for (task, result) in wave.iter().zip(results) {
+                lines.push(task_line(
+                    task,
+                    &variant.name,
+                    planner.seed,
+                    config.rules.max_steps,
+                    &result,
+                    &space,
+                ));
+            }
+        }
+        progress(lines.len(), total);
+    }
+    for planner in &mut planners {
+        for &b in &planner.bases {
+            planner.env.destroy(b)?;
+        }
+    }
+    let secs = started.elapsed().as_secs_f64();
+    let simulated: usize = lines.iter().map(|l| l.simulated_actions).sum();
+    let planned = lines.len();
+    lines.extend(kept);
+    lines.sort_by_key(|l| l.seed);
+    let (overall, by_length, best_set) = if variant.best_single_plan {
+        best_single_plan(&lines, &labels)
+    } else {
+        let (o, b) = summarize(lines.iter().map(|l| (l.seed, l.length, l.outcome)));
+        (o, b, None)
+    };
+    let mut seeds: Vec<u64> = lines.iter().map(|l| l.seed).collect();
+    seeds.dedup();
+    let summary = Summary {
+        method: variant.name,
+        dataset: config.dataset.clone(),
+        split: config.split.clone(),
+        seeds,
+        R_S: overall.R_S,
+        R_I: overall.R_I,
+        R_E: overall.R_E,
+        overall,
+        by_length,
+        best_set,
+        failure_reasons: failure_reasons(&lines),
+        tasks: lines.len(),
+    };
+    let timing = Timing {
+        secs,
+        tasks_planned: planned,
+        tasks_per_minute: planned as f64 / secs * 60.0,
+        simulated_actions_per_second: simulated as f64 / secs,
+    };
+    Ok((summary, timing, lines))
+}
+
+/// One task's line from its plans: the first plan that reached the goal is shown, else the first.
+fn task_line(
+    task: &Task,
+    variant: &str,
+    seed: u64,
+    max_steps: usize,
+    result: &TaskPlans,
+    space: &ActionSpace,
+) -> TaskLine {
+    let shown = result
+        .plans
+        .iter()
+        .find(|p| p.outcome == Outcome::Success)
+        .unwrap_or(&result.plans[0]);
+    TaskLine {
+        task: task.id.clone(),
+        method: variant.to_string(),
+        seed,
+        length: task.length,
+        outcome: result.outcome,
+        plan: shown
+            .actions
+            .iter()
+            .map(|&a| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text()))
+            .collect(),
+        executed_steps: shown.actions.len(),
+        simulated_actions: result.simulated,
+        max_steps: Some(max_steps),
+        plans: result
+            .plans
+            .iter()
+            .map(|p| PlanLine {
+                chooser: p.chooser.clone(),
+                outcome: p.outcome,
+                steps: p.actions.len(),
+                failure: p.failure.clone(),
+            })
+            .collect(),
+    }
+}
+
+/// For `keep_seeds`: the lines of the seeds not planned now, from the variant's earlier results,
+/// refused unless they were planned from the same tasks with the same plans and step limit.
+fn earlier_lines(
+    run: &RunDir,
+    config: &EvalConfig,
+    variant: &str,
+    tasks: &[Task],
+    labels: &[String],
+) -> Result<Vec<TaskLine>> {
+    let path = run.eval_lines(&config.dataset, variant);
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let mut by_seed: BTreeMap<u64, Vec<TaskLine>> = BTreeMap::new();
+    for (n, line) in text.lines().enumerate() {
+        let l: TaskLine = serde_json::from_str(line)
+            .with_context(|| format!("{}:{}: not an evaluation line", path.display(), n + 1))?;
+        if !config.seeds.contains(&l.seed) {
+            by_seed.entry(l.seed).or_default().push(l);
+        }
+    }
+    for (seed, lines) in &by_seed {
+        let differs = |what: &str| {
+            anyhow::anyhow!(
+                "--keep-seeds: {}: seed {seed} was planned with other {what}; plan it again (add it to --seeds) or leave out --keep-seeds",
+                path.display()
+            )
+        };
+        anyhow::ensure!(
+            lines.len() == tasks.len() && lines.iter().zip(tasks).all(|(l, t)| l.task == t.id),
+            differs("tasks (--split, --per-length or --limit)")
+        );
+        anyhow::ensure!(
+            lines
+                .iter()
+                .all(|l| l.plans.iter().map(|p| &p.chooser).eq(labels.iter())),
+            differs("candidate sets (--mcas or an ablation)")
+        );
+        anyhow::ensure!(
+            lines
+                .iter()
+                .all(|l| l.max_steps.is_none_or(|m| m == config.rules.max_steps)),
+            differs("--max-steps")
+        );
+    }
+    if by_seed.values().flatten().any(|l| l.max_steps.is_none()) {
+        tracing::warn!(path = %path.display(), "kept lines written before the step limit was recorded: taken to have used --max-steps {}", config.rules.max_steps);
+    }
+    Ok(by_seed.into_values().flatten().collect())
+}
+
+/// Over the lines of unsolved tasks, how many plans ended with each failure reason.
+pub fn failure_reasons(lines: &[TaskLine]) -> BTreeMap<String, usize> {
+    let mut counts = BTreeMap::new();
+    for l in lines.iter().filter(|l| l.outcome != Outcome::Success) {
+        for reason in l.plans.iter().filter_map(|p| p.failure.as_ref()) {
+            *counts.entry(reason.clone()).or_default() += 1;
+        }
+    }
+    counts
+}
+
+/// Writes a variant's lines, summary and timing under `RUN_DIR/eval/DATASET`, each atomically.
+pub fn save_results(
+    run: &RunDir,
+    summary: &Summary,
+    timing: &Timing,
+    lines: &[TaskLine],
+) -> Result<()> {
+    let dir = run.eval(&summary.dataset);
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut jsonl = Vec::new();
+    for l in lines {
+        jsonl.extend(serde_json::to_vec(l)?);
+        jsonl.push(b'\n');
+    }
+    let (dataset, variant) = (&summary.dataset, &summary.method);
+    write_atomic(&run.eval_lines(dataset, variant), &jsonl)?;
+    write_atomic(
+        &run.eval_summary(dataset, variant),
+        serde_json::to_string_pretty(summary)?.as_bytes(),
+    )?;
+    write_atomic(
+        &run.eval_timing(dataset, variant),
+        serde_json::to_string_pretty(timing)?.as_bytes(),
+    )
+}
+
+/// Each plan alone (TAL without MCAS: each candidate set), and the one with the best mean R_S.
+fn best_single_plan(
+    lines: &[TaskLine],
+    labels: &[String],
+) -> (OverSeeds, BTreeMap<usize, OverSeeds>, Option<String>) {
+    let mut best: Option<(OverSeeds, BTreeMap<usize, OverSeeds>, String)> = None;
+    for (k, label) in labels.iter().enumerate() {
+        let (o, b) = summarize(lines.iter().map(|l| (l.seed, l.length, l.plans[k].outcome)));
+        if best.as_ref().is_none_or(|x| o.R_S > x.0.R_S) {
+            best = Some((o, b, label.clone()));
+        }
+    }
+    let (o, b, label) = best.unwrap_or_default();
+    (o, b, Some(label))
+}
+
+/// Reads a variant's summary, if it was evaluated.
+pub fn load_summary(run: &RunDir, dataset: &str, variant: &str) -> Result<Option<Summary>> {
+    let path = run.eval_summary(dataset, variant);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(Some(serde_json::from_str(&text).with_context(|| {
+        format!("{}: not an evaluation summary", path.display())
+    })?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(seed: u64, length: usize, outcome: Outcome) -> TaskLine {
+        TaskLine {
+            task: format!("t{seed}{length}"),
+            method: "tal".into(),
+            seed,
+            length,
+            outcome,
+            plan: Vec::new(),
+            executed_steps: 0,
+            simulated_actions: 0,
+            max_steps: Some(60),
+            plans: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn failure_reasons_count_the_failed_plans_of_unsolved_tasks() {
+        let plan = |outcome, failure: Option<&str>| PlanLine {
+            chooser: "5/2".into(),
+            outcome,
+            steps: 1,
+            failure: failure.map(String::from),
+        };
+        let mut solved = line(0, 1, Outcome::Success);
+        solved.plans = vec![
+            plan(Outcome::Error, Some("blocked")),
+            plan(Outcome::Success, None),
+        ];
+        let mut failed = line(0, 2, Outcome::Error);
+        failed.plans = vec![
+            plan(Outcome::Error, Some("blocked")),
+            plan(Outcome::Error, Some("hand_full")),
+            plan(Outcome::Incorrect, None),
+        ];
+        let counts = failure_reasons(&[solved, failed.clone(), failed]);
+        assert_eq!(
+            counts,
+            BTreeMap::from([("blocked".to_string(), 2), ("hand_full".to_string(), 2)])
+        );
+    }
+
+    #[test]
+    fn variants_name_the_method_its_options_and_the_rules() {
+        let mut c = EvalConfig::new("I", "test", "tal", vec![0]);
+        assert_eq!(c.variant().unwrap().name, "tal");
+        c.options.ablations.no_apn = true;
+        c.options.ablations.no_all = true;
+        assert_eq!(c.variant().unwrap().name, "tal-no-apn-no-all");
+        c.method = "bc".into();
+        assert!(c.variant().is_err(), "BC takes none of TAL's options");
+        c.options = MethodOptions::default();
+        c.rules.skip_failed = true;
+        assert_eq!(c.variant().unwrap().name, "bc-skip-failed");
+        c.method = "dqn".into();
+        assert!(
+            c.variant()
+                .unwrap_err()
+                .to_string()
+                .contains("no such method")
+        );
+    }
+
+    #[test]
+    fn without_mcas_the_best_single_plan_is_reported() {
+        let mut a = line(0, 1, Outcome::Error);
+        let plan = |outcome| PlanLine {
+            chooser: String::new(),
+            outcome,
+            steps: 0,
+            failure: None,
+        };
+        a.plans = vec![plan(Outcome::Error), plan(Outcome::Success)];
+        let mut b = line(0, 2, Outcome::Success);
+        b.plans = vec![plan(Outcome::Success), plan(Outcome::Success)];
+        let (overall, _, best) = best_single_plan(&[a, b], &["5/2".into(), "10/5".into()]);
+        assert_eq!((overall.R_S, best.as_deref()), (100.0, Some("10/5")));
+    }
+}

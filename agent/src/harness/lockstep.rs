@@ -1,0 +1,364 @@
+//! Plans of many tasks at once, in lockstep clones (the loop every method is evaluated by).
+//!
+//! Every plan of every task in a wave runs in its own clone of its task's start state on the
+//! server. Each round asks the method for the next action of every unfinished plan (one call,
+//! so a method batches its network passes), and executes them all with one BatchStep (which
+//! the server runs in parallel). A method's plans per task are its [`Method::plan_labels`].
+//!
+//! A plan stops at the goal (success), at an action that fails (error) or after `max_steps`
+//! (incorrect). A task succeeds if any of its plans reached the goal; otherwise it is an error
+//! if any plan's action failed, otherwise incorrect.
+//!
+//! Beyond the paper, `skip_failed` lets a plan go on after a failed action: a failure leaves the
+//! world as it was, so the plan makes its next choice from the same state, never an action that
+//! already failed there. Every attempt counts toward `max_steps`, and such a plan ends at the
+//! goal, at the step limit, or (error) when every choice left in its state has failed.
+
+use std::collections::HashSet;
+
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+use tal_proto::v1 as pb;
+
+use crate::harness::env::Environment;
+use crate::methods::{Method, PlanView};
+
+/// How a task or a plan ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Outcome {
+    /// The goal was reached.
+    Success,
+    /// The step limit was reached first.
+    Incorrect,
+    /// An action failed.
+    Error,
+}
+
+/// The task's outcome from its plans' (see the module comment).
+pub fn task_outcome(plans: impl IntoIterator<Item = Outcome>) -> Outcome {
+    let mut outcome = Outcome::Incorrect;
+    for p in plans {
+        match p {
+            Outcome::Success => return Outcome::Success,
+            Outcome::Error => outcome = Outcome::Error,
+            Outcome::Incorrect => {}
+        }
+    }
+    outcome
+}
+
+/// The harness's rules for every plan, whatever the method.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PlanRules {
+    /// Steps before a plan is stopped as incorrect (paper: 60).
+    pub max_steps: usize,
+    /// Go on after a failed action (see the module comment); the paper stops the plan.
+    pub skip_failed: bool,
+}
+
+impl Default for PlanRules {
+    fn default() -> Self {
+        PlanRules {
+            max_steps: 60,
+            skip_failed: false,
+        }
+    }
+}
+
+/// One task to plan: where it starts and what it must reach.
+pub struct TaskStart<'a> {
+    /// The start state's snapshot.
+    pub start: &'a [u8],
+    /// The goal state's snapshot.
+    pub goal: &'a [u8],
+    /// The start state's observation.
+    pub start_graph: &'a pb::SceneGraph,
+    /// The goal state's observation.
+    pub goal_graph: &'a pb::SceneGraph,
+}
+
+/// What one plan did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlanRecord {
+    /// The chooser's label (`5/2`, `all`).
+    pub chooser: String,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// The actions that succeeded, in order.
+    pub actions: Vec<u32>,
+    /// The failed action's reason code, when it ended in error.
+    pub failure: Option<String>,
+}
+
+/// What one task's plans did.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TaskPlans {
+    /// The task's outcome.
+    pub outcome: Outcome,
+    /// Every plan, in chooser order.
+    pub plans: Vec<PlanRecord>,
+    /// Actions simulated over all plans (failed ones included).
+    pub simulated: usize,
+}
+
+struct Plan {
+    task: usize,
+    label: String,
+    instance: u64,
+    current: pb::SceneGraph,
+    /// Actions that failed in the current state (only with `skip_failed`).
+    failed_here: HashSet<u32>,
+    actions: Vec<u32>,
+    simulated: usize,
+    end: Option<(Outcome, Option<String>)>,
+}
+
+/// Plans every task of `tasks` with `method` under `rules`, all at once (see the module
+/// comment). Uses `bases`, one instance per task, and destroys the clones it makes.
+pub fn plan_wave(
+    env: &mut dyn Environment,
+    method: &mut dyn Method,
+    bases: &[u64],
+    tasks: &[TaskStart],
+    rules: &PlanRules,
+) -> Result<Vec<TaskPlans>> {
+    anyhow::ensure!(
+        bases.len() >= tasks.len(),
+        "{} base instances for {} tasks",
+        bases.len(),
+        tasks.len()
+    );
+    let labels = method.plan_labels();
+    anyhow::ensure!(!labels.is_empty(), "the method makes no plans");
+    method.begin_wave(&tasks.iter().map(|t| t.goal_graph).collect::<Vec<_>>())?;
+    let mut plans: Vec<Plan> = Vec::new();
+    for (k, task) in tasks.iter().enumerate() {
+        env.restore(bases[k], task.start)?;
+        env.set_goal(bases[k], task.goal)?;
+        for label in &labels {
+            plans.push(Plan {
+                task: k,
+                label: label.clone(),
+                instance: env.clone_instance(bases[k])?,
+                current: task.start_graph.clone(),
+                failed_here: HashSet::new(),
+                actions: Vec::new(),
+                simulated: 0,
+                end: None,
+            });
+        }
+    }
+    loop {
+        let active: Vec<usize> = (0..plans.len())
+            .filter(|&p| plans[p].end.is_none())
+            .collect();
+        if active.is_empty() {
+            break;
+        }
+        let views: Vec<PlanView> = active
+            .iter()
+            .map(|&p| PlanView {
+                plan: p,
+                task: plans[p].task,
+                current: &plans[p].current,
+                failed_here: &plans[p].failed_here,
+            })
+            .collect();
+        let chosen = method.next_actions(&views)?;
+        anyhow::ensure!(
+            chosen.len() == active.len(),
+            "the method chose {} actions for {} plans",
+            chosen.len(),
+            active.len()
+        );
+        let mut stepping = Vec::with_capacity(active.len());
+        let mut steps = Vec::with_capacity(active.len());
+        for (&p, action) in active.iter().zip(chosen) {
+            match action {
+                Some(action) => {
+                    stepping.push(p);
+                    steps.push((plans[p].instance, action));
+                }
+                // Only with skip_failed: every choice left here has failed.
+                None => {
+                    plans[p].end = Some((Outcome::Error, Some("every_choice_failed".to_string())))
+                }
+            }
+        }
+        for (&p, ((_, action), result)) in stepping
+            .iter()
+            .zip(steps.iter().zip(env.batch_step(&steps)?))
+        {
+            let plan = &mut plans[p];
+            plan.simulated += 1;
+            if result.ok {
+                plan.actions.push(*action);
+                plan.current = result.observation;
+                plan.failed_here.clear();
+                if result.goal_reached == Some(true) {
+                    plan.end = Some((Outcome::Success, None));
+                    continue;
+                }
+            } else if rules.skip_failed {
+                plan.failed_here.insert(*action);
+            } else {
+                plan.end = Some((Outcome::Error, Some(result.failure)));
+                continue;
+            }
+            if plan.simulated >= rules.max_steps {
+                plan.end = Some((Outcome::Incorrect, None));
+            }
+        }
+    }
+    let mut out: Vec<TaskPlans> = (0..tasks.len())
+        .map(|_| TaskPlans {
+            outcome: Outcome::Incorrect,
+            plans: Vec::new(),
+            simulated: 0,
+        })
+        .collect();
+    for plan in plans {
+        env.destroy(plan.instance)?;
+        let (outcome, failure) = plan.end.expect("every plan ended");
+        let task = &mut out[plan.task];
+        task.simulated += plan.simulated;
+        task.plans.push(PlanRecord {
+            chooser: plan.label,
+            outcome,
+            actions: plan.actions,
+            failure,
+        });
+    }
+    for task in &mut out {
+        task.outcome = task_outcome(task.plans.iter().map(|p| p.outcome));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::harness::env::{EnvError, Result as EnvResult};
+
+    #[test]
+    fn a_task_succeeds_if_any_plan_does_else_errs_if_any_action_failed() {
+        use Outcome::*;
+        assert_eq!(task_outcome([Error, Incorrect, Success]), Success);
+        assert_eq!(task_outcome([Incorrect, Error, Incorrect]), Error);
+        assert_eq!(task_outcome([Incorrect, Incorrect]), Incorrect);
+        assert_eq!(task_outcome([]), Incorrect);
+    }
+
+    /// An environment in which every action fails: enough to watch what a plan does after a
+    /// failure. It records the actions it was asked to execute.
+    struct FailingEnv {
+        graph: pb::SceneGraph,
+        next: u64,
+        asked: Vec<(u64, u32)>,
+    }
+
+    impl Environment for FailingEnv {
+        fn actions(&self) -> &[crate::harness::env::ActionEntry] {
+            &[]
+        }
+        fn create(&mut self, _seed: u64) -> EnvResult<(u64, pb::SceneGraph)> {
+            self.next += 1;
+            Ok((self.next, self.graph.clone()))
+        }
+        fn step(
+            &mut self,
+            instance: u64,
+            action_id: u32,
+        ) -> EnvResult<crate::harness::env::StepResult> {
+            Ok(self.batch_step(&[(instance, action_id)])?.remove(0))
+        }
+        fn batch_step(
+            &mut self,
+            steps: &[(u64, u32)],
+        ) -> EnvResult<Vec<crate::harness::env::StepResult>> {
+            self.asked.extend_from_slice(steps);
+            let failed = crate::harness::env::StepResult {
+                ok: false,
+                failure: "blocked".into(),
+                observation: self.graph.clone(),
+                goal_reached: Some(false),
+            };
+            Ok(steps.iter().map(|_| failed.clone()).collect())
+        }
+        fn clone_instance(&mut self, _instance: u64) -> EnvResult<u64> {
+            Ok(self.create(0)?.0)
+        }
+        fn snapshot(&mut self, _instance: u64) -> EnvResult<Vec<u8>> {
+            Ok(Vec::new())
+        }
+        fn restore(&mut self, _instance: u64, _bytes: &[u8]) -> EnvResult<()> {
+            Ok(())
+        }
+        fn set_goal(&mut self, _instance: u64, _goal: &[u8]) -> EnvResult<()> {
+            Ok(())
+        }
+        fn destroy(&mut self, _instance: u64) -> EnvResult<()> {
+            Ok(())
+        }
+        fn scene_fingerprint(&self) -> String {
+            "00000000".into()
+        }
+        fn describe(&self) -> String {
+            "an environment where every action fails".into()
+        }
+        fn connect_another(&self) -> EnvResult<Box<dyn Environment + Send>> {
+            Err(EnvError::Unsupported("one connection only".into()))
+        }
+    }
+
+    #[test]
+    fn a_failed_action_ends_the_plan_unless_skip_failed_which_never_retries_it_in_that_state() {
+        let graph = tal_server::service::convert::graph_to_proto(
+            &tal_server::scene::Scene::new(0).observe(),
+        );
+        let task = TaskStart {
+            start: &[],
+            goal: &[],
+            start_graph: &graph,
+            goal_graph: &graph,
+        };
+        // One network for both runs (an untrained APN is initialised at random).
+        let mut bc = crate::methods::bc::Bc::untrained();
+        let mut plan = |skip_failed: bool| {
+            let mut env = FailingEnv {
+                graph: graph.clone(),
+                next: 0,
+                asked: Vec::new(),
+            };
+            let rules = PlanRules {
+                max_steps: 5,
+                skip_failed,
+            };
+            let mut out =
+                plan_wave(&mut env, &mut bc, &[0], std::slice::from_ref(&task), &rules).unwrap();
+            (out.remove(0), env.asked)
+        };
+        let (paper, paper_asked) = plan(false);
+        assert_eq!(
+            (paper.outcome, paper.simulated, paper_asked.len()),
+            (Outcome::Error, 1, 1),
+            "the paper's rule: the first failure ends it"
+        );
+        assert_eq!(paper.plans[0].failure.as_deref(), Some("blocked"));
+        let (skipping, asked) = plan(true);
+        assert_eq!(
+            (skipping.outcome, skipping.simulated),
+            (Outcome::Incorrect, 5),
+            "failed attempts count toward the step limit"
+        );
+        assert!(skipping.plans[0].actions.is_empty());
+        let tried: HashSet<u32> = asked.iter().map(|a| a.1).collect();
+        assert_eq!(
+            tried.len(),
+            5,
+            "never the same failed action twice in one state: {asked:?}"
+        );
+        assert_eq!(asked[0], paper_asked[0], "the first choice is the paper's");
+    }
+}

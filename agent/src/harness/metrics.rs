@@ -1,0 +1,201 @@
+//! The paper's metrics (§IV): the success, incorrect and error rates (R_S, R_I, R_E) of a set
+//! of task outcomes, per seed, then their mean and spread over seeds, overall and per plan
+//! length; and the summary an evaluation writes of them.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::lockstep::Outcome;
+
+/// R_S, R_I, R_E in percent.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct Rates {
+    /// Success rate.
+    pub R_S: f64,
+    /// Incorrect rate (step limit).
+    pub R_I: f64,
+    /// Error rate (an action failed).
+    pub R_E: f64,
+    /// Tasks counted.
+    pub tasks: usize,
+}
+
+impl Rates {
+    /// The rates of these outcomes.
+    pub fn of(outcomes: impl IntoIterator<Item = Outcome>) -> Rates {
+        let mut counts = [0usize; 3];
+        for o in outcomes {
+            counts[o as usize] += 1;
+        }
+        let n = counts.iter().sum::<usize>();
+        let pct = |c: usize| {
+            if n == 0 {
+                0.0
+            } else {
+                100.0 * c as f64 / n as f64
+            }
+        };
+        Rates {
+            R_S: pct(counts[0]),
+            R_I: pct(counts[1]),
+            R_E: pct(counts[2]),
+            tasks: n,
+        }
+    }
+}
+
+/// The mean and the standard deviation of each rate over seeds.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct OverSeeds {
+    /// Mean over seeds.
+    pub R_S: f64,
+    /// Mean over seeds.
+    pub R_I: f64,
+    /// Mean over seeds.
+    pub R_E: f64,
+    /// Standard deviation of R_S over seeds.
+    pub R_S_std: f64,
+    /// Per seed.
+    pub per_seed: BTreeMap<u64, Rates>,
+}
+
+impl OverSeeds {
+    /// The mean and spread of per-seed rates.
+    pub fn of(per_seed: BTreeMap<u64, Rates>) -> OverSeeds {
+        let n = per_seed.len().max(1) as f64;
+        let mean = |f: fn(&Rates) -> f64| per_seed.values().map(f).sum::<f64>() / n;
+        let (r_s, r_i, r_e) = (mean(|r| r.R_S), mean(|r| r.R_I), mean(|r| r.R_E));
+        let var = per_seed
+            .values()
+            .map(|r| (r.R_S - r_s).powi(2))
+            .sum::<f64>()
+            / n;
+        OverSeeds {
+            R_S: r_s,
+            R_I: r_i,
+            R_E: r_e,
+            R_S_std: var.sqrt(),
+            per_seed,
+        }
+    }
+}
+
+/// A variant's summary over seeds.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
+pub struct Summary {
+    /// The variant.
+    pub method: String,
+    /// The dataset.
+    pub dataset: String,
+    /// Its split.
+    pub split: String,
+    /// The seeds.
+    pub seeds: Vec<u64>,
+    /// Overall success rate, mean over seeds (percent).
+    pub R_S: f64,
+    /// Overall incorrect rate, mean over seeds.
+    pub R_I: f64,
+    /// Overall error rate, mean over seeds.
+    pub R_E: f64,
+    /// Overall, with spread and per seed.
+    pub overall: OverSeeds,
+    /// Per plan length.
+    pub by_length: BTreeMap<usize, OverSeeds>,
+    /// With no MCAS: the candidate set whose plans alone are reported.
+    pub best_set: Option<String>,
+    /// Over the tasks that were not solved, the plans that ended with a failed action, by the
+    /// failure's reason code (all seeds together).
+    #[serde(default)]
+    pub failure_reasons: BTreeMap<String, usize>,
+    /// Lines summarized: tasks times seeds.
+    pub tasks: usize,
+}
+
+/// How long an evaluation took: beside its [`Summary`], which holds only what the seeds decide.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Wall time of the evaluation (of the seeds planned by it, when others were kept).
+    pub secs: f64,
+    /// Tasks planned, counting each seed's plans of a task as one.
+    pub tasks_planned: usize,
+    /// Tasks planned per minute.
+    pub tasks_per_minute: f64,
+    /// Actions simulated per second, over every plan of every seed planned.
+    pub simulated_actions_per_second: f64,
+}
+
+/// The rates of outcomes keyed by (seed, plan length): overall and per plan length, each per
+/// seed and over seeds.
+pub fn summarize(
+    outcomes: impl IntoIterator<Item = (u64, usize, Outcome)>,
+) -> (OverSeeds, BTreeMap<usize, OverSeeds>) {
+    let mut overall: BTreeMap<u64, Vec<Outcome>> = BTreeMap::new();
+    let mut by_length: BTreeMap<usize, BTreeMap<u64, Vec<Outcome>>> = BTreeMap::new();
+    for (seed, length, outcome) in outcomes {
+        overall.entry(seed).or_default().push(outcome);
+        by_length
+            .entry(length)
+            .or_default()
+            .entry(seed)
+            .or_default()
+            .push(outcome);
+    }
+    let rates = |m: BTreeMap<u64, Vec<Outcome>>| {
+        OverSeeds::of(m.into_iter().map(|(s, o)| (s, Rates::of(o))).collect())
+    };
+    (
+        rates(overall),
+        by_length
+            .into_iter()
+            .map(|(len, m)| (len, rates(m)))
+            .collect(),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rates_are_percentages_per_seed_then_averaged() {
+        use Outcome::*;
+        let outcomes = [
+            (0, 1, Success),
+            (0, 1, Error),
+            (0, 2, Incorrect),
+            (0, 2, Success),
+            (1, 1, Success),
+            (1, 2, Error),
+        ];
+        let (overall, by_length) = summarize(outcomes);
+        assert_eq!(
+            overall.per_seed[&0],
+            Rates {
+                R_S: 50.0,
+                R_I: 25.0,
+                R_E: 25.0,
+                tasks: 4
+            }
+        );
+        assert_eq!(
+            overall.per_seed[&1],
+            Rates {
+                R_S: 50.0,
+                R_I: 0.0,
+                R_E: 50.0,
+                tasks: 2
+            }
+        );
+        assert_eq!(
+            (overall.R_S, overall.R_I, overall.R_E, overall.R_S_std),
+            (50.0, 12.5, 37.5, 0.0)
+        );
+        assert_eq!(by_length[&1].R_S, 75.0, "seed 0: 1 of 2, seed 1: 1 of 1");
+        assert_eq!(by_length[&2].R_E, 50.0);
+        assert!((by_length[&1].R_S_std - 25.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,31 @@
+//! What every method shares: the environment, exploration into the knowledge graph, the
+//! datasets and the samples learning derives from them, the run folder, the evaluation loop
+//! that runs a method's plans in lockstep clones, its metrics and the report.
+//!
+//! - `env.rs`: the one interface to an environment (a remote tal-server, or an embedded one).
+//! - `run_dir.rs`: the run folder, the one owner of every artifact's path, and `run.json`.
+//! - `kg.rs`: the knowledge graph in SQLite; `explore.rs`: Algorithm 1 into it.
+//! - `stats.rs`: what an exploration reached, with plots; `export.rs`: DOT and GraphML.
+//! - `dataset.rs`: Datasets I and II sampled from the graph; `samples.rs`: what learning
+//!   derives from them; `replay.rs`: a task's plan replayed in the environment.
+//! - `lockstep.rs`: the plans of a wave of tasks, side by side in clones, one BatchStep a round.
+//! - `evaluate.rs`: a method over a dataset split, seed by seed, into JSON lines;
+//!   `metrics.rs`: R_S, R_I, R_E per plan length and over seeds.
+//! - `report.rs`: the run's Markdown report; `plot.rs`: its SVG charts.
+//! - `files.rs`: atomic writes.
+
+pub mod dataset;
+pub mod env;
+pub mod evaluate;
+pub mod explore;
+pub mod export;
+pub mod files;
+pub mod kg;
+pub mod lockstep;
+pub mod metrics;
+pub mod plot;
+pub mod replay;
+pub mod report;
+pub mod run_dir;
+pub mod samples;
+pub mod stats;

@@ -1,0 +1,132 @@
+//! The methods, one file each, behind the one small trait the harness plans with.
+//!
+//! The harness (`harness/lockstep.rs`) runs every plan of a wave of tasks in its own clone of
+//! its task's start state and advances them all in lockstep: each round it asks the method for
+//! the next action of every unfinished plan, executes them all with one BatchStep, and stops a
+//! plan at the goal, at a failed action or at the step limit. A method only chooses actions.
+//!
+//! Adding a method: a file here with a type that implements [`Method`] and a `pub const ENTRY:
+//! MethodEntry`, and one line in [`METHODS`]. `tal-agent eval --method NAME` then plans with it,
+//! and its results go to `RUN_DIR/eval/DATASET/NAME.jsonl` beside the others.
+//!
+//! - `bc.rs`: behaviour cloning, the APN's own choice part by part (paper §IV-B-5).
+//! - `tal.rs`: TAL (paper §III-C, Algorithm 2): candidate sets from the AFE's features ordered
+//!   by the APN, several sets side by side (MCAS), plus BC's all-actions plan.
+
+use std::collections::HashSet;
+
+use anyhow::{Result, bail};
+use tal_proto::v1 as pb;
+
+use crate::harness::run_dir::RunDir;
+
+pub mod bc;
+pub mod tal;
+
+/// Every method `tal-agent eval --method` knows, by name.
+pub const METHODS: &[MethodEntry] = &[tal::ENTRY, bc::ENTRY];
+
+/// One plan of a wave, as a method sees it when it chooses the plan's next action.
+pub struct PlanView<'a> {
+    /// The plan's index in the wave: task `plan / plans_per_task`, plan label `plan % plans_per_task`.
+    pub plan: usize,
+    /// Its task's index in the wave.
+    pub task: usize,
+    /// The plan's current state.
+    pub current: &'a pb::SceneGraph,
+    /// Actions that already failed in this state (with `--skip-failed` only): never choose them.
+    pub failed_here: &'a HashSet<u32>,
+}
+
+/// A planning method: what the harness calls to plan a wave of tasks.
+pub trait Method: Send {
+    /// The plans each task runs side by side, by label (`5/2`, `all`), in order.
+    fn plan_labels(&self) -> Vec<String>;
+
+    /// A new wave of tasks, given their goal states in task order. The wave's plans are numbered
+    /// task by task, each task's in [`Method::plan_labels`]'s order.
+    fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()>;
+
+    /// The next action of each of `plans` (the wave's unfinished plans), in their order; `None`
+    /// for a plan that has no choice left.
+    fn next_actions(&mut self, plans: &[PlanView]) -> Result<Vec<Option<u32>>>;
+}
+
+/// Options of `tal-agent eval` that a method may take; a method refuses those it does not.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct MethodOptions {
+    /// TAL's ablations that need no retraining.
+    pub ablations: tal::Ablations,
+    /// TAL's MCAS as (size, early stop) pairs; `None`: the paper's seven.
+    pub mcas: Option<Vec<(usize, usize)>>,
+}
+
+/// What the results of a method with some options are called, and how they are summarized.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Variant {
+    /// The method's name and its options' tags (`tal`, `tal-no-apn`, `bc`).
+    pub name: String,
+    /// Each plan alone, the best reported (TAL's no-MCAS ablation); otherwise a task succeeds
+    /// when any of its plans does.
+    pub best_single_plan: bool,
+}
+
+/// A method's models, from the run folder.
+pub struct LoadContext<'a> {
+    /// The run folder.
+    pub run: &'a RunDir,
+    /// The dataset whose models are loaded.
+    pub dataset: &'a str,
+    /// The models' seed.
+    pub seed: u64,
+    /// The options, already accepted by [`MethodEntry::variant`].
+    pub options: &'a MethodOptions,
+}
+
+/// A method as the harness finds it by name.
+pub struct MethodEntry {
+    /// The name `--method` takes, and the first part of its results' names.
+    pub name: &'static str,
+    /// One line for `--help`.
+    pub about: &'static str,
+    /// The variant of these options, or an error naming an option the method does not take.
+    pub variant: fn(&MethodOptions) -> Result<Variant>,
+    /// The method with one seed's models.
+    pub load: fn(&LoadContext) -> Result<Box<dyn Method>>,
+}
+
+/// The method called `name`.
+pub fn find(name: &str) -> Result<&'static MethodEntry> {
+    match METHODS.iter().find(|m| m.name == name) {
+        Some(m) => Ok(m),
+        None => bail!(
+            "--method {name}: no such method; the methods are {}",
+            names().join(", ")
+        ),
+    }
+}
+
+/// The methods' names, in [`METHODS`]'s order.
+pub fn names() -> Vec<&'static str> {
+    METHODS.iter().map(|m| m.name).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn methods_are_found_by_name_and_an_unknown_one_is_refused_with_the_list() {
+        assert_eq!(find("bc").unwrap().name, "bc");
+        let err = find("dqn").err().unwrap().to_string();
+        assert!(
+            err.contains("--method dqn") && err.contains("tal, bc"),
+            "{err}"
+        );
+        let mut seen = HashSet::new();
+        assert!(
+            METHODS.iter().all(|m| seen.insert(m.name)),
+            "names are unique"
+        );
+    }
+}

@@ -1,0 +1,78 @@
+//! How a training run is configured ([`TrainConfig`], saved inside every checkpoint) and what
+//! one epoch measured ([`Epoch`], the history's rows). Apart from `train.rs` so that the
+//! checkpoint, the trainer and the history plot each depend on these two types and not on one
+//! another.
+
+use serde::{Deserialize, Serialize};
+
+use super::encoder::ModelConfig;
+
+/// How to train.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrainConfig {
+    /// The networks' shapes.
+    pub model: ModelConfig,
+    /// Passes of the AFE over the training split's triplets.
+    pub afe_epochs: usize,
+    /// Passes of the APN over its training samples.
+    pub apn_epochs: usize,
+    /// Samples per step.
+    pub batch: usize,
+    /// Parts of a step computed in parallel (see the module comment).
+    pub shards: usize,
+    /// Adam's learning rate at the start; it falls along a cosine to a tenth of it by the last step.
+    pub lr: f64,
+    /// AdamW's decoupled weight decay.
+    pub weight_decay: f32,
+    /// Seeds initialisation and shuffling.
+    pub seed: u64,
+    /// ε of the cosine loss.
+    pub margin: f32,
+    /// Train the AFE with L_cls only (ablation).
+    pub cls_only: bool,
+    /// Validation samples measured after every epoch (a fixed, seeded subsample; the whole
+    /// split is measured once at the end).
+    pub val_subsample: usize,
+    /// Train the APN towards every later state of each training path, not only its last (beyond
+    /// the paper: the same paths give the APN 4 times the samples on Dataset-I, and its top-1
+    /// rose from 55% after six epochs to 72% after two).
+    pub every_goal: bool,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            model: ModelConfig::default(),
+            afe_epochs: 3,
+            apn_epochs: 2,
+            batch: 32,
+            shards: 2,
+            lr: 1e-3,
+            weight_decay: 0.0,
+            seed: 0,
+            margin: 0.1,
+            cls_only: false,
+            val_subsample: 2000,
+            every_goal: true,
+        }
+    }
+}
+
+/// One epoch's figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct Epoch {
+    /// 1-based.
+    pub epoch: usize,
+    /// Mean training loss.
+    pub train_loss: f32,
+    /// Mean of each loss term (and the mean feature norm) over the epoch's steps.
+    pub terms: Vec<(String, f32)>,
+    /// Mean validation loss on the subsample.
+    pub val_loss: f32,
+    /// Validation accuracy on the subsample, 0..1 (AFE: all four parts; APN: top-1).
+    pub val_accuracy: f32,
+    /// The figure the checkpoint is chosen by (AFE: CAG recall@10; APN: top-1), 0..1.
+    pub selection: f32,
+    /// Wall time of the epoch.
+    pub secs: f64,
+}
