@@ -16,6 +16,15 @@ pub enum Scale {
     Paper,
 }
 
+/// The flags a scale adds to each stage's command line.
+struct StageFlags {
+    explore: &'static [&'static str],
+    dataset_one: &'static [&'static str],
+    dataset_two: &'static [&'static str],
+    train_one: &'static [&'static str],
+    train_two: &'static [&'static str],
+}
+
 /// The command lines of a run at `scale` into `out`, with models for `seeds`.
 pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
     let run = out.display().to_string();
@@ -26,32 +35,31 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
         .join(",");
     // Training lengths per dataset: Dataset-II's training split is a quarter of Dataset-I's
     // (2400 short paths), so its networks take more passes over it in about the same time.
-    let (explore, one, two, train_one, train_two): (&[&str], &[&str], &[&str], &[&str], &[&str]) =
-        match scale {
-            Scale::Smoke => (
-                &["--rounds", "60"],
-                &["--per-length", "10", "--max-length", "3"],
-                &[
-                    "--train-per-length",
-                    "15",
-                    "--train-max-length",
-                    "2",
-                    "--eval-per-length",
-                    "5",
-                    "--max-length",
-                    "4",
-                ],
-                &["--epochs", "2", "--hidden", "16", "--feature", "64"],
-                &["--epochs", "2", "--hidden", "16", "--feature", "64"],
-            ),
-            Scale::Paper => (
-                &[],
-                &[],
-                &[],
-                &[],
-                &["--afe-epochs", "7", "--apn-epochs", "5"],
-            ),
-        };
+    let flags = match scale {
+        Scale::Smoke => StageFlags {
+            explore: &["--rounds", "60"],
+            dataset_one: &["--per-length", "10", "--max-length", "3"],
+            dataset_two: &[
+                "--train-per-length",
+                "15",
+                "--train-max-length",
+                "2",
+                "--eval-per-length",
+                "5",
+                "--max-length",
+                "4",
+            ],
+            train_one: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+            train_two: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+        },
+        Scale::Paper => StageFlags {
+            explore: &[],
+            dataset_one: &[],
+            dataset_two: &[],
+            train_one: &[],
+            train_two: &["--afe-epochs", "7", "--apn-epochs", "5"],
+        },
+    };
     let line = |head: &[&str], tail: &[&str]| {
         head.iter()
             .chain(tail)
@@ -59,11 +67,17 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
             .collect::<Vec<String>>()
     };
     let mut lines = vec![
-        line(&["explore", "--out", &run], explore),
-        line(&["dataset", "--run", &run, "--kind", "1"], one),
-        line(&["dataset", "--run", &run, "--kind", "2"], two),
+        line(&["explore", "--out", &run], flags.explore),
+        line(
+            &["dataset", "--run", &run, "--kind", "1"],
+            flags.dataset_one,
+        ),
+        line(
+            &["dataset", "--run", &run, "--kind", "2"],
+            flags.dataset_two,
+        ),
     ];
-    for (dataset, train) in [("I", train_one), ("II", train_two)] {
+    for (dataset, train) in [("I", flags.train_one), ("II", flags.train_two)] {
         for seed in seeds {
             lines.push(line(
                 &[

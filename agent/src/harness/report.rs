@@ -15,8 +15,11 @@ use crate::harness::files::{write_atomic, write_atomic_with};
 use crate::harness::metrics::{OverSeeds, Summary};
 use crate::harness::run_dir::RunDir;
 
+/// The paper's R_S, R_I and R_E of one row of its tables, in percent.
+pub type PaperRates = (f64, f64, f64);
+
 /// The paper's R_S, R_I, R_E (Tables II and IV).
-pub fn paper_overall(dataset: &str, method: &str) -> Option<(f64, f64, f64)> {
+pub fn paper_overall(dataset: &str, method: &str) -> Option<PaperRates> {
     match (dataset, method) {
         ("I", "tal") => Some((45.78, 15.72, 38.50)),
         ("I", "bc") => Some((23.56, 58.67, 17.78)),
@@ -108,7 +111,7 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
         writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
         for s in &summaries {
             let p = paper_overall(dataset, &s.method);
-            let paper = |f: fn((f64, f64, f64)) -> f64| p.map_or("-".to_string(), |p| cell(f(p)));
+            let paper = |f: fn(PaperRates) -> f64| p.map_or("-".to_string(), |p| cell(f(p)));
             writeln!(
                 md,
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
@@ -201,7 +204,7 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
             .iter()
             .map(|&(v, s, i, e)| (v, (dataset == "I").then_some((s, i, e))))
             .chain(BEYOND_PAPER.iter().map(|&v| (v, None)));
-        let ablations: Vec<(Summary, Option<(f64, f64, f64)>)> = variants
+        let ablations: Vec<(Summary, Option<PaperRates>)> = variants
             .filter_map(|(v, paper)| {
                 load_summary(run, dataset, v)
                     .transpose()

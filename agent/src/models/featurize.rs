@@ -268,17 +268,17 @@ impl GraphBatch {
 /// A batch of graphs as tensors.
 #[derive(Clone, Debug)]
 pub struct GraphTensors {
-    /// [nodes] name indices.
+    /// `[nodes]`: name indices.
     pub names: Tensor<1, Int>,
-    /// [nodes, NODE_FEATURES], standardised.
+    /// `[nodes, NODE_FEATURES]`, standardised.
     pub features: Tensor<2>,
-    /// [nodes, NODE_FEATURES], divided by their typical change.
+    /// `[nodes, NODE_FEATURES]`, divided by their typical change.
     pub changes: Tensor<2>,
-    /// [edges] source nodes.
+    /// `[edges]`: source nodes.
     pub src: Tensor<1, Int>,
-    /// [edges] target nodes.
+    /// `[edges]`: target nodes.
     pub dst: Tensor<1, Int>,
-    /// [edges] edge types.
+    /// `[edges]`: edge types.
     pub edge_type: Tensor<1, Int>,
     /// [graphs × NAMES] the node of each (graph, name), graph-major.
     pub slots: Tensor<1, Int>,

@@ -17,7 +17,7 @@ use burn::prelude::*;
 
 use super::parts::block_log_softmax;
 
-/// Sum over the four blocks of the mean over rows of −log softmax(block)[target], for `targets`
+/// Sum over the four blocks of the mean over rows of `−log softmax(block)[target]`, for `targets`
 /// the concatenated one-hots of the actions.
 pub fn block_cross_entropy(logits: Tensor<2>, targets: Tensor<2>) -> Tensor<1> {
     let rows = logits.dims()[0].max(1) as f32;

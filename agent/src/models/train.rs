@@ -461,13 +461,16 @@ struct Run<'a> {
     dir: PathBuf,
 }
 
+/// A model's loss on a batch: the loss (with its named terms) and the outputs it was computed from.
+type LossFn<'f, M, S> = dyn Fn(&M, &[S]) -> (Loss, Tensor<2>) + Sync + 'f;
+
 /// One model's training: its samples, its loss and tally, and the figure its checkpoint is
 /// chosen by (measured on the validation subsample after every epoch).
 struct Fit<'f, M, S> {
     epochs: usize,
     train: &'f [S],
     val: &'f [S],
-    loss: &'f (dyn Fn(&M, &[S]) -> (Loss, Tensor<2>) + Sync),
+    loss: &'f LossFn<'f, M, S>,
     correct: &'f (dyn Fn(&[f32], &[S]) -> Tally + Sync),
     selection: &'f dyn Fn(&M, f32) -> Result<f32>,
     /// When set, an epoch's order puts samples with the same label side by side (see [`paired`]).
