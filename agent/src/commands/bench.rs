@@ -17,7 +17,7 @@ use tal_agent::models::afe::AfeModel;
 use tal_agent::models::apn::Apn;
 use tal_agent::models::train::{Loss, Objective, gradients, training_device};
 use tal_agent::models::train_config::TrainConfig;
-use tal_server::scene::rng::SceneRng;
+use tal_vocab::rng::SceneRng;
 
 use super::learn::ModelData;
 

@@ -20,7 +20,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
-use tal_server::scene::rng::SceneRng;
+use tal_vocab::rng::SceneRng;
 
 use crate::harness::files::write_atomic;
 use crate::harness::kg::{Edge, KnowledgeGraph};

@@ -9,6 +9,7 @@
 use tal_proto::client::{self, Client};
 use tal_proto::v1 as pb;
 use tal_server::service::{RunningServer, ServerConfig};
+use tal_vocab::ActionSpace;
 
 /// Why a call to an environment failed.
 #[derive(Debug, thiserror::Error)]
@@ -62,7 +63,7 @@ impl EnvError {
 pub type Result<T, E = EnvError> = std::result::Result<T, E>;
 
 /// One executable action of the environment's action space (its parts come from
-/// `tal_server::scene::ActionSpace::get(id)`).
+/// `tal_vocab::ActionSpace::get(id)`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActionEntry {
     /// Stable id.
@@ -166,7 +167,20 @@ impl RemoteEnv {
                 text: a.text,
             })
             .collect();
+        env.check_vocabulary()?;
         Ok(env)
+    }
+
+    fn check_vocabulary(&self) -> Result<()> {
+        let theirs: Vec<(u32, String)> = self
+            .actions
+            .iter()
+            .map(|a| (a.id, a.text.clone()))
+            .collect();
+        match vocabulary_difference(&theirs) {
+            None => Ok(()),
+            Some(why) => Err(self.contract("GetActionSpace", why)),
+        }
     }
 
     fn contract(&self, call: &'static str, message: impl Into<String>) -> EnvError {
@@ -325,6 +339,37 @@ impl Environment for RemoteEnv {
     }
 }
 
+/// The agent reads actions with `tal-vocab`'s tables (their parts are the networks' one-hot
+/// blocks): how a server's executable actions (id, text) differ from them, if they do. A
+/// server of another build is refused with this rather than misread.
+fn vocabulary_difference(theirs: &[(u32, String)]) -> Option<String> {
+    let ours = ActionSpace::new();
+    let expected: Vec<(u32, String)> = ours
+        .executable()
+        .iter()
+        .map(|&id| (id, ours.get(id).expect("an id of the space").text()))
+        .collect();
+    if theirs == expected {
+        return None;
+    }
+    let first = expected
+        .iter()
+        .zip(theirs)
+        .position(|(a, b)| a != b)
+        .unwrap_or(expected.len().min(theirs.len()));
+    let show = |v: &[(u32, String)]| {
+        v.get(first)
+            .map_or("nothing".to_string(), |(id, t)| format!("{id} {t}"))
+    };
+    Some(format!(
+        "the server's {} executable actions are not this agent's {} (first difference at position {first}: the server has {}, the agent {}); use a tal-server of the same version as this tal-agent",
+        theirs.len(),
+        expected.len(),
+        show(theirs),
+        show(&expected)
+    ))
+}
+
 fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
     pb::StepRequest {
         instance_id,
@@ -444,5 +489,33 @@ pub fn open(server: Option<&str>) -> Result<Box<dyn Environment>> {
             std::env::var("TAL_TOKEN").ok().as_deref(),
         )?)),
         None => Ok(Box::new(EmbeddedEnv::start()?)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_server_with_other_actions_is_told_apart() {
+        let ours = ActionSpace::new();
+        let mut theirs: Vec<(u32, String)> = ours
+            .executable()
+            .iter()
+            .map(|&id| (id, ours.get(id).unwrap().text()))
+            .collect();
+        assert_eq!(vocabulary_difference(&theirs), None);
+        theirs[3].1 = "pick(unicorn)".into();
+        let why = vocabulary_difference(&theirs).unwrap();
+        assert!(
+            why.contains("position 3") && why.contains("pick(unicorn)"),
+            "{why}"
+        );
+        theirs.truncate(10);
+        assert!(
+            vocabulary_difference(&theirs)
+                .unwrap()
+                .contains("server's 10 executable actions")
+        );
     }
 }

@@ -20,7 +20,7 @@ use super::lockstep::{Outcome, PlanRules, TaskPlans, TaskStart, plan_wave};
 use super::metrics::{OverSeeds, Summary, Timing, summarize};
 use super::run_dir::RunDir;
 use crate::methods::{self, LoadContext, Method, MethodOptions, Variant};
-use tal_server::scene::ActionSpace;
+use tal_vocab::ActionSpace;
 
 /// What to evaluate.
 #[derive(Clone, Debug)]

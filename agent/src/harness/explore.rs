@@ -12,8 +12,8 @@ use std::time::Instant;
 
 use anyhow::Result;
 use serde::{Deserialize, Serialize};
-use tal_server::scene::rng::SceneRng;
 use tal_server::service::convert::graph_from_proto;
+use tal_vocab::rng::SceneRng;
 
 use crate::harness::env::Environment;
 use crate::harness::kg::{Edge, KnowledgeGraph, NewNode, Round};

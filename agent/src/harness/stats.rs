@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Result;
 use serde::Serialize;
 
-use tal_server::scene::{ActionSpace, Param};
+use tal_vocab::{ActionSpace, Param};
 
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
@@ -124,7 +124,7 @@ impl ExploreStats {
 #[cfg(test)]
 mod tests {
     use super::name_and_objects;
-    use tal_server::scene::{Action, ActionSpace};
+    use tal_vocab::{Action, ActionSpace};
 
     #[test]
     fn actions_give_their_name_and_objects() {

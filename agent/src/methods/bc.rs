@@ -11,7 +11,7 @@ use std::collections::HashSet;
 use anyhow::{Context, Result};
 use burn::prelude::*;
 use tal_proto::v1 as pb;
-use tal_server::scene::ActionSpace;
+use tal_vocab::ActionSpace;
 
 use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant};
 use crate::models::apn::Apn;
@@ -194,10 +194,10 @@ pub fn rows(t: Tensor<2>) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tal_server::scene::Action;
+    use tal_vocab::Action;
 
     fn catalog_index(name: &str) -> usize {
-        tal_server::scene::ObjectId::from_name(name)
+        tal_vocab::ObjectId::from_name(name)
             .expect("a catalog name")
             .index()
     }

@@ -99,7 +99,7 @@ mod tests {
     use crate::models::loss::block_cross_entropy;
     use crate::models::parts::{PARTS_LEN, one_hot, parts, right_in_every_block};
     use burn::optim::{AdamConfig, GradientsParams};
-    use tal_server::scene::{Action, ActionSpace};
+    use tal_vocab::{Action, ActionSpace};
 
     #[test]
     fn output_shapes_and_four_distributions() {
@@ -121,7 +121,7 @@ mod tests {
         let (base, changed) = one_object_changed();
         // From each changed house, the goal is the base house; the action to learn names the
         // changed object (pushTo it onto the floor, an arbitrary label).
-        let names = tal_server::scene::catalog::OBJECTS;
+        let names = tal_vocab::catalog::OBJECTS;
         let actions: Vec<u32> = changed
             .iter()
             .map(|(object, _)| {

@@ -195,7 +195,7 @@ mod tests {
 
     /// A random house-sized graph (node i's name is i).
     pub(crate) fn graph(seed: u64) -> pb::SceneGraph {
-        let mut rng = tal_server::scene::rng::SceneRng::new(seed);
+        let mut rng = tal_vocab::rng::SceneRng::new(seed);
         let (nodes, edges) = (NAMES, 3 * NAMES);
         pb::SceneGraph {
             state_bits: (0..nodes)

@@ -5,8 +5,8 @@
 
 use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, softmax};
-use tal_server::scene::catalog::OBJECTS;
-use tal_server::scene::{ActionKind, ActionSpace, Param, TargetState};
+use tal_vocab::catalog::OBJECTS;
+use tal_vocab::{ActionKind, ActionSpace, Param, TargetState};
 
 /// Sizes of the four blocks: 11 names, 35 objects, 35 objects + none, 4 states + none.
 pub const PART_SIZES: [usize; 4] = [
@@ -109,7 +109,7 @@ pub fn right_per_block(row: &[f32], action: [usize; 4]) -> [bool; 4] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tal_server::scene::Action;
+    use tal_vocab::Action;
 
     #[test]
     fn every_action_is_four_ones_with_none_for_a_missing_part() {

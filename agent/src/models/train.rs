@@ -29,8 +29,8 @@ use anyhow::{Context, Result, anyhow};
 use burn::optim::{AdamWConfig, GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
 use tal_proto::v1 as pb;
-use tal_server::scene::ActionSpace;
-use tal_server::scene::rng::SceneRng;
+use tal_vocab::ActionSpace;
+use tal_vocab::rng::SceneRng;
 
 use super::afe::AfeModel;
 use super::apn::Apn;

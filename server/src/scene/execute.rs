@@ -536,7 +536,7 @@ impl Scene {
     /// and a container's contents stay where they are.
     fn swing_door(&mut self, o: ObjectId, open: bool) {
         let door = door_spec(o).expect("static_check: only doors open");
-        let handle = self.bodies[o.0 as usize].door.expect("doors have panels");
+        let handle = self.bodies[o.index()].door.expect("doors have panels");
         self.wake_around(o);
         for i in 1..=DOOR_TICKS {
             let f = i as f32 / DOOR_TICKS as f32;

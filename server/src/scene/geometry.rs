@@ -20,7 +20,7 @@ impl Scene {
     /// The AABB of an object's enabled colliders (both bodies of an enclosure); for the dirt,
     /// its stain. `None` for nothing enabled (a held object).
     pub fn aabb(&self, o: ObjectId) -> Option<Aabb> {
-        let bodies = self.bodies[o.0 as usize];
+        let bodies = self.bodies[o.index()];
         let mut result: Option<Aabb> = None;
         for h in [bodies.main, bodies.door].into_iter().flatten() {
             let body = &self.physics.bodies[h];
@@ -44,15 +44,14 @@ impl Scene {
     /// The first object whose colliders would overlap `o`'s parts placed at `pose`, ignoring
     /// `o` itself and disabled colliders.
     pub(crate) fn first_overlap(&self, o: ObjectId, pose: &Pose) -> Option<ObjectId> {
-        let skip = o.0 as u128;
+        let skip = o.index() as u128;
         let keep = move |_: ColliderHandle, c: &Collider| c.is_enabled() && c.user_data != skip;
         let filter = QueryFilter::default().predicate(&keep);
         object_parts(o).iter().find_map(|(local, shape)| {
             let at = *pose * *local;
             self.physics
                 .intersect_shape(at, shape.as_ref(), filter)
-                .next()
-                .map(|(_, c)| ObjectId(c.user_data as u8))
+                .find_map(|(_, c)| ObjectId::from_index(c.user_data as usize))
         })
     }
 
@@ -164,12 +163,12 @@ impl Scene {
             centre.y,
             aabb.mins.z - SOLE_DEPTH * 0.5 + 0.002,
         ));
-        let skip = o.0 as u128;
+        let skip = o.index() as u128;
         let keep = move |_: ColliderHandle, c: &Collider| c.is_enabled() && c.user_data != skip;
         let mut found: Vec<ObjectId> = self
             .physics
             .intersect_shape(at, &sole, QueryFilter::default().predicate(&keep))
-            .map(|(_, c)| ObjectId(c.user_data as u8))
+            .filter_map(|(_, c)| ObjectId::from_index(c.user_data as usize))
             .collect();
         found.sort();
         found.dedup();

@@ -123,17 +123,17 @@ impl Scene {
                 if skip_close.contains(&a) || skip_close.contains(&b) {
                     continue;
                 }
-                if let (Some(x), Some(y)) = (&boxes[a.0 as usize], &boxes[b.0 as usize])
+                if let (Some(x), Some(y)) = (&boxes[a.index()], &boxes[b.index()])
                     && gap(x, y) <= CLOSE_GAP
                 {
                     edges.push(Edge {
-                        from: a.0 as usize,
-                        to: b.0 as usize,
+                        from: a.index(),
+                        to: b.index(),
                         relation: Relation::Close,
                     });
                     edges.push(Edge {
-                        from: b.0 as usize,
-                        to: a.0 as usize,
+                        from: b.index(),
+                        to: a.index(),
                         relation: Relation::Close,
                     });
                 }
@@ -145,11 +145,11 @@ impl Scene {
             if libm::hypotf(p.x - r[0], p.y - r[1]) <= REACH {
                 edges.push(Edge {
                     from: ROBOT_NODE,
-                    to: o.0 as usize,
+                    to: o.index(),
                     relation: Relation::Close,
                 });
                 edges.push(Edge {
-                    from: o.0 as usize,
+                    from: o.index(),
                     to: ROBOT_NODE,
                     relation: Relation::Close,
                 });
@@ -168,8 +168,8 @@ impl Scene {
                 .collect();
             for &c in &inside {
                 edges.push(Edge {
-                    from: a.0 as usize,
-                    to: c.0 as usize,
+                    from: a.index(),
+                    to: c.index(),
                     relation: Relation::Inside,
                 });
             }
@@ -179,8 +179,8 @@ impl Scene {
                 .filter(|b| !inside.contains(b))
             {
                 edges.push(Edge {
-                    from: a.0 as usize,
-                    to: b.0 as usize,
+                    from: a.index(),
+                    to: b.index(),
                     relation: Relation::On,
                 });
             }
@@ -188,8 +188,8 @@ impl Scene {
         if self.state.paper_stuck {
             let (p, w) = (catalog::id("paper"), catalog::id("walls"));
             edges.push(Edge {
-                from: p.0 as usize,
-                to: w.0 as usize,
+                from: p.index(),
+                to: w.index(),
                 relation: Relation::Stuck,
             });
         }

@@ -9,19 +9,18 @@
 //! - [`SceneGraph`] (`graph.rs`): the observation. [`Goal`] (`goal.rs`): the goal check.
 //! - `snapshot.rs`: versioned, checksummed bytes of a whole instance.
 
-pub mod action;
-pub mod catalog;
+// The house's vocabulary (objects, states, actions and their static rules, the RNG) is its own
+// crate, shared with the agent; re-exported here so the scene's paths stay as they were.
+pub use tal_vocab::{action, catalog, failure, rng, states};
+
 mod execute;
-pub mod failure;
 pub mod geometry;
 pub mod goal;
 pub mod graph;
 pub mod random_walk;
-pub mod rng;
 mod shapes;
 pub mod snapshot;
 mod spawn;
-pub mod states;
 mod world;
 
 pub use action::{Action, ActionKind, ActionSpace, Param, ParseActionError, TargetState};

@@ -23,7 +23,7 @@ static PART_SHAPES: LazyLock<Vec<PartShapes>> = LazyLock::new(|| {
 /// The collision parts of an object's main body (its shell, for enclosures; its panel, for the
 /// house door).
 pub fn object_parts(o: ObjectId) -> &'static PartShapes {
-    &PART_SHAPES[o.0 as usize]
+    &PART_SHAPES[o.index()]
 }
 
 /// The shape of a door panel, centred on its body.

@@ -217,8 +217,8 @@ fn validate(p: &Payload) -> Result<(), SnapshotError> {
             }
         }
     }
-    if let Some(ObjectId(i)) = p.state.held
-        && (i as usize >= OBJECTS.len() || p.bodies[i as usize].main.is_none())
+    if let Some(i) = p.state.held.map(ObjectId::index)
+        && (i >= OBJECTS.len() || p.bodies[i].main.is_none())
     {
         return bad(format!("held object {i} does not exist"));
     }

@@ -21,7 +21,7 @@ type Aabb = ([f32; 3], [f32; 3]);
 pub fn noisy_positions(rng: &mut SceneRng) -> Vec<Vector> {
     let mut positions: Vec<Vector> = OBJECTS.iter().map(|o| vec3(o.position)).collect();
     for o in ObjectId::all().filter(|o| o.spec().noise) {
-        let nominal = positions[o.0 as usize];
+        let nominal = positions[o.index()];
         let support = support_part(o, nominal, &positions);
         for _ in 0..TRIES {
             let candidate =
@@ -30,7 +30,7 @@ pub fn noisy_positions(rng: &mut SceneRng) -> Vec<Vector> {
                 (0..2).all(|k| candidate[k] > lo[k] + 0.02 && candidate[k] < hi[k] - 0.02)
             });
             if supported && !overlaps_any(o, candidate, &positions) {
-                positions[o.0 as usize] = candidate;
+                positions[o.index()] = candidate;
                 break;
             }
         }
@@ -63,14 +63,11 @@ fn aabb(centre: Vector, half: [f32; 3]) -> Aabb {
 fn overlaps_any(o: ObjectId, at: Vector, positions: &[Vector]) -> bool {
     let mine = part_aabbs(o, at);
     ObjectId::all().filter(|&other| other != o).any(|other| {
-        part_aabbs(other, positions[other.0 as usize])
-            .iter()
-            .any(|b| {
-                mine.iter().any(|m| {
-                    (0..3).all(|k| m.0[k] < b.1[k] + GAP && b.0[k] < m.1[k] + GAP)
-                        && !resting_on(m, b)
-                })
+        part_aabbs(other, positions[other.index()]).iter().any(|b| {
+            mine.iter().any(|m| {
+                (0..3).all(|k| m.0[k] < b.1[k] + GAP && b.0[k] < m.1[k] + GAP) && !resting_on(m, b)
             })
+        })
     })
 }
 
@@ -88,7 +85,7 @@ fn support_part(
     let bottom = nominal.z - o.spec().half_extents()[2];
     ObjectId::all()
         .filter(|&other| other != o)
-        .flat_map(|other| part_aabbs(other, positions[other.0 as usize]))
+        .flat_map(|other| part_aabbs(other, positions[other.index()]))
         .filter(|b| {
             (b.1[2] - bottom).abs() < 0.015
                 && (0..2).all(|k| nominal[k] > b.0[k] && nominal[k] < b.1[k])
@@ -105,7 +102,7 @@ mod tests {
         let nominal: Vec<Vector> = OBJECTS.iter().map(|o| vec3(o.position)).collect();
         for o in ObjectId::all().filter(|o| o.spec().body == BodyKind::Dynamic) {
             assert!(
-                !overlaps_any(o, nominal[o.0 as usize], &nominal),
+                !overlaps_any(o, nominal[o.index()], &nominal),
                 "{} overlaps in world 0",
                 o.name()
             );
@@ -117,9 +114,10 @@ mod tests {
         assert_ne!(a, c);
         let book = ObjectId::from_name("book").unwrap();
         let table = ObjectId::from_name("table").unwrap();
-        assert_ne!(a[book.0 as usize], nominal[book.0 as usize]);
+        assert_ne!(a[book.index()], nominal[book.index()]);
         assert_eq!(
-            a[table.0 as usize], nominal[table.0 as usize],
+            a[table.index()],
+            nominal[table.index()],
             "fixed furniture gets no noise"
         );
     }

@@ -136,7 +136,12 @@ impl Scene {
             .zip(positions)
             .enumerate()
             .map(|(i, (spec, position))| {
-                insert_object(&mut physics, ObjectId(i as u8), spec.body, position)
+                insert_object(
+                    &mut physics,
+                    ObjectId::from_index(i).expect("a table index"),
+                    spec.body,
+                    position,
+                )
             })
             .collect();
         *self = Scene {
@@ -162,10 +167,7 @@ impl Scene {
 
     /// The current pose of an object: its body's, or for the dirt its catalog pose.
     pub fn pose(&self, o: ObjectId) -> Pose {
-        match self.bodies[o.0 as usize]
-            .main
-            .or(self.bodies[o.0 as usize].door)
-        {
+        match self.bodies[o.index()].main.or(self.bodies[o.index()].door) {
             Some(h) => *self.physics.bodies[h].position(),
             None => Pose::from_translation(vec3(o.spec().position)),
         }
@@ -178,13 +180,13 @@ impl Scene {
 
     /// The handle of the object's main body.
     pub(crate) fn main_body(&self, o: ObjectId) -> Option<RigidBodyHandle> {
-        self.bodies[o.0 as usize].main
+        self.bodies[o.index()].main
     }
 
     /// Whether the door of a door, fridge or cupboard is at its closed pose (1 cm, 0.01 rad).
     pub fn is_closed(&self, o: ObjectId) -> Option<bool> {
         let door = door_spec(o)?;
-        let h = self.bodies[o.0 as usize].door?;
+        let h = self.bodies[o.index()].door?;
         let pose = self.physics.bodies[h].position();
         let closed = door_pose(&door, 0.0);
         let moved = (pose.translation - closed.translation).length();
@@ -307,7 +309,7 @@ fn insert_object(
     position: Vector,
 ) -> ObjectBodies {
     let spec = o.spec();
-    let tag = o.0 as u128;
+    let tag = o.index() as u128;
     let mut bodies = ObjectBodies {
         main: None,
         door: None,

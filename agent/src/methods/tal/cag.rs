@@ -118,7 +118,7 @@ mod tests {
 
     /// `n` random-ish action features of `dim` numbers for actions 10, 11, ...
     fn bank(n: usize, dim: usize) -> Bank {
-        let mut rng = tal_server::scene::rng::SceneRng::new(7);
+        let mut rng = tal_vocab::rng::SceneRng::new(7);
         Bank {
             format_version: BANK_VERSION,
             actions: (10..10 + n as u32).collect(),

@@ -722,8 +722,9 @@ pub const ROBOT_START: [f32; 3] = [0.0, 0.0, 0.0];
 /// The robot's footprint and height, for its node `size`.
 pub const ROBOT_SIZE: [f32; 3] = [1.0, 0.67, 0.5];
 
-/// Looks an object up by name at compile-time-checked call sites (panics only on a typo in code).
-pub(crate) fn id(name: &str) -> ObjectId {
+/// Looks an object up by a name written in code (panics on a typo: use
+/// [`ObjectId::from_name`] for names that come from input).
+pub fn id(name: &str) -> ObjectId {
     match ObjectId::from_name(name) {
         Some(id) => id,
         None => panic!("no object named {name} in the catalog"),

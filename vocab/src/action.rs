@@ -388,7 +388,7 @@ fn movable(o: ObjectId) -> Result<(), Failure> {
 
 /// Whether `o` fits on or in one of `t`'s support regions, upright, in either of the two
 /// horizontal orientations aligned with `t`.
-pub(crate) fn fits_somewhere(o: ObjectId, t: ObjectId) -> bool {
+fn fits_somewhere(o: ObjectId, t: ObjectId) -> bool {
     let half = o.spec().half_extents();
     t.spec().supports.iter().any(|r| {
         let fits_height = 2.0 * half[2] <= r.clearance;
