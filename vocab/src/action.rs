@@ -4,6 +4,7 @@
 
 use super::catalog::{self, OBJECTS, ObjectId, affordance::*};
 use super::failure::Failure;
+pub use super::states::TargetState;
 
 /// The 11 action names of the paper, in its order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
@@ -90,43 +91,6 @@ impl ActionKind {
 
     fn from_name(name: &str) -> Option<ActionKind> {
         ActionKind::ALL.into_iter().find(|k| k.name() == name)
-    }
-}
-
-/// The states `changeState` can set.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
-pub enum TargetState {
-    /// Open a door.
-    Open,
-    /// Close a door.
-    Close,
-    /// Switch on.
-    On,
-    /// Switch off.
-    Off,
-}
-
-impl TargetState {
-    /// All four, in parameter order.
-    pub const ALL: [TargetState; 4] = [
-        TargetState::Open,
-        TargetState::Close,
-        TargetState::On,
-        TargetState::Off,
-    ];
-
-    /// The name used in action texts.
-    pub fn name(self) -> &'static str {
-        match self {
-            TargetState::Open => "open",
-            TargetState::Close => "close",
-            TargetState::On => "on",
-            TargetState::Off => "off",
-        }
-    }
-
-    fn from_name(name: &str) -> Option<TargetState> {
-        TargetState::ALL.into_iter().find(|s| s.name() == name)
     }
 }
 

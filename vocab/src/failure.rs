@@ -1,8 +1,8 @@
 //! Why an action failed: one typed reason per way an action can fail. A failure is an outcome
 //! of a step, not an error of the API; the world is left exactly as it was before the action.
 
-use super::action::TargetState;
 use super::catalog::ObjectId;
+use super::states::TargetState;
 
 /// The typed reason an action failed.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]

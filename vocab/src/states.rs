@@ -110,6 +110,44 @@ impl Relation {
     }
 }
 
+/// The states `changeState` can set.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+pub enum TargetState {
+    /// Open a door.
+    Open,
+    /// Close a door.
+    Close,
+    /// Switch on.
+    On,
+    /// Switch off.
+    Off,
+}
+
+impl TargetState {
+    /// All four, in parameter order.
+    pub const ALL: [TargetState; 4] = [
+        TargetState::Open,
+        TargetState::Close,
+        TargetState::On,
+        TargetState::Off,
+    ];
+
+    /// The name used in action texts.
+    pub fn name(self) -> &'static str {
+        match self {
+            TargetState::Open => "open",
+            TargetState::Close => "close",
+            TargetState::On => "on",
+            TargetState::Off => "off",
+        }
+    }
+
+    /// The state named so in action texts.
+    pub fn from_name(name: &str) -> Option<TargetState> {
+        TargetState::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -22,8 +22,8 @@ use std::collections::BTreeSet;
 
 use serde::{Deserialize, Serialize};
 
+use super::actions::{EAST_WALL, REACH};
 use super::catalog::{self, ObjectId, ROBOT_NAME, ROBOT_SIZE, affordance::*};
-use super::execute::{EAST_WALL, REACH};
 use super::geometry::gap;
 use super::states::{Relation, STATE_NAMES, State};
 use super::world::Scene;

@@ -1,10 +1,11 @@
 //! The house scene: the 35 objects and the robot of design.md §3, simulated with Rapier3d.
 //! Nothing here knows about networking.
 //!
-//! - [`catalog`]: the object table (sizes, masses, affordances, places, support regions).
+//! - From `tal-vocab`, re-exported: [`catalog`], the object table (sizes, masses, affordances,
+//!   places, support regions); [`Action`] and [`ActionSpace`]: names, typed parameters, text,
+//!   ids, static rules; [`Failure`]: why an action failed; [`states`]; [`rng`].
 //! - [`Scene`] (`world.rs`): one instance; reset, clone, settle. `spawn.rs`: seeded noise.
-//! - [`Action`] and [`ActionSpace`] (`action.rs`): names, typed parameters, text, ids.
-//! - `execute.rs`: the 11 actions' preconditions and effects; [`Failure`]: why one failed.
+//! - `actions/`: the 11 actions' dynamic rules and effects, one file per family.
 //! - `geometry.rs`: bounds, overlaps, free spots, supports, interiors.
 //! - [`SceneGraph`] (`graph.rs`): the observation. [`Goal`] (`goal.rs`): the goal check.
 //! - `snapshot.rs`: versioned, checksummed bytes of a whole instance.
@@ -13,7 +14,7 @@
 // crate, shared with the agent; re-exported here so the scene's paths stay as they were.
 pub use tal_vocab::{action, catalog, failure, rng, states};
 
-mod execute;
+mod actions;
 pub mod geometry;
 pub mod goal;
 pub mod graph;
@@ -24,8 +25,8 @@ mod spawn;
 mod world;
 
 pub use action::{Action, ActionKind, ActionSpace, Param, ParseActionError, TargetState};
+pub use actions::StepOutcome;
 pub use catalog::{ObjectId, ROBOT_NAME};
-pub use execute::StepOutcome;
 pub use failure::Failure;
 pub use goal::{Goal, GoalReport, Mismatch, goal_reached};
 pub use graph::{Edge, Node, SceneGraph};

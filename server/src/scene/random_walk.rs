@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use super::action::ActionSpace;
-use super::execute::StepOutcome;
+use super::actions::StepOutcome;
 use super::rng::SceneRng;
 use super::world::Scene;
 

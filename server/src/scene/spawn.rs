@@ -7,7 +7,6 @@ use rapier3d::prelude::Vector;
 
 use super::catalog::{BodyKind, OBJECTS, ObjectId, part_bounds};
 use super::rng::SceneRng;
-use super::world::vec3;
 
 /// Standard deviation of the spawn noise, metres.
 pub const SPAWN_NOISE: f32 = 0.05;
@@ -19,7 +18,10 @@ type Aabb = ([f32; 3], [f32; 3]);
 
 /// The world-0 positions with noise added, one per object in table order.
 pub fn noisy_positions(rng: &mut SceneRng) -> Vec<Vector> {
-    let mut positions: Vec<Vector> = OBJECTS.iter().map(|o| vec3(o.position)).collect();
+    let mut positions: Vec<Vector> = OBJECTS
+        .iter()
+        .map(|o| Vector::from_array(o.position))
+        .collect();
     for o in ObjectId::all().filter(|o| o.spec().noise) {
         let nominal = positions[o.index()];
         let support = support_part(o, nominal, &positions);
@@ -43,12 +45,12 @@ fn part_aabbs(o: ObjectId, at: Vector) -> Vec<Aabb> {
     let spec = o.spec();
     let parts = spec.parts.iter().map(|p| {
         let (c, h) = part_bounds(p);
-        aabb(at + vec3(c), h)
+        aabb(at + Vector::from_array(c), h)
     });
     match spec.body {
         BodyKind::Ghost => Vec::new(),
         BodyKind::Door(door) | BodyKind::Enclosure(door) => parts
-            .chain([aabb(vec3(door.closed_centre), door.half)])
+            .chain([aabb(Vector::from_array(door.closed_centre), door.half)])
             .collect(),
         BodyKind::Fixed | BodyKind::Dynamic => parts.collect(),
     }
@@ -99,7 +101,10 @@ mod tests {
 
     #[test]
     fn nominal_layout_has_no_overlaps_and_noise_is_seeded() {
-        let nominal: Vec<Vector> = OBJECTS.iter().map(|o| vec3(o.position)).collect();
+        let nominal: Vec<Vector> = OBJECTS
+            .iter()
+            .map(|o| Vector::from_array(o.position))
+            .collect();
         for o in ObjectId::all().filter(|o| o.spec().body == BodyKind::Dynamic) {
             assert!(
                 !overlaps_any(o, nominal[o.index()], &nominal),
