@@ -27,7 +27,7 @@ static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
              from it, and composes that knowledge into plans for new tasks."
 )]
 #[command(
-    after_help = "Start with the whole pipeline:\n  tal-agent run --out runs/a --scale smoke\n\nOr stage by stage:\n  tal-agent explore --out runs/a\n  tal-agent dataset --run runs/a --kind 1\n  tal-agent train --run runs/a --dataset I\n  tal-agent eval --run runs/a --dataset I --method tal\n  tal-agent eval --run runs/a --dataset I --method bc\n  tal-agent report --run runs/a"
+    after_help = "Start with the whole pipeline (about 5 minutes):\n  tal-agent run --out runs/demo\n\nOr stage by stage:\n  tal-agent explore --out runs/a\n  tal-agent dataset --run runs/a --kind 1\n  tal-agent train --run runs/a --dataset I\n  tal-agent eval --run runs/a --dataset I --method tal\n  tal-agent eval --run runs/a --dataset I --method bc\n  tal-agent report --run runs/a"
 )]
 struct Cli {
     #[command(subcommand)]
@@ -84,8 +84,10 @@ enum Command {
         /// The run folder; created if missing.
         #[arg(long, default_value = "runs/default")]
         out: PathBuf,
-        /// smoke: a few minutes, tiny networks (what CI runs); paper: the paper's sizes.
-        #[arg(long, value_enum, default_value = "smoke")]
+        /// demo: about 5 minutes on two cores, enough to see TAL ahead of BC on Dataset-I;
+        /// smoke: seconds, tiny networks, checks that every stage works (what CI runs); paper:
+        /// the paper's sizes, both datasets.
+        #[arg(long, value_enum, default_value = "demo")]
         scale: Scale,
         /// Seeds to train and evaluate models for, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "0")]

@@ -3,6 +3,7 @@
 //! or changed by hand.
 
 use std::path::Path;
+use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
@@ -10,19 +11,29 @@ use clap::{Parser, ValueEnum};
 /// How big a run is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Scale {
-    /// A few minutes: a short exploration, small datasets, tiny networks, one seed. What CI runs.
+    /// Seconds: a short exploration, small datasets, tiny networks. It checks that every stage
+    /// works (what CI runs); its rates mean nothing.
     Smoke,
+    /// About 5 minutes on two cores: the paper's exploration and networks, a third of
+    /// Dataset-I (100 tasks per length), one AFE epoch and two APN epochs, TAL and BC on its 200
+    /// test tasks. Enough to see TAL ahead of BC; Dataset-II is left out.
+    Demo,
     /// The paper's sizes: 600 rounds, Datasets I and II in full, the default networks.
     Paper,
 }
 
-/// The flags a scale adds to each stage's command line.
+/// What a scale runs for one dataset: the `dataset` stage's flags and the `train` stage's.
+struct DatasetStages {
+    name: &'static str,
+    kind: &'static str,
+    dataset: &'static [&'static str],
+    train: &'static [&'static str],
+}
+
+/// The flags a scale adds to each stage's command line, and the datasets it runs.
 struct StageFlags {
     explore: &'static [&'static str],
-    dataset_one: &'static [&'static str],
-    dataset_two: &'static [&'static str],
-    train_one: &'static [&'static str],
-    train_two: &'static [&'static str],
+    datasets: &'static [DatasetStages],
 }
 
 /// The command lines of a run at `scale` into `out`, with models for `seeds`.
@@ -34,30 +45,67 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
         .collect::<Vec<_>>()
         .join(",");
     // Training lengths per dataset: Dataset-II's training split is a quarter of Dataset-I's
-    // (2400 short paths), so its networks take more passes over it in about the same time.
+    // (2400 short paths), so at the paper's scale its networks take more passes over it in
+    // about the same time.
     let flags = match scale {
         Scale::Smoke => StageFlags {
             explore: &["--rounds", "60"],
-            dataset_one: &["--per-length", "10", "--max-length", "3"],
-            dataset_two: &[
-                "--train-per-length",
-                "15",
-                "--train-max-length",
-                "2",
-                "--eval-per-length",
-                "5",
-                "--max-length",
-                "4",
+            datasets: &[
+                DatasetStages {
+                    name: "I",
+                    kind: "1",
+                    dataset: &["--per-length", "10", "--max-length", "3"],
+                    train: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+                },
+                DatasetStages {
+                    name: "II",
+                    kind: "2",
+                    dataset: &[
+                        "--train-per-length",
+                        "15",
+                        "--train-max-length",
+                        "2",
+                        "--eval-per-length",
+                        "5",
+                        "--max-length",
+                        "4",
+                    ],
+                    train: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+                },
             ],
-            train_one: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
-            train_two: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
+        },
+        Scale::Demo => StageFlags {
+            explore: &[],
+            datasets: &[DatasetStages {
+                name: "I",
+                kind: "1",
+                dataset: &["--per-length", "100"],
+                train: &[
+                    "--afe-epochs",
+                    "1",
+                    "--apn-epochs",
+                    "2",
+                    "--val-subsample",
+                    "500",
+                ],
+            }],
         },
         Scale::Paper => StageFlags {
             explore: &[],
-            dataset_one: &[],
-            dataset_two: &[],
-            train_one: &[],
-            train_two: &["--afe-epochs", "7", "--apn-epochs", "5"],
+            datasets: &[
+                DatasetStages {
+                    name: "I",
+                    kind: "1",
+                    dataset: &[],
+                    train: &[],
+                },
+                DatasetStages {
+                    name: "II",
+                    kind: "2",
+                    dataset: &[],
+                    train: &["--afe-epochs", "7", "--apn-epochs", "5"],
+                },
+            ],
         },
     };
     let line = |head: &[&str], tail: &[&str]| {
@@ -66,70 +114,118 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
             .map(|s| s.to_string())
             .collect::<Vec<String>>()
     };
-    let mut lines = vec![
-        line(&["explore", "--out", &run], flags.explore),
-        line(
-            &["dataset", "--run", &run, "--kind", "1"],
-            flags.dataset_one,
-        ),
-        line(
-            &["dataset", "--run", &run, "--kind", "2"],
-            flags.dataset_two,
-        ),
-    ];
-    for (dataset, train) in [("I", flags.train_one), ("II", flags.train_two)] {
+    let mut lines = vec![line(&["explore", "--out", &run], flags.explore)];
+    for d in flags.datasets {
+        lines.push(line(
+            &["dataset", "--run", &run, "--kind", d.kind],
+            d.dataset,
+        ));
+    }
+    for d in flags.datasets {
         for seed in seeds {
+            let seed = seed.to_string();
             lines.push(line(
-                &[
-                    "train",
-                    "--run",
-                    &run,
-                    "--dataset",
-                    dataset,
-                    "--seed",
-                    &seed.to_string(),
-                ],
-                train,
+                &["train", "--run", &run, "--dataset", d.name, "--seed", &seed],
+                d.train,
             ));
         }
         for method in ["tal", "bc"] {
-            lines.push(line(
-                &[
-                    "eval",
-                    "--run",
-                    &run,
-                    "--dataset",
-                    dataset,
-                    "--method",
-                    method,
-                    "--seeds",
-                    &seed_list,
-                ],
-                &[],
-            ));
+            let eval = [
+                "eval",
+                "--run",
+                &run,
+                "--dataset",
+                d.name,
+                "--method",
+                method,
+                "--seeds",
+                &seed_list,
+            ];
+            lines.push(line(&eval, &[]));
         }
     }
     lines.push(line(&["report", "--run", &run], &[]));
     lines
 }
 
-/// Runs every stage in order, stopping at the first that fails.
+/// Runs every stage in order, stopping at the first that fails, and prints each stage's time.
 pub fn run_all(out: &Path, scale: Scale, seeds: &[u64]) -> Result<()> {
     anyhow::ensure!(!seeds.is_empty(), "--seeds must name at least one seed");
-    let started = std::time::Instant::now();
+    let started = Instant::now();
+    let mut times: Vec<(String, f64)> = Vec::new();
     for args in stages(out, scale, seeds) {
         println!("\n$ tal-agent {}", args.join(" "));
         let cli = crate::Cli::try_parse_from(
             std::iter::once("tal-agent".to_string()).chain(args.iter().cloned()),
         )
         .with_context(|| format!("the {} stage's command line", args[0]))?;
+        let stage = Instant::now();
         crate::dispatch(cli.command)
             .with_context(|| format!("stage `tal-agent {}`", args.join(" ")))?;
+        times.push((stage_name(&args), stage.elapsed().as_secs_f64()));
+    }
+    println!("\nstage times:");
+    for (name, secs) in &times {
+        println!("  {secs:7.1} s  {name}");
     }
     println!(
-        "\nthe whole run took {:.0} s; the report is {}/report.md",
+        "the whole run took {:.0} s; the report is {}/report.md",
         started.elapsed().as_secs_f64(),
         out.display()
     );
     Ok(())
+}
+
+/// A stage's command without the run folder, e.g. `train --dataset I --seed 0`.
+fn stage_name(args: &[String]) -> String {
+    let mut words = Vec::new();
+    let mut skip = false;
+    for a in args {
+        if skip {
+            skip = false;
+        } else if a == "--run" || a == "--out" {
+            skip = true;
+        } else {
+            words.push(a.as_str());
+        }
+    }
+    words.join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_scale_runs_its_datasets_and_ends_with_the_report() {
+        let names = |scale| -> Vec<String> {
+            stages(Path::new("r"), scale, &[0, 1])
+                .iter()
+                .map(|a| stage_name(a))
+                .collect()
+        };
+        let demo = names(Scale::Demo);
+        assert_eq!(demo.first().map(String::as_str), Some("explore"));
+        assert_eq!(demo.last().map(String::as_str), Some("report"));
+        assert!(
+            demo.iter().all(|s| !s.contains("II")),
+            "the demo leaves Dataset-II out: {demo:?}"
+        );
+        assert_eq!(
+            demo.iter().filter(|s| s.starts_with("train")).count(),
+            2,
+            "one per seed"
+        );
+        assert!(
+            demo.contains(&"eval --dataset I --method bc --seeds 0,1".to_string()),
+            "{demo:?}"
+        );
+        for scale in [Scale::Smoke, Scale::Paper] {
+            let all = names(scale);
+            assert!(
+                all.contains(&"eval --dataset II --method tal --seeds 0,1".to_string()),
+                "{all:?}"
+            );
+        }
+    }
 }
