@@ -9,7 +9,7 @@ use tal_agent::harness::evaluate::{EvalConfig, evaluate, save_results};
 use tal_agent::harness::lockstep::PlanRules;
 use tal_agent::harness::metrics::{Summary, Timing};
 use tal_agent::harness::run_dir::RunDir;
-use tal_agent::methods::tal::Ablations;
+use tal_agent::methods::tal::{Ablations, CandidateScore};
 use tal_agent::methods::{self, MethodOptions};
 
 #[derive(Args)]
@@ -61,6 +61,11 @@ pub struct EvalArgs {
     /// Ablation: no all-actions plan beside the candidate sets.
     #[arg(long)]
     pub no_all: bool,
+    /// TAL, beyond the paper: rank candidates by the `product` of the APN's four part
+    /// probabilities instead of their `sum` (the paper's). Written as its own variant
+    /// (`tal-product`).
+    #[arg(long, value_enum, default_value = "sum")]
+    pub score: CandidateScore,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -116,6 +121,7 @@ impl EvalArgs {
                 } else {
                     Some(self.mcas.clone())
                 },
+                score: self.score,
             },
             rules: PlanRules {
                 max_steps: self.max_steps,

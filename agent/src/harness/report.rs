@@ -60,8 +60,10 @@ const PAPER_ABLATIONS: [(&str, f64, f64, f64); 5] = [
     ("tal-no-all", 41.78, 15.00, 43.22),
 ];
 
-/// Variants of ours with no counterpart in the paper: its planner ends a plan at the first failed action.
-const BEYOND_PAPER: [&str; 2] = ["tal-skip-failed", "bc-skip-failed"];
+/// Variants of ours with no counterpart in the paper: candidates ranked by the product of the
+/// APN's part probabilities (the paper sums them), and plans that go on after a failed action
+/// (the paper's end at the first).
+const BEYOND_PAPER: [&str; 3] = ["tal-product", "tal-skip-failed", "bc-skip-failed"];
 
 fn seed_list(seeds: &[u64]) -> String {
     seeds
@@ -214,7 +216,7 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
         if !ablations.is_empty() {
             writeln!(
                 md,
-                "\nAblations and other variants (no retraining; `skip-failed` plans go on after a failed action):\n"
+                "\nAblations and other variants (no retraining; `product` ranks candidates by the product of the APN's part probabilities, `skip-failed` plans go on after a failed action):\n"
             )?;
             writeln!(
                 md,

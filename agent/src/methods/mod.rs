@@ -59,6 +59,8 @@ pub struct MethodOptions {
     pub ablations: tal::Ablations,
     /// TAL's MCAS as (size, early stop) pairs; `None`: the paper's seven.
     pub mcas: Option<Vec<(usize, usize)>>,
+    /// How TAL ranks candidates by the APN's part probabilities.
+    pub score: tal::CandidateScore,
 }
 
 /// What the results of a method with some options are called, and how they are summarized.

@@ -25,7 +25,7 @@ use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant};
 use crate::models::afe::{Afe, AfeModel};
 use crate::models::checkpoint;
 use crate::models::featurize::{GraphBatch, NodeStats};
-use crate::models::parts::score;
+use crate::models::parts::{log_product_score, score};
 use bank::Bank;
 use cag::{Cag, PAPER_COMPONENTS};
 
@@ -50,6 +50,17 @@ pub const PAPER_MCAS: [(usize, usize); 7] = [
     (30, 5),
     (30, 10),
 ];
+
+/// How candidates are ranked by the APN's four part probabilities.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum CandidateScore {
+    /// Their sum (the paper's).
+    #[default]
+    Sum,
+    /// Their product (beyond the paper: an action is as likely as its least likely part).
+    Product,
+}
 
 /// The ablations that need no retraining.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -81,6 +92,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
             name.push_str(tag);
         }
     }
+    if options.score == CandidateScore::Product {
+        name.push_str("-product");
+    }
     Ok(Variant {
         name,
         best_single_plan: a.no_mcas,
@@ -102,7 +116,7 @@ fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
         ApnPolicy::load(cx)?,
         cag,
         choosers(cx.options),
-        !cx.options.ablations.no_apn,
+        (!cx.options.ablations.no_apn).then_some(cx.options.score),
     )))
 }
 
@@ -168,8 +182,8 @@ pub struct Tal {
     apn: ApnPolicy,
     cag: Cag,
     choosers: Vec<Chooser>,
-    /// Order candidates by the APN's score (false: in index order, an ablation).
-    use_apn: bool,
+    /// How candidates are ordered by the APN (`None`: in CAG's order, an ablation).
+    score: Option<CandidateScore>,
     /// The AFE's encodings of the wave's goals, one row per task.
     goals: Option<Tensor<2>>,
     /// Each plan of the wave, by its index.
@@ -208,13 +222,14 @@ impl PlanState {
 }
 
 impl Tal {
-    /// TAL of these networks and bank, with one plan per chooser.
+    /// TAL of these networks and bank, with one plan per chooser, candidates ranked by `score`
+    /// (`None`: in CAG's order).
     pub fn new(
         afe: (Afe, NodeStats),
         apn: ApnPolicy,
         cag: Cag,
         choosers: Vec<Chooser>,
-        use_apn: bool,
+        score: Option<CandidateScore>,
     ) -> Tal {
         Tal {
             afe: afe.0,
@@ -222,7 +237,7 @@ impl Tal {
             apn,
             cag,
             choosers,
-            use_apn,
+            score,
             goals: None,
             plans: Vec::new(),
         }
@@ -300,14 +315,17 @@ impl Method for Tal {
                         plan.candidates.iter().copied().filter(|a| {
                             !plan.executed.contains(a) && !view.failed_here.contains(a)
                         });
-                    if self.use_apn {
-                        open.max_by(|&x, &y| {
-                            score(row, self.apn.parts_of(x))
-                                .total_cmp(&score(row, self.apn.parts_of(y)))
-                                .then(y.cmp(&x))
-                        })
-                    } else {
-                        open.next()
+                    let rank = |a: u32| match self.score {
+                        Some(CandidateScore::Product) => {
+                            log_product_score(row, self.apn.parts_of(a))
+                        }
+                        _ => score(row, self.apn.parts_of(a)),
+                    };
+                    match self.score {
+                        Some(_) => {
+                            open.max_by(|&x, &y| rank(x).total_cmp(&rank(y)).then(y.cmp(&x)))
+                        }
+                        None => open.next(),
                     }
                 }
             };
@@ -373,7 +391,7 @@ mod tests {
     fn the_options_name_the_variant_and_shape_the_plans() {
         let options = |ablations| MethodOptions {
             ablations,
-            mcas: None,
+            ..MethodOptions::default()
         };
         let paper = options(Ablations::default());
         assert_eq!(
@@ -413,7 +431,9 @@ mod tests {
                 ..Ablations::default()
             },
             mcas: Some(vec![(3, 1)]),
+            score: CandidateScore::Product,
         };
+        assert_eq!(variant(&mine).unwrap().name, "tal-no-early-stop-product");
         let labels: Vec<String> = choosers(&mine).iter().map(Chooser::label).collect();
         assert_eq!(labels, ["3/-", "all"]);
     }

@@ -88,6 +88,16 @@ pub fn right_in_every_block(row: &[f32], action: [usize; 4]) -> bool {
     right_per_block(row, action).iter().all(|&r| r)
 }
 
+/// The log of the product of `action`'s four probabilities in `row` (each floored at the
+/// smallest positive f32, so that a zero does not make every such action tie).
+pub fn log_product_score(row: &[f32], action: [usize; 4]) -> f32 {
+    PART_OFFSETS
+        .iter()
+        .zip(action)
+        .map(|(&offset, class)| row[offset + class].max(f32::MIN_POSITIVE).ln())
+        .sum()
+}
+
 /// The summed score of `action`'s four classes in `row`: an action's APN score (all four
 /// parts, the state's or its "none" included).
 pub fn score(row: &[f32], action: [usize; 4]) -> f32 {
