@@ -4,7 +4,6 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use tal_agent::harness::evaluate::{EvalConfig, evaluate, save_results};
 use tal_agent::harness::lockstep::PlanRules;
 use tal_agent::harness::metrics::{Summary, Timing};
@@ -172,18 +171,7 @@ pub fn print_summary(s: &Summary, timing: &Timing, json: bool) -> Result<()> {
 pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     let config = args.config()?;
     let env = tal_agent::harness::env::open(args.server.as_deref())?;
-    let bar = if args.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(0)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} {msg} [{bar:30}] {pos}/{len} tasks ({eta} left)",
-        )
-        .expect("template")
-        .progress_chars("=> "),
-    );
+    let bar = super::progress::bar(0, "tasks", args.json);
     bar.set_message(format!(
         "{} on {}/{}",
         config.variant()?.name,

@@ -5,7 +5,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
 use tal_agent::harness::dataset::{self, DatasetSpec};
 use tal_agent::harness::explore::{ExploreConfig, explore, open_kg};
 use tal_agent::harness::export::{Format, export};
@@ -123,16 +122,7 @@ pub fn run_explore(args: ExploreArgs) -> Result<()> {
     if done > 0 {
         tracing::info!(rounds_done = done, "resuming");
     }
-    let bar = if args.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(cfg.rounds as u64)
-    };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} rounds, {msg}")
-            .expect("template")
-            .progress_chars("=> "),
-    );
+    let bar = super::progress::bar(cfg.rounds as u64, "rounds", args.json);
     bar.set_position(done.min(cfg.rounds) as u64);
     explore(env.as_mut(), &mut kg, instance, &cfg, |round, nodes| {
         bar.set_position(round as u64);
@@ -217,7 +207,8 @@ pub fn run_check(run: PathBuf, name: String, split: String, server: Option<Strin
     let mut env = tal_agent::harness::env::open(server.as_deref())?;
     run.check_scene(&env.scene_fingerprint())?;
     let (instance, _) = env.create(0)?;
-    let bar = ProgressBar::new(tasks.len() as u64);
+    let bar = super::progress::bar(tasks.len() as u64, "tasks", false);
+    bar.set_message(format!("replaying {name}/{split}"));
     let mut failed = Vec::new();
     for task in &tasks {
         let r = replay(env.as_mut(), &kg, instance, task)?;

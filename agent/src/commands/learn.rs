@@ -5,7 +5,6 @@ use std::path::PathBuf;
 use anyhow::Result;
 use burn::prelude::Device;
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use tal_agent::harness::dataset;
 use tal_agent::harness::files::write_atomic;
 use tal_agent::harness::kg::KnowledgeGraph;
@@ -231,18 +230,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             apn_samples
         }
     };
-    let bar = if args.json {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(0)
-    };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{elapsed_precise} {msg} [{bar:30}] {pos}/{len} samples ({per_sec}, {eta} left)",
-        )
-        .expect("template")
-        .progress_chars("=> "),
-    );
+    let bar = super::progress::bar(0, "samples", args.json);
     let started = std::time::Instant::now();
     let results = train(
         args.model,

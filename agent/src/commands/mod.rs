@@ -6,3 +6,4 @@ pub mod evaluate;
 pub mod explore;
 pub mod learn;
 pub mod pipeline;
+pub mod progress;
