@@ -150,7 +150,12 @@ pub fn graph_from_proto(
     Ok(SceneGraph { nodes, edges })
 }
 
-/// The action a request names, by id or by text.
+/// The longest action text the server reads (the longest action's is 40 bytes, and a test
+/// keeps this at least four times that, so spacing variations fit). Longer texts are refused before they are parsed, so no
+/// error message echoes more than this.
+pub const MAX_ACTION_TEXT_BYTES: usize = 256;
+
+/// The action an `ActionRef` names (by id, or by a text of at most [`MAX_ACTION_TEXT_BYTES`]).
 pub fn action_from_proto(
     space: &ActionSpace,
     action: Option<&pb::ActionRef>,
@@ -161,6 +166,12 @@ pub fn action_from_proto(
             space.get(*id).ok_or(ServiceError::ActionIdOutOfRange {
                 id: *id,
                 enumerated: space.enumerated() as u32,
+            })
+        }
+        Some(pb::action_ref::Action::Text(text)) if text.len() > MAX_ACTION_TEXT_BYTES => {
+            Err(ServiceError::ActionTextTooLong {
+                bytes: text.len(),
+                max: MAX_ACTION_TEXT_BYTES,
             })
         }
         Some(pb::action_ref::Action::Text(text)) => {
@@ -252,6 +263,39 @@ pub fn goal_status(report: &GoalReport, task_objects: &[String]) -> pb::GoalStat
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_overlong_action_text_is_refused_unread_and_not_echoed() {
+        let space = ActionSpace::new();
+        let longest = (0..space.enumerated() as u32)
+            .filter_map(|id| space.get(id))
+            .map(|a| a.text().len())
+            .max()
+            .unwrap();
+        assert!(
+            4 * longest <= MAX_ACTION_TEXT_BYTES,
+            "longest action text: {longest} bytes"
+        );
+        let text = |t: String| pb::ActionRef {
+            action: Some(pb::action_ref::Action::Text(t)),
+        };
+        let huge = text(format!("pick({})", "x".repeat(5 << 20)));
+        let error = action_from_proto(&space, Some(&huge)).unwrap_err();
+        assert!(matches!(error, ServiceError::ActionTextTooLong { .. }));
+        let message = tonic::Status::from(error).message().to_string();
+        assert!(
+            message.len() < 200 && message.contains("5242886 bytes"),
+            "{message}"
+        );
+        let bad = text(format!("pick({})", "y".repeat(MAX_ACTION_TEXT_BYTES - 6)));
+        let message = tonic::Status::from(action_from_proto(&space, Some(&bad)).unwrap_err())
+            .message()
+            .to_string();
+        assert!(
+            message.len() < 4 * MAX_ACTION_TEXT_BYTES,
+            "a parse error echoes a bounded text: {message}"
+        );
+    }
     use crate::scene::Scene;
 
     #[test]

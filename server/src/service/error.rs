@@ -30,6 +30,16 @@ pub enum ServiceError {
         /// How many actions are enumerated.
         enumerated: u32,
     },
+    /// An action text longer than any action's, refused unread (and not echoed back).
+    #[error(
+        "action text of {bytes} bytes: action texts are at most {max} bytes (the longest action's is 40)"
+    )]
+    ActionTextTooLong {
+        /// Its length.
+        bytes: usize,
+        /// The limit.
+        max: usize,
+    },
     /// An action text that does not parse.
     #[error("action text {text:?}: {error}")]
     BadActionText {
@@ -107,6 +117,7 @@ impl ServiceError {
             ServiceError::UnknownInstance(_) | ServiceError::UnknownSnapshot(_) => Code::NotFound,
             ServiceError::MissingField(_)
             | ServiceError::ActionIdOutOfRange { .. }
+            | ServiceError::ActionTextTooLong { .. }
             | ServiceError::BadActionText { .. }
             | ServiceError::BadSnapshot(_)
             | ServiceError::BadObservation { .. }

@@ -69,6 +69,12 @@ impl RunningServer {
             addr: config.addr,
             source,
         })?;
+        if config.token.is_none() && !addr.ip().is_loopback() {
+            tracing::warn!(
+                %addr,
+                "serving on a non-loopback address without a token: anyone who reaches it can drive every instance (give --token-file or TAL_TOKEN, or bind 127.0.0.1)"
+            );
+        }
         let core = Arc::new(HouseCore::new(&config).map_err(|e| StartError::Setup(e.to_string()))?);
         let (closing, shutting_down) = watch::channel(false);
 

@@ -140,6 +140,16 @@ async fn malformed_actions_are_invalid_arguments_that_change_nothing() {
         Code::InvalidArgument,
         &["pick"],
     );
+    // A 5 MB text is refused unread: INVALID_ARGUMENT with a short message, not a 5 MB echo
+    // (which standard clients reject as metadata too large, and see as RESOURCE_EXHAUSTED).
+    let huge = format!("pick({})", "x".repeat(5 << 20));
+    let status = c.step(by_text(id, &huge)).await.unwrap_err();
+    assert_eq!(status.code(), Code::InvalidArgument, "{}", status.message().len());
+    assert!(
+        status.message().len() < 200 && status.message().contains("at most 256 bytes"),
+        "{}",
+        status.message()
+    );
     let mut no_action = by_text(id, "x");
     no_action.action = None;
     assert_refused(
