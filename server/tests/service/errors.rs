@@ -144,7 +144,12 @@ async fn malformed_actions_are_invalid_arguments_that_change_nothing() {
     // (which standard clients reject as metadata too large, and see as RESOURCE_EXHAUSTED).
     let huge = format!("pick({})", "x".repeat(5 << 20));
     let status = c.step(by_text(id, &huge)).await.unwrap_err();
-    assert_eq!(status.code(), Code::InvalidArgument, "{}", status.message().len());
+    assert_eq!(
+        status.code(),
+        Code::InvalidArgument,
+        "{}",
+        status.message().len()
+    );
     assert!(
         status.message().len() < 200 && status.message().contains("at most 256 bytes"),
         "{}",
