@@ -117,14 +117,24 @@ pub fn save<M: Checkpointed>(
         layout: Layout::current(),
     };
     write_atomic(
-        &dir.join(format!("{}.json", M::NAME)),
+        &meta_path::<M>(dir),
         serde_json::to_string_pretty(&meta)?.as_bytes(),
     )
 }
 
+/// Where `dir`'s checkpoint of `M` keeps its description (`NAME.json`).
+pub fn meta_path<M: Checkpointed>(dir: &Path) -> std::path::PathBuf {
+    dir.join(format!("{}.json", M::NAME))
+}
+
+/// Whether `dir` holds a checkpoint of `M`.
+pub fn exists<M: Checkpointed>(dir: &Path) -> bool {
+    meta_path::<M>(dir).exists()
+}
+
 /// Reads the description of `dir`'s checkpoint of `M`, refusing one this code cannot load.
 pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
-    let path = dir.join(format!("{}.json", M::NAME));
+    let path = meta_path::<M>(dir);
     let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
             "{}: no {} checkpoint; run `tal-agent train` first",

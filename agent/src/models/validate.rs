@@ -209,7 +209,7 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         ..Validation::default()
     };
     let fraction = |n: usize, of: usize| Some(n as f32 / of.max(1) as f32);
-    if dir.join("afe.json").exists() {
+    if checkpoint::exists::<AfeModel>(dir) {
         let (model, meta) = checkpoint::load::<AfeModel>(dir, &device)?;
         let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
         let (_, tally) = measure(
@@ -281,7 +281,7 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
             .0,
         );
     }
-    if dir.join("apn.json").exists() {
+    if checkpoint::exists::<Apn>(dir) {
         let (model, meta) = checkpoint::load::<Apn>(dir, &device)?;
         let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
         let (_, tally) = measure(

@@ -19,6 +19,9 @@ use crate::models::train::{Graphs, in_shards};
 /// Bumped whenever the bank's layout changes.
 pub const BANK_VERSION: u32 = 2;
 
+/// The bank's file in a seed's model folder.
+const BANK_FILE: &str = "bank.bin";
+
 /// F_A, one row per known action.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bank {
@@ -116,12 +119,12 @@ impl Bank {
     /// Writes the bank to `dir/bank.bin`.
     pub fn save(&self, dir: &Path) -> Result<()> {
         let bytes = bincode::serde::encode_to_vec(self, bincode::config::standard())?;
-        write_atomic(&dir.join("bank.bin"), &bytes)
+        write_atomic(&dir.join(BANK_FILE), &bytes)
     }
 
     /// Reads `dir/bank.bin`, refusing one of another format.
     pub fn load(dir: &Path) -> Result<Bank> {
-        let path = dir.join("bank.bin");
+        let path = dir.join(BANK_FILE);
         let bytes = std::fs::read(&path).with_context(|| {
             format!(
                 "{}: no action-feature bank; run `tal-agent train` first",
