@@ -78,8 +78,9 @@ enum Command {
         #[arg(long)]
         run: PathBuf,
     },
-    /// The whole pipeline on an embedded server: explore, both datasets, training, TAL and BC
-    /// evaluation, report. Prints each stage's command before running it.
+    /// The whole pipeline on an embedded server: explore, the datasets (Dataset-I only at the
+    /// demo scale), training, TAL and BC evaluation, report. Prints each stage's command before
+    /// running it, and each stage's time at the end.
     Run {
         /// The run folder; created if missing.
         #[arg(long, default_value = "runs/default")]
