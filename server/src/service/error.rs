@@ -30,6 +30,16 @@ pub enum ServiceError {
         /// How many actions are enumerated.
         enumerated: u32,
     },
+    /// An instance whose world may be half-stepped, after a step failed inside the server.
+    #[error(
+        "instance {id} is lost: {reason}, which may have left its world half-done; Reset it, Restore a snapshot into it, or destroy it"
+    )]
+    LostInstance {
+        /// The instance.
+        id: u64,
+        /// What failed.
+        reason: String,
+    },
     /// An action text longer than any action's, refused unread (and not echoed back).
     #[error(
         "action text of {bytes} bytes: action texts are at most {max} bytes (the longest action's is 40)"
@@ -126,7 +136,7 @@ impl ServiceError {
             ServiceError::BatchTooLarge { .. }
             | ServiceError::TooManyInstances { .. }
             | ServiceError::TooManySnapshots { .. } => Code::ResourceExhausted,
-            ServiceError::NoGoal(_) => Code::FailedPrecondition,
+            ServiceError::NoGoal(_) | ServiceError::LostInstance { .. } => Code::FailedPrecondition,
             ServiceError::ShuttingDown => Code::Unavailable,
             ServiceError::Internal(_) => Code::Internal,
         }

@@ -8,6 +8,7 @@
 //! instance as it was.
 
 use std::collections::HashMap;
+use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
 
 use tal_proto::v1 as pb;
@@ -30,6 +31,10 @@ use crate::scene::{
 pub struct Instance {
     scene: Scene,
     goal: Option<ActiveGoal>,
+    /// Why the instance is lost, once a step failed inside the server (a panic in the scene)
+    /// and may have left its world half-stepped: it is refused from then on, until a Reset or
+    /// a Restore gives it a whole world again.
+    lost: Option<String>,
 }
 
 #[derive(Clone)]
@@ -121,7 +126,20 @@ impl HouseCore {
             .ok_or(ServiceError::UnknownInstance(id))
     }
 
+    /// The instance, locked; a lost one is refused.
     async fn lock(&self, id: u64) -> Result<Locked, ServiceError> {
+        let instance = self.lock_even_lost(id).await?;
+        match &instance.lost {
+            Some(reason) => Err(ServiceError::LostInstance {
+                id,
+                reason: reason.clone(),
+            }),
+            None => Ok(instance),
+        }
+    }
+
+    /// The instance, locked, lost or not: for Reset and Restore, which give it a whole world.
+    async fn lock_even_lost(&self, id: u64) -> Result<Locked, ServiceError> {
         Ok(self.cell(id)?.lock_owned().await)
     }
 
@@ -170,7 +188,11 @@ impl HouseCore {
                 (scene, observation)
             })
             .await?;
-        let instance_id = self.add_instance(Instance { scene, goal: None })?;
+        let instance_id = self.add_instance(Instance {
+            scene,
+            goal: None,
+            lost: None,
+        })?;
         tracing::info!(instance_id, seed = req.seed, "created instance");
         Ok(pb::CreateInstanceResponse {
             instance_id,
@@ -206,11 +228,12 @@ impl HouseCore {
 
     /// Reset.
     pub async fn reset(&self, req: pb::ResetRequest) -> Result<pb::ResetResponse, ServiceError> {
-        let mut instance = self.lock(req.instance_id).await?;
+        let mut instance = self.lock_even_lost(req.instance_id).await?;
         self.pool
             .run(move || {
                 let settle_ticks = instance.scene.reset(req.seed);
                 instance.goal = None;
+                instance.lost = None;
                 pb::ResetResponse {
                     observation: observation(&instance.scene, req.omit_observation),
                     settle_ticks,
@@ -224,9 +247,10 @@ impl HouseCore {
         let action = action_from_proto(&self.space, req.action.as_ref())?;
         let mut instance = self.lock(req.instance_id).await?;
         let space = self.space.clone();
+        let id = req.instance_id;
         self.pool
-            .run(move || step_instance(&space, &mut instance, &action, req.omit_observation))
-            .await
+            .run(move || step_instance(&space, id, &mut instance, &action, req.omit_observation))
+            .await?
     }
 
     /// BatchStep: every item is validated and every instance locked (in id order, so two
@@ -262,23 +286,50 @@ impl HouseCore {
         }
         items.sort_by_key(|&(_, id, ..)| id);
         let mut locked = Vec::with_capacity(items.len());
-        for (index, _, cell, action, omit) in items {
-            locked.push((index, cell.lock_owned().await, action, omit));
+        for (index, id, cell, action, omit) in items {
+            let instance = cell.lock_owned().await;
+            if let Some(reason) = &instance.lost {
+                return Err(ServiceError::BatchItem {
+                    index,
+                    error: Box::new(ServiceError::LostInstance {
+                        id,
+                        reason: reason.clone(),
+                    }),
+                });
+            }
+            locked.push((index, id, instance, action, omit));
         }
         // The pushes are the long steps: start them first so the short ones fill in around them.
-        locked.sort_by_key(|(_, _, action, _)| action.kind != ActionKind::PushTo);
+        locked.sort_by_key(|(_, _, _, action, _)| action.kind != ActionKind::PushTo);
         let jobs = locked
             .into_iter()
-            .map(|(index, mut instance, action, omit)| {
+            .map(|(index, id, mut instance, action, omit)| {
                 let space = self.space.clone();
-                move || (index, step_instance(&space, &mut instance, &action, omit))
+                move || {
+                    (
+                        index,
+                        step_instance(&space, id, &mut instance, &action, omit),
+                    )
+                }
             })
             .collect();
         let mut results = self.pool.run_all(jobs).await?;
         results.sort_by_key(|&(index, _)| index);
-        Ok(pb::BatchStepResponse {
-            results: results.into_iter().map(|(_, r)| r).collect(),
-        })
+        let mut responses = Vec::with_capacity(results.len());
+        for (index, stepped) in results {
+            match stepped {
+                Ok(response) => responses.push(response),
+                // The other items did step: the client learns which instance is lost, and
+                // observes the others to see where they are.
+                Err(error) => {
+                    return Err(ServiceError::BatchItem {
+                        index,
+                        error: Box::new(error),
+                    });
+                }
+            }
+        }
+        Ok(pb::BatchStepResponse { results: responses })
     }
 
     /// Observe.
@@ -365,8 +416,9 @@ impl HouseCore {
             None => Err(ServiceError::MissingField("source (a snapshot_id or data)")),
             Some(Source::SnapshotId(snapshot_id)) => {
                 let scene = self.snapshot(snapshot_id)?;
-                let mut instance = self.lock(req.instance_id).await?;
+                let mut instance = self.lock_even_lost(req.instance_id).await?;
                 instance.scene = (*scene).clone();
+                instance.lost = None;
                 Ok(pb::RestoreResponse {
                     observation: self
                         .pool
@@ -375,10 +427,11 @@ impl HouseCore {
                 })
             }
             Some(Source::Data(data)) => {
-                let mut instance = self.lock(req.instance_id).await?;
+                let mut instance = self.lock_even_lost(req.instance_id).await?;
                 self.pool
                     .run(move || {
                         instance.scene.restore(&data)?;
+                        instance.lost = None;
                         Ok(pb::RestoreResponse {
                             observation: observation(&instance.scene, omit),
                         })
@@ -542,8 +595,37 @@ impl HouseCore {
     }
 }
 
-/// One step of one locked instance: the action, the observation, the goal status.
+/// One step of one locked instance: the action, the observation, the goal status. A step that
+/// panics inside the scene (a bug, or a world no check caught) may leave the world half-done:
+/// the instance is then marked lost (refused until a Reset or Restore) and the step is an
+/// internal error that says so. Keeping a copy to put back instead measured 16 % of BatchStep's
+/// throughput and 20 µs per unary step, for an event that should never happen.
 fn step_instance(
+    space: &ActionSpace,
+    id: u64,
+    instance: &mut Instance,
+    action: &Action,
+    omit_observation: bool,
+) -> Result<pb::StepResponse, ServiceError> {
+    catch_unwind(AssertUnwindSafe(|| {
+        step_response(space, instance, action, omit_observation)
+    }))
+    .map_err(|panic| {
+        let reason = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".to_string());
+        tracing::error!(id, %action, %reason, "a step panicked; the instance is lost");
+        let error = ServiceError::Internal(format!(
+            "{action} failed inside the server ({reason}); instance {id} is lost: Reset it, Restore a snapshot into it, or destroy it"
+        ));
+        instance.lost = Some(format!("{action} failed inside the server ({reason})"));
+        error
+    })
+}
+
+fn step_response(
     space: &ActionSpace,
     instance: &mut Instance,
     action: &Action,
@@ -562,5 +644,79 @@ fn step_instance(
             .filter(|_| !omit_observation)
             .map(|g| graph_to_proto(&g)),
         goal,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::service::ServerConfig;
+    use rapier3d::prelude::RigidBodyHandle;
+    use tonic::Code;
+
+    fn step(id: u64, text: &str) -> pb::StepRequest {
+        pb::StepRequest {
+            instance_id: id,
+            action: Some(pb::ActionRef {
+                action: Some(pb::action_ref::Action::Text(text.into())),
+            }),
+            omit_observation: true,
+        }
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_step_that_panics_loses_the_instance_until_a_reset_or_restore() {
+        let core = HouseCore::new(&ServerConfig::local()).unwrap();
+        let create = pb::CreateInstanceRequest {
+            seed: 0,
+            omit_observation: true,
+        };
+        let id = core.create_instance(create).await.unwrap().instance_id;
+        // A world no check caught, as a tampered snapshot could make: the book's body handle
+        // points at nothing, so stepping the book panics inside Rapier's arena.
+        {
+            let mut instance = core.lock(id).await.unwrap();
+            let book = crate::scene::catalog::id("book").index();
+            instance.scene.bodies[book].main = Some(RigidBodyHandle::from_raw_parts(9999, 0));
+        }
+        let failed = core.step(step(id, "pick(book)")).await.unwrap_err();
+        assert_eq!(failed.code(), Code::Internal);
+        assert!(
+            failed
+                .to_string()
+                .contains(&format!("instance {id} is lost")),
+            "{failed}"
+        );
+        // Refused from then on, by name, whatever the request.
+        let refused = core.step(step(id, "moveTo(table)")).await.unwrap_err();
+        assert_eq!(refused.code(), Code::FailedPrecondition);
+        assert!(
+            refused
+                .to_string()
+                .contains("pick(book) failed inside the server"),
+            "{refused}"
+        );
+        let observe = pb::ObserveRequest { instance_id: id };
+        assert_eq!(
+            core.observe(observe).await.unwrap_err().code(),
+            Code::FailedPrecondition
+        );
+        let batch = pb::BatchStepRequest {
+            steps: vec![step(id, "moveTo(table)")],
+        };
+        assert_eq!(
+            core.batch_step(batch).await.unwrap_err().code(),
+            Code::FailedPrecondition
+        );
+        // A Restore gives it a whole world again.
+        let restore = pb::RestoreRequest {
+            instance_id: id,
+            source: Some(pb::restore_request::Source::Data(
+                Scene::new(0).snapshot().into(),
+            )),
+            omit_observation: true,
+        };
+        core.restore(restore).await.unwrap();
+        core.step(step(id, "moveTo(table)")).await.unwrap();
     }
 }

@@ -125,12 +125,31 @@ fn read_token(args: &ServeArgs) -> Result<Option<String>, String> {
     }
 }
 
-async fn shutdown_signal() {
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())
-        .expect("SIGTERM handler");
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => tracing::info!("SIGINT received"),
-        _ = term.recv() => tracing::info!("SIGTERM received"),
+/// SIGINT and SIGTERM, their handlers installed now: before the address is printed, so that a
+/// supervisor that signals as soon as it reads the address never meets the default action
+/// (which would kill the server without a graceful stop).
+struct ShutdownSignals {
+    interrupt: tokio::signal::unix::Signal,
+    terminate: tokio::signal::unix::Signal,
+}
+
+impl ShutdownSignals {
+    fn install() -> Result<ShutdownSignals, String> {
+        use tokio::signal::unix::{SignalKind, signal};
+        let handler = |kind, name: &str| {
+            signal(kind).map_err(|e| format!("installing the {name} handler: {e}"))
+        };
+        Ok(ShutdownSignals {
+            interrupt: handler(SignalKind::interrupt(), "SIGINT")?,
+            terminate: handler(SignalKind::terminate(), "SIGTERM")?,
+        })
+    }
+
+    async fn received(mut self) {
+        tokio::select! {
+            _ = self.interrupt.recv() => tracing::info!("SIGINT received"),
+            _ = self.terminate.recv() => tracing::info!("SIGTERM received"),
+        }
     }
 }
 
@@ -151,10 +170,11 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
     let server = RunningServer::start(config)
         .await
         .map_err(|e| format!("--addr {}: {e}", args.addr))?;
+    let signals = ShutdownSignals::install()?;
     println!("{}", server.addr());
     use std::io::Write;
     let _ = std::io::stdout().flush();
-    shutdown_signal().await;
+    signals.received().await;
     if server.shutdown().await == Shutdown::Forced {
         tracing::warn!("some connections did not close within --shutdown-grace");
     }
