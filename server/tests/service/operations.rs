@@ -241,21 +241,37 @@ async fn shutdown_finishes_the_steps_in_flight_and_ends_sessions() {
         .unwrap();
     assert_eq!(session.message().await.unwrap().unwrap().tag, 1);
 
-    let batch = pb::BatchStepRequest {
-        steps: ids
-            .iter()
-            .map(|&id| by_text(id, "pushTo(chair, table)"))
-            .collect(),
+    // A batch of pushes (about 20 ms of physics), caught while it runs. On a loaded machine the
+    // watcher may not get a core until the batch is done: then the pushes are undone by a
+    // Reset of the same seeds and the batch tried again.
+    let mut attempts = 0;
+    let in_flight = loop {
+        attempts += 1;
+        let batch = pb::BatchStepRequest {
+            steps: ids
+                .iter()
+                .map(|&id| by_text(id, "pushTo(chair, table)"))
+                .collect(),
+        };
+        let mut batch_client = c.clone();
+        let in_flight = tokio::spawn(async move { batch_client.batch_step(batch).await });
+        while server.core().physics_jobs_in_flight() == 0 && !in_flight.is_finished() {
+            tokio::time::sleep(Duration::from_micros(200)).await;
+        }
+        if server.core().physics_jobs_in_flight() > 0 {
+            break in_flight;
+        }
+        assert!(attempts < 20, "the batch was never seen in flight");
+        in_flight.await.unwrap().unwrap();
+        for (seed, &id) in ids.iter().enumerate() {
+            let reset = pb::ResetRequest {
+                instance_id: id,
+                seed: seed as u64,
+                omit_observation: true,
+            };
+            c.reset(reset).await.unwrap();
+        }
     };
-    let mut batch_client = c.clone();
-    let in_flight = tokio::spawn(async move { batch_client.batch_step(batch).await });
-    while server.core().physics_jobs_in_flight() == 0 {
-        assert!(
-            !in_flight.is_finished(),
-            "the batch finished before it was seen in flight"
-        );
-        tokio::time::sleep(Duration::from_micros(200)).await;
-    }
     let core = server.core().clone();
     let shutdown = tokio::spawn(server.shutdown());
     let results = in_flight
