@@ -19,7 +19,7 @@ use super::convert::{
     action_from_proto, action_info, goal_status, graph_from_proto, graph_to_proto, outcome_to_proto,
 };
 use super::error::ServiceError;
-use super::pool::PhysicsPool;
+use super::pool::{PhysicsPool, panic_message};
 use super::registry::Registry;
 use crate::scene::snapshot::{FORMAT_VERSION, SCENE_FINGERPRINT};
 use crate::scene::{
@@ -611,11 +611,7 @@ fn step_instance(
         step_response(space, instance, action, omit_observation)
     }))
     .map_err(|panic| {
-        let reason = panic
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "a panic".to_string());
+        let reason = panic_message(panic.as_ref());
         tracing::error!(id, %action, %reason, "a step panicked; the instance is lost");
         let error = ServiceError::Internal(format!(
             "{action} failed inside the server ({reason}); instance {id} is lost: Reset it, Restore a snapshot into it, or destroy it"

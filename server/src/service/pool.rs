@@ -164,15 +164,20 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
+/// What a caught panic said (its `&str` or `String` payload), or that it said nothing readable.
+pub(super) fn panic_message(panic: &(dyn std::any::Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a physics job panicked".to_string())
+}
+
 fn collect<R, E>(result: Result<std::thread::Result<R>, E>) -> Result<R, ServiceError> {
     match result {
         Ok(Ok(value)) => Ok(value),
         Ok(Err(panic)) => {
-            let message = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned());
-            let message = message.unwrap_or_else(|| "a physics job panicked".to_string());
+            let message = panic_message(panic.as_ref());
             tracing::error!(%message, "physics job panicked");
             Err(ServiceError::Internal(message))
         }
