@@ -139,13 +139,13 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             side_by_side,
             json,
         } => {
-            let mut env = tal_agent::harness::env::open(None)?;
+            let run = RunDir::new(&data.run);
+            let mut env = tal_agent::harness::env::open(None, &run)?;
             let config = EvalConfig {
                 limit: tasks,
                 ..EvalConfig::new(&data.dataset, "test", "tal", vec![data.seed])
             };
             // The baseline: the same tasks' dataset plans replayed, the physics alone.
-            let run = RunDir::new(&data.run);
             let kg = KnowledgeGraph::open(&run.require_kg()?)?;
             let test: Vec<_> = tal_agent::harness::dataset::load(&run, &data.dataset, "test")?
                 .into_iter()

@@ -170,7 +170,8 @@ pub fn print_summary(s: &Summary, timing: &Timing, json: bool) -> Result<()> {
 
 pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     let config = args.config()?;
-    let env = tal_agent::harness::env::open(args.server.as_deref())?;
+    let run = RunDir::new(&args.run);
+    let env = tal_agent::harness::env::open(args.server.as_deref(), &run)?;
     let bar = super::progress::bar(0, "tasks", args.json);
     bar.set_message(format!(
         "{} on {}/{}",
@@ -178,7 +179,6 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
         config.dataset,
         config.split
     ));
-    let run = RunDir::new(&args.run);
     let (summary, timing, lines) = evaluate(env.as_ref(), &run, &config, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);

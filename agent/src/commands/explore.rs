@@ -109,7 +109,7 @@ pub fn run_explore(args: ExploreArgs) -> Result<()> {
     };
     anyhow::ensure!(cfg.attempts > 0, "--attempts must be at least 1");
     let run = RunDir::new(&args.out);
-    let mut env = tal_agent::harness::env::open(args.server.as_deref())?;
+    let mut env = tal_agent::harness::env::open(args.server.as_deref(), &run)?;
     run.create(&RunInfo {
         format_version: RUN_FORMAT_VERSION,
         scene_fingerprint: env.scene_fingerprint(),
@@ -204,7 +204,7 @@ pub fn run_check(run: PathBuf, name: String, split: String, server: Option<Strin
     let run = RunDir::new(run);
     let kg = KnowledgeGraph::open(&run.require_kg()?)?;
     let tasks = dataset::load(&run, &name, &split)?;
-    let mut env = tal_agent::harness::env::open(server.as_deref())?;
+    let mut env = tal_agent::harness::env::open(server.as_deref(), &run)?;
     run.check_scene(&env.scene_fingerprint())?;
     let (instance, _) = env.create(0)?;
     let bar = super::progress::bar(tasks.len() as u64, "tasks", false);

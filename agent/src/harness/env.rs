@@ -8,7 +8,10 @@
 
 use tal_proto::client::{self, Client};
 use tal_proto::v1 as pb;
+use tal_server::scene::snapshot::SnapshotKey;
 use tal_server::service::{RunningServer, ServerConfig};
+
+use super::run_dir::RunDir;
 use tal_vocab::ActionSpace;
 
 /// Why a call to an environment failed.
@@ -400,15 +403,18 @@ pub struct EmbeddedEnv {
 }
 
 impl EmbeddedEnv {
-    /// Starts the embedded server and connects to it.
-    pub fn start() -> Result<EmbeddedEnv> {
+    /// Starts the embedded server, sealing snapshots with `snapshot_key`, and connects to it.
+    pub fn start(snapshot_key: SnapshotKey) -> Result<EmbeddedEnv> {
         let failed = |e: &dyn std::fmt::Display| EnvError::Connect {
             server: "the embedded tal-server".into(),
             message: format!("cannot start: {e}"),
         };
         let server_runtime = tokio::runtime::Runtime::new().map_err(|e| failed(&e))?;
         let server = server_runtime
-            .block_on(RunningServer::start(ServerConfig::local()))
+            .block_on(RunningServer::start(ServerConfig {
+                snapshot_key,
+                ..ServerConfig::local()
+            }))
             .map_err(|e| failed(&e))?;
         let remote = RemoteEnv::connect(&server.url(), None)?;
         tracing::info!(addr = %server.addr(), "embedded tal-server started");
@@ -481,14 +487,16 @@ impl Environment for EmbeddedEnv {
     }
 }
 
-/// The environment a command asked for: `--server URL` (with `TAL_TOKEN`), or an embedded server.
-pub fn open(server: Option<&str>) -> Result<Box<dyn Environment>> {
+/// The environment a command asked for: `--server URL` (with `TAL_TOKEN`), or an embedded
+/// server that seals snapshots with `run`'s key, so that every command on the run restores
+/// what the others stored.
+pub fn open(server: Option<&str>, run: &RunDir) -> anyhow::Result<Box<dyn Environment>> {
     match server {
         Some(url) => Ok(Box::new(RemoteEnv::connect(
             url,
             std::env::var("TAL_TOKEN").ok().as_deref(),
         )?)),
-        None => Ok(Box::new(EmbeddedEnv::start()?)),
+        None => Ok(Box::new(EmbeddedEnv::start(run.snapshot_key()?)?)),
     }
 }
 

@@ -3,6 +3,7 @@
 //!
 //! ```text
 //! RUN_DIR/run.json                         format version, scene fingerprint, settings
+//! RUN_DIR/snapshot.key                     the secret that seals the run's snapshots (0600)
 //! RUN_DIR/kg.sqlite                        the knowledge graph           (tal-agent explore)
 //! RUN_DIR/{stats.json,actions.svg,objects.svg}   what exploration reached (tal-agent explore)
 //! RUN_DIR/datasets/NAME/SPLIT.jsonl        a dataset's tasks             (tal-agent dataset)
@@ -21,7 +22,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
-use super::files::write_atomic;
+use tal_server::scene::snapshot::{SnapshotKey, random_secret};
+
+use super::files::{write_atomic, write_atomic_secret};
 
 /// Bumped whenever the layout of a run folder changes.
 pub const RUN_FORMAT_VERSION: u32 = 1;
@@ -113,6 +116,24 @@ impl RunDir {
             );
         }
         Ok(())
+    }
+
+    /// `snapshot.key`: the secret the embedded server seals and checks this run's snapshots
+    /// with (the knowledge graph stores thousands, and later commands restore them).
+    pub fn snapshot_key_path(&self) -> PathBuf {
+        self.root.join("snapshot.key")
+    }
+
+    /// The run's snapshot key, made (random, readable by its owner only) on first use. A
+    /// tal-server given `--snapshot-key-file` with this file serves the run too.
+    pub fn snapshot_key(&self) -> Result<SnapshotKey> {
+        let path = self.snapshot_key_path();
+        if !path.exists() {
+            std::fs::create_dir_all(&self.root)
+                .with_context(|| format!("creating {}", self.root.display()))?;
+            write_atomic_secret(&path, &random_secret())?;
+        }
+        SnapshotKey::read(&path).map_err(anyhow::Error::msg)
     }
 
     /// The knowledge graph.

@@ -1,6 +1,9 @@
 //! Checkpoints: a model's weights as a burnpack file (`NAME.bpk`) beside a JSON description
 //! (`NAME.json`) of the format version, the model, the configuration that built it, the
-//! node-feature statistics its inputs are standardised with, and the output layout the code had. Both are written atomically. Loading rebuilds the model from the
+//! node-feature statistics its inputs are standardised with, the output layout the code had,
+//! and the SHA-256 of the weights. Each file is written atomically, the weights first; the
+//! digest binds the pair, so a save cut off between the two renames is refused on load rather
+//! than read as new weights under an old description. Loading rebuilds the model from the
 //! saved configuration and refuses, with an error saying what to do, a checkpoint written by a
 //! different format version, for another model, or for another action layout.
 
@@ -40,6 +43,18 @@ pub struct CheckpointMeta {
     pub inputs: NodeStats,
     /// The action layout and node features of the code that wrote it.
     pub layout: Layout,
+    /// SHA-256 of `NAME.bpk`, hex (absent in checkpoints written before it was recorded).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights_sha256: Option<String>,
+}
+
+fn sha256_of(path: &Path) -> Result<String> {
+    use sha2::Digest;
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(sha2::Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
 }
 
 /// What the models' inputs and outputs look like, beyond their configured sizes.
@@ -115,6 +130,7 @@ pub fn save<M: Checkpointed>(
         config: config.clone(),
         inputs: inputs.clone(),
         layout: Layout::current(),
+        weights_sha256: Some(sha256_of(&weights)?),
     };
     write_atomic(
         &meta_path::<M>(dir),
@@ -189,6 +205,15 @@ pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, Checkpoi
         "{}: missing; run `tal-agent train` again",
         weights.display()
     );
+    if let Some(expected) = &meta.weights_sha256
+        && sha256_of(&weights)? != *expected
+    {
+        bail!(
+            "{}: not the weights its description {} was written with (a save was cut off, or the file was changed); run `tal-agent train` again",
+            weights.display(),
+            meta_path::<M>(dir).display()
+        );
+    }
     let model = M::build(&meta.config.model, device)
         .try_load_file(&weights)
         .map_err(|e| {
@@ -325,6 +350,32 @@ mod tests {
         let err = load::<AfeModel>(&d, &device).unwrap_err().to_string();
         assert!(
             err.contains("describes the apn model, not the afe"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(d).unwrap();
+    }
+
+    #[test]
+    fn a_save_cut_off_between_weights_and_description_is_refused() {
+        let device = Device::flex();
+        device.seed(4);
+        let d = dir("cut");
+        let stats = NodeStats::identity();
+        save(
+            &d,
+            &Apn::new(&config().model, &device),
+            1,
+            0.1,
+            &config(),
+            &stats,
+        )
+        .unwrap();
+        // The next epoch's save renamed its weights, then was killed before its description.
+        let later = Apn::new(&config().model, &device);
+        later.save_file(d.join("apn.bpk")).unwrap();
+        let err = load::<Apn>(&d, &device).unwrap_err().to_string();
+        assert!(
+            err.contains("not the weights its description") && err.contains("tal-agent train"),
             "{err}"
         );
         std::fs::remove_dir_all(d).unwrap();

@@ -49,13 +49,15 @@ def _server_binary() -> str:
 
 
 class LocalServer:
-    """A ``tal-server`` child process on a free loopback port."""
+    """A ``tal-server`` child process on a free loopback port; ``flags`` are passed on (e.g.
+    ``["--snapshot-key-file", path]``).
+    """
 
-    def __init__(self, timeout_s: float = CONNECT_TIMEOUT_S):
+    def __init__(self, timeout_s: float = CONNECT_TIMEOUT_S, flags: tuple[str, ...] | list[str] = ()):
         binary = _server_binary()
         self._log = tempfile.TemporaryFile()
         self.process = subprocess.Popen(
-            [binary, "--addr", "127.0.0.1:0"], stdout=subprocess.PIPE, stderr=self._log, stdin=subprocess.DEVNULL
+            [binary, "--addr", "127.0.0.1:0", *flags], stdout=subprocess.PIPE, stderr=self._log, stdin=subprocess.DEVNULL
         )
         # The first line on stdout is the bound address.
         ready, _, _ = select.select([self.process.stdout], [], [], timeout_s)

@@ -258,7 +258,9 @@ class TalHouseEnv(gymnasium.Env):
         return index
 
     def snapshot(self) -> bytes:
-        """The instance's whole state as versioned, checksummed bytes."""
+        """The instance's whole state as versioned bytes, sealed with the server's snapshot key: they
+        restore on this server, or on one started with the same ``--snapshot-key-file``.
+        """
         call = self._connection.call
         snapshot_id = call("CreateSnapshot", pb.CreateSnapshotRequest(instance_id=self._require_instance())).snapshot_id
         try:

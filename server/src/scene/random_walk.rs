@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use super::action::ActionSpace;
 use super::actions::StepOutcome;
 use super::rng::SceneRng;
+use super::snapshot::SnapshotKey;
 use super::world::Scene;
 
 /// How a walk runs.
@@ -78,41 +79,46 @@ pub fn random_walk(
     let executable = space.executable();
     let mut rng = SceneRng::new(cfg.seed ^ 0x7A1_5CE4E);
     let mut scene = Scene::new(cfg.seed);
-    let mut pool: Vec<Vec<u8>> = vec![scene.snapshot()];
+    let key = SnapshotKey::random();
+    let mut pool: Vec<Vec<u8>> = vec![scene.snapshot(&key)];
     let mut report = WalkReport::default();
     let mut ticks = Vec::with_capacity(cfg.actions);
     let mut stepping = Duration::ZERO;
     for i in 0..cfg.actions {
         if rng.uniform() < cfg.restore_probability {
             let bytes = &pool[rng.below(pool.len())];
-            scene.restore(bytes).expect("our own snapshots restore");
+            scene
+                .restore(bytes, &key)
+                .expect("our own snapshots restore");
             report.restores += 1;
         }
         let action = space
             .get(executable[rng.below(executable.len())])
             .expect("executable ids exist");
         let check = cfg.check_every > 0 && i % cfg.check_every == 0;
-        let twins = check.then(|| (scene.snapshot(), scene.clone()));
+        let twins = check.then(|| (scene.snapshot(&key), scene.clone()));
         let started = Instant::now();
         let outcome = scene.step(&action);
         let took = started.elapsed();
         stepping += took;
         if let Some((bytes, mut clone)) = twins {
             report.determinism_checks += 1;
-            let mut restored = Scene::from_snapshot(&bytes).expect("our own snapshots restore");
+            let mut restored =
+                Scene::from_snapshot(&bytes, &key).expect("our own snapshots restore");
             let from_restore = restored.step(&action);
             let from_clone = clone.step(&action);
-            let after = scene.snapshot();
+            let after = scene.snapshot(&key);
             let same = from_restore == outcome
                 && from_clone == outcome
-                && restored.snapshot() == after
-                && clone.snapshot() == after;
+                && restored.snapshot(&key) == after
+                && clone.snapshot(&key) == after;
             if !same {
                 report.determinism_failures += 1;
             }
             if outcome.result.is_err()
-                && !scene
-                    .same_world(&Scene::from_snapshot(&bytes).expect("our own snapshots restore"))
+                && !scene.same_world(
+                    &Scene::from_snapshot(&bytes, &key).expect("our own snapshots restore"),
+                )
             {
                 report.failures_that_changed_the_world += 1;
             }
@@ -123,10 +129,10 @@ pub fn random_walk(
             Ok(()) => {
                 report.ok += 1;
                 if pool.len() < cfg.pool {
-                    pool.push(scene.snapshot());
+                    pool.push(scene.snapshot(&key));
                 } else {
                     let slot = rng.below(pool.len());
-                    pool[slot] = scene.snapshot();
+                    pool[slot] = scene.snapshot(&key);
                 }
             }
             Err(f) => {

@@ -1,29 +1,120 @@
 //! Snapshots: a whole instance (Rapier structures, symbolic state, RNG, counters) as
-//! versioned, checksummed bytes. Restoring decodes into a new scene and only then replaces the
-//! target, so corrupt, truncated or foreign bytes leave the target exactly as it was.
+//! versioned, sealed bytes. Restoring decodes into a new scene and only then replaces the
+//! target, so corrupt, truncated, foreign or forged bytes leave the target exactly as it was.
 //!
-//! Layout: `TALSNAP\0` | format version (u16 LE) | scene fingerprint (u32 LE, a CRC of the
-//! catalog) | payload length (u64 LE) | payload CRC-32 (u32 LE) | payload (bincode of serde).
+//! Layout: `TALSNAP\0` | format version (u16 LE) | scene fingerprint (u32 LE) | payload length
+//! (u64 LE) | seal (32 bytes) | payload (bincode of serde).
+//!
+//! Why a seal and not a stricter decoder: a snapshot's payload is Rapier's own structures
+//! (islands, broad phase, contact graph, solver parameters), whose invariants no decoder of
+//! ours can check completely; a payload with a valid checksum and one changed index made
+//! Rapier panic, index out of bounds, or spin for good. So the server accepts only bytes it
+//! (or a server holding the same key) wrote: the seal is HMAC-SHA256 under the server's
+//! [`SnapshotKey`] over the header and the payload, checked in constant time before a byte of
+//! the payload is decoded. The decoder still bounds its allocations, checks the handles
+//! against the catalog and sets the house's physics parameters, as defence in depth.
 
 use std::sync::LazyLock;
 
+use hmac::{Hmac, Mac};
 use rapier3d::prelude::PhysicsWorld;
 use serde::{Deserialize, Serialize};
+use sha2::Sha256;
 
 use super::catalog::{OBJECTS, ObjectId};
-use super::world::{ObjectBodies, Scene, SymbolicState};
+use super::world::{ObjectBodies, Scene, SymbolicState, set_house_parameters};
 
 /// The first eight bytes of every snapshot.
 pub const MAGIC: &[u8; 8] = b"TALSNAP\0";
-/// Bumped whenever the payload layout changes.
-pub const FORMAT_VERSION: u16 = 1;
-const HEADER_LEN: usize = 8 + 2 + 4 + 8 + 4;
+/// Bumped whenever the layout changes (2: sealed instead of checksummed).
+pub const FORMAT_VERSION: u16 = 2;
+const SEAL_LEN: usize = 32;
+const SEALED_HEADER_LEN: usize = 8 + 2 + 4 + 8;
+const HEADER_LEN: usize = SEALED_HEADER_LEN + SEAL_LEN;
 /// Decoding never allocates more than this.
 const DECODE_LIMIT: usize = 64 << 20;
+/// The shortest secret a key may be made from.
+pub const MIN_KEY_BYTES: usize = 32;
 
-/// A fingerprint of the catalog: snapshots of a differently built house are refused.
-pub static SCENE_FINGERPRINT: LazyLock<u32> =
-    LazyLock::new(|| crc32fast::hash(format!("{OBJECTS:?}").as_bytes()));
+/// A fingerprint of the house: the catalog, the physics parameters and the settled world of
+/// seed 0 as observed (so a change of shapes, solver or Rapier version that moves anything
+/// changes it too). Snapshots and knowledge graphs of another house are refused.
+pub static SCENE_FINGERPRINT: LazyLock<u32> = LazyLock::new(|| {
+    let mut physics = PhysicsWorld::new();
+    set_house_parameters(&mut physics);
+    let house = format!(
+        "{OBJECTS:?}|{:?}|{:?}|{:?}",
+        physics.gravity,
+        physics.integration_parameters,
+        Scene::new(0).observe()
+    );
+    crc32fast::hash(house.as_bytes())
+});
+
+/// The secret that seals a server's snapshots. Servers that share a key accept each other's
+/// snapshots (and the knowledge graphs written through them); nothing else is accepted.
+#[derive(Clone)]
+pub struct SnapshotKey {
+    mac: Hmac<Sha256>,
+}
+
+impl std::fmt::Debug for SnapshotKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SnapshotKey(..)")
+    }
+}
+
+impl SnapshotKey {
+    /// A key from a secret of at least [`MIN_KEY_BYTES`] bytes.
+    pub fn new(secret: &[u8]) -> Result<SnapshotKey, String> {
+        if secret.len() < MIN_KEY_BYTES {
+            return Err(format!(
+                "a snapshot key needs at least {MIN_KEY_BYTES} bytes of secret, this one has {} (make one with `openssl rand -hex 32`)",
+                secret.len()
+            ));
+        }
+        Ok(SnapshotKey {
+            mac: Hmac::new_from_slice(secret).expect("HMAC takes keys of any length"),
+        })
+    }
+
+    /// A fresh random key: its snapshots restore only where this key is.
+    pub fn random() -> SnapshotKey {
+        SnapshotKey::new(&random_secret()).expect("32 bytes")
+    }
+
+    /// The key in a file: its text, without surrounding whitespace, is the secret.
+    pub fn read(path: &std::path::Path) -> Result<SnapshotKey, String> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("snapshot key file {}: {e}", path.display()))?;
+        SnapshotKey::new(text.trim().as_bytes())
+            .map_err(|e| format!("snapshot key file {}: {e}", path.display()))
+    }
+
+    fn seal(&self, header: &[u8], payload: &[u8]) -> [u8; SEAL_LEN] {
+        let mut mac = self.mac.clone();
+        mac.update(header);
+        mac.update(payload);
+        mac.finalize().into_bytes().into()
+    }
+
+    fn verify(&self, header: &[u8], payload: &[u8], seal: &[u8]) -> bool {
+        let mut mac = self.mac.clone();
+        mac.update(header);
+        mac.update(payload);
+        mac.verify_slice(seal).is_ok()
+    }
+}
+
+/// 32 bytes from the operating system's generator, as 64 hex digits (what key files hold).
+pub fn random_secret() -> Vec<u8> {
+    let mut raw = [0u8; 32];
+    getrandom::fill(&mut raw).expect("the operating system's random generator works");
+    raw.iter()
+        .map(|b| format!("{b:02x}"))
+        .collect::<String>()
+        .into_bytes()
+}
 
 /// Why bytes could not be restored.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -39,13 +130,13 @@ pub enum SnapshotError {
     NotASnapshot,
     /// Written by another format version.
     #[error(
-        "snapshot format version {found} is not supported (this build reads version {FORMAT_VERSION})"
+        "snapshot format version {found} is not supported (this build reads version {FORMAT_VERSION}, sealed snapshots)"
     )]
     Version {
         /// The version found.
         found: u16,
     },
-    /// Taken from a house built from a different catalog.
+    /// Taken from a house built differently.
     #[error(
         "snapshot is of a different house (fingerprint {found:08x}, this build's is {expected:08x})"
     )]
@@ -65,9 +156,11 @@ pub enum SnapshotError {
         /// Bytes announced.
         expected: u64,
     },
-    /// The payload checksum does not match.
-    #[error("snapshot checksum mismatch: the bytes are corrupt")]
-    Checksum,
+    /// The seal does not match: changed bytes, or another key.
+    #[error(
+        "snapshot seal does not match: the bytes were changed, or sealed by a server with another snapshot key (servers that share snapshots need the same --snapshot-key-file)"
+    )]
+    Seal,
     /// The payload did not decode into a consistent scene.
     #[error("snapshot payload is malformed: {0}")]
     Malformed(String),
@@ -94,8 +187,8 @@ fn config() -> impl bincode::config::Config {
 }
 
 impl Scene {
-    /// The whole instance as bytes.
-    pub fn snapshot(&self) -> Vec<u8> {
+    /// The whole instance as bytes sealed with `key`.
+    pub fn snapshot(&self, key: &SnapshotKey) -> Vec<u8> {
         let payload = PayloadRef {
             physics: &self.physics,
             bodies: &self.bodies,
@@ -108,7 +201,8 @@ impl Scene {
         out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         out.extend_from_slice(&SCENE_FINGERPRINT.to_le_bytes());
         out.extend_from_slice(&(body.len() as u64).to_le_bytes());
-        out.extend_from_slice(&crc32fast::hash(&body).to_le_bytes());
+        let seal = key.seal(&out, &body);
+        out.extend_from_slice(&seal);
         out.extend_from_slice(&body);
         out
     }
@@ -133,8 +227,8 @@ impl Scene {
         bytes(self) == bytes(other)
     }
 
-    /// Decodes a snapshot into a new scene.
-    pub fn from_snapshot(bytes: &[u8]) -> Result<Scene, SnapshotError> {
+    /// Decodes a snapshot sealed with `key` into a new scene.
+    pub fn from_snapshot(bytes: &[u8], key: &SnapshotKey) -> Result<Scene, SnapshotError> {
         if bytes.len() < HEADER_LEN {
             return Err(if bytes.len() >= 7 && !bytes.starts_with(&MAGIC[..7]) {
                 SnapshotError::NotASnapshot
@@ -157,7 +251,6 @@ impl Scene {
             });
         }
         let expected = u64::from_le_bytes(bytes[14..22].try_into().expect("8 bytes"));
-        let crc = u32::from_le_bytes(bytes[22..26].try_into().expect("4 bytes"));
         let body = &bytes[HEADER_LEN..];
         if body.len() as u64 != expected {
             return Err(SnapshotError::Length {
@@ -165,8 +258,12 @@ impl Scene {
                 expected,
             });
         }
-        if crc32fast::hash(body) != crc {
-            return Err(SnapshotError::Checksum);
+        if !key.verify(
+            &bytes[..SEALED_HEADER_LEN],
+            body,
+            &bytes[SEALED_HEADER_LEN..HEADER_LEN],
+        ) {
+            return Err(SnapshotError::Seal);
         }
         let (payload, used): (Payload, usize) =
             bincode::serde::decode_from_slice(body, config())
@@ -181,6 +278,7 @@ impl Scene {
         let mut physics = payload.physics;
         // Scratch parts are skipped by serde; fresh ones are equivalent (env-server-anchors §4.1).
         physics.physics_pipeline = Default::default();
+        set_house_parameters(&mut physics);
         Ok(Scene {
             physics,
             bodies: payload.bodies,
@@ -190,8 +288,8 @@ impl Scene {
     }
 
     /// Replaces this instance with the snapshot; on error this instance is unchanged.
-    pub fn restore(&mut self, bytes: &[u8]) -> Result<(), SnapshotError> {
-        *self = Scene::from_snapshot(bytes)?;
+    pub fn restore(&mut self, bytes: &[u8], key: &SnapshotKey) -> Result<(), SnapshotError> {
+        *self = Scene::from_snapshot(bytes, key)?;
         Ok(())
     }
 }

@@ -110,6 +110,16 @@ impl Clone for Scene {
     }
 }
 
+/// Sets the house's gravity and solver settings. A reset uses them, and so does a restore, so
+/// that no snapshot brings its own (a snapshot of this house holds exactly these anyway).
+pub(crate) fn set_house_parameters(physics: &mut PhysicsWorld) {
+    physics.gravity = Vector::new(0.0, 0.0, GRAVITY);
+    physics.integration_parameters = IntegrationParameters {
+        dt: TICK_SECONDS,
+        ..IntegrationParameters::default()
+    };
+}
+
 impl Scene {
     /// A fresh house, reset with `seed`.
     pub fn new(seed: u64) -> Scene {
@@ -128,8 +138,7 @@ impl Scene {
     pub fn reset(&mut self, seed: u64) -> u32 {
         let mut state = initial_state(seed);
         let mut physics = PhysicsWorld::new();
-        physics.gravity = Vector::new(0.0, 0.0, GRAVITY);
-        physics.integration_parameters.dt = TICK_SECONDS;
+        set_house_parameters(&mut physics);
         let positions = super::spawn::noisy_positions(&mut state.rng);
         let bodies = OBJECTS
             .iter()

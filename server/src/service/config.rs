@@ -5,6 +5,8 @@
 use std::net::SocketAddr;
 use std::time::Duration;
 
+use crate::scene::snapshot::SnapshotKey;
+
 /// The server's limits.
 #[derive(Clone, Debug)]
 pub struct Limits {
@@ -45,6 +47,9 @@ pub struct ServerConfig {
     pub physics_threads: usize,
     /// How long a shutdown waits for open calls and streams before it closes them.
     pub shutdown_grace: Duration,
+    /// Seals the snapshots this server exports and checks those it is given; the default is a
+    /// random key, so only this process accepts its snapshots.
+    pub snapshot_key: SnapshotKey,
 }
 
 impl Default for ServerConfig {
@@ -55,6 +60,7 @@ impl Default for ServerConfig {
             token: None,
             physics_threads: 0,
             shutdown_grace: Duration::from_secs(10),
+            snapshot_key: SnapshotKey::random(),
         }
     }
 }

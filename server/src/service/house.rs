@@ -21,7 +21,7 @@ use super::convert::{
 use super::error::ServiceError;
 use super::pool::{PhysicsPool, panic_message};
 use super::registry::Registry;
-use crate::scene::snapshot::{FORMAT_VERSION, SCENE_FINGERPRINT};
+use crate::scene::snapshot::{FORMAT_VERSION, SCENE_FINGERPRINT, SnapshotKey};
 use crate::scene::{
     Action, ActionKind, ActionSpace, Goal, ObjectId, ROBOT_NAME, STATE_NAMES, Scene, SceneGraph,
 };
@@ -66,6 +66,7 @@ pub struct HouseCore {
     pool: PhysicsPool,
     limits: Limits,
     auth_required: bool,
+    snapshot_key: SnapshotKey,
 }
 
 fn observation(scene: &Scene, omit: bool) -> Option<pb::SceneGraph> {
@@ -82,6 +83,7 @@ impl HouseCore {
             pool: PhysicsPool::new(config.physics_threads)?,
             limits: config.limits.clone(),
             auth_required: config.token.is_some(),
+            snapshot_key: config.snapshot_key.clone(),
         })
     }
 
@@ -370,7 +372,8 @@ impl HouseCore {
         req: pb::ExportSnapshotRequest,
     ) -> Result<pb::ExportSnapshotResponse, ServiceError> {
         let scene = self.snapshot(req.snapshot_id)?;
-        let data = self.pool.run(move || scene.snapshot()).await?;
+        let key = self.snapshot_key.clone();
+        let data = self.pool.run(move || scene.snapshot(&key)).await?;
         Ok(pb::ExportSnapshotResponse { data: data.into() })
     }
 
@@ -385,9 +388,10 @@ impl HouseCore {
                 max: self.snapshots.limit(),
             });
         }
+        let key = self.snapshot_key.clone();
         let scene = self
             .pool
-            .run(move || Scene::from_snapshot(&req.data))
+            .run(move || Scene::from_snapshot(&req.data, &key))
             .await??;
         Ok(pb::ImportSnapshotResponse {
             snapshot_id: self.add_snapshot(scene)?,
@@ -428,9 +432,10 @@ impl HouseCore {
             }
             Some(Source::Data(data)) => {
                 let mut instance = self.lock_even_lost(req.instance_id).await?;
+                let key = self.snapshot_key.clone();
                 self.pool
                     .run(move || {
-                        instance.scene.restore(&data)?;
+                        instance.scene.restore(&data, &key)?;
                         instance.lost = None;
                         Ok(pb::RestoreResponse {
                             observation: observation(&instance.scene, omit),
@@ -455,11 +460,13 @@ impl HouseCore {
                 let scene = self.snapshot(id)?;
                 self.pool.run(move || scene.observe()).await
             }
-            Some(Source::GoalSnapshotData(data)) => self
-                .pool
-                .run(move || Scene::from_snapshot(&data).map(|s| s.observe()))
-                .await?
-                .map_err(Into::into),
+            Some(Source::GoalSnapshotData(data)) => {
+                let key = self.snapshot_key.clone();
+                self.pool
+                    .run(move || Scene::from_snapshot(&data, &key).map(|s| s.observe()))
+                    .await?
+                    .map_err(Into::into)
+            }
             Some(Source::GoalObservation(graph)) => graph_from_proto("goal_observation", &graph),
         }
     }
@@ -708,7 +715,7 @@ mod tests {
         let restore = pb::RestoreRequest {
             instance_id: id,
             source: Some(pb::restore_request::Source::Data(
-                Scene::new(0).snapshot().into(),
+                Scene::new(0).snapshot(&core.snapshot_key).into(),
             )),
             omit_observation: true,
         };

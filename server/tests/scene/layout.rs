@@ -70,14 +70,20 @@ fn initial_graph_holds_the_reference_layout() {
 
 #[test]
 fn same_seed_same_world_bit_for_bit() {
-    assert_eq!(Scene::new(3).snapshot(), Scene::new(3).snapshot());
-    assert_ne!(Scene::new(3).snapshot(), Scene::new(4).snapshot());
+    assert_eq!(
+        Scene::new(3).snapshot(&key()),
+        Scene::new(3).snapshot(&key())
+    );
+    assert_ne!(
+        Scene::new(3).snapshot(&key()),
+        Scene::new(4).snapshot(&key())
+    );
     let mut reused = Scene::new(9);
     ok(&mut reused, &["pickNplaceAonB(book, table2)"]);
     reused.reset(3);
     assert_eq!(
-        reused.snapshot(),
-        Scene::new(3).snapshot(),
+        reused.snapshot(&key()),
+        Scene::new(3).snapshot(&key()),
         "reset forgets everything"
     );
 }

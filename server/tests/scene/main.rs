@@ -14,7 +14,16 @@ mod layout;
 mod physics;
 mod snapshots;
 
+use tal_server::scene::snapshot::SnapshotKey;
 use tal_server::scene::{Action, ObjectId, Scene, SceneGraph, StepOutcome};
+
+/// The secret the tests seal their snapshots with.
+pub const TEST_SECRET: &[u8] = b"the scene tests' snapshot key, 32+ bytes";
+
+/// The key made from [`TEST_SECRET`].
+pub fn key() -> SnapshotKey {
+    SnapshotKey::new(TEST_SECRET).expect("long enough")
+}
 
 /// Parses and executes an action, returning the outcome.
 pub fn act(scene: &mut Scene, text: &str) -> StepOutcome {

@@ -165,7 +165,7 @@ async fn eight_concurrent_clients_get_correct_independent_results() {
                         (o.result.is_ok(), o.ticks)
                     })
                     .collect();
-                (outcomes, scene.snapshot())
+                (outcomes, scene.snapshot(&key()))
             })
             .collect::<Vec<_>>()
     });

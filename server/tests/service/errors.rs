@@ -189,8 +189,14 @@ async fn corrupt_or_foreign_snapshot_bytes_are_refused_everywhere() {
     flipped[last] ^= 0x40;
     let mut version = good.clone();
     version[8] = 99;
+    // A snapshot of a server with its own random key: the same house, another deployment.
+    let (elsewhere, mut e) = start_with(ServerConfig::local()).await;
+    let other_server = create(&mut e, 3).await;
+    let foreign = bytes_of(&mut e, other_server).await;
+    elsewhere.shutdown().await;
     let cases: Vec<(Vec<u8>, &[&str])> = vec![
-        (flipped, &["snapshot bytes", "checksum"]),
+        (flipped, &["snapshot bytes", "seal does not match"]),
+        (foreign, &["seal does not match", "--snapshot-key-file"]),
         (
             good[..good.len() / 2].to_vec(),
             &["snapshot bytes", "truncated"],
@@ -303,7 +309,7 @@ async fn a_refused_batch_changes_no_instance() {
             max_batch: 4,
             ..Limits::default()
         },
-        ..ServerConfig::local()
+        ..local()
     };
     let (server, mut c) = start_with(config).await;
     let ids = [
@@ -365,7 +371,7 @@ async fn limits_are_resource_exhausted_and_free_up_again() {
             max_snapshots: 1,
             ..Limits::default()
         },
-        ..ServerConfig::local()
+        ..local()
     };
     let (server, mut c) = start_with(config).await;
     let a = create(&mut c, 0).await;

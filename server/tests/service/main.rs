@@ -19,13 +19,27 @@ mod soak;
 use tal_proto::client::{self, Client};
 use tal_proto::v1 as pb;
 use tal_server::scene::SceneGraph;
+use tal_server::scene::snapshot::SnapshotKey;
 use tal_server::service::convert::graph_from_proto;
 use tal_server::service::{RunningServer, ServerConfig};
 use tonic::Code;
 
+/// The snapshot key of the tests' servers, so a test can seal or check bytes in-process.
+pub fn key() -> SnapshotKey {
+    SnapshotKey::new(b"the service tests' snapshot key, 32+ bytes").expect("long enough")
+}
+
+/// The tests' configuration: the default limits on a free loopback port, sealed with [`key`].
+pub fn local() -> ServerConfig {
+    ServerConfig {
+        snapshot_key: key(),
+        ..ServerConfig::local()
+    }
+}
+
 /// A server with the default limits and a client connected to it.
 pub async fn start() -> (RunningServer, Client) {
-    start_with(ServerConfig::local()).await
+    start_with(local()).await
 }
 
 /// A server with this configuration and a client (without a token) connected to it.

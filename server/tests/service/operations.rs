@@ -116,7 +116,7 @@ async fn reflection_lists_the_services_and_describes_their_methods() {
 async fn the_token_is_enforced_on_every_service() {
     let (server, mut anonymous) = start_with(ServerConfig {
         token: Some("s3cret".into()),
-        ..ServerConfig::local()
+        ..local()
     })
     .await;
     let words = &["needs a token", "authorization: Bearer"];
@@ -184,11 +184,7 @@ async fn idle_instances_and_snapshots_are_evicted_busy_ones_are_kept() {
         idle_ttl: Some(Duration::from_millis(400)),
         ..Limits::default()
     };
-    let (server, mut c) = start_with(ServerConfig {
-        limits,
-        ..ServerConfig::local()
-    })
-    .await;
+    let (server, mut c) = start_with(ServerConfig { limits, ..local() }).await;
     let idle = create(&mut c, 0).await;
     let busy = create(&mut c, 1).await;
     c.create_snapshot(pb::CreateSnapshotRequest { instance_id: idle })

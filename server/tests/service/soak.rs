@@ -193,11 +193,7 @@ async fn a_minute_of_random_requests_with_churn_leaves_nothing_behind() {
         idle_ttl: None,
         ..Limits::default()
     };
-    let (server, mut c) = start_with(ServerConfig {
-        limits,
-        ..ServerConfig::local()
-    })
-    .await;
+    let (server, mut c) = start_with(ServerConfig { limits, ..local() }).await;
     let until = Instant::now() + Duration::from_secs(secs);
     let clients: Vec<_> = (0..CLIENTS)
         .map(|k| tokio::spawn(client_loop(server.url(), 900 + k, until)))

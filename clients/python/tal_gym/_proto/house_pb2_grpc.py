@@ -189,7 +189,8 @@ class HouseServicer:
         raise NotImplementedError('Method not implemented!')
 
     def ExportSnapshot(self, request, context):
-        """A snapshot as versioned, checksummed bytes, restorable by any server of the same build.
+        """A snapshot as versioned bytes sealed with the server's snapshot key, restorable by any server
+        of the same build that holds the same key (tal-server --snapshot-key-file).
         """
         context.set_code(grpc.StatusCode.UNIMPLEMENTED)
         context.set_details('Method not implemented!')

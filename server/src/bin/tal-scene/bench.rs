@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::Result;
 use serde_json::json;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
+use tal_server::scene::snapshot::SnapshotKey;
 use tal_server::scene::{Action, Scene};
 
 fn median(mut xs: Vec<f64>) -> f64 {
@@ -51,12 +52,13 @@ pub fn run(rounds: usize, actions: usize, repeats: usize, json: bool) -> Result<
     ] {
         scene.step(&Action::parse(text).expect("valid action"));
     }
-    let bytes = scene.snapshot();
-    let snapshot_us = time_us(repeats, || drop(std::hint::black_box(scene.snapshot())));
+    let key = SnapshotKey::random();
+    let bytes = scene.snapshot(&key);
+    let snapshot_us = time_us(repeats, || drop(std::hint::black_box(scene.snapshot(&key))));
     let mut target = Scene::new(8);
     let restore_us = time_us(repeats, || {
         target
-            .restore(std::hint::black_box(&bytes))
+            .restore(std::hint::black_box(&bytes), &key)
             .expect("restores")
     });
     let clone_us = time_us(repeats, || drop(std::hint::black_box(scene.clone())));

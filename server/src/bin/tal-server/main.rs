@@ -10,6 +10,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
+use tal_server::scene::snapshot::SnapshotKey;
 use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown};
 
 /// mimalloc rather than glibc's allocator: see the workspace Cargo.toml.
@@ -62,6 +63,12 @@ struct ServeArgs {
     /// Without it, the TAL_TOKEN environment variable is used if set; with neither, no token is needed.
     #[arg(long)]
     token_file: Option<PathBuf>,
+    /// File holding the secret (at least 32 characters, e.g. `openssl rand -hex 32`) that seals the
+    /// snapshots this server exports; it accepts only snapshots sealed with it. Servers that
+    /// share snapshots or knowledge graphs need the same file. Without it, a random key is made
+    /// at start: snapshots then restore only on this server, until it stops.
+    #[arg(long)]
+    snapshot_key_file: Option<PathBuf>,
     /// On SIGINT or SIGTERM, how long to wait for calls and streams in flight before closing them.
     #[arg(long, default_value = "10s", value_parser = parse_duration)]
     shutdown_grace: Duration,
@@ -125,6 +132,16 @@ fn read_token(args: &ServeArgs) -> Result<Option<String>, String> {
     }
 }
 
+fn read_snapshot_key(args: &ServeArgs) -> Result<SnapshotKey, String> {
+    let Some(path) = &args.snapshot_key_file else {
+        tracing::info!(
+            "snapshots are sealed with a key made for this process: they restore only here, until it stops (give --snapshot-key-file to keep them)"
+        );
+        return Ok(SnapshotKey::random());
+    };
+    SnapshotKey::read(path).map_err(|e| format!("--snapshot-key-file: {e}"))
+}
+
 /// SIGINT and SIGTERM, their handlers installed now: before the address is printed, so that a
 /// supervisor that signals as soon as it reads the address never meets the default action
 /// (which would kill the server without a graceful stop).
@@ -166,6 +183,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
         token: read_token(&args)?,
         physics_threads: args.physics_threads,
         shutdown_grace: args.shutdown_grace,
+        snapshot_key: read_snapshot_key(&args)?,
     };
     let server = RunningServer::start(config)
         .await
