@@ -1,12 +1,13 @@
-//! Connecting a `House` client: one channel, the bearer token on every call, and message limits
-//! large enough for batches. Used by the tests, the benchmarks and the agent.
+//! Connecting a `House` client: one channel (TLS for `https://` URLs), the bearer token on every
+//! call, and message limits large enough for batches. Used by the tests, the benchmarks and the
+//! agent.
 
 use std::time::Duration;
 
 use tonic::metadata::{Ascii, MetadataValue};
 use tonic::service::Interceptor;
 use tonic::service::interceptor::InterceptedService;
-use tonic::transport::{Channel, Endpoint};
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
 use tonic::{Request, Status};
 
 use crate::v1::house_client::HouseClient;
@@ -53,6 +54,8 @@ pub enum ConnectError {
     BadUrl(String),
     /// The token has characters that cannot go in metadata.
     BadToken,
+    /// The TLS settings were refused (e.g. a CA that is not PEM).
+    Tls(tonic::transport::Error),
     /// No server answered at the address in time.
     Unreachable(String, tonic::transport::Error),
 }
@@ -68,17 +71,36 @@ impl std::fmt::Display for ConnectError {
                 f,
                 "the token has characters that cannot be sent as gRPC metadata"
             ),
-            ConnectError::Unreachable(url, e) => write!(f, "no tal-server answers at {url}: {e}"),
+            ConnectError::Tls(e) => write!(f, "TLS settings refused: {e}"),
+            ConnectError::Unreachable(url, e) => {
+                write!(f, "no tal-server answers at {url}: {e}")?;
+                match std::error::Error::source(e) {
+                    Some(why) => write!(f, " ({why})"),
+                    None => Ok(()),
+                }
+            }
         }
     }
 }
 
 impl std::error::Error for ConnectError {}
 
-/// A channel to `url` (`http://host:port`), connected within `timeout`.
-pub async fn channel(url: &str, timeout: Duration) -> Result<Channel, ConnectError> {
-    let endpoint = Endpoint::from_shared(url.to_string())
+/// A channel to `url` (`http://host:port`, or `https://host:port` trusting `ca_pem`, else the
+/// system's roots), connected within `timeout`.
+pub async fn channel(
+    url: &str,
+    ca_pem: Option<&[u8]>,
+    timeout: Duration,
+) -> Result<Channel, ConnectError> {
+    let mut endpoint = Endpoint::from_shared(url.to_string())
         .map_err(|_| ConnectError::BadUrl(url.to_string()))?;
+    if url.starts_with("https://") {
+        let tls = match ca_pem {
+            Some(pem) => ClientTlsConfig::new().ca_certificate(Certificate::from_pem(pem)),
+            None => ClientTlsConfig::new().with_native_roots(),
+        };
+        endpoint = endpoint.tls_config(tls).map_err(ConnectError::Tls)?;
+    }
     endpoint
         .connect_timeout(timeout)
         .tcp_nodelay(true)
@@ -87,10 +109,21 @@ pub async fn channel(url: &str, timeout: Duration) -> Result<Channel, ConnectErr
         .map_err(|e| ConnectError::Unreachable(url.to_string(), e))
 }
 
-/// A `House` client for the server at `url`, sending `token` when given.
+/// A `House` client for the server at `url`, sending `token` when given; `https://` URLs trust
+/// the system's roots.
 pub async fn connect(url: &str, token: Option<&str>) -> Result<Client, ConnectError> {
+    connect_tls(url, token, None).await
+}
+
+/// A `House` client as [`connect`], whose `https://` connections trust `ca_pem` (a PEM
+/// certificate) when given.
+pub async fn connect_tls(
+    url: &str,
+    token: Option<&str>,
+    ca_pem: Option<&[u8]>,
+) -> Result<Client, ConnectError> {
     let bearer = Bearer::new(token)?;
-    let channel = channel(url, Duration::from_secs(5)).await?;
+    let channel = channel(url, ca_pem, Duration::from_secs(5)).await?;
     Ok(HouseClient::with_interceptor(channel, bearer)
         .max_decoding_message_size(MAX_MESSAGE_BYTES)
         .max_encoding_message_size(MAX_MESSAGE_BYTES))

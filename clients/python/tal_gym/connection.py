@@ -48,6 +48,17 @@ def _server_binary() -> str:
     return path
 
 
+def tls_credentials(tls: bool | str) -> grpc.ChannelCredentials:
+    """TLS credentials trusting the system's roots (``True``) or the CA in a PEM file (its path)."""
+    if tls is True:
+        return grpc.ssl_channel_credentials()
+    try:
+        with open(tls, "rb") as f:
+            return grpc.ssl_channel_credentials(root_certificates=f.read())
+    except OSError as e:
+        raise FileNotFoundError(f"tls={tls!r}: cannot read the CA certificate: {e.strerror}") from None
+
+
 class LocalServer:
     """A ``tal-server`` child process on a free loopback port; ``flags`` are passed on (e.g.
     ``["--snapshot-key-file", path]``).
@@ -90,12 +101,21 @@ class Connection:
     with the last of them. Without ``address`` it starts a local server.
     """
 
-    def __init__(self, address: str | None = None, token: str | None = None, timeout_s: float = CONNECT_TIMEOUT_S):
+    def __init__(
+        self,
+        address: str | None = None,
+        token: str | None = None,
+        timeout_s: float = CONNECT_TIMEOUT_S,
+        tls: bool | str = False,
+    ):
         self.local = LocalServer(timeout_s) if address is None else None
         self.address = address if address is not None else self.local.address
         self._metadata = (("authorization", f"Bearer {token}"),) if token else ()
         options = [("grpc.max_receive_message_length", MAX_MESSAGE_BYTES), ("grpc.max_send_message_length", MAX_MESSAGE_BYTES)]
-        self.channel = grpc.insecure_channel(self.address, options=options)
+        if tls:
+            self.channel = grpc.secure_channel(self.address, tls_credentials(tls), options=options)
+        else:
+            self.channel = grpc.insecure_channel(self.address, options=options)
         try:
             grpc.channel_ready_future(self.channel).result(timeout=timeout_s)
         except grpc.FutureTimeoutError:

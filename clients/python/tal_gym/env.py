@@ -199,6 +199,8 @@ class TalHouseEnv(gymnasium.Env):
 
     - ``address`` (``host:port``) and ``token``: a running tal-server. Without ``address`` a
       local ``tal-server`` is started (``TAL_SERVER_BIN`` or the PATH) and stopped on ``close()``.
+    - ``tls``: for a server started with ``--tls-cert``: ``True`` trusts the system's roots, a
+      path trusts the CA certificate in that PEM file (False: plaintext, for loopback).
     - ``step_limit``: steps before truncation (60).
     - ``terminate_on_failure``: end the episode at the first failed action (False).
     - ``render_mode``: none is supported (the house has no renderer).
@@ -225,10 +227,11 @@ class TalHouseEnv(gymnasium.Env):
         render_mode: str | None = None,
         connection: Connection | None = None,
         connect_timeout_s: float = CONNECT_TIMEOUT_S,
+        tls: bool | str = False,
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported: the house has no renderer")
-        self._connection = (connection or Connection(address, token, connect_timeout_s)).acquire()
+        self._connection = (connection or Connection(address, token, connect_timeout_s, tls)).acquire()
         self._episode = Episode(self._connection, step_limit, terminate_on_failure)
         self.observation_space = observation_space()
         self.action_space = spaces.Discrete(len(self._connection.actions))

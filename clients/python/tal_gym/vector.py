@@ -32,13 +32,14 @@ class TalHouseVectorEnv(VectorEnv):
         terminate_on_failure: bool = False,
         render_mode: str | None = None,
         connect_timeout_s: float = CONNECT_TIMEOUT_S,
+        tls: bool | str = False,
     ):
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, not {num_envs}")
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported: the house has no renderer")
         self.num_envs = num_envs
-        self._connection = Connection(address, token, connect_timeout_s).acquire()
+        self._connection = Connection(address, token, connect_timeout_s, tls).acquire()
         self._episodes = [Episode(self._connection, step_limit, terminate_on_failure) for _ in range(num_envs)]
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
         self._autoreset = np.zeros(num_envs, dtype=bool)

@@ -258,9 +258,11 @@ class Worker:
         if self.graphs:
             g.CopyFrom(r.choice(self.graphs))
         kind = r.randrange(8)
-        if kind == 0:
-            del g.state_bits[r.randrange(len(g.state_bits) + 1) :]
-            g.state_bits.extend(r.randrange(1 << 32) for _ in range(r.randrange(0, 3)))
+        if kind == 0:  # a node too few or too many
+            if r.random() < 0.5 and len(g.state_bits):
+                del g.state_bits[r.randrange(len(g.state_bits)) :]
+            else:
+                g.state_bits.extend(r.randrange(1 << 32) for _ in range(r.randrange(1, 3)))
         elif kind == 1 and len(g.positions):
             g.positions[r.randrange(len(g.positions))] = r.choice([float("nan"), float("inf"), -float("inf")])
         elif kind == 2:
@@ -382,7 +384,9 @@ class Worker:
         elif k == 3:
             code, resp = self.case("lifecycle", "CreateSnapshot", pb.CreateSnapshotRequest(instance_id=inst), {OK, EXHAUSTED})
             if code == OK:
-                self.snapshot_ids = (self.snapshot_ids + [resp.snapshot_id])[-6:]
+                self.snapshot_ids.append(resp.snapshot_id)
+                if len(self.snapshot_ids) > 6:  # keep a few; the others are deleted, not leaked
+                    self.call("DeleteSnapshot", pb.DeleteSnapshotRequest(snapshot_id=self.snapshot_ids.pop(0)))
         elif k == 4 and self.snapshot_ids:
             sid = r.choice(self.snapshot_ids)
             self.case("lifecycle", "Restore", pb.RestoreRequest(instance_id=inst, snapshot_id=sid, omit_observation=True), {OK, NOT_FOUND})
@@ -438,7 +442,8 @@ class Worker:
             code = OK
         except grpc.RpcError as e:
             code = e.code().name
-        self.tally.record("codec.undecodable-protobuf", code, {OK, INVALID, INTERNAL, NOT_FOUND})
+        # Random bytes may decode as a valid request of the method: any of its codes may come back.
+        self.tally.record("codec.undecodable-protobuf", code, {OK, INVALID, INTERNAL, NOT_FOUND, EXHAUSTED, PRECONDITION})
 
     def run(self):
         """Sends cases until the time is up; an error of the fuzzer itself is reported, not hidden."""

@@ -20,6 +20,11 @@ pub struct Limits {
     pub max_message_bytes: usize,
     /// Most steps in one BatchStep.
     pub max_batch: usize,
+    /// Most Session streams open at once, over all connections.
+    pub max_sessions: usize,
+    /// Most requests one connection has in flight (also its HTTP/2 stream limit); beyond it,
+    /// requests get RESOURCE_EXHAUSTED rather than a queue.
+    pub max_requests_per_connection: usize,
 }
 
 impl Default for Limits {
@@ -30,7 +35,24 @@ impl Default for Limits {
             idle_ttl: Some(Duration::from_secs(30 * 60)),
             max_message_bytes: 64 << 20,
             max_batch: 4096,
+            max_sessions: 256,
+            max_requests_per_connection: 256,
         }
+    }
+}
+
+/// The server's TLS certificate chain and private key, PEM.
+#[derive(Clone)]
+pub struct TlsIdentity {
+    /// The certificate chain, leaf first.
+    pub cert_pem: Vec<u8>,
+    /// The private key.
+    pub key_pem: Vec<u8>,
+}
+
+impl std::fmt::Debug for TlsIdentity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("TlsIdentity(..)")
     }
 }
 
@@ -47,6 +69,8 @@ pub struct ServerConfig {
     pub physics_threads: usize,
     /// How long a shutdown waits for open calls and streams before it closes them.
     pub shutdown_grace: Duration,
+    /// When set, the server speaks TLS only (clients use `https://`).
+    pub tls: Option<TlsIdentity>,
     /// Seals the snapshots this server exports and checks those it is given; the default is a
     /// random key, so only this process accepts its snapshots.
     pub snapshot_key: SnapshotKey,
@@ -60,6 +84,7 @@ impl Default for ServerConfig {
             token: None,
             physics_threads: 0,
             shutdown_grace: Duration::from_secs(10),
+            tls: None,
             snapshot_key: SnapshotKey::random(),
         }
     }

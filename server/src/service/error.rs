@@ -109,6 +109,12 @@ pub enum ServiceError {
         /// The limit.
         max: usize,
     },
+    /// The session limit is reached.
+    #[error("the server already has {max} sessions open (--max-sessions); close one first")]
+    TooManySessions {
+        /// The limit.
+        max: usize,
+    },
     /// CheckGoal on an instance without a goal.
     #[error("instance {0} has no goal: call SetGoal first")]
     NoGoal(u64),
@@ -135,7 +141,8 @@ impl ServiceError {
             ServiceError::BatchItem { error, .. } => error.code(),
             ServiceError::BatchTooLarge { .. }
             | ServiceError::TooManyInstances { .. }
-            | ServiceError::TooManySnapshots { .. } => Code::ResourceExhausted,
+            | ServiceError::TooManySnapshots { .. }
+            | ServiceError::TooManySessions { .. } => Code::ResourceExhausted,
             ServiceError::NoGoal(_) | ServiceError::LostInstance { .. } => Code::FailedPrecondition,
             ServiceError::ShuttingDown => Code::Unavailable,
             ServiceError::Internal(_) => Code::Internal,

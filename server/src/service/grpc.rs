@@ -111,8 +111,10 @@ impl pb::house_server::House for HouseGrpc {
         &self,
         r: Request<Streaming<pb::SessionRequest>>,
     ) -> Reply<Self::SessionStream> {
+        let seat = self.core.open_session().map_err(Status::from)?;
         Ok(Response::new(session::serve(
             self.core.clone(),
+            seat,
             r.into_inner(),
             self.shutting_down.clone(),
         )))

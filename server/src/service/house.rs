@@ -10,6 +10,7 @@
 use std::collections::HashMap;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use tal_proto::v1 as pb;
 use tokio::sync::{Mutex, OwnedMutexGuard};
@@ -67,6 +68,16 @@ pub struct HouseCore {
     limits: Limits,
     auth_required: bool,
     snapshot_key: SnapshotKey,
+    sessions: Arc<AtomicUsize>,
+}
+
+/// One open Session stream, counted against `--max-sessions` until dropped.
+pub struct SessionSeat(Arc<AtomicUsize>);
+
+impl Drop for SessionSeat {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
+    }
 }
 
 fn observation(scene: &Scene, omit: bool) -> Option<pb::SceneGraph> {
@@ -84,12 +95,29 @@ impl HouseCore {
             limits: config.limits.clone(),
             auth_required: config.token.is_some(),
             snapshot_key: config.snapshot_key.clone(),
+            sessions: Arc::new(AtomicUsize::new(0)),
         })
     }
 
     /// Live instances.
     pub fn live_instances(&self) -> usize {
         self.instances.len()
+    }
+
+    /// A seat for a new Session stream, or RESOURCE_EXHAUSTED when `max_sessions` are open.
+    pub fn open_session(&self) -> Result<SessionSeat, ServiceError> {
+        let max = self.limits.max_sessions;
+        self.sessions
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < max).then_some(n + 1)
+            })
+            .map_err(|_| ServiceError::TooManySessions { max })?;
+        Ok(SessionSeat(self.sessions.clone()))
+    }
+
+    /// Session streams open now.
+    pub fn open_sessions(&self) -> usize {
+        self.sessions.load(Ordering::Acquire)
     }
 
     /// Live server-side snapshots.
@@ -559,6 +587,8 @@ impl HouseCore {
                 max_message_bytes: l.max_message_bytes as u64,
                 physics_threads: self.pool.threads() as u32,
                 max_batch: l.max_batch as u32,
+                max_sessions: l.max_sessions as u32,
+                max_requests_per_connection: l.max_requests_per_connection as u32,
             }),
             live_instances: self.instances.len() as u32,
             live_snapshots: self.snapshots.len() as u32,

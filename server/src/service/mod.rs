@@ -30,7 +30,7 @@ mod registry;
 mod serve;
 mod session;
 
-pub use config::{Limits, ServerConfig};
+pub use config::{Limits, ServerConfig, TlsIdentity};
 pub use error::ServiceError;
 pub use house::HouseCore;
 pub use serve::{RunningServer, Shutdown, StartError};

@@ -12,8 +12,8 @@ use tokio::net::TcpListener;
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 use tonic::service::InterceptorLayer;
-use tonic::transport::Server;
 use tonic::transport::server::TcpIncoming;
+use tonic::transport::{Identity, Server, ServerTlsConfig};
 
 use super::auth::TokenCheck;
 use super::config::ServerConfig;
@@ -53,6 +53,7 @@ pub struct RunningServer {
     serving: JoinHandle<Result<(), tonic::transport::Error>>,
     health: tonic_health::server::HealthReporter,
     grace: Duration,
+    tls: bool,
 }
 
 impl RunningServer {
@@ -69,11 +70,18 @@ impl RunningServer {
             addr: config.addr,
             source,
         })?;
-        if config.token.is_none() && !addr.ip().is_loopback() {
-            tracing::warn!(
-                %addr,
-                "serving on a non-loopback address without a token: anyone who reaches it can drive every instance (give --token-file or TAL_TOKEN, or bind 127.0.0.1)"
-            );
+        if !addr.ip().is_loopback() {
+            if config.token.is_none() {
+                tracing::warn!(
+                    %addr,
+                    "serving on a non-loopback address without a token: anyone who reaches it can drive every instance (give --token-file or TAL_TOKEN, or bind 127.0.0.1)"
+                );
+            } else if config.tls.is_none() {
+                tracing::warn!(
+                    %addr,
+                    "serving a token on a non-loopback address without TLS: the token crosses the network in clear (give --tls-cert and --tls-key)"
+                );
+            }
         }
         let core = Arc::new(HouseCore::new(&config).map_err(|e| StartError::Setup(e.to_string()))?);
         let (closing, shutting_down) = watch::channel(false);
@@ -101,7 +109,18 @@ impl RunningServer {
         .max_decoding_message_size(limit)
         .max_encoding_message_size(limit);
 
-        let router = Server::builder()
+        let per_connection = config.limits.max_requests_per_connection;
+        let mut builder = Server::builder()
+            .concurrency_limit_per_connection(per_connection)
+            .load_shed(true)
+            .max_concurrent_streams(u32::try_from(per_connection).unwrap_or(u32::MAX));
+        if let Some(tls) = &config.tls {
+            let identity = Identity::from_pem(&tls.cert_pem, &tls.key_pem);
+            builder = builder
+                .tls_config(ServerTlsConfig::new().identity(identity))
+                .map_err(|e| StartError::Setup(format!("the TLS certificate or key: {e}")))?;
+        }
+        let router = builder
             .layer(InterceptorLayer::new(TokenCheck::new(config.token.clone())))
             .add_service(health_service)
             .add_service(reflection_v1)
@@ -115,7 +134,7 @@ impl RunningServer {
         if let Some(ttl) = config.limits.idle_ttl {
             tokio::spawn(sweep_idle(core.clone(), ttl, shutting_down));
         }
-        tracing::info!(%addr, physics_threads = core.server_info().limits.map_or(0, |l| l.physics_threads), auth = config.token.is_some(), "serving tal.v1.House");
+        tracing::info!(%addr, physics_threads = core.server_info().limits.map_or(0, |l| l.physics_threads), auth = config.token.is_some(), tls = config.tls.is_some(), "serving tal.v1.House");
         Ok(RunningServer {
             addr,
             core,
@@ -123,6 +142,7 @@ impl RunningServer {
             serving,
             health,
             grace: config.shutdown_grace,
+            tls: config.tls.is_some(),
         })
     }
 
@@ -131,9 +151,10 @@ impl RunningServer {
         self.addr
     }
 
-    /// The address as a URL for tonic clients: `http://127.0.0.1:PORT`.
+    /// The address as a URL for tonic clients: `http://127.0.0.1:PORT`, or `https://` with TLS.
     pub fn url(&self) -> String {
-        format!("http://{}", self.addr)
+        let scheme = if self.tls { "https" } else { "http" };
+        format!("{scheme}://{}", self.addr)
     }
 
     /// The service state (live counts, for tests and logs).

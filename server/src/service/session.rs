@@ -13,21 +13,23 @@ use tokio_stream::wrappers::ReceiverStream;
 use tonic::{Status, Streaming};
 
 use super::error::ServiceError;
-use super::house::HouseCore;
+use super::house::{HouseCore, SessionSeat};
 
 /// Responses queued ahead of a slow reader before the session stops reading requests.
 const QUEUE: usize = 64;
 
 type Responses = Pin<Box<dyn Stream<Item = Result<pb::SessionResponse, Status>> + Send>>;
 
-/// Starts answering one session's requests.
+/// Starts answering one session's requests; the session holds its `seat` until it ends.
 pub fn serve(
     core: Arc<HouseCore>,
+    seat: SessionSeat,
     mut requests: Streaming<pb::SessionRequest>,
     mut shutting_down: watch::Receiver<bool>,
 ) -> Responses {
     let (responses, queue) = mpsc::channel(QUEUE);
     tokio::spawn(async move {
+        let _seat = seat;
         loop {
             let next = tokio::select! {
                 biased;

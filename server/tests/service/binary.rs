@@ -155,6 +155,30 @@ fn bad_flags_are_errors_that_name_the_flag() {
     let (code, err) = run(&["--addr", "not-an-address"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("--addr"), "{err}");
+    let (code, err) = run(&["--tls-cert", "cert.pem"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--tls-key"), "{err}");
+    let (code, err) = run(&[
+        "--addr",
+        "127.0.0.1:0",
+        "--tls-cert",
+        "/nonexistent/cert.pem",
+        "--tls-key",
+        "/nonexistent/key.pem",
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--tls-cert /nonexistent/cert.pem"), "{err}");
+    let (code, err) = run(&[
+        "--addr",
+        "127.0.0.1:0",
+        "--snapshot-key-file",
+        "/nonexistent/snapshot.key",
+    ]);
+    assert_eq!(code, Some(2));
+    assert!(
+        err.contains("--snapshot-key-file") && err.contains("/nonexistent/snapshot.key"),
+        "{err}"
+    );
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = taken.local_addr().unwrap().to_string();
     let (code, err) = run(&["--addr", &addr]);

@@ -430,3 +430,98 @@ async fn limits_are_resource_exhausted_and_free_up_again() {
         .unwrap();
     server.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sessions_beyond_the_limit_are_refused_until_one_closes() {
+    let config = ServerConfig {
+        limits: Limits {
+            max_sessions: 1,
+            ..Limits::default()
+        },
+        ..local()
+    };
+    let (server, mut c) = start_with(config).await;
+    let info = c
+        .get_server_info(pb::GetServerInfoRequest {})
+        .await
+        .unwrap();
+    assert_eq!(info.into_inner().limits.unwrap().max_sessions, 1);
+    // The first session stays open while its request stream does.
+    let (open, requests) = tokio::sync::mpsc::channel::<pb::SessionRequest>(4);
+    let first = c
+        .session(tokio_stream::wrappers::ReceiverStream::new(requests))
+        .await
+        .unwrap();
+    assert_eq!(server.core().open_sessions(), 1);
+    assert_refused(
+        c.session(tokio_stream::iter(Vec::<pb::SessionRequest>::new()))
+            .await,
+        Code::ResourceExhausted,
+        &["1 sessions open", "--max-sessions"],
+    );
+    drop(open);
+    drop(first);
+    for _ in 0..100 {
+        if server.core().open_sessions() == 0 {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
+    assert_eq!(
+        server.core().open_sessions(),
+        0,
+        "a closed session frees its seat"
+    );
+    c.session(tokio_stream::iter(Vec::<pb::SessionRequest>::new()))
+        .await
+        .unwrap();
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_connection_never_has_more_requests_in_flight_than_its_limit() {
+    let config = ServerConfig {
+        limits: Limits {
+            max_requests_per_connection: 2,
+            ..Limits::default()
+        },
+        ..local()
+    };
+    let (server, mut c) = start_with(config).await;
+    let mut ids = Vec::new();
+    for seed in 0..12 {
+        ids.push(create(&mut c, seed).await);
+    }
+    let core = server.core().clone();
+    let watching = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let watcher = {
+        let watching = watching.clone();
+        tokio::spawn(async move {
+            let mut peak = 0;
+            while watching.load(std::sync::atomic::Ordering::Acquire) {
+                peak = peak.max(core.physics_jobs_in_flight());
+                tokio::task::yield_now().await;
+            }
+            peak
+        })
+    };
+    // Twelve pushes at once on one channel: the client holds back what the server's HTTP/2
+    // stream limit does not allow, and every request completes.
+    let pushes: Vec<_> = ids
+        .iter()
+        .map(|&id| {
+            let mut c = c.clone();
+            tokio::spawn(async move { c.step(by_text(id, "pushTo(box, stick)")).await })
+        })
+        .collect();
+    for push in pushes {
+        push.await.unwrap().unwrap();
+    }
+    watching.store(false, std::sync::atomic::Ordering::Release);
+    let peak = watcher.await.unwrap();
+    assert!(
+        (1..=2).contains(&peak),
+        "{peak} physics jobs at once from one connection"
+    );
+    server.shutdown().await;
+}

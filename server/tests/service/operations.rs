@@ -6,7 +6,7 @@ use std::time::Duration;
 use prost::Message;
 use tal_proto::client::{self, Bearer};
 use tal_proto::v1 as pb;
-use tal_server::service::{Limits, ServerConfig, Shutdown};
+use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown, TlsIdentity};
 use tonic::Code;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
@@ -18,7 +18,9 @@ use tonic_reflection::pb::v1::{ServerReflectionRequest, ServerReflectionResponse
 use super::*;
 
 async fn health_of(url: &str, token: Option<&str>, service: &str) -> Result<i32, tonic::Status> {
-    let channel = client::channel(url, Duration::from_secs(5)).await.unwrap();
+    let channel = client::channel(url, None, Duration::from_secs(5))
+        .await
+        .unwrap();
     let mut health = HealthClient::with_interceptor(channel, Bearer::new(token).unwrap());
     health
         .check(HealthCheckRequest {
@@ -42,7 +44,9 @@ async fn health_says_serving() {
 }
 
 async fn reflect(url: &str, request: MessageRequest) -> MessageResponse {
-    let channel = client::channel(url, Duration::from_secs(5)).await.unwrap();
+    let channel = client::channel(url, None, Duration::from_secs(5))
+        .await
+        .unwrap();
     let mut reflection = ServerReflectionClient::new(channel);
     let request = ServerReflectionRequest {
         host: String::new(),
@@ -176,6 +180,88 @@ async fn the_token_is_enforced_on_every_service() {
         "refused calls created nothing"
     );
     server.shutdown().await;
+}
+
+fn test_tls() -> TlsIdentity {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/tls/");
+    TlsIdentity {
+        cert_pem: std::fs::read(format!("{data}server.pem")).unwrap(),
+        key_pem: std::fs::read(format!("{data}server.key")).unwrap(),
+    }
+}
+
+fn test_ca() -> Vec<u8> {
+    std::fs::read(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/tls/ca.pem"
+    ))
+    .unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_tls_the_token_travels_encrypted_and_plaintext_is_refused() {
+    let server = RunningServer::start(ServerConfig {
+        token: Some("s3cret".into()),
+        tls: Some(test_tls()),
+        ..local()
+    })
+    .await
+    .unwrap();
+    let url = server.url();
+    assert!(url.starts_with("https://127.0.0.1:"), "{url}");
+    let mut c = client::connect_tls(&url, Some("s3cret"), Some(&test_ca()))
+        .await
+        .unwrap();
+    let id = create(&mut c, 0).await;
+    assert!(step(&mut c, id, "moveTo(table)").await.outcome.unwrap().ok);
+    // Plaintext HTTP/2 to a TLS port gets no answer.
+    let plain = url.replacen("https", "http", 1);
+    let refused = match client::connect(&plain, Some("s3cret")).await {
+        Err(e) => e.to_string(),
+        Ok(mut c) => c
+            .get_server_info(pb::GetServerInfoRequest {})
+            .await
+            .unwrap_err()
+            .to_string(),
+    };
+    assert!(!refused.is_empty());
+    // A client that does not trust the server's CA does not connect.
+    let untrusted = client::connect_tls(
+        &url,
+        None,
+        Some(
+            &std::fs::read(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/tests/data/tls/server.pem"
+            ))
+            .unwrap(),
+        ),
+    )
+    .await;
+    match untrusted {
+        Err(_) => {}
+        Ok(mut c) => assert!(
+            c.get_server_info(pb::GetServerInfoRequest {})
+                .await
+                .is_err()
+        ),
+    }
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_certificate_that_is_not_pem_is_a_start_error() {
+    let err = RunningServer::start(ServerConfig {
+        tls: Some(TlsIdentity {
+            cert_pem: b"not a certificate".to_vec(),
+            key_pem: b"not a key".to_vec(),
+        }),
+        ..local()
+    })
+    .await
+    .err()
+    .expect("refused");
+    assert!(err.to_string().contains("TLS certificate or key"), "{err}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -240,20 +240,24 @@ class GetServerInfoRequest(_message.Message):
     def __init__(self) -> None: ...
 
 class Limits(_message.Message):
-    __slots__ = ("max_instances", "max_snapshots", "idle_ttl_secs", "max_message_bytes", "physics_threads", "max_batch")
+    __slots__ = ("max_instances", "max_snapshots", "idle_ttl_secs", "max_message_bytes", "physics_threads", "max_batch", "max_sessions", "max_requests_per_connection")
     MAX_INSTANCES_FIELD_NUMBER: _ClassVar[int]
     MAX_SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
     IDLE_TTL_SECS_FIELD_NUMBER: _ClassVar[int]
     MAX_MESSAGE_BYTES_FIELD_NUMBER: _ClassVar[int]
     PHYSICS_THREADS_FIELD_NUMBER: _ClassVar[int]
     MAX_BATCH_FIELD_NUMBER: _ClassVar[int]
+    MAX_SESSIONS_FIELD_NUMBER: _ClassVar[int]
+    MAX_REQUESTS_PER_CONNECTION_FIELD_NUMBER: _ClassVar[int]
     max_instances: int
     max_snapshots: int
     idle_ttl_secs: int
     max_message_bytes: int
     physics_threads: int
     max_batch: int
-    def __init__(self, max_instances: _Optional[int] = ..., max_snapshots: _Optional[int] = ..., idle_ttl_secs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., physics_threads: _Optional[int] = ..., max_batch: _Optional[int] = ...) -> None: ...
+    max_sessions: int
+    max_requests_per_connection: int
+    def __init__(self, max_instances: _Optional[int] = ..., max_snapshots: _Optional[int] = ..., idle_ttl_secs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., physics_threads: _Optional[int] = ..., max_batch: _Optional[int] = ..., max_sessions: _Optional[int] = ..., max_requests_per_connection: _Optional[int] = ...) -> None: ...
 
 class GetServerInfoResponse(_message.Message):
     __slots__ = ("server_version", "protocol", "snapshot_format_version", "scene_fingerprint", "limits", "live_instances", "live_snapshots", "node_names", "state_names", "action_names", "auth_required")

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 use tal_server::scene::snapshot::SnapshotKey;
-use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown};
+use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown, StartError, TlsIdentity};
 
 /// mimalloc rather than glibc's allocator: see the workspace Cargo.toml.
 #[global_allocator]
@@ -56,6 +56,13 @@ struct ServeArgs {
     /// Most steps in one BatchStep.
     #[arg(long, default_value_t = Limits::default().max_batch)]
     max_batch: usize,
+    /// Most Session streams open at once; opening one beyond it gets RESOURCE_EXHAUSTED.
+    #[arg(long, default_value_t = Limits::default().max_sessions)]
+    max_sessions: usize,
+    /// Most requests one connection may have in flight (also its HTTP/2 stream limit); beyond
+    /// it, requests get RESOURCE_EXHAUSTED instead of a queue.
+    #[arg(long, default_value_t = Limits::default().max_requests_per_connection as u32, value_parser = clap::value_parser!(u32).range(1..))]
+    max_requests_per_connection: u32,
     /// Threads that run physics; 0 means one per core.
     #[arg(long, default_value_t = 0)]
     physics_threads: usize,
@@ -69,6 +76,13 @@ struct ServeArgs {
     /// at start: snapshots then restore only on this server, until it stops.
     #[arg(long)]
     snapshot_key_file: Option<PathBuf>,
+    /// PEM file of the certificate chain to serve TLS with (needs --tls-key); clients then use
+    /// `https://`. Without it the server speaks plaintext HTTP/2, fit for loopback only.
+    #[arg(long, requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// PEM file of the private key of --tls-cert.
+    #[arg(long, requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
     /// On SIGINT or SIGTERM, how long to wait for calls and streams in flight before closing them.
     #[arg(long, default_value = "10s", value_parser = parse_duration)]
     shutdown_grace: Duration,
@@ -132,6 +146,19 @@ fn read_token(args: &ServeArgs) -> Result<Option<String>, String> {
     }
 }
 
+fn read_tls(args: &ServeArgs) -> Result<Option<TlsIdentity>, String> {
+    let (Some(cert), Some(key)) = (&args.tls_cert, &args.tls_key) else {
+        return Ok(None);
+    };
+    let read = |flag: &str, path: &PathBuf| {
+        std::fs::read(path).map_err(|e| format!("{flag} {}: {e}", path.display()))
+    };
+    Ok(Some(TlsIdentity {
+        cert_pem: read("--tls-cert", cert)?,
+        key_pem: read("--tls-key", key)?,
+    }))
+}
+
 fn read_snapshot_key(args: &ServeArgs) -> Result<SnapshotKey, String> {
     let Some(path) = &args.snapshot_key_file else {
         tracing::info!(
@@ -179,15 +206,19 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             idle_ttl: (!args.idle_ttl.is_zero()).then_some(args.idle_ttl),
             max_message_bytes: args.max_message_bytes,
             max_batch: args.max_batch,
+            max_sessions: args.max_sessions,
+            max_requests_per_connection: args.max_requests_per_connection as usize,
         },
         token: read_token(&args)?,
         physics_threads: args.physics_threads,
         shutdown_grace: args.shutdown_grace,
         snapshot_key: read_snapshot_key(&args)?,
+        tls: read_tls(&args)?,
     };
-    let server = RunningServer::start(config)
-        .await
-        .map_err(|e| format!("--addr {}: {e}", args.addr))?;
+    let server = RunningServer::start(config).await.map_err(|e| match e {
+        StartError::Bind { .. } => format!("--addr {}: {e}", args.addr),
+        StartError::Setup(_) => e.to_string(),
+    })?;
     let signals = ShutdownSignals::install()?;
     println!("{}", server.addr());
     use std::io::Write;
