@@ -22,6 +22,10 @@ pub struct Limits {
     pub max_batch: usize,
     /// Most Session streams open at once, over all connections.
     pub max_sessions: usize,
+    /// New instances and snapshots are refused while the live heap is above this many bytes
+    /// (counted only where the process installs [`super::memory::CountingAlloc`], as the
+    /// `tal-server` binary does); `None`: no budget.
+    pub max_memory_bytes: Option<usize>,
     /// Most requests one connection has in flight (also its HTTP/2 stream limit); beyond it,
     /// requests get RESOURCE_EXHAUSTED rather than a queue.
     pub max_requests_per_connection: usize,
@@ -36,6 +40,7 @@ impl Default for Limits {
             max_message_bytes: 64 << 20,
             max_batch: 4096,
             max_sessions: 256,
+            max_memory_bytes: None,
             max_requests_per_connection: 256,
         }
     }

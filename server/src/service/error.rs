@@ -109,6 +109,16 @@ pub enum ServiceError {
         /// The limit.
         max: usize,
     },
+    /// The heap is over the memory budget.
+    #[error(
+        "the server's memory is at {used_mib} MiB of its {max_mib} MiB budget (--max-memory-mib); destroy instances or delete snapshots first"
+    )]
+    OverMemoryBudget {
+        /// Live heap, MiB.
+        used_mib: usize,
+        /// The budget, MiB.
+        max_mib: usize,
+    },
     /// The session limit is reached.
     #[error("the server already has {max} sessions open (--max-sessions); close one first")]
     TooManySessions {
@@ -142,7 +152,8 @@ impl ServiceError {
             ServiceError::BatchTooLarge { .. }
             | ServiceError::TooManyInstances { .. }
             | ServiceError::TooManySnapshots { .. }
-            | ServiceError::TooManySessions { .. } => Code::ResourceExhausted,
+            | ServiceError::TooManySessions { .. }
+            | ServiceError::OverMemoryBudget { .. } => Code::ResourceExhausted,
             ServiceError::NoGoal(_) | ServiceError::LostInstance { .. } => Code::FailedPrecondition,
             ServiceError::ShuttingDown => Code::Unavailable,
             ServiceError::Internal(_) => Code::Internal,

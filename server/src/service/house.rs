@@ -20,6 +20,7 @@ use super::convert::{
     action_from_proto, action_info, goal_status, graph_from_proto, graph_to_proto, outcome_to_proto,
 };
 use super::error::ServiceError;
+use super::memory;
 use super::pool::{PhysicsPool, panic_message};
 use super::registry::Registry;
 use crate::scene::snapshot::{FORMAT_VERSION, SCENE_FINGERPRINT, SnapshotKey};
@@ -195,7 +196,19 @@ impl HouseCore {
             })
     }
 
+    /// Refuses new state while the heap is over the memory budget.
+    fn check_memory(&self) -> Result<(), ServiceError> {
+        match (self.limits.max_memory_bytes, memory::live_heap_bytes()) {
+            (Some(max), Some(used)) if used >= max => Err(ServiceError::OverMemoryBudget {
+                used_mib: used >> 20,
+                max_mib: max >> 20,
+            }),
+            _ => Ok(()),
+        }
+    }
+
     fn check_instance_room(&self) -> Result<(), ServiceError> {
+        self.check_memory()?;
         if self.instances.len() >= self.instances.limit() {
             return Err(ServiceError::TooManyInstances {
                 max: self.instances.limit(),
@@ -386,6 +399,7 @@ impl HouseCore {
         &self,
         req: pb::CreateSnapshotRequest,
     ) -> Result<pb::CreateSnapshotResponse, ServiceError> {
+        self.check_memory()?;
         let instance = self.lock(req.instance_id).await?;
         let scene = instance.scene.clone();
         drop(instance);
@@ -411,6 +425,7 @@ impl HouseCore {
         req: pb::ImportSnapshotRequest,
     ) -> Result<pb::ImportSnapshotResponse, ServiceError> {
         // Refuse before decoding: a full server should not spend 100 µs on bytes it cannot keep.
+        self.check_memory()?;
         if self.snapshots.len() >= self.snapshots.limit() {
             return Err(ServiceError::TooManySnapshots {
                 max: self.snapshots.limit(),
@@ -589,7 +604,9 @@ impl HouseCore {
                 max_batch: l.max_batch as u32,
                 max_sessions: l.max_sessions as u32,
                 max_requests_per_connection: l.max_requests_per_connection as u32,
+                max_memory_bytes: l.max_memory_bytes.unwrap_or(0) as u64,
             }),
+            heap_bytes: memory::live_heap_bytes().unwrap_or(0) as u64,
             live_instances: self.instances.len() as u32,
             live_snapshots: self.snapshots.len() as u32,
             node_names: ObjectId::all()

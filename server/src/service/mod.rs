@@ -9,6 +9,7 @@
 //! - `registry.rs`: instances and snapshots by id, with limits and idle eviction.
 //! - `pool.rs`: the threads physics runs on; `convert.rs`: scene types to messages and back.
 //! - `auth.rs`: the bearer token; [`RunningServer`] (`serve.rs`): start and graceful stop.
+//! - [`memory`]: the live heap as the binary's allocator counts it, for the memory budget.
 //!
 //! ```no_run
 //! # async fn run() -> Result<(), Box<dyn std::error::Error>> {
@@ -25,6 +26,7 @@ pub mod convert;
 mod error;
 mod grpc;
 mod house;
+pub mod memory;
 mod pool;
 mod registry;
 mod serve;

@@ -106,6 +106,70 @@ async fn serves_on_a_free_port_with_a_token_file_and_stops_on_sigterm() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn new_state_is_refused_over_the_memory_budget_and_allowed_again_below_it() {
+    // The binary counts its heap; the budget sits a few MiB above what it starts with.
+    let (probe, url) = spawn(&mut tal_server(&["--addr", "127.0.0.1:0"]));
+    let mut c = client::connect(&url, None).await.unwrap();
+    let info = c
+        .get_server_info(pb::GetServerInfoRequest {})
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(info.heap_bytes > 0, "the binary counts its heap");
+    assert_eq!(
+        info.limits.unwrap().max_memory_bytes,
+        4096 << 20,
+        "the default budget"
+    );
+    let budget_mib = (info.heap_bytes >> 20) + 8;
+    drop(c);
+    terminate(probe);
+    let budget = budget_mib.to_string();
+    let (child, url) = spawn(&mut tal_server(&[
+        "--addr",
+        "127.0.0.1:0",
+        "--max-memory-mib",
+        &budget,
+    ]));
+    let mut c = client::connect(&url, None).await.unwrap();
+    let mut ids = Vec::new();
+    let refused = loop {
+        match c
+            .create_instance(pb::CreateInstanceRequest {
+                seed: ids.len() as u64,
+                omit_observation: true,
+            })
+            .await
+        {
+            Ok(r) => ids.push(r.into_inner().instance_id),
+            Err(status) => break status,
+        }
+        assert!(ids.len() < 2000, "8 MiB hold far fewer than 2000 instances");
+    };
+    assert_eq!(refused.code(), Code::ResourceExhausted, "{refused}");
+    assert!(
+        refused.message().contains("--max-memory-mib")
+            && refused.message().contains(&format!("{budget} MiB budget")),
+        "{refused}"
+    );
+    assert!(ids.len() > 10, "only {} instances fit in 8 MiB", ids.len());
+    let snapshot = c
+        .create_snapshot(pb::CreateSnapshotRequest {
+            instance_id: ids[0],
+        })
+        .await;
+    assert_eq!(snapshot.unwrap_err().code(), Code::ResourceExhausted);
+    for &id in &ids[..ids.len() / 2] {
+        c.destroy_instance(pb::DestroyInstanceRequest { instance_id: id })
+            .await
+            .unwrap();
+    }
+    create(&mut c, 0).await;
+    drop(c);
+    terminate(child);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn tal_token_from_the_environment_and_json_logs() {
     let (child, url) = spawn(
         tal_server(&["--addr", "127.0.0.1:0", "--log-format", "json"])

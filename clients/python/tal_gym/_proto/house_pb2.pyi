@@ -240,7 +240,7 @@ class GetServerInfoRequest(_message.Message):
     def __init__(self) -> None: ...
 
 class Limits(_message.Message):
-    __slots__ = ("max_instances", "max_snapshots", "idle_ttl_secs", "max_message_bytes", "physics_threads", "max_batch", "max_sessions", "max_requests_per_connection")
+    __slots__ = ("max_instances", "max_snapshots", "idle_ttl_secs", "max_message_bytes", "physics_threads", "max_batch", "max_sessions", "max_requests_per_connection", "max_memory_bytes")
     MAX_INSTANCES_FIELD_NUMBER: _ClassVar[int]
     MAX_SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
     IDLE_TTL_SECS_FIELD_NUMBER: _ClassVar[int]
@@ -249,6 +249,7 @@ class Limits(_message.Message):
     MAX_BATCH_FIELD_NUMBER: _ClassVar[int]
     MAX_SESSIONS_FIELD_NUMBER: _ClassVar[int]
     MAX_REQUESTS_PER_CONNECTION_FIELD_NUMBER: _ClassVar[int]
+    MAX_MEMORY_BYTES_FIELD_NUMBER: _ClassVar[int]
     max_instances: int
     max_snapshots: int
     idle_ttl_secs: int
@@ -257,10 +258,11 @@ class Limits(_message.Message):
     max_batch: int
     max_sessions: int
     max_requests_per_connection: int
-    def __init__(self, max_instances: _Optional[int] = ..., max_snapshots: _Optional[int] = ..., idle_ttl_secs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., physics_threads: _Optional[int] = ..., max_batch: _Optional[int] = ..., max_sessions: _Optional[int] = ..., max_requests_per_connection: _Optional[int] = ...) -> None: ...
+    max_memory_bytes: int
+    def __init__(self, max_instances: _Optional[int] = ..., max_snapshots: _Optional[int] = ..., idle_ttl_secs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., physics_threads: _Optional[int] = ..., max_batch: _Optional[int] = ..., max_sessions: _Optional[int] = ..., max_requests_per_connection: _Optional[int] = ..., max_memory_bytes: _Optional[int] = ...) -> None: ...
 
 class GetServerInfoResponse(_message.Message):
-    __slots__ = ("server_version", "protocol", "snapshot_format_version", "scene_fingerprint", "limits", "live_instances", "live_snapshots", "node_names", "state_names", "action_names", "auth_required")
+    __slots__ = ("server_version", "protocol", "snapshot_format_version", "scene_fingerprint", "limits", "live_instances", "live_snapshots", "node_names", "state_names", "action_names", "auth_required", "heap_bytes")
     SERVER_VERSION_FIELD_NUMBER: _ClassVar[int]
     PROTOCOL_FIELD_NUMBER: _ClassVar[int]
     SNAPSHOT_FORMAT_VERSION_FIELD_NUMBER: _ClassVar[int]
@@ -272,6 +274,7 @@ class GetServerInfoResponse(_message.Message):
     STATE_NAMES_FIELD_NUMBER: _ClassVar[int]
     ACTION_NAMES_FIELD_NUMBER: _ClassVar[int]
     AUTH_REQUIRED_FIELD_NUMBER: _ClassVar[int]
+    HEAP_BYTES_FIELD_NUMBER: _ClassVar[int]
     server_version: str
     protocol: str
     snapshot_format_version: int
@@ -283,7 +286,8 @@ class GetServerInfoResponse(_message.Message):
     state_names: _containers.RepeatedScalarFieldContainer[str]
     action_names: _containers.RepeatedScalarFieldContainer[str]
     auth_required: bool
-    def __init__(self, server_version: _Optional[str] = ..., protocol: _Optional[str] = ..., snapshot_format_version: _Optional[int] = ..., scene_fingerprint: _Optional[int] = ..., limits: _Optional[_Union[Limits, _Mapping]] = ..., live_instances: _Optional[int] = ..., live_snapshots: _Optional[int] = ..., node_names: _Optional[_Iterable[str]] = ..., state_names: _Optional[_Iterable[str]] = ..., action_names: _Optional[_Iterable[str]] = ..., auth_required: _Optional[bool] = ...) -> None: ...
+    heap_bytes: int
+    def __init__(self, server_version: _Optional[str] = ..., protocol: _Optional[str] = ..., snapshot_format_version: _Optional[int] = ..., scene_fingerprint: _Optional[int] = ..., limits: _Optional[_Union[Limits, _Mapping]] = ..., live_instances: _Optional[int] = ..., live_snapshots: _Optional[int] = ..., node_names: _Optional[_Iterable[str]] = ..., state_names: _Optional[_Iterable[str]] = ..., action_names: _Optional[_Iterable[str]] = ..., auth_required: _Optional[bool] = ..., heap_bytes: _Optional[int] = ...) -> None: ...
 
 class SessionRequest(_message.Message):
     __slots__ = ("tag", "create_instance", "clone_instance", "destroy_instance", "reset", "step", "batch_step", "observe", "create_snapshot", "export_snapshot", "import_snapshot", "delete_snapshot", "restore", "set_goal", "check_goal", "clear_goal")

@@ -11,11 +11,13 @@ use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 use tal_server::scene::snapshot::SnapshotKey;
+use tal_server::service::memory::CountingAlloc;
 use tal_server::service::{Limits, RunningServer, ServerConfig, Shutdown, StartError, TlsIdentity};
 
-/// mimalloc rather than glibc's allocator: see the workspace Cargo.toml.
+/// mimalloc rather than glibc's allocator (see the workspace Cargo.toml), counted for the
+/// memory budget (`--max-memory-mib`).
 #[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+static ALLOCATOR: CountingAlloc<mimalloc::MiMalloc> = CountingAlloc(mimalloc::MiMalloc);
 
 #[derive(Parser)]
 #[command(
@@ -56,6 +58,10 @@ struct ServeArgs {
     /// Most steps in one BatchStep.
     #[arg(long, default_value_t = Limits::default().max_batch)]
     max_batch: usize,
+    /// Memory budget: while the server's heap is above this many MiB, new instances and
+    /// snapshots get RESOURCE_EXHAUSTED (an instance is about 160 KiB, a snapshot as much); 0: none.
+    #[arg(long, default_value_t = 4096)]
+    max_memory_mib: usize,
     /// Most Session streams open at once; opening one beyond it gets RESOURCE_EXHAUSTED.
     #[arg(long, default_value_t = Limits::default().max_sessions)]
     max_sessions: usize,
@@ -207,6 +213,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             max_message_bytes: args.max_message_bytes,
             max_batch: args.max_batch,
             max_sessions: args.max_sessions,
+            max_memory_bytes: (args.max_memory_mib > 0).then(|| args.max_memory_mib << 20),
             max_requests_per_connection: args.max_requests_per_connection as usize,
         },
         token: read_token(&args)?,
