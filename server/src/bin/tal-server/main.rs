@@ -213,7 +213,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             max_message_bytes: args.max_message_bytes,
             max_batch: args.max_batch,
             max_sessions: args.max_sessions,
-            max_memory_bytes: (args.max_memory_mib > 0).then(|| args.max_memory_mib << 20),
+            max_memory_bytes: (args.max_memory_mib > 0).then_some(args.max_memory_mib << 20),
             max_requests_per_connection: args.max_requests_per_connection as usize,
         },
         token: read_token(&args)?,
