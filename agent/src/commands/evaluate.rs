@@ -75,7 +75,7 @@ pub struct EvalArgs {
     /// counts toward --max-steps. Written as its own variant (`tal-skip-failed`, `bc-skip-failed`).
     #[arg(long)]
     pub skip_failed: bool,
-    /// Use the tal-server at this URL (token from TAL_TOKEN) instead of an embedded one.
+    /// Use the tal-server at this URL (http:// or https://, CA from TAL_TLS_CA; token from TAL_TOKEN) instead of an embedded one; it needs the run's --snapshot-key-file RUN_DIR/snapshot.key.
     #[arg(long)]
     pub server: Option<String>,
     /// Print the summary as one JSON object on stdout (no progress bar).

@@ -50,7 +50,7 @@ pub struct ExploreArgs {
     /// Seeds the house and every random choice.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Use the tal-server at this URL (http://host:port; token from TAL_TOKEN) instead of an embedded one.
+    /// Use the tal-server at this URL (http://host:port, or https:// trusting the CA in TAL_TLS_CA or the system's roots; token from TAL_TOKEN) instead of an embedded one. The run's snapshots are then sealed with that server's key: later commands need a server with the same --snapshot-key-file, or that file copied to RUN_DIR/snapshot.key for the embedded one.
     #[arg(long)]
     pub server: Option<String>,
     /// Print the statistics as one JSON object on stdout (no progress bar).

@@ -126,12 +126,13 @@ pub struct RemoteEnv {
     actions: Vec<ActionEntry>,
     url: String,
     token: Option<String>,
+    ca_pem: Option<Vec<u8>>,
     fingerprint: String,
 }
 
 impl RemoteEnv {
     /// Connects to `url` (`http://host:port`), sending `token` when given.
-    pub fn connect(url: &str, token: Option<&str>) -> Result<RemoteEnv> {
+    pub fn connect(url: &str, token: Option<&str>, ca_pem: Option<&[u8]>) -> Result<RemoteEnv> {
         let runtime = tokio::runtime::Builder::new_current_thread()
             .enable_all()
             .build()
@@ -139,19 +140,19 @@ impl RemoteEnv {
                 server: url.to_string(),
                 message: format!("starting the client runtime: {e}"),
             })?;
-        let client =
-            runtime
-                .block_on(client::connect(url, token))
-                .map_err(|e| EnvError::Connect {
-                    server: url.to_string(),
-                    message: e.to_string(),
-                })?;
+        let client = runtime
+            .block_on(client::connect_tls(url, token, ca_pem))
+            .map_err(|e| EnvError::Connect {
+                server: url.to_string(),
+                message: e.to_string(),
+            })?;
         let mut env = RemoteEnv {
             runtime,
             client,
             actions: Vec::new(),
             url: url.to_string(),
             token: token.map(str::to_string),
+            ca_pem: ca_pem.map(<[u8]>::to_vec),
             fingerprint: String::new(),
         };
         let info = env.call("GetServerInfo", async |c| {
@@ -338,6 +339,7 @@ impl Environment for RemoteEnv {
         Ok(Box::new(RemoteEnv::connect(
             &self.url,
             self.token.as_deref(),
+            self.ca_pem.as_deref(),
         )?))
     }
 }
@@ -416,7 +418,7 @@ impl EmbeddedEnv {
                 ..ServerConfig::local()
             }))
             .map_err(|e| failed(&e))?;
-        let remote = RemoteEnv::connect(&server.url(), None)?;
+        let remote = RemoteEnv::connect(&server.url(), None, None)?;
         tracing::info!(addr = %server.addr(), "embedded tal-server started");
         Ok(EmbeddedEnv {
             remote: Some(remote),
@@ -487,15 +489,25 @@ impl Environment for EmbeddedEnv {
     }
 }
 
-/// The environment a command asked for: `--server URL` (with `TAL_TOKEN`), or an embedded
-/// server that seals snapshots with `run`'s key, so that every command on the run restores
-/// what the others stored.
+/// The environment a command asked for: `--server URL` (with `TAL_TOKEN`; for `https://`
+/// URLs, `TAL_TLS_CA` names the CA certificate to trust, else the system's roots), or an
+/// embedded server that seals snapshots with `run`'s key, so that every command on the run
+/// restores what the others stored.
 pub fn open(server: Option<&str>, run: &RunDir) -> anyhow::Result<Box<dyn Environment>> {
     match server {
-        Some(url) => Ok(Box::new(RemoteEnv::connect(
-            url,
-            std::env::var("TAL_TOKEN").ok().as_deref(),
-        )?)),
+        Some(url) => {
+            let ca = match std::env::var_os("TAL_TLS_CA") {
+                Some(path) => Some(std::fs::read(&path).map_err(|e| {
+                    anyhow::anyhow!("TAL_TLS_CA={}: {e}", std::path::Path::new(&path).display())
+                })?),
+                None => None,
+            };
+            Ok(Box::new(RemoteEnv::connect(
+                url,
+                std::env::var("TAL_TOKEN").ok().as_deref(),
+                ca.as_deref(),
+            )?))
+        }
         None => Ok(Box::new(EmbeddedEnv::start(run.snapshot_key()?)?)),
     }
 }
