@@ -1,6 +1,7 @@
 //! Thousands of random actions from random states: no panic, no NaN, everything stays in the
 //! world or is reported, every action ends still, and determinism holds on a sample.
 
+use tal_server::scene::MAX_ACTION_TICKS;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
 
 #[test]
@@ -20,6 +21,12 @@ fn random_actions_from_random_states_stay_sane() {
                 "escapes are reported in the outcome"
             );
             escaped_reported += escaped.len();
+            assert!(
+                outcome.ticks <= MAX_ACTION_TICKS,
+                "{:?} took {} ticks",
+                outcome.action,
+                outcome.ticks
+            );
             for node in &scene.observe().nodes {
                 assert!(
                     node.position

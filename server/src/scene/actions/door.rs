@@ -7,6 +7,7 @@ use crate::scene::world::{Scene, door_pose, door_spec};
 
 /// Ticks a door takes to swing.
 const DOOR_TICKS: u32 = 30;
+const _: () = assert!(DOOR_TICKS + crate::scene::SETTLE_CAP <= super::MAX_ACTION_TICKS);
 
 impl Scene {
     pub(super) fn change_state(&mut self, o: ObjectId, s: TargetState) -> Result<(), Failure> {

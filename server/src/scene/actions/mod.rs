@@ -20,7 +20,7 @@ use serde::Serialize;
 use super::action::{Action, ActionKind, Param};
 use super::catalog::ObjectId;
 use super::failure::Failure;
-use super::world::Scene;
+use super::world::{SETTLE_CAP, Scene};
 
 mod apply_stick;
 mod clean;
@@ -47,6 +47,11 @@ const GRIP_HEIGHT: f32 = 0.9;
 const ROBOT_BOUNDS: [f32; 4] = [-3.0, 3.0, -4.4, 4.4];
 /// Inner face of the east wall: beyond it is outside.
 pub const EAST_WALL: f32 = 3.4;
+/// The most physics ticks one action simulates: two settles (a pick-and-place, an apply or a
+/// stick settles after taking the object and again after releasing it). A push's motion and
+/// its settle, and a door's swing and its settle, stay below it (checked where they are
+/// defined), so every request's work is bounded by it.
+pub const MAX_ACTION_TICKS: u32 = 2 * SETTLE_CAP;
 
 /// What one step did.
 #[derive(Clone, Debug, PartialEq, Serialize)]

@@ -18,6 +18,7 @@ const PUSH_PROGRESS: f32 = 0.01;
 const PUSH_WINDOW: u32 = 12;
 /// At most this many ticks of pushing (5 s).
 const PUSH_CAP: u32 = 300;
+const _: () = assert!(PUSH_CAP + crate::scene::SETTLE_CAP <= super::MAX_ACTION_TICKS);
 
 impl Scene {
     pub(super) fn push_to(&mut self, o: ObjectId, t: ObjectId) -> Result<(), Failure> {
