@@ -8,7 +8,7 @@
 //! - `actions/`: the 11 actions' dynamic rules and effects, one file per family.
 //! - `geometry.rs`: bounds, overlaps, free spots, supports, interiors.
 //! - [`SceneGraph`] (`graph.rs`): the observation. [`Goal`] (`goal.rs`): the goal check.
-//! - `snapshot.rs`: versioned, checksummed bytes of a whole instance.
+//! - `snapshot.rs`: versioned, sealed bytes of a whole instance.
 
 // The house's vocabulary (objects, states, actions and their static rules, the RNG) is its own
 // crate, shared with the agent; re-exported here so the scene's paths stay as they were.

@@ -294,7 +294,7 @@ impl Scene {
     }
 }
 
-/// Checks what the checksum cannot: that every handle and object id points at something, so
+/// Checks what the seal does not: that every handle and object id points at something, so
 /// no later access can panic.
 fn validate(p: &Payload) -> Result<(), SnapshotError> {
     let bad = |what: String| Err(SnapshotError::Malformed(what));
