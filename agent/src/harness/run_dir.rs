@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use tal_server::scene::snapshot::{SnapshotKey, random_secret};
 
-use super::files::{write_atomic, write_atomic_secret};
+use super::files::{create_secret, write_atomic};
 
 /// Bumped whenever the layout of a run folder changes.
 pub const RUN_FORMAT_VERSION: u32 = 1;
@@ -131,7 +131,7 @@ impl RunDir {
         if !path.exists() {
             std::fs::create_dir_all(&self.root)
                 .with_context(|| format!("creating {}", self.root.display()))?;
-            write_atomic_secret(&path, &random_secret())?;
+            create_secret(&path, &random_secret())?;
         }
         SnapshotKey::read(&path).map_err(anyhow::Error::msg)
     }

@@ -91,18 +91,20 @@ impl SnapshotKey {
             .map_err(|e| format!("snapshot key file {}: {e}", path.display()))
     }
 
-    fn seal(&self, header: &[u8], payload: &[u8]) -> [u8; SEAL_LEN] {
+    /// The MAC state over the header and the payload, for sealing or (in constant time) checking.
+    fn mac(&self, header: &[u8], payload: &[u8]) -> Hmac<Sha256> {
         let mut mac = self.mac.clone();
         mac.update(header);
         mac.update(payload);
-        mac.finalize().into_bytes().into()
+        mac
+    }
+
+    fn seal(&self, header: &[u8], payload: &[u8]) -> [u8; SEAL_LEN] {
+        self.mac(header, payload).finalize().into_bytes().into()
     }
 
     fn verify(&self, header: &[u8], payload: &[u8], seal: &[u8]) -> bool {
-        let mut mac = self.mac.clone();
-        mac.update(header);
-        mac.update(payload);
-        mac.verify_slice(seal).is_ok()
+        self.mac(header, payload).verify_slice(seal).is_ok()
     }
 }
 
