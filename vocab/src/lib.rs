@@ -14,6 +14,8 @@
 //! - [`states`]: the paper's 28 states and the four relations.
 //! - [`action`]: [`Action`], [`ActionKind`], [`ActionSpace`]: names, typed parameters, text, ids,
 //!   static rules.
+//! - [`fact`]: [`Fact`], a fact a person writes about the house (`milk Inside fridge`), parsed
+//!   and checked the same way by the server and the agent.
 //! - [`failure`]: [`Failure`], why an action failed, with its stable reason code.
 //! - [`rng`]: [`SceneRng`](rng::SceneRng), the seeded generator every random choice draws from.
 
@@ -21,11 +23,13 @@
 
 pub mod action;
 pub mod catalog;
+pub mod fact;
 pub mod failure;
 pub mod rng;
 pub mod states;
 
 pub use action::{Action, ActionKind, ActionSpace, Param, ParseActionError, TargetState};
 pub use catalog::{OBJECTS, ObjectId, ROBOT_NAME};
+pub use fact::{Fact, FactSource, ParseFactError, Predicate};
 pub use failure::Failure;
 pub use states::{Relation, STATE_NAMES, State};

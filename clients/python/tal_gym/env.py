@@ -3,13 +3,15 @@
 - Actions: ``Discrete(n)`` over the server's executable actions (``action_text(i)``,
   ``action_id(text)`` translate); an index outside ``0..n-1`` is a ``ValueError``.
 - Observations: the scene graph as fixed-shape arrays (see ``tal_gym.observation``).
-- Reward: 1.0 on the step that reaches the goal (set with ``reset(options={"goal": ...})``),
-  else 0.0. Without a goal the reward is always 0.0.
+- Reward: 1.0 on the step that reaches the goal (set with ``reset(options={"goal": ...})``, a
+  goal state, or ``reset(options={"goal_facts": ["milk Inside fridge", ...]})``, facts that must
+  hold), else 0.0. Without a goal the reward is always 0.0.
 - ``terminated``: the goal is reached, or (with ``terminate_on_failure=True``) an action failed.
   ``truncated``: the step limit (60 by default, the paper's) was reached.
 - ``info``: ``ok``, ``failure`` (the server's reason code, ``""`` when ok), ``message``,
-  ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached``, ``mismatches``. Nothing in
-  it changes between identical runs.
+  ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached``, ``mismatches``,
+  ``unmet_facts`` (a fact goal's facts that do not hold yet). Nothing in it changes between
+  identical runs.
 - Seeding: ``reset(seed=s)`` resets the server instance with seed ``s`` (the same world as the
   Rust ``Scene::new(s)``); ``reset()`` draws the server seed from ``self.np_random``.
 - ``clone()``, ``snapshot() -> bytes``, ``restore(bytes)``: exact copies of the instance.
@@ -31,12 +33,18 @@ from .observation import observation_space, to_arrays
 
 #: The paper's step limit.
 DEFAULT_STEP_LIMIT = 60
-RESET_OPTIONS = ("goal", "start", "step_limit", "task")
+RESET_OPTIONS = ("goal", "goal_facts", "start", "step_limit", "task")
 
 
 def draw_server_seed(rng: np.random.Generator) -> int:
     """The server seed of a reset without a seed: drawn from the env's RNG, so it reproduces."""
     return int(rng.integers(0, 2**63 - 1))
+
+
+def _goal_facts(value) -> list[str]:
+    if isinstance(value, str) or not all(isinstance(f, str) for f in value):
+        raise ValueError("options['goal_facts'] must be a list of fact strings, e.g. ['milk Inside fridge', 'fridge is Close']")
+    return list(value)
 
 
 def _snapshot_bytes(value, what: str) -> bytes:
@@ -77,6 +85,9 @@ class Episode:
             raise ValueError("options['task'] must be a dict with 'start' and/or 'goal' snapshots")
         start = options.get("start", task.get("start"))
         goal = options.get("goal", task.get("goal"))
+        facts = options.get("goal_facts", task.get("goal_facts"))
+        if goal is not None and facts is not None:
+            raise ValueError("give options['goal'] (a goal state) or options['goal_facts'], not both")
         step_limit = int(options.get("step_limit", task.get("step_limit", self.default_step_limit)))
         if step_limit < 1:
             raise ValueError(f"options['step_limit'] must be at least 1, not {step_limit}")
@@ -93,10 +104,14 @@ class Episode:
         if goal is not None:
             request = pb.SetGoalRequest(instance_id=self.instance_id, goal_snapshot_data=_snapshot_bytes(goal, "the goal snapshot"))
             status = call("SetGoal", request).status
-        self.step_limit, self.steps, self.has_goal = step_limit, 0, goal is not None
+        elif facts is not None:
+            request = pb.SetGoalRequest(instance_id=self.instance_id, goal_facts=pb.GoalFacts(facts=_goal_facts(facts)))
+            status = call("SetGoal", request).status
+        self.step_limit, self.steps, self.has_goal = step_limit, 0, status is not None
         info = {"has_goal": self.has_goal, "goal_reached": bool(status and status.reached)}
         if status is not None:
             info["task_objects"] = tuple(status.task_objects)
+            info["unmet_facts"] = tuple(status.unmet_facts)
         return to_arrays(graph), info
 
     def step_request(self, action_id: int) -> pb.StepRequest:
@@ -119,6 +134,7 @@ class Episode:
             "has_goal": self.has_goal,
             "goal_reached": reached,
             "mismatches": tuple(m.message for m in response.goal.mismatches) if response.HasField("goal") else (),
+            "unmet_facts": tuple(response.goal.unmet_facts) if response.HasField("goal") else (),
         }
         terminated = reached or (self.terminate_on_failure and not o.ok)
         truncated = not terminated and self.steps >= self.step_limit
@@ -183,8 +199,11 @@ class TalHouseEnv(gymnasium.Env):
 
     ``reset(seed=s)`` resets the server instance with seed ``s`` (the same world as the Rust
     ``Scene::new(s)``); ``reset()`` draws the server seed from ``self.np_random``. Options:
-    ``goal`` (snapshot bytes, or base64 of them), ``start`` (snapshot bytes to start from),
-    ``step_limit``, or ``task`` (a dict of those, e.g. a line of a tal-agent dataset).
+    ``goal`` (snapshot bytes, or base64 of them), ``goal_facts`` (instead of ``goal``: a list of
+    facts that must hold, in the scene graph's fact text, e.g. ``["milk Inside fridge", "fridge
+    is Close", "not light is On"]``; the server checks only them and refuses a bad one with a
+    ``ServerError`` naming the word), ``start`` (snapshot bytes to start from), ``step_limit``,
+    or ``task`` (a dict of those, e.g. a line of a tal-agent dataset).
 
     ## Episode End
 
@@ -192,8 +211,8 @@ class TalHouseEnv(gymnasium.Env):
     - Truncation: ``step_limit`` steps were taken (60 by default, the paper's).
 
     ``info`` holds ``ok``, ``failure`` (the server's reason code, ``""`` when ok), ``message``,
-    ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached`` and ``mismatches`` (the
-    goal's facts that do not hold yet). Nothing in it changes between identical runs.
+    ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached``, ``mismatches`` (what does
+    not match the goal yet) and ``unmet_facts`` (a fact goal's facts that do not hold yet). Nothing in it changes between identical runs.
 
     ## Arguments
 

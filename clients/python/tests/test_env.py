@@ -4,10 +4,11 @@ restore, episodes, goals and rewards, the local server's lifetime.
 
 import gymnasium
 import numpy as np
+import pytest
 from gymnasium.utils.env_checker import check_env
 
 import tal_gym  # noqa: F401  (registers tal/House-v0)
-from tal_gym import TalHouseEnv
+from tal_gym import ServerError, TalHouseEnv
 
 
 def same(a: dict, b: dict) -> bool:
@@ -110,6 +111,22 @@ def test_a_goal_gives_reward_and_ends_the_episode(server):
 
     env.reset(seed=4, options={"task": {"goal": base64.b64encode(goal).decode(), "step_limit": 1}})
     assert env.step(env.action_id("moveTo(couch)"))[3] is True, "truncated after one step"
+    env.close()
+
+
+def test_a_goal_of_facts_is_checked_as_written(server):
+    env = TalHouseEnv(address=server)
+    _, info = env.reset(seed=4, options={"goal_facts": ["book On table2", "not book Inside fridge"]})
+    assert info["has_goal"] and not info["goal_reached"] and info["unmet_facts"] == ("book On table2",)
+    _, reward, terminated, _, info = env.step(env.action_id("pickNplaceAonB(book, table2)"))
+    assert (reward, terminated) == (1.0, True) and info["unmet_facts"] == ()
+    with pytest.raises(ServerError) as refused:
+        env.reset(seed=4, options={"goal_facts": ["book Onn table2"]})
+    assert refused.value.code == "INVALID_ARGUMENT" and "`Onn` is not a relation" in refused.value.message
+    with pytest.raises(ValueError, match="list of fact strings"):
+        env.reset(options={"goal_facts": "book On table2"})
+    with pytest.raises(ValueError, match="not both"):
+        env.reset(options={"goal_facts": ["book On table2"], "goal": b"x"})
     env.close()
 
 

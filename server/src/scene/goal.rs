@@ -12,11 +12,16 @@
 //! | only a state changed (door, light, dirt) | changeState, clean, apply | none | – |
 //!
 //! States compared are all 28 except Same/Different_Height (which depend on the robot's height).
+//!
+//! A goal may instead be a few facts a person writes (`milk Inside fridge`, `not light is On`;
+//! issue 19): [`TaskGoal::Facts`] checks exactly those, and its task-related objects are the
+//! facts' subjects.
 
 use serde::{Deserialize, Serialize};
 
 use super::graph::{ROBOT_NODE, SceneGraph};
 use super::states::{Relation, STATE_NAMES, State};
+use tal_vocab::Fact;
 
 /// A node counts as moved when its position changed more than this between start and goal.
 pub const MOVED: f32 = 0.05;
@@ -96,6 +101,14 @@ pub enum Mismatch {
         /// Allowed error.
         threshold: f32,
     },
+    /// A fact of a fact goal does not hold.
+    #[error("{object}: `{fact}` does not hold")]
+    Fact {
+        /// The fact's subject.
+        object: String,
+        /// The fact, as canonical text.
+        fact: String,
+    },
 }
 
 impl Mismatch {
@@ -104,7 +117,8 @@ impl Mismatch {
         match self {
             Mismatch::State { object, .. }
             | Mismatch::Relation { object, .. }
-            | Mismatch::Distance { object, .. } => object,
+            | Mismatch::Distance { object, .. }
+            | Mismatch::Fact { object, .. } => object,
         }
     }
 }
@@ -253,6 +267,56 @@ fn relation_mismatch(
         relation: relation.name().to_string(),
         target: g.nodes[to].name.clone(),
         expected,
+    }
+}
+
+/// What a task must reach: a goal state (the paper's tasks) or a set of facts.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TaskGoal {
+    /// A goal state, checked on its task-related objects.
+    State(Goal),
+    /// Facts, each checked as written.
+    Facts(Vec<Fact>),
+}
+
+impl TaskGoal {
+    /// Checks `current` against the goal.
+    pub fn check(&self, current: &SceneGraph) -> GoalReport {
+        match self {
+            TaskGoal::State(goal) => goal.check(current),
+            TaskGoal::Facts(facts) => {
+                let mismatches: Vec<Mismatch> = facts
+                    .iter()
+                    .filter(|f| !f.is_true_in(current))
+                    .map(|f| Mismatch::Fact {
+                        object: current.nodes[f.subject].name.clone(),
+                        fact: f.to_string(),
+                    })
+                    .collect();
+                GoalReport {
+                    reached: mismatches.is_empty(),
+                    mismatches,
+                }
+            }
+        }
+    }
+
+    /// The task-related objects' names: those that differ between start and goal state, or the
+    /// facts' subjects (each once, in the facts' order).
+    pub fn task_objects(&self) -> Vec<String> {
+        match self {
+            TaskGoal::State(goal) => goal.objects.iter().map(|o| o.name.clone()).collect(),
+            TaskGoal::Facts(facts) => {
+                let mut names: Vec<String> = Vec::new();
+                for f in facts {
+                    let name = tal_vocab::fact::node_name(f.subject);
+                    if !names.iter().any(|n| n == name) {
+                        names.push(name.to_string());
+                    }
+                }
+                names
+            }
+        }
     }
 }
 

@@ -33,7 +33,7 @@ pub const CLOSE_GAP: f32 = 0.3;
 /// A node more than this above or below the robot's base is at a different height.
 pub const HEIGHT_DIFFERENCE: f32 = 1.0;
 /// The robot's node index.
-pub const ROBOT_NODE: usize = 35;
+pub use tal_vocab::fact::ROBOT_NODE;
 
 /// One node of the scene graph.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -106,6 +106,15 @@ impl SceneGraph {
             }
         }
         facts
+    }
+}
+
+impl tal_vocab::FactSource for SceneGraph {
+    fn has_edge(&self, from: usize, relation: Relation, to: usize) -> bool {
+        self.has(from, relation, to)
+    }
+    fn has_state(&self, node: usize, state: State) -> bool {
+        self.state(node, state)
     }
 }
 

@@ -12,7 +12,7 @@
 
 // The house's vocabulary (objects, states, actions and their static rules, the RNG) is its own
 // crate, shared with the agent; re-exported here so the scene's paths stay as they were.
-pub use tal_vocab::{action, catalog, failure, rng, states};
+pub use tal_vocab::{action, catalog, fact, failure, rng, states};
 
 mod actions;
 pub mod geometry;
@@ -28,7 +28,7 @@ pub use action::{Action, ActionKind, ActionSpace, Param, ParseActionError, Targe
 pub use actions::{MAX_ACTION_TICKS, StepOutcome};
 pub use catalog::{ObjectId, ROBOT_NAME};
 pub use failure::Failure;
-pub use goal::{Goal, GoalReport, Mismatch, goal_reached};
+pub use goal::{Goal, GoalReport, Mismatch, TaskGoal, goal_reached};
 pub use graph::{Edge, Node, SceneGraph};
 pub use snapshot::SnapshotError;
 pub use states::{Relation, STATE_NAMES, State};

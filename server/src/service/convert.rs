@@ -7,9 +7,10 @@ use tal_proto::v1 as pb;
 
 use super::error::ServiceError;
 use crate::scene::{
-    Action, ActionSpace, Edge, GoalReport, Node, ObjectId, Param, ROBOT_NAME, Relation,
+    Action, ActionSpace, Edge, GoalReport, Mismatch, Node, ObjectId, Param, ROBOT_NAME, Relation,
     STATE_NAMES, SceneGraph, StepOutcome, TargetState,
 };
+use tal_vocab::Fact;
 
 /// Nodes in every scene graph: the 35 objects, then the robot.
 const NODES: usize = 36;
@@ -257,7 +258,46 @@ pub fn goal_status(report: &GoalReport, task_objects: &[String]) -> pb::GoalStat
             })
             .collect(),
         task_objects: task_objects.to_vec(),
+        unmet_facts: report
+            .mismatches
+            .iter()
+            .filter_map(|m| match m {
+                Mismatch::Fact { fact, .. } => Some(fact.clone()),
+                _ => None,
+            })
+            .collect(),
     }
+}
+
+/// Most facts one goal may have.
+pub const MAX_GOAL_FACTS: usize = 64;
+/// Longest fact text, in bytes (the longest fact is under 40); longer ones are refused unread.
+pub const MAX_FACT_BYTES: usize = 128;
+
+/// The facts of a fact goal, or why they are refused (naming the fact and the bad word).
+pub fn goal_facts_from_proto(goal: &pb::GoalFacts) -> Result<Vec<Fact>, ServiceError> {
+    let bad = |problem: String| ServiceError::BadGoalFacts { problem };
+    if goal.facts.is_empty() {
+        return Err(bad("it has no facts; give at least one".into()));
+    }
+    if goal.facts.len() > MAX_GOAL_FACTS {
+        return Err(bad(format!(
+            "it has {} facts, more than {MAX_GOAL_FACTS}",
+            goal.facts.len()
+        )));
+    }
+    if let Some((i, text)) = goal
+        .facts
+        .iter()
+        .enumerate()
+        .find(|(_, t)| t.len() > MAX_FACT_BYTES)
+    {
+        return Err(bad(format!(
+            "facts[{i}] is {} bytes; a fact is at most {MAX_FACT_BYTES}",
+            text.len()
+        )));
+    }
+    Fact::parse_all(&goal.facts).map_err(|(i, error)| bad(format!("facts[{i}]: {error}")))
 }
 
 #[cfg(test)]

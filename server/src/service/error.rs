@@ -69,6 +69,12 @@ pub enum ServiceError {
         /// What is wrong.
         problem: String,
     },
+    /// A fact goal that does not parse or is too large.
+    #[error("goal_facts: {problem}")]
+    BadGoalFacts {
+        /// What is wrong, naming the fact and the word.
+        problem: String,
+    },
     /// The same instance twice in one batch.
     #[error(
         "batch items {first} and {second} both step instance {instance}; a batch steps each instance at most once"
@@ -147,6 +153,7 @@ impl ServiceError {
             | ServiceError::BadActionText { .. }
             | ServiceError::BadSnapshot(_)
             | ServiceError::BadObservation { .. }
+            | ServiceError::BadGoalFacts { .. }
             | ServiceError::DuplicateInBatch { .. } => Code::InvalidArgument,
             ServiceError::BatchItem { error, .. } => error.code(),
             ServiceError::BatchTooLarge { .. }

@@ -17,7 +17,8 @@ use tokio::sync::{Mutex, OwnedMutexGuard};
 
 use super::config::{Limits, ServerConfig};
 use super::convert::{
-    action_from_proto, action_info, goal_status, graph_from_proto, graph_to_proto, outcome_to_proto,
+    action_from_proto, action_info, goal_facts_from_proto, goal_status, graph_from_proto,
+    graph_to_proto, outcome_to_proto,
 };
 use super::error::ServiceError;
 use super::memory;
@@ -26,6 +27,7 @@ use super::registry::Registry;
 use crate::scene::snapshot::{FORMAT_VERSION, SCENE_FINGERPRINT, SnapshotKey};
 use crate::scene::{
     Action, ActionKind, ActionSpace, Goal, ObjectId, ROBOT_NAME, STATE_NAMES, Scene, SceneGraph,
+    TaskGoal,
 };
 
 /// One hosted instance: its world and, once set, its goal.
@@ -41,20 +43,25 @@ pub struct Instance {
 
 #[derive(Clone)]
 struct ActiveGoal {
-    goal: Goal,
+    goal: TaskGoal,
     task_objects: Vec<String>,
 }
 
 impl ActiveGoal {
-    fn new(start: &SceneGraph, goal: &SceneGraph) -> ActiveGoal {
-        let goal = Goal::new(start, goal);
-        let task_objects = goal.objects.iter().map(|o| o.name.clone()).collect();
+    fn new(goal: TaskGoal) -> ActiveGoal {
+        let task_objects = goal.task_objects();
         ActiveGoal { goal, task_objects }
     }
 
     fn status(&self, current: &SceneGraph) -> pb::GoalStatus {
         goal_status(&self.goal.check(current), &self.task_objects)
     }
+}
+
+/// A SetGoal's goal, validated before the instance is locked.
+enum GoalSource {
+    State(SceneGraph),
+    Facts(Vec<tal_vocab::Fact>),
 }
 
 type InstanceCell = Mutex<Instance>;
@@ -489,15 +496,31 @@ impl HouseCore {
         }
     }
 
-    /// The scene graph of a goal given by snapshot id, bytes or observation.
+    /// The goal of a SetGoal: its facts, or the scene graph of a goal state given by snapshot
+    /// id, bytes or observation.
+    async fn goal_source(
+        &self,
+        goal: Option<pb::set_goal_request::Goal>,
+    ) -> Result<GoalSource, ServiceError> {
+        use pb::set_goal_request::Goal as Source;
+        let graph = match goal {
+            Some(Source::GoalFacts(facts)) => {
+                return Ok(GoalSource::Facts(goal_facts_from_proto(&facts)?));
+            }
+            other => self.goal_graph(other).await?,
+        };
+        Ok(GoalSource::State(graph))
+    }
+
+    /// The scene graph of a goal state given by snapshot id, bytes or observation.
     async fn goal_graph(
         &self,
         goal: Option<pb::set_goal_request::Goal>,
     ) -> Result<SceneGraph, ServiceError> {
         use pb::set_goal_request::Goal as Source;
         match goal {
-            None => Err(ServiceError::MissingField(
-                "goal (a goal_snapshot_id, goal_snapshot_data or goal_observation)",
+            None | Some(Source::GoalFacts(_)) => Err(ServiceError::MissingField(
+                "goal (a goal_snapshot_id, goal_snapshot_data, goal_observation or goal_facts)",
             )),
             Some(Source::GoalSnapshotId(id)) => {
                 let scene = self.snapshot(id)?;
@@ -521,7 +544,7 @@ impl HouseCore {
     ) -> Result<pb::SetGoalResponse, ServiceError> {
         // Validate everything before waiting for the instance.
         self.cell(req.instance_id)?;
-        let goal = self.goal_graph(req.goal).await?;
+        let goal = self.goal_source(req.goal).await?;
         let start = req
             .start_observation
             .as_ref()
@@ -531,7 +554,12 @@ impl HouseCore {
         self.pool
             .run(move || {
                 let current = instance.scene.observe();
-                let active = ActiveGoal::new(start.as_ref().unwrap_or(&current), &goal);
+                let active = ActiveGoal::new(match goal {
+                    GoalSource::Facts(facts) => TaskGoal::Facts(facts),
+                    GoalSource::State(goal) => {
+                        TaskGoal::State(Goal::new(start.as_ref().unwrap_or(&current), &goal))
+                    }
+                });
                 let status = active.status(&current);
                 instance.goal = Some(active);
                 pb::SetGoalResponse {

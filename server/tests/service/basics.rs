@@ -347,3 +347,68 @@ async fn goals_from_snapshots_and_observations_are_reported_by_every_step() {
     assert!(step(&mut c, copy, "moveTo(table)").await.goal.is_none());
     server.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_goal_of_facts_checks_only_them_and_lists_those_still_unmet() {
+    let (server, mut c) = start().await;
+    let id = create(&mut c, 2).await;
+    let facts = |texts: &[&str]| {
+        Some(pb::set_goal_request::Goal::GoalFacts(pb::GoalFacts {
+            facts: texts.iter().map(|t| t.to_string()).collect(),
+        }))
+    };
+    let set = c
+        .set_goal(pb::SetGoalRequest {
+            instance_id: id,
+            goal: facts(&["BOOK on Table2", "not book Inside fridge"]),
+            start_observation: None,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .status
+        .unwrap();
+    assert!(!set.reached);
+    assert_eq!(set.unmet_facts, vec!["book On table2"], "canonical text");
+    assert_eq!(set.task_objects, vec!["book"]);
+    assert!(
+        set.mismatches
+            .iter()
+            .any(|m| m.object == "book" && m.message.contains("`book On table2` does not hold")),
+        "{:?}",
+        set.mismatches
+    );
+    // Moving the robot changes many things a goal state would compare; a fact goal ignores them.
+    let r = step(&mut c, id, "moveTo(couch)").await;
+    assert_eq!(r.goal.unwrap().unmet_facts, vec!["book On table2"]);
+    let copy = c
+        .clone_instance(pb::CloneInstanceRequest { instance_id: id })
+        .await
+        .unwrap()
+        .into_inner()
+        .instance_id;
+    for instance in [id, copy] {
+        let status = step(&mut c, instance, "pickNplaceAonB(book, table2)")
+            .await
+            .goal
+            .unwrap();
+        assert!(
+            status.reached && status.unmet_facts.is_empty() && status.mismatches.is_empty(),
+            "{status:?}"
+        );
+    }
+    // A negated fact that stops holding is unmet again.
+    let status = c
+        .set_goal(pb::SetGoalRequest {
+            instance_id: id,
+            goal: facts(&["not book On table2"]),
+            start_observation: None,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .status
+        .unwrap();
+    assert_eq!(status.unmet_facts, vec!["not book On table2"]);
+    server.shutdown().await;
+}

@@ -303,6 +303,52 @@ async fn bad_goal_observations_name_the_field_and_the_problem() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_goal_facts_name_the_fact_and_the_word_and_set_nothing() {
+    let (server, mut c) = start().await;
+    let id = create(&mut c, 0).await;
+    let refused = |texts: Vec<String>| pb::SetGoalRequest {
+        instance_id: id,
+        goal: Some(pb::set_goal_request::Goal::GoalFacts(pb::GoalFacts {
+            facts: texts,
+        })),
+        start_observation: None,
+    };
+    let cases: Vec<(Vec<String>, Vec<&str>)> = vec![
+        (
+            vec!["light is Off".into(), "book Onn table2".into()],
+            vec!["goal_facts", "facts[1]", "`Onn` is not a relation"],
+        ),
+        (
+            vec!["milkk Inside fridge".into()],
+            vec!["facts[0]", "`milkk` is not an object"],
+        ),
+        (vec!["light is Dim".into()], vec!["`Dim` is not a state"]),
+        (vec!["the milk in the fridge".into()], vec!["is not a fact"]),
+        (vec![], vec!["no facts"]),
+        (vec!["light is Off".into(); 65], vec!["65 facts", "64"]),
+        (vec!["x".repeat(100_000)], vec!["facts[0] is 100000 bytes"]),
+    ];
+    for (texts, words) in cases {
+        let status = c.set_goal(refused(texts)).await.unwrap_err();
+        assert_eq!(status.code(), Code::InvalidArgument, "{status:?}");
+        assert!(
+            status.message().len() < 400,
+            "not echoed: {}",
+            status.message().len()
+        );
+        for w in words {
+            assert!(status.message().contains(w), "{w}: {}", status.message());
+        }
+    }
+    assert_refused(
+        c.check_goal(pb::CheckGoalRequest { instance_id: id }).await,
+        Code::FailedPrecondition,
+        &["no goal"],
+    );
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_refused_batch_changes_no_instance() {
     let config = ServerConfig {
         limits: Limits {

@@ -178,18 +178,26 @@ class RestoreResponse(_message.Message):
     def __init__(self, observation: _Optional[_Union[_scene_pb2.SceneGraph, _Mapping]] = ...) -> None: ...
 
 class SetGoalRequest(_message.Message):
-    __slots__ = ("instance_id", "goal_snapshot_id", "goal_snapshot_data", "goal_observation", "start_observation")
+    __slots__ = ("instance_id", "goal_snapshot_id", "goal_snapshot_data", "goal_observation", "goal_facts", "start_observation")
     INSTANCE_ID_FIELD_NUMBER: _ClassVar[int]
     GOAL_SNAPSHOT_ID_FIELD_NUMBER: _ClassVar[int]
     GOAL_SNAPSHOT_DATA_FIELD_NUMBER: _ClassVar[int]
     GOAL_OBSERVATION_FIELD_NUMBER: _ClassVar[int]
+    GOAL_FACTS_FIELD_NUMBER: _ClassVar[int]
     START_OBSERVATION_FIELD_NUMBER: _ClassVar[int]
     instance_id: int
     goal_snapshot_id: int
     goal_snapshot_data: bytes
     goal_observation: _scene_pb2.SceneGraph
+    goal_facts: GoalFacts
     start_observation: _scene_pb2.SceneGraph
-    def __init__(self, instance_id: _Optional[int] = ..., goal_snapshot_id: _Optional[int] = ..., goal_snapshot_data: _Optional[bytes] = ..., goal_observation: _Optional[_Union[_scene_pb2.SceneGraph, _Mapping]] = ..., start_observation: _Optional[_Union[_scene_pb2.SceneGraph, _Mapping]] = ...) -> None: ...
+    def __init__(self, instance_id: _Optional[int] = ..., goal_snapshot_id: _Optional[int] = ..., goal_snapshot_data: _Optional[bytes] = ..., goal_observation: _Optional[_Union[_scene_pb2.SceneGraph, _Mapping]] = ..., goal_facts: _Optional[_Union[GoalFacts, _Mapping]] = ..., start_observation: _Optional[_Union[_scene_pb2.SceneGraph, _Mapping]] = ...) -> None: ...
+
+class GoalFacts(_message.Message):
+    __slots__ = ("facts",)
+    FACTS_FIELD_NUMBER: _ClassVar[int]
+    facts: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, facts: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class SetGoalResponse(_message.Message):
     __slots__ = ("status",)

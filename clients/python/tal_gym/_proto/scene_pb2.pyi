@@ -181,11 +181,13 @@ class Mismatch(_message.Message):
     def __init__(self, object: _Optional[str] = ..., message: _Optional[str] = ...) -> None: ...
 
 class GoalStatus(_message.Message):
-    __slots__ = ("reached", "mismatches", "task_objects")
+    __slots__ = ("reached", "mismatches", "task_objects", "unmet_facts")
     REACHED_FIELD_NUMBER: _ClassVar[int]
     MISMATCHES_FIELD_NUMBER: _ClassVar[int]
     TASK_OBJECTS_FIELD_NUMBER: _ClassVar[int]
+    UNMET_FACTS_FIELD_NUMBER: _ClassVar[int]
     reached: bool
     mismatches: _containers.RepeatedCompositeFieldContainer[Mismatch]
     task_objects: _containers.RepeatedScalarFieldContainer[str]
-    def __init__(self, reached: _Optional[bool] = ..., mismatches: _Optional[_Iterable[_Union[Mismatch, _Mapping]]] = ..., task_objects: _Optional[_Iterable[str]] = ...) -> None: ...
+    unmet_facts: _containers.RepeatedScalarFieldContainer[str]
+    def __init__(self, reached: _Optional[bool] = ..., mismatches: _Optional[_Iterable[_Union[Mismatch, _Mapping]]] = ..., task_objects: _Optional[_Iterable[str]] = ..., unmet_facts: _Optional[_Iterable[str]] = ...) -> None: ...

@@ -1,0 +1,461 @@
+//! Search in clones (TAL+, issue 19): instead of committing to a few fixed plans, each task of a
+//! wave keeps a beam of states, each in its own server instance. Every level, each state of the
+//! beam tries its most promising actions in clones of itself (all of the wave's in one
+//! BatchStep); the states reached are judged by a [`Guide`] (how far from the goal it thinks they
+//! are, and which actions it would try from them), repeated states are dropped, and the closest
+//! `beam` become the next beam. A task ends when a step reaches the goal (the server's check),
+//! when its simulation budget or the step limit is spent, or when nothing is left to try.
+//!
+//! The plan found is then executed once more from the start in a fresh clone, as one sequence
+//! like the paper's plans, and what that execution does is the task's outcome. The budget counts
+//! every simulated action of the search (failed ones included); the execution's steps are not
+//! simulation but the plan itself, at most `max_steps`.
+
+use std::collections::HashSet;
+use std::hash::{Hash, Hasher};
+
+use anyhow::Result;
+use serde::{Deserialize, Serialize};
+use tal_proto::v1 as pb;
+
+use super::env::Environment;
+use super::lockstep::{Outcome, PlanRecord, TaskPlans, TaskStart};
+
+/// The search's limits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SearchBudget {
+    /// States kept per level.
+    pub beam: usize,
+    /// Actions tried from each state of the beam.
+    pub branch: usize,
+    /// Simulated actions per task, failed ones included.
+    pub simulated: usize,
+}
+
+impl Default for SearchBudget {
+    fn default() -> Self {
+        SearchBudget {
+            beam: 8,
+            branch: 6,
+            simulated: 2000,
+        }
+    }
+}
+
+/// What a guide says of one state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Assessment {
+    /// How far the state is from its task's goal (lower is closer).
+    pub distance: f32,
+    /// The actions to try from it, best first.
+    pub actions: Vec<u32>,
+}
+
+/// What the search asks of a method's networks.
+pub trait Guide {
+    /// A new wave of tasks, given their goal states in task order.
+    fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()>;
+    /// Each state's assessment (the state's task index and graph), with at most `actions`
+    /// actions each.
+    fn assess(
+        &mut self,
+        states: &[(usize, &pb::SceneGraph)],
+        actions: usize,
+    ) -> Result<Vec<Assessment>>;
+}
+
+/// One state of a beam.
+struct Node {
+    instance: u64,
+    graph: pb::SceneGraph,
+    actions: Vec<u32>,
+    assessment: Assessment,
+}
+
+/// One task's search.
+struct TaskSearch {
+    beam: Vec<Node>,
+    seen: HashSet<u64>,
+    simulated: usize,
+    /// The plan that reached the goal, once one did.
+    found: Option<Vec<u32>>,
+    /// The last failure's reason, for a search that ends with nothing left.
+    last_failure: Option<String>,
+    /// The closest state's actions so far, executed when nothing reached the goal.
+    closest: (f32, Vec<u32>),
+    done: bool,
+}
+
+/// A key for "the same state": facts, states and positions to the centimetre.
+fn state_key(g: &pb::SceneGraph) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    g.state_bits.hash(&mut h);
+    g.edge_from.hash(&mut h);
+    g.edge_to.hash(&mut h);
+    g.edge_relation.hash(&mut h);
+    for p in &g.positions {
+        ((p * 100.0).round() as i64).hash(&mut h);
+    }
+    h.finish()
+}
+
+/// Searches every task of `tasks` with `guide` under `budget` (see the module comment), plans
+/// at most `max_steps` long, on `bases`, one instance per task; destroys the clones it makes.
+/// Each task's record has one plan, labelled `search`: the executed one.
+pub fn search_wave(
+    env: &mut dyn Environment,
+    guide: &mut dyn Guide,
+    bases: &[u64],
+    tasks: &[TaskStart],
+    budget: &SearchBudget,
+    max_steps: usize,
+) -> Result<Vec<TaskPlans>> {
+    anyhow::ensure!(
+        bases.len() >= tasks.len(),
+        "{} base instances for {} tasks",
+        bases.len(),
+        tasks.len()
+    );
+    anyhow::ensure!(
+        budget.beam > 0 && budget.branch > 0 && budget.simulated > 0 && max_steps > 0,
+        "the search's beam, branch, budget and step limit must be at least 1"
+    );
+    guide.begin_wave(&tasks.iter().map(|t| t.goal_graph).collect::<Vec<_>>())?;
+    let roots: Vec<(usize, &pb::SceneGraph)> = tasks
+        .iter()
+        .enumerate()
+        .map(|(k, t)| (k, t.start_graph))
+        .collect();
+    let assessed = guide.assess(&roots, budget.branch)?;
+    let mut searches: Vec<TaskSearch> = Vec::with_capacity(tasks.len());
+    for ((k, task), assessment) in tasks.iter().enumerate().zip(assessed) {
+        env.restore(bases[k], task.start)?;
+        env.set_goal(bases[k], task.goal)?;
+        let root = Node {
+            instance: env.clone_instance(bases[k])?,
+            graph: task.start_graph.clone(),
+            actions: Vec::new(),
+            assessment,
+        };
+        searches.push(TaskSearch {
+            seen: HashSet::from([state_key(&root.graph)]),
+            closest: (root.assessment.distance, Vec::new()),
+            beam: vec![root],
+            simulated: 0,
+            found: None,
+            last_failure: None,
+            done: false,
+        });
+    }
+    for depth in 1..=max_steps {
+        // Every beam state's next tries, within each task's budget.
+        let mut tries: Vec<(usize, usize, u32)> = Vec::new();
+        for (k, s) in searches.iter_mut().enumerate().filter(|(_, s)| !s.done) {
+            let mut left = budget.simulated - s.simulated;
+            for (n, node) in s.beam.iter().enumerate() {
+                for &a in node.assessment.actions.iter().take(budget.branch) {
+                    if left == 0 {
+                        break;
+                    }
+                    tries.push((k, n, a));
+                    left -= 1;
+                }
+            }
+        }
+        if tries.is_empty() {
+            break;
+        }
+        let mut steps = Vec::with_capacity(tries.len());
+        for &(k, n, a) in &tries {
+            steps.push((env.clone_instance(searches[k].beam[n].instance)?, a));
+        }
+        let results = env.batch_step(&steps)?;
+        let mut children: Vec<(usize, Node)> = Vec::new();
+        for (&(k, n, a), ((instance, _), r)) in tries.iter().zip(steps.iter().zip(results)) {
+            let s = &mut searches[k];
+            s.simulated += 1;
+            let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
+            if !r.ok {
+                s.last_failure = Some(r.failure.clone());
+            }
+            if r.ok && r.goal_reached == Some(true) && s.found.is_none() {
+                let mut plan = s.beam[n].actions.clone();
+                plan.push(a);
+                s.found = Some(plan);
+            }
+            if fresh && s.found.is_none() {
+                let mut actions = s.beam[n].actions.clone();
+                actions.push(a);
+                children.push((
+                    k,
+                    Node {
+                        instance: *instance,
+                        graph: r.observation,
+                        actions,
+                        assessment: Assessment {
+                            distance: f32::INFINITY,
+                            actions: Vec::new(),
+                        },
+                    },
+                ));
+            } else {
+                env.destroy(*instance)?;
+            }
+        }
+        let views: Vec<(usize, &pb::SceneGraph)> =
+            children.iter().map(|(k, c)| (*k, &c.graph)).collect();
+        let assessed = if views.is_empty() {
+            Vec::new()
+        } else {
+            guide.assess(&views, budget.branch)?
+        };
+        let mut next: Vec<Vec<Node>> = (0..tasks.len()).map(|_| Vec::new()).collect();
+        for ((k, mut child), assessment) in children.into_iter().zip(assessed) {
+            child.assessment = assessment;
+            next[k].push(child);
+        }
+        for (s, mut level) in searches.iter_mut().zip(next) {
+            if s.done {
+                continue;
+            }
+            for old in s.beam.drain(..) {
+                env.destroy(old.instance)?;
+            }
+            level.sort_by(|a, b| a.assessment.distance.total_cmp(&b.assessment.distance));
+            for extra in level.drain(budget.beam.min(level.len())..) {
+                env.destroy(extra.instance)?;
+            }
+            if let Some(best) = level.first()
+                && best.assessment.distance < s.closest.0
+            {
+                s.closest = (best.assessment.distance, best.actions.clone());
+            }
+            s.beam = level;
+            s.done = s.found.is_some()
+                || s.beam.is_empty()
+                || s.simulated >= budget.simulated
+                || depth == max_steps;
+        }
+        if searches.iter().all(|s| s.done) {
+            break;
+        }
+    }
+    let mut out = Vec::with_capacity(tasks.len());
+    for (k, s) in searches.into_iter().enumerate() {
+        for node in s.beam {
+            env.destroy(node.instance)?;
+        }
+        let plan = s.found.clone().unwrap_or(s.closest.1.clone());
+        let record = execute(env, bases[k], &plan)?;
+        let record = match (record.outcome, s.found.is_some()) {
+            // Nothing reached the goal and the closest state's plan ran without failing.
+            (Outcome::Incorrect, false) if s.last_failure.is_some() && plan.is_empty() => {
+                PlanRecord {
+                    outcome: Outcome::Error,
+                    failure: s.last_failure,
+                    ..record
+                }
+            }
+            _ => record,
+        };
+        out.push(TaskPlans {
+            outcome: record.outcome,
+            plans: vec![record],
+            simulated: s.simulated,
+        });
+    }
+    Ok(out)
+}
+
+/// Executes `plan` from the task's start (the base instance, with its goal) in a fresh clone.
+fn execute(env: &mut dyn Environment, base: u64, plan: &[u32]) -> Result<PlanRecord> {
+    let instance = env.clone_instance(base)?;
+    let mut record = PlanRecord {
+        chooser: "search".into(),
+        outcome: Outcome::Incorrect,
+        actions: Vec::with_capacity(plan.len()),
+        failure: None,
+    };
+    for &a in plan {
+        let r = env.step(instance, a)?;
+        if !r.ok {
+            record.outcome = Outcome::Error;
+            record.failure = Some(r.failure);
+            break;
+        }
+        record.actions.push(a);
+        if r.goal_reached == Some(true) {
+            record.outcome = Outcome::Success;
+            break;
+        }
+    }
+    env.destroy(instance)?;
+    Ok(record)
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::HashMap;
+
+    use super::*;
+    use crate::harness::env::{ActionEntry, EnvError, GoalSpec, Result as EnvResult, StepResult};
+
+    /// A world that is one number: action `a` adds `a + 1` to it, and the goal is reached at
+    /// `goal`. Every instance's number is kept, so clones, restores and leaks can be checked.
+    struct NumberEnv {
+        live: HashMap<u64, f32>,
+        next: u64,
+        goal: f32,
+        steps: usize,
+    }
+
+    fn graph(x: f32) -> pb::SceneGraph {
+        pb::SceneGraph {
+            positions: vec![x, 0.0, 0.0],
+            ..Default::default()
+        }
+    }
+
+    impl Environment for NumberEnv {
+        fn actions(&self) -> &[ActionEntry] {
+            &[]
+        }
+        fn create(&mut self, _seed: u64) -> EnvResult<(u64, pb::SceneGraph)> {
+            self.next += 1;
+            self.live.insert(self.next, 0.0);
+            Ok((self.next, graph(0.0)))
+        }
+        fn step(&mut self, instance: u64, action: u32) -> EnvResult<StepResult> {
+            Ok(self.batch_step(&[(instance, action)])?.remove(0))
+        }
+        fn batch_step(&mut self, steps: &[(u64, u32)]) -> EnvResult<Vec<StepResult>> {
+            Ok(steps
+                .iter()
+                .map(|&(i, a)| {
+                    self.steps += 1;
+                    let x = self.live[&i] + a as f32 + 1.0;
+                    self.live.insert(i, x);
+                    StepResult {
+                        ok: true,
+                        failure: String::new(),
+                        observation: graph(x),
+                        goal_reached: Some(x == self.goal),
+                        unmet_facts: Vec::new(),
+                    }
+                })
+                .collect())
+        }
+        fn clone_instance(&mut self, instance: u64) -> EnvResult<u64> {
+            let x = self.live[&instance];
+            self.next += 1;
+            self.live.insert(self.next, x);
+            Ok(self.next)
+        }
+        fn snapshot(&mut self, _instance: u64) -> EnvResult<Vec<u8>> {
+            Ok(Vec::new())
+        }
+        fn restore(&mut self, instance: u64, _bytes: &[u8]) -> EnvResult<()> {
+            self.live.insert(instance, 0.0);
+            Ok(())
+        }
+        fn observe(&mut self, instance: u64) -> EnvResult<pb::SceneGraph> {
+            Ok(graph(self.live[&instance]))
+        }
+        fn set_goal(&mut self, _instance: u64, _goal: GoalSpec) -> EnvResult<()> {
+            Ok(())
+        }
+        fn destroy(&mut self, instance: u64) -> EnvResult<()> {
+            self.live.remove(&instance);
+            Ok(())
+        }
+        fn describe(&self) -> String {
+            "a world that is one number".into()
+        }
+        fn scene_fingerprint(&self) -> String {
+            "00000000".into()
+        }
+        fn connect_another(&self) -> EnvResult<Box<dyn Environment + Send>> {
+            Err(EnvError::Unsupported("one connection only".into()))
+        }
+    }
+
+    /// Tries actions 0, 1, 2, ...; the distance is how far the number is from `goal` (or, when
+    /// `blind`, always the same, so the search learns nothing).
+    struct NumberGuide {
+        goal: f32,
+        blind: bool,
+    }
+
+    impl Guide for NumberGuide {
+        fn begin_wave(&mut self, _goals: &[&pb::SceneGraph]) -> Result<()> {
+            Ok(())
+        }
+        fn assess(
+            &mut self,
+            states: &[(usize, &pb::SceneGraph)],
+            actions: usize,
+        ) -> Result<Vec<Assessment>> {
+            Ok(states
+                .iter()
+                .map(|(_, g)| Assessment {
+                    distance: if self.blind {
+                        1.0
+                    } else {
+                        (self.goal - g.positions[0]).abs()
+                    },
+                    actions: (0..actions as u32).collect(),
+                })
+                .collect())
+        }
+    }
+
+    fn search(goal: f32, blind: bool, budget: SearchBudget) -> (TaskPlans, NumberEnv) {
+        let mut env = NumberEnv {
+            live: HashMap::new(),
+            next: 0,
+            goal,
+            steps: 0,
+        };
+        let base = env.create(0).unwrap().0;
+        let start = graph(0.0);
+        let task = TaskStart {
+            start: &[],
+            goal: GoalSpec::Facts(&[]),
+            start_graph: &start,
+            goal_graph: &start,
+        };
+        let mut guide = NumberGuide { goal, blind };
+        let mut out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60).unwrap();
+        (out.remove(0), env)
+    }
+
+    #[test]
+    fn a_guided_search_finds_the_goal_and_executes_the_plan_it_found() {
+        let (plans, env) = search(23.0, false, SearchBudget::default());
+        assert_eq!(plans.outcome, Outcome::Success);
+        let plan = &plans.plans[0];
+        assert_eq!(plan.chooser, "search");
+        let reached: u32 = plan.actions.iter().map(|a| a + 1).sum();
+        assert_eq!(reached, 23, "{:?}", plan.actions);
+        assert!(plan.actions.len() <= 5, "greedy towards 23 in steps of up to 6");
+        assert_eq!(env.live.len(), 1, "every clone destroyed, the base kept");
+    }
+
+    #[test]
+    fn a_search_never_simulates_more_than_its_budget() {
+        for budget in [1, 7, 50, 300] {
+            let limits = SearchBudget {
+                beam: 4,
+                branch: 3,
+                simulated: budget,
+            };
+            // Unreachable goal, no guidance: the search spends all it may.
+            let (plans, env) = search(-1.0, true, limits);
+            assert_eq!(plans.outcome, Outcome::Incorrect);
+            assert!(plans.simulated <= budget, "{} > {budget}", plans.simulated);
+            let executed = plans.plans[0].actions.len();
+            assert_eq!(env.steps, plans.simulated + executed, "budget {budget}");
+            assert_eq!(env.live.len(), 1, "every clone destroyed");
+        }
+    }
+}
