@@ -15,6 +15,7 @@ use commands::explore::{
 };
 use commands::learn::{ModelData, TrainArgs, run_train, run_validate};
 use commands::pipeline::{Scale, run_all};
+use commands::solve::{SolveArgs, run_solve};
 
 /// mimalloc rather than glibc's allocator, as in tal-server (see the workspace Cargo.toml).
 #[global_allocator]
@@ -71,6 +72,10 @@ enum Command {
     /// Plans every task of a dataset split with a method (TAL, BC), for the models of each seed,
     /// into RUN_DIR/eval/DATASET/VARIANT.jsonl, VARIANT.summary.json and VARIANT.timing.json.
     Eval(EvalArgs),
+    /// Plans a task written as facts (`--goal "milk Inside fridge" --goal "fridge is Close"`),
+    /// or each task of a suite file, with trained models, and executes the plan found, printing
+    /// every step's outcome and the facts still unmet.
+    Solve(SolveArgs),
     /// Writes RUN_DIR/report.md (tables shaped like the paper's, ours beside theirs) and a plot
     /// of R_S by plan length, from the evaluation summaries.
     Report {
@@ -119,6 +124,7 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Train(args) => run_train(args),
         Command::Validate { data, json } => run_validate(data, json),
         Command::Eval(args) => run_eval(args).map(|_| ()),
+        Command::Solve(args) => run_solve(args),
         Command::Report { run } => run_report(run),
         Command::Run { out, scale, seeds } => run_all(&out, scale, &seeds),
         Command::Bench { command } => run_bench(command),

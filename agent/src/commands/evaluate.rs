@@ -8,6 +8,7 @@ use tal_agent::harness::evaluate::{EvalConfig, evaluate, save_results};
 use tal_agent::harness::lockstep::PlanRules;
 use tal_agent::harness::metrics::{Summary, Timing};
 use tal_agent::harness::run_dir::RunDir;
+use tal_agent::harness::search::SearchBudget;
 use tal_agent::methods::tal::{Ablations, CandidateScore};
 use tal_agent::methods::{self, MethodOptions};
 
@@ -23,7 +24,8 @@ pub struct EvalArgs {
     #[arg(long, default_value = "test", value_parser = ["train", "val", "test"])]
     pub split: String,
     /// The method: `tal` (candidate sets from the AFE ordered by the APN, plus the all-actions
-    /// plan) or `bc` (the APN alone, part by part).
+    /// plan), `bc` (the APN alone, part by part) or `tal-plus` (TAL's networks guiding a beam
+    /// search in clones, beyond the paper).
     #[arg(long, default_value = "tal", value_parser = clap::builder::PossibleValuesParser::new(methods::names()))]
     pub method: String,
     /// The seeds whose models (RUN_DIR/models/DATASET/seed-S) are evaluated, comma-separated.
@@ -65,6 +67,15 @@ pub struct EvalArgs {
     /// (`tal-product`).
     #[arg(long, value_enum, default_value = "sum")]
     pub score: CandidateScore,
+    /// TAL+: states kept per level of its search in clones.
+    #[arg(long, default_value_t = SearchBudget::default().beam)]
+    pub beam: usize,
+    /// TAL+: actions tried from each state of the beam.
+    #[arg(long, default_value_t = SearchBudget::default().branch)]
+    pub branch: usize,
+    /// TAL+: simulated actions per task, failed ones included.
+    #[arg(long, default_value_t = SearchBudget::default().simulated)]
+    pub budget: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -109,6 +120,10 @@ impl EvalArgs {
         anyhow::ensure!(self.max_steps > 0, "--max-steps must be at least 1");
         anyhow::ensure!(self.wave > 0, "--wave must be at least 1");
         anyhow::ensure!(
+            self.beam > 0 && self.branch > 0 && self.budget > 0,
+            "--beam, --branch and --budget must be at least 1"
+        );
+        anyhow::ensure!(
             !self.seeds.is_empty(),
             "--seeds must name at least one seed"
         );
@@ -121,6 +136,11 @@ impl EvalArgs {
                     Some(self.mcas.clone())
                 },
                 score: self.score,
+                search: SearchBudget {
+                    beam: self.beam,
+                    branch: self.branch,
+                    simulated: self.budget,
+                },
             },
             rules: PlanRules {
                 max_steps: self.max_steps,

@@ -7,3 +7,4 @@ pub mod explore;
 pub mod learn;
 pub mod pipeline;
 pub mod progress;
+pub mod solve;

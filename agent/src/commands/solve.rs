@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use tal_agent::harness::fact_goal::{FactTask, load_suite};
+use tal_agent::harness::fact_goal::{FactTask, GoalState, load_suite};
 use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::lockstep::PlanRules;
 use tal_agent::harness::run_dir::RunDir;
@@ -20,7 +20,12 @@ pub struct SolveArgs {
     pub run: PathBuf,
     /// A fact that must hold, in the scene graph's fact text: `milk Inside fridge`, `robot Close
     /// couch`, `fridge is Close`, `not light is On`. Repeat for several; or give --suite.
-    #[arg(long = "goal", value_name = "FACT", required_unless_present = "suite", conflicts_with = "suite")]
+    #[arg(
+        long = "goal",
+        value_name = "FACT",
+        required_unless_present = "suite",
+        conflicts_with = "suite"
+    )]
     pub goals: Vec<String>,
     /// A file of tasks, one `name: fact; fact` per line (`#` comments), e.g.
     /// agent/tasks/household.txt: each is planned and executed, and the success rate printed.
@@ -139,16 +144,39 @@ fn print_solution(s: &Solution) {
         println!("  already holds at the start");
         return;
     }
-    let Some(node) = s.goal_node else {
-        println!(
-            "  no state of the knowledge graph has these facts, so there is no goal state to plan towards: not solved"
-        );
-        return;
-    };
-    println!(
-        "  planning towards knowledge-graph node {node} ({} nodes have these facts); {} actions simulated",
-        s.satisfying_nodes, s.simulated_actions
-    );
+    match &s.goal {
+        GoalState::Unknown { facts } => {
+            println!(
+                "  not solved: exploration never reached a state where {} held, so there is no goal state to plan towards",
+                facts
+                    .iter()
+                    .map(|f| format!("`{f}`"))
+                    .collect::<Vec<_>>()
+                    .join(" and ")
+            );
+            return;
+        }
+        GoalState::Known {
+            node,
+            satisfying_nodes,
+            ..
+        } => println!(
+            "  planning towards knowledge-graph node {node} ({satisfying_nodes} nodes have these facts); {} actions simulated",
+            s.simulated_actions
+        ),
+        GoalState::Composed { parts } => println!(
+            "  no known state has these facts together; planning towards a goal composed of {}; {} actions simulated",
+            parts
+                .iter()
+                .map(|(object, node)| format!(
+                    "{} from node {node}",
+                    tal_vocab::fact::node_name(*object)
+                ))
+                .collect::<Vec<_>>()
+                .join(", "),
+            s.simulated_actions
+        ),
+    }
     for (i, step) in s.steps.iter().enumerate() {
         let outcome = if step.ok {
             "ok".to_string()

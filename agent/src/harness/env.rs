@@ -87,6 +87,17 @@ pub struct StepResult {
     pub observation: pb::SceneGraph,
     /// Whether the goal is reached, when the instance has one.
     pub goal_reached: Option<bool>,
+    /// For a fact goal, the facts that do not hold yet (canonical text).
+    pub unmet_facts: Vec<String>,
+}
+
+/// What a task must reach, as the server checks it.
+#[derive(Clone, Copy, Debug)]
+pub enum GoalSpec<'a> {
+    /// A goal state, as snapshot bytes (the paper's tasks: the task-related objects must match).
+    Snapshot(&'a [u8]),
+    /// Facts that must hold (`milk Inside fridge`; issue 19), and only they.
+    Facts(&'a [String]),
 }
 
 /// An environment the agent can drive: instances of the house by id.
@@ -105,8 +116,10 @@ pub trait Environment {
     fn snapshot(&mut self, instance: u64) -> Result<Vec<u8>>;
     /// Replaces the instance's world by snapshot bytes.
     fn restore(&mut self, instance: u64, bytes: &[u8]) -> Result<()>;
-    /// Sets the instance's goal to the state in snapshot bytes (the task starts from the current state).
-    fn set_goal(&mut self, instance: u64, goal_snapshot: &[u8]) -> Result<()>;
+    /// The instance's current scene graph.
+    fn observe(&mut self, instance: u64) -> Result<pb::SceneGraph>;
+    /// Sets the instance's goal (a goal state's task starts from the current state).
+    fn set_goal(&mut self, instance: u64, goal: GoalSpec) -> Result<()>;
     /// Frees an instance.
     fn destroy(&mut self, instance: u64) -> Result<()>;
     /// Where it runs, for logs and reports.
@@ -304,10 +317,22 @@ impl Environment for RemoteEnv {
         Ok(())
     }
 
-    fn set_goal(&mut self, instance_id: u64, goal_snapshot: &[u8]) -> Result<()> {
-        let goal = Some(pb::set_goal_request::Goal::GoalSnapshotData(
-            goal_snapshot.to_vec().into(),
-        ));
+    fn observe(&mut self, instance_id: u64) -> Result<pb::SceneGraph> {
+        self.call("Observe", async |c| {
+            c.observe(pb::ObserveRequest { instance_id }).await
+        })?
+        .observation
+        .ok_or_else(|| self.contract("Observe", "no observation"))
+    }
+
+    fn set_goal(&mut self, instance_id: u64, goal: GoalSpec) -> Result<()> {
+        use pb::set_goal_request::Goal;
+        let goal = Some(match goal {
+            GoalSpec::Snapshot(bytes) => Goal::GoalSnapshotData(bytes.to_vec().into()),
+            GoalSpec::Facts(facts) => Goal::GoalFacts(pb::GoalFacts {
+                facts: facts.to_vec(),
+            }),
+        });
         self.call("SetGoal", async |c| {
             c.set_goal(pb::SetGoalRequest {
                 instance_id,
@@ -392,7 +417,8 @@ fn step_result(r: pb::StepResponse) -> Result<StepResult, String> {
         ok: outcome.ok,
         failure: outcome.failure_code,
         observation,
-        goal_reached: r.goal.map(|g| g.reached),
+        goal_reached: r.goal.as_ref().map(|g| g.reached),
+        unmet_facts: r.goal.map(|g| g.unmet_facts).unwrap_or_default(),
     })
 }
 
@@ -466,8 +492,11 @@ impl Environment for EmbeddedEnv {
     fn restore(&mut self, instance: u64, bytes: &[u8]) -> Result<()> {
         self.remote().restore(instance, bytes)
     }
-    fn set_goal(&mut self, instance: u64, goal_snapshot: &[u8]) -> Result<()> {
-        self.remote().set_goal(instance, goal_snapshot)
+    fn observe(&mut self, instance: u64) -> Result<pb::SceneGraph> {
+        self.remote().observe(instance)
+    }
+    fn set_goal(&mut self, instance: u64, goal: GoalSpec) -> Result<()> {
+        self.remote().set_goal(instance, goal)
     }
     fn destroy(&mut self, instance: u64) -> Result<()> {
         self.remote().destroy(instance)

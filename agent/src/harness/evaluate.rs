@@ -13,10 +13,10 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
 use super::dataset::{self, Task};
-use super::env::Environment;
+use super::env::{Environment, GoalSpec};
 use super::files::write_atomic;
 use super::kg::KnowledgeGraph;
-use super::lockstep::{Outcome, PlanRules, TaskPlans, TaskStart, plan_wave};
+use super::lockstep::{Outcome, PlanRules, TaskPlans, TaskStart, plan_tasks};
 use super::metrics::{OverSeeds, Summary, Timing, summarize};
 use super::run_dir::RunDir;
 use crate::methods::{self, LoadContext, Method, MethodOptions, Variant};
@@ -220,7 +220,7 @@ pub fn evaluate(
         let starts: Vec<TaskStart> = (0..wave.len())
             .map(|k| TaskStart {
                 start: &snapshots[k].0,
-                goal: &snapshots[k].1,
+                goal: GoalSpec::Snapshot(&snapshots[k].1),
                 start_graph: &graphs[k].0,
                 goal_graph: &graphs[k].1,
             })
@@ -231,7 +231,7 @@ pub fn evaluate(
                 .iter_mut()
                 .map(|p| {
                     scope.spawn(move || {
-                        plan_wave(p.env.as_mut(), p.method.as_mut(), &p.bases, starts, rules)
+                        plan_tasks(p.env.as_mut(), p.method.as_mut(), &p.bases, starts, rules)
                     })
                 })
                 .collect();

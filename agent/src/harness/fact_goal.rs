@@ -1,10 +1,19 @@
 //! Goals a person writes as facts (issue 19): `milk Inside fridge`, `fridge is Close`, `not
 //! light is On`. The server checks such a goal as written (`GoalSpec::Facts`); but TAL's
-//! networks compare two *states*, so a planner also needs a goal state to aim at. It is found in
-//! the knowledge graph: of the states exploration reached where every fact holds, the one whose
-//! facts differ least from the start's (the symmetric difference of the two fact sets; ties to
-//! the earliest node). Such a state changes what the facts ask and as little else as
-//! exploration allows, so the features of (start, goal) are mostly those of the wanted change.
+//! networks compare two *states*, so a planner also needs a goal state to aim at. It comes from
+//! the knowledge graph:
+//! - of the states exploration reached where every fact holds, the one whose facts differ least
+//!   from the start's (the symmetric difference of the two fact sets; ties to the earliest
+//!   node). Such a state changes what the facts ask and as little else as exploration allows,
+//!   so the features of (start, goal) are mostly those of the wanted change;
+//! - when no known state holds them all (a new combination, which is what TAL is for: "three
+//!   cubes in the box" when exploration only ever put one there at a time), the goal state is
+//!   *composed*: the start's graph, with each object whose facts are unmet taken, node and
+//!   edges, from the known state nearest the start where that object's facts hold. The AFE
+//!   compares states object by object, so such a graph's features are those of the objects'
+//!   changes, which is what the networks need; the server still checks the facts themselves;
+//! - when some object's facts never held in any known state, there is nothing to aim at, and
+//!   the task is reported as such.
 //!
 //! A household task suite (`agent/tasks/household.txt`) is a text file of `name: fact; fact`
 //! lines, `#` starting a comment.
@@ -13,6 +22,7 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
+use tal_server::scene::SceneGraph;
 use tal_vocab::Fact;
 
 /// One task given as facts.
@@ -60,52 +70,128 @@ impl FactTask {
             .collect()
     }
 
+    fn of(facts: &[Fact]) -> FactTask {
+        FactTask {
+            name: String::new(),
+            facts: facts.iter().map(Fact::to_string).collect(),
+            parsed: facts.to_vec(),
+        }
+    }
+
     /// Whether every fact holds (see [`FactTask::unmet`]).
     pub fn holds_in(&self, has_line: impl Fn(&str) -> bool) -> bool {
         self.parsed.iter().all(|f| has_line(&line_of(f)) == f.holds)
     }
 }
 
-/// The goal state chosen for a fact task.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct GoalChoice {
-    /// The knowledge-graph node.
-    pub node: i64,
-    /// Facts in which it differs from the start.
-    pub differing_facts: usize,
-    /// Nodes where every fact holds.
-    pub satisfying_nodes: usize,
+/// The goal state a planner aims at for a fact task.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalState {
+    /// A state exploration reached where every fact holds.
+    Known {
+        /// The knowledge-graph node.
+        node: i64,
+        /// Facts in which it differs from the start.
+        differing_facts: usize,
+        /// Nodes where every fact holds.
+        satisfying_nodes: usize,
+    },
+    /// No known state holds every fact, but each object's facts hold in some known state: the
+    /// start's graph with each such object's node and edges taken from that state.
+    Composed {
+        /// (scene-graph node of the object, knowledge-graph node it is taken from), in the
+        /// facts' order.
+        parts: Vec<(usize, i64)>,
+    },
+    /// Exploration never reached a state where these facts (of one object) hold together.
+    Unknown {
+        /// The facts.
+        facts: Vec<String>,
+    },
 }
 
-/// The goal state for `task` from `start` (see the module comment), given every node's facts
-/// (one per line, by node id); `None` when no node satisfies the task.
-pub fn choose_goal_state(
-    task: &FactTask,
+/// The known node nearest `start` (fewest differing facts; ties to the earliest) where every
+/// fact of `facts` holds, with how many nodes hold them.
+fn nearest_node(
+    facts: &FactTask,
     start: &BTreeSet<String>,
     nodes: &[String],
-) -> Option<GoalChoice> {
-    let mut best: Option<GoalChoice> = None;
+) -> Option<(i64, usize, usize)> {
+    let mut best: Option<(i64, usize)> = None;
     let mut satisfying = 0;
     for (id, lines) in nodes.iter().enumerate() {
-        let facts: BTreeSet<&str> = lines.lines().collect();
-        if !task.holds_in(|line| facts.contains(line)) {
+        let have: BTreeSet<&str> = lines.lines().collect();
+        if !facts.holds_in(|line| have.contains(line)) {
             continue;
         }
         satisfying += 1;
-        let shared = facts.iter().filter(|f| start.contains(**f)).count();
-        let differing = facts.len() + start.len() - 2 * shared;
-        if best.as_ref().is_none_or(|b| differing < b.differing_facts) {
-            best = Some(GoalChoice {
-                node: id as i64,
-                differing_facts: differing,
-                satisfying_nodes: 0,
-            });
+        let shared = have.iter().filter(|f| start.contains(**f)).count();
+        let differing = have.len() + start.len() - 2 * shared;
+        if best.is_none_or(|(_, d)| differing < d) {
+            best = Some((id as i64, differing));
         }
     }
-    best.map(|b| GoalChoice {
-        satisfying_nodes: satisfying,
-        ..b
-    })
+    best.map(|(node, differing)| (node, differing, satisfying))
+}
+
+/// The goal state for `task` from `start` (see the module comment), given every known node's
+/// facts (one per line, by node id).
+pub fn choose_goal_state(task: &FactTask, start: &BTreeSet<String>, nodes: &[String]) -> GoalState {
+    if let Some((node, differing_facts, satisfying_nodes)) = nearest_node(task, start, nodes) {
+        return GoalState::Known {
+            node,
+            differing_facts,
+            satisfying_nodes,
+        };
+    }
+    // Compose: the facts still unmet at the start, object by object.
+    let unmet: Vec<Fact> = task
+        .parsed
+        .iter()
+        .filter(|f| !FactTask::of(&[**f]).holds_in(|l| start.contains(l)))
+        .copied()
+        .collect();
+    let mut subjects: Vec<usize> = unmet.iter().map(|f| f.subject).collect();
+    subjects.dedup();
+    let mut seen = BTreeSet::new();
+    subjects.retain(|s| seen.insert(*s));
+    let mut parts = Vec::new();
+    for subject in subjects {
+        let group: Vec<Fact> = unmet
+            .iter()
+            .filter(|f| f.subject == subject)
+            .copied()
+            .collect();
+        match nearest_node(&FactTask::of(&group), start, nodes) {
+            Some((node, _, _)) => parts.push((subject, node)),
+            None => {
+                return GoalState::Unknown {
+                    facts: group.iter().map(Fact::to_string).collect(),
+                };
+            }
+        }
+    }
+    GoalState::Composed { parts }
+}
+
+/// The start's graph with each part's node, and every edge touching it, taken from its known
+/// state (see [`GoalState::Composed`]).
+pub fn compose(start: &SceneGraph, parts: &[(usize, &SceneGraph)]) -> SceneGraph {
+    let mut goal = start.clone();
+    for &(node, source) in parts {
+        goal.nodes[node] = source.nodes[node].clone();
+        goal.edges.retain(|e| e.from != node && e.to != node);
+        goal.edges.extend(
+            source
+                .edges
+                .iter()
+                .filter(|e| e.from == node || e.to == node),
+        );
+    }
+    goal.edges.sort();
+    goal.edges.dedup();
+    goal
 }
 
 /// Reads a suite of fact tasks (`name: fact; fact` per line).
@@ -172,23 +258,76 @@ mod tests {
             "milk Inside fridge\nlight is On\nrobot Close fridge".to_string(),
             "milk Inside fridge\nlight is On\nrobot Close table".to_string(),
         ];
-        let choice = choose_goal_state(&task, &start, &nodes).unwrap();
         assert_eq!(
-            choice,
-            GoalChoice {
+            choose_goal_state(&task, &start, &nodes),
+            GoalState::Known {
                 node: 3,
                 differing_facts: 2,
                 satisfying_nodes: 3
             }
         );
         let never = FactTask::new("t", &["milk Inside box".into()]).unwrap();
-        assert_eq!(choose_goal_state(&never, &start, &nodes), None);
+        assert_eq!(
+            choose_goal_state(&never, &start, &nodes),
+            GoalState::Unknown {
+                facts: vec!["milk Inside box".into()]
+            }
+        );
+        // Never together, each alone somewhere: composed object by object (the light's fact
+        // already holds at the start and needs no part).
+        let both = FactTask::new(
+            "t",
+            &[
+                "milk Inside fridge".into(),
+                "robot Close fridge".into(),
+                "light is On".into(),
+            ],
+        )
+        .unwrap();
+        let nodes = vec![
+            "milk Inside fridge\nlight is Off".to_string(),
+            "robot Close fridge\nlight is Off".to_string(),
+        ];
+        let milk = tal_vocab::fact::node_from_name("milk").unwrap();
+        let robot = tal_vocab::fact::node_from_name("robot").unwrap();
+        assert_eq!(
+            choose_goal_state(&both, &start, &nodes),
+            GoalState::Composed {
+                parts: vec![(milk, 0), (robot, 1)]
+            }
+        );
+    }
+
+    #[test]
+    fn a_composed_goal_takes_each_objects_node_and_edges_from_its_state() {
+        use tal_server::scene::{Relation, Scene};
+        let start = Scene::new(0).observe();
+        let mut scene = Scene::new(0);
+        for text in ["moveTo(book)", "pickNplaceAonB(book, table2)"] {
+            let action = tal_vocab::Action::parse(text).unwrap();
+            assert!(scene.step(&action).result.is_ok(), "{text}");
+        }
+        let moved = scene.observe();
+        let book = tal_vocab::fact::node_from_name("book").unwrap();
+        let table2 = tal_vocab::fact::node_from_name("table2").unwrap();
+        let goal = compose(&start, &[(book, &moved)]);
+        assert!(goal.has(book, Relation::On, table2) && !start.has(book, Relation::On, table2));
+        assert_eq!(goal.nodes[book], moved.nodes[book]);
+        let robot = tal_vocab::fact::ROBOT_NODE;
+        assert_eq!(
+            goal.nodes[robot], start.nodes[robot],
+            "the robot stays where it started"
+        );
+        assert!(
+            goal.edges.windows(2).all(|w| w[0] < w[1]),
+            "sorted, no duplicates"
+        );
     }
 
     #[test]
     fn the_household_suite_parses_and_bad_lines_are_named() {
-        let suite = load_suite(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/household.txt"))
-            .unwrap();
+        let suite =
+            load_suite(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tasks/household.txt")).unwrap();
         assert!(suite.len() >= 20, "{} tasks", suite.len());
         let dir = std::env::temp_dir().join(format!("tal-suite-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -198,7 +337,10 @@ mod tests {
         assert!(err.contains("bad.txt:3") && err.contains("`Dim`"), "{err}");
         std::fs::write(&bad, "no colon here\n").unwrap();
         let err = format!("{:#}", load_suite(&bad).unwrap_err());
-        assert!(err.contains("bad.txt:1") && err.contains("name: fact"), "{err}");
+        assert!(
+            err.contains("bad.txt:1") && err.contains("name: fact"),
+            "{err}"
+        );
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

@@ -20,7 +20,7 @@ use anyhow::Result;
 use serde::{Deserialize, Serialize};
 use tal_proto::v1 as pb;
 
-use crate::harness::env::Environment;
+use crate::harness::env::{Environment, GoalSpec};
 use crate::methods::{Method, PlanView};
 
 /// How a task or a plan ended.
@@ -70,11 +70,12 @@ impl Default for PlanRules {
 pub struct TaskStart<'a> {
     /// The start state's snapshot.
     pub start: &'a [u8],
-    /// The goal state's snapshot.
-    pub goal: &'a [u8],
+    /// What the server checks the goal by: the goal state's snapshot, or facts.
+    pub goal: GoalSpec<'a>,
     /// The start state's observation.
     pub start_graph: &'a pb::SceneGraph,
-    /// The goal state's observation.
+    /// The goal state's observation (for a fact goal, a state where the facts hold, which the
+    /// method plans towards).
     pub goal_graph: &'a pb::SceneGraph,
 }
 
@@ -112,6 +113,23 @@ struct Plan {
     actions: Vec<u32>,
     simulated: usize,
     end: Option<(Outcome, Option<String>)>,
+}
+
+/// Plans a wave of tasks with `method`: by a search in clones if the method searches (TAL+,
+/// `search.rs`), else in lockstep ([`plan_wave`]).
+pub fn plan_tasks(
+    env: &mut dyn Environment,
+    method: &mut dyn Method,
+    bases: &[u64],
+    tasks: &[TaskStart],
+    rules: &PlanRules,
+) -> Result<Vec<TaskPlans>> {
+    match method.search() {
+        Some((guide, budget)) => {
+            super::search::search_wave(env, guide, bases, tasks, &budget, rules.max_steps)
+        }
+        None => plan_wave(env, method, bases, tasks, rules),
+    }
 }
 
 /// Plans every task of `tasks` with `method` under `rules`, all at once (see the module
@@ -283,6 +301,7 @@ mod tests {
                 failure: "blocked".into(),
                 observation: self.graph.clone(),
                 goal_reached: Some(false),
+                unmet_facts: Vec::new(),
             };
             Ok(steps.iter().map(|_| failed.clone()).collect())
         }
@@ -295,7 +314,10 @@ mod tests {
         fn restore(&mut self, _instance: u64, _bytes: &[u8]) -> EnvResult<()> {
             Ok(())
         }
-        fn set_goal(&mut self, _instance: u64, _goal: &[u8]) -> EnvResult<()> {
+        fn observe(&mut self, _instance: u64) -> EnvResult<pb::SceneGraph> {
+            Ok(self.graph.clone())
+        }
+        fn set_goal(&mut self, _instance: u64, _goal: GoalSpec) -> EnvResult<()> {
             Ok(())
         }
         fn destroy(&mut self, _instance: u64) -> EnvResult<()> {
@@ -319,7 +341,7 @@ mod tests {
         );
         let task = TaskStart {
             start: &[],
-            goal: &[],
+            goal: GoalSpec::Snapshot(&[]),
             start_graph: &graph,
             goal_graph: &graph,
         };

@@ -11,7 +11,11 @@
 //! - `lockstep.rs`: the plans of a wave of tasks, side by side in clones, one BatchStep a round.
 //! - `evaluate.rs`: a method over a dataset split, seed by seed, into JSON lines;
 //!   `metrics.rs`: R_S, R_I, R_E per plan length and over seeds.
+//! - `search.rs`: a beam search in clones, guided by a method's networks (TAL+).
+//! - `solve.rs`: fact tasks planned from one start and the plan found executed step by step.
 //! - `report.rs`: the run's Markdown report; `plot.rs`: its SVG charts.
+//! - `fact_goal.rs`: goals written as facts, the goal state a planner aims at for them, and
+//!   the household suite.
 //! - `files.rs`: atomic writes.
 
 pub mod dataset;
@@ -19,6 +23,7 @@ pub mod env;
 pub mod evaluate;
 pub mod explore;
 pub mod export;
+pub mod fact_goal;
 pub mod files;
 pub mod kg;
 pub mod lockstep;
@@ -28,4 +33,6 @@ pub mod replay;
 pub mod report;
 pub mod run_dir;
 pub mod samples;
+pub mod search;
+pub mod solve;
 pub mod stats;

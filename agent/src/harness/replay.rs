@@ -5,7 +5,7 @@
 use anyhow::Result;
 
 use crate::harness::dataset::Task;
-use crate::harness::env::Environment;
+use crate::harness::env::{Environment, GoalSpec};
 use crate::harness::kg::KnowledgeGraph;
 
 /// How one task's replay ended.
@@ -27,7 +27,7 @@ pub fn replay(
     task: &Task,
 ) -> Result<Replay> {
     env.restore(instance, &kg.snapshot(task.start_node)?)?;
-    env.set_goal(instance, &kg.snapshot(task.goal_node)?)?;
+    env.set_goal(instance, GoalSpec::Snapshot(&kg.snapshot(task.goal_node)?))?;
     let mut reached = false;
     for (id, text) in task.action_ids.iter().zip(&task.actions) {
         let step = env.step(instance, *id)?;

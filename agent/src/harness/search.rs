@@ -437,7 +437,10 @@ mod tests {
         assert_eq!(plan.chooser, "search");
         let reached: u32 = plan.actions.iter().map(|a| a + 1).sum();
         assert_eq!(reached, 23, "{:?}", plan.actions);
-        assert!(plan.actions.len() <= 5, "greedy towards 23 in steps of up to 6");
+        assert!(
+            plan.actions.len() <= 5,
+            "greedy towards 23 in steps of up to 6"
+        );
         assert_eq!(env.live.len(), 1, "every clone destroyed, the base kept");
     }
 

@@ -9,10 +9,11 @@ use std::collections::HashMap;
 use anyhow::Result;
 use serde::Serialize;
 use tal_proto::v1 as pb;
-use tal_server::service::convert::graph_from_proto;
+use tal_server::scene::SceneGraph;
+use tal_server::service::convert::{graph_from_proto, graph_to_proto};
 
 use super::env::{Environment, GoalSpec};
-use super::fact_goal::{FactTask, choose_goal_state};
+use super::fact_goal::{FactTask, GoalState, choose_goal_state, compose};
 use super::kg::KnowledgeGraph;
 use super::lockstep::{Outcome, PlanRecord, PlanRules, TaskPlans, TaskStart, plan_tasks};
 use crate::methods::Method;
@@ -62,10 +63,8 @@ pub struct Solution {
     pub facts: Vec<String>,
     /// The facts unmet at the start.
     pub unmet_at_start: Vec<String>,
-    /// The knowledge-graph node planned towards, if one satisfies the facts.
-    pub goal_node: Option<i64>,
-    /// How many nodes satisfy the facts.
-    pub satisfying_nodes: usize,
+    /// The goal state planned towards.
+    pub goal: GoalState,
     /// Whether the executed plan left every fact holding.
     pub solved: bool,
     /// The executed plan's steps.
@@ -90,20 +89,19 @@ pub fn solve(
     rules: &PlanRules,
     wave: usize,
 ) -> Result<Vec<Solution>> {
-    let start_facts = graph_from_proto("start", &start.graph)?.facts();
+    let start_scene = graph_from_proto("start", &start.graph)?;
+    let start_facts = start_scene.facts();
     let nodes = kg.facts()?;
     let mut solutions: Vec<Solution> = tasks
         .iter()
         .map(|t| {
             let unmet = t.unmet(|line| start_facts.contains(line));
-            let choice = choose_goal_state(t, &start_facts, &nodes);
             Solution {
                 task: t.name.clone(),
                 facts: t.facts.clone(),
                 solved: unmet.is_empty(),
                 unmet_at_start: unmet,
-                goal_node: choice.as_ref().map(|c| c.node),
-                satisfying_nodes: choice.as_ref().map_or(0, |c| c.satisfying_nodes),
+                goal: choose_goal_state(t, &start_facts, &nodes),
                 steps: Vec::new(),
                 chooser: None,
                 plan_ended: None,
@@ -113,11 +111,13 @@ pub fn solve(
         .collect();
     // Only tasks that are not done already and have a state to aim at are planned.
     let todo: Vec<usize> = (0..tasks.len())
-        .filter(|&k| !solutions[k].solved && solutions[k].goal_node.is_some())
+        .filter(|&k| {
+            !solutions[k].solved && !matches!(solutions[k].goal, GoalState::Unknown { .. })
+        })
         .collect();
     let goals: Vec<pb::SceneGraph> = todo
         .iter()
-        .map(|&k| kg.graph(solutions[k].goal_node.expect("filtered")))
+        .map(|&k| goal_graph(kg, &start_scene, &solutions[k].goal))
         .collect::<Result<_>>()?;
     let bases: Vec<u64> = (0..wave.min(todo.len()).max(1))
         .map(|_| Ok(env.create(0)?.0))
@@ -152,6 +152,22 @@ pub fn solve(
         env.destroy(b)?;
     }
     Ok(solutions)
+}
+
+/// The graph of a goal state.
+fn goal_graph(kg: &KnowledgeGraph, start: &SceneGraph, goal: &GoalState) -> Result<pb::SceneGraph> {
+    match goal {
+        GoalState::Known { node, .. } => kg.graph(*node),
+        GoalState::Composed { parts } => {
+            let sources: Vec<(usize, SceneGraph)> = parts
+                .iter()
+                .map(|&(object, node)| Ok((object, graph_from_proto("goal", &kg.graph(node)?)?)))
+                .collect::<Result<_>>()?;
+            let parts: Vec<(usize, &SceneGraph)> = sources.iter().map(|(o, g)| (*o, g)).collect();
+            Ok(graph_to_proto(&compose(start, &parts)))
+        }
+        GoalState::Unknown { .. } => anyhow::bail!("no goal state to plan towards"),
+    }
 }
 
 /// The plan to execute: the shortest that reached the goal, else the first plan (its actions

@@ -30,7 +30,7 @@ pub const ENTRY: MethodEntry = MethodEntry {
 fn variant(options: &MethodOptions) -> Result<Variant> {
     anyhow::ensure!(
         *options == MethodOptions::default(),
-        "--method bc takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all)"
+        "--method bc takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all) nor TAL+'s (--beam, --branch, --budget)"
     );
     Ok(Variant {
         name: "bc".into(),

@@ -12,6 +12,8 @@
 //! - `bc.rs`: behaviour cloning, the APN's own choice part by part (paper §IV-B-5).
 //! - `tal.rs`: TAL (paper §III-C, Algorithm 2): candidate sets from the AFE's features ordered
 //!   by the APN, several sets side by side (MCAS), plus BC's all-actions plan.
+//! - `tal_plus.rs`: TAL+ (beyond the paper): TAL's networks guiding a beam search in clones
+//!   (`harness/search.rs`); such a method answers [`Method::search`] and the harness searches.
 
 use std::collections::HashSet;
 
@@ -19,12 +21,14 @@ use anyhow::{Result, bail};
 use tal_proto::v1 as pb;
 
 use crate::harness::run_dir::RunDir;
+use crate::harness::search::{Guide, SearchBudget};
 
 pub mod bc;
 pub mod tal;
+pub mod tal_plus;
 
 /// Every method `tal-agent eval --method` knows, by name.
-pub const METHODS: &[MethodEntry] = &[tal::ENTRY, bc::ENTRY];
+pub const METHODS: &[MethodEntry] = &[tal::ENTRY, bc::ENTRY, tal_plus::ENTRY];
 
 /// One plan of a wave, as a method sees it when it chooses the plan's next action.
 pub struct PlanView<'a> {
@@ -50,6 +54,12 @@ pub trait Method: Send {
     /// The next action of each of `plans` (the wave's unfinished plans), in their order; `None`
     /// for a plan that has no choice left.
     fn next_actions(&mut self, plans: &[PlanView]) -> Result<Vec<Option<u32>>>;
+
+    /// A method that searches in clones instead (TAL+): its guide and budget. The harness then
+    /// never calls [`Method::begin_wave`] or [`Method::next_actions`].
+    fn search(&mut self) -> Option<(&mut dyn Guide, SearchBudget)> {
+        None
+    }
 }
 
 /// Options of `tal-agent eval` that a method may take; a method refuses those it does not.
@@ -61,6 +71,8 @@ pub struct MethodOptions {
     pub mcas: Option<Vec<(usize, usize)>>,
     /// How TAL ranks candidates by the APN's part probabilities.
     pub score: tal::CandidateScore,
+    /// TAL+'s search limits.
+    pub search: SearchBudget,
 }
 
 /// What the results of a method with some options are called, and how they are summarized.
@@ -122,7 +134,7 @@ mod tests {
         assert_eq!(find("bc").unwrap().name, "bc");
         let err = find("dqn").err().unwrap().to_string();
         assert!(
-            err.contains("--method dqn") && err.contains("tal, bc"),
+            err.contains("--method dqn") && err.contains("tal, bc, tal-plus"),
             "{err}"
         );
         let mut seen = HashSet::new();

@@ -78,6 +78,10 @@ pub struct Ablations {
 }
 
 fn variant(options: &MethodOptions) -> Result<Variant> {
+    anyhow::ensure!(
+        options.search == crate::harness::search::SearchBudget::default(),
+        "--beam, --branch and --budget are TAL+'s (--method tal-plus), not TAL's"
+    );
     let a = &options.ablations;
     let mut name = "tal".to_string();
     for (on, tag) in [
@@ -102,6 +106,11 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
 }
 
 fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
+    Ok(Box::new(load_tal(cx)?))
+}
+
+/// TAL with the models of `cx` (TAL+ guides its search with the same).
+pub fn load_tal(cx: &LoadContext) -> Result<Tal> {
     let dir = cx.run.require_models(cx.dataset, cx.seed)?;
     let (afe, afe_meta) = checkpoint::load::<AfeModel>(&dir, &Device::flex())
         .with_context(|| format!("the models of seed {}", cx.seed))?;
@@ -111,13 +120,13 @@ fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
         Some(PAPER_COMPONENTS)
     };
     let cag = Cag::new(&Bank::load(&dir)?, components)?;
-    Ok(Box::new(Tal::new(
+    Ok(Tal::new(
         (afe.afe, afe_meta.inputs),
         ApnPolicy::load(cx)?,
         cag,
         choosers(cx.options),
         (!cx.options.ablations.no_apn).then_some(cx.options.score),
-    )))
+    ))
 }
 
 /// How one plan chooses its actions.
@@ -241,6 +250,23 @@ impl Tal {
             goals: None,
             plans: Vec::new(),
         }
+    }
+
+    /// The task features F_T of these plans (row after row) and the APN's probabilities for
+    /// them ([`ApnPolicy::scores`]), after [`Method::begin_wave`].
+    pub fn features_and_scores(&self, plans: &[PlanView]) -> (Vec<f32>, Vec<f32>) {
+        let refs: Vec<&PlanView> = plans.iter().collect();
+        (self.task_features(&refs), self.apn.scores(plans))
+    }
+
+    /// The candidate generator.
+    pub fn cag(&self) -> &Cag {
+        &self.cag
+    }
+
+    /// The APN as a policy.
+    pub fn apn(&self) -> &ApnPolicy {
+        &self.apn
     }
 
     /// The AFE's task features F_T of these plans, [`Afe::features`]'s width per plan.
@@ -432,6 +458,7 @@ mod tests {
             },
             mcas: Some(vec![(3, 1)]),
             score: CandidateScore::Product,
+            ..MethodOptions::default()
         };
         assert_eq!(variant(&mine).unwrap().name, "tal-no-early-stop-product");
         let labels: Vec<String> = choosers(&mine).iter().map(Chooser::label).collect();
