@@ -135,6 +135,78 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     ]);
     assert!(dir.join("eval/I/tal-no-apn-no-pca.summary.json").exists());
 
+    // TAL+ searches in clones within its budget, one executed plan per task, reproducibly.
+    let plus = |out: &str| {
+        agent(&[
+            "eval",
+            "--run",
+            run,
+            "--dataset",
+            "I",
+            "--method",
+            "tal-plus",
+            "--budget",
+            "150",
+            "--json",
+        ]);
+        std::fs::read_to_string(dir.join(format!("eval/I/{out}.jsonl"))).unwrap()
+    };
+    let searched = plus("tal-plus-8x6-150");
+    for line in searched.lines() {
+        let l: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert!(l["simulated_actions"].as_u64().unwrap() <= 150, "{l}");
+        let plans = l["plans"].as_array().unwrap();
+        assert!(plans.len() == 1 && plans[0]["chooser"] == "search", "{l}");
+    }
+    assert_eq!(plus("tal-plus-8x6-150"), searched, "same seed, same search");
+
+    // A task written as facts, from a state the knowledge graph knows: two facts that the
+    // first such state of exploration added to the start's. Solved or not, the executed steps say where the facts stand.
+    let kg = tal_agent::harness::kg::KnowledgeGraph::open(&dir.join("kg.sqlite")).unwrap();
+    let facts = kg.facts().unwrap();
+    let start: std::collections::BTreeSet<&str> = facts[0].lines().collect();
+    let new: Vec<&str> = facts
+        .iter()
+        .map(|node| {
+            node.lines()
+                .filter(|f| !start.contains(f))
+                .take(2)
+                .collect::<Vec<&str>>()
+        })
+        .find(|new| new.len() == 2)
+        .expect("exploration reached a state two facts away");
+    for method in ["tal", "tal-plus"] {
+        let out = agent(&[
+            "solve", "--run", run, "--method", method, "--goal", new[0], "--goal", new[1], "--json",
+        ]);
+        let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(s["facts"], serde_json::json!(new), "{s}");
+        assert!(s["goal"]["known"]["node"].as_i64().is_some(), "{s}");
+        let steps = s["steps"].as_array().unwrap();
+        assert!(!steps.is_empty() && steps.len() <= 60, "{s}");
+        let last_unmet = steps.last().unwrap()["unmet"].as_array().unwrap();
+        assert_eq!(s["solved"], last_unmet.is_empty(), "{s}");
+        let out = agent(&[
+            "solve", "--run", run, "--method", method, "--goal", new[0], "--goal", new[1],
+        ]);
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains(" 1. ") && text.contains("solved"), "{text}");
+    }
+    let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/tasks/household.txt");
+    let out = agent(&["solve", "--run", run, "--suite", suite, "--json"]);
+    let lines = String::from_utf8_lossy(&out.stdout).lines().count();
+    let tasks = tal_agent::harness::fact_goal::load_suite(std::path::Path::new(suite)).unwrap();
+    assert_eq!(lines, tasks.len(), "one line per suite task");
+    let bad = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args(["solve", "--run", run, "--goal", "book Onn table2"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        !bad.status.success() && err.contains("--goal") && err.contains("`Onn`"),
+        "{err}"
+    );
+
     // Seeds plan side by side, each on its own connection: a second seed with the same models
     // plans exactly as the first did alone, and --keep-seeds adds a seed without planning the
     // others again.

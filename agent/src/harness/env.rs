@@ -89,6 +89,8 @@ pub struct StepResult {
     pub goal_reached: Option<bool>,
     /// For a fact goal, the facts that do not hold yet (canonical text).
     pub unmet_facts: Vec<String>,
+    /// How many things the goal check found not matching (0 without a goal).
+    pub mismatches: usize,
 }
 
 /// What a task must reach, as the server checks it.
@@ -418,6 +420,7 @@ fn step_result(r: pb::StepResponse) -> Result<StepResult, String> {
         failure: outcome.failure_code,
         observation,
         goal_reached: r.goal.as_ref().map(|g| g.reached),
+        mismatches: r.goal.as_ref().map_or(0, |g| g.mismatches.len()),
         unmet_facts: r.goal.map(|g| g.unmet_facts).unwrap_or_default(),
     })
 }

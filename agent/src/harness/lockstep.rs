@@ -302,6 +302,7 @@ mod tests {
                 observation: self.graph.clone(),
                 goal_reached: Some(false),
                 unmet_facts: Vec::new(),
+                mismatches: 1,
             };
             Ok(steps.iter().map(|_| failed.clone()).collect())
         }

@@ -1,9 +1,10 @@
 //! Search in clones (TAL+, issue 19): instead of committing to a few fixed plans, each task of a
 //! wave keeps a beam of states, each in its own server instance. Every level, each state of the
 //! beam tries its most promising actions in clones of itself (all of the wave's in one
-//! BatchStep); the states reached are judged by a [`Guide`] (how far from the goal it thinks they
-//! are, and which actions it would try from them), repeated states are dropped, and the closest
-//! `beam` become the next beam. A task ends when a step reaches the goal (the server's check),
+//! BatchStep); the states reached are judged by the server's goal check (how many things do not
+//! match yet, which every step reports) and then by a [`Guide`] (how far from the goal it thinks
+//! they are, and which actions it would try from them), repeated states are dropped, and the
+//! closest `beam` become the next beam. A task ends when a step reaches the goal (the server's check),
 //! when its simulation budget or the step limit is spent, or when nothing is left to try.
 //!
 //! The plan found is then executed once more from the start in a fresh clone, as one sequence
@@ -69,7 +70,16 @@ struct Node {
     instance: u64,
     graph: pb::SceneGraph,
     actions: Vec<u32>,
+    /// What the server's goal check found not matching.
+    mismatches: usize,
     assessment: Assessment,
+}
+
+impl Node {
+    /// How far from the goal: fewer mismatches first, then the guide's distance.
+    fn rank(&self) -> (usize, f32) {
+        (self.mismatches, self.assessment.distance)
+    }
 }
 
 /// One task's search.
@@ -81,8 +91,8 @@ struct TaskSearch {
     found: Option<Vec<u32>>,
     /// The last failure's reason, for a search that ends with nothing left.
     last_failure: Option<String>,
-    /// The closest state's actions so far, executed when nothing reached the goal.
-    closest: (f32, Vec<u32>),
+    /// The closest state's rank and actions so far, executed when nothing reached the goal.
+    closest: ((usize, f32), Vec<u32>),
     done: bool,
 }
 
@@ -135,11 +145,12 @@ pub fn search_wave(
             instance: env.clone_instance(bases[k])?,
             graph: task.start_graph.clone(),
             actions: Vec::new(),
+            mismatches: usize::MAX,
             assessment,
         };
         searches.push(TaskSearch {
             seen: HashSet::from([state_key(&root.graph)]),
-            closest: (root.assessment.distance, Vec::new()),
+            closest: (root.rank(), Vec::new()),
             beam: vec![root],
             simulated: 0,
             found: None,
@@ -192,6 +203,7 @@ pub fn search_wave(
                         instance: *instance,
                         graph: r.observation,
                         actions,
+                        mismatches: r.mismatches,
                         assessment: Assessment {
                             distance: f32::INFINITY,
                             actions: Vec::new(),
@@ -221,14 +233,18 @@ pub fn search_wave(
             for old in s.beam.drain(..) {
                 env.destroy(old.instance)?;
             }
-            level.sort_by(|a, b| a.assessment.distance.total_cmp(&b.assessment.distance));
+            level.sort_by(|a, b| {
+                let ((ma, da), (mb, db)) = (a.rank(), b.rank());
+                ma.cmp(&mb).then(da.total_cmp(&db))
+            });
             for extra in level.drain(budget.beam.min(level.len())..) {
                 env.destroy(extra.instance)?;
             }
-            if let Some(best) = level.first()
-                && best.assessment.distance < s.closest.0
-            {
-                s.closest = (best.assessment.distance, best.actions.clone());
+            if let Some(best) = level.first() {
+                let ((m, d), (cm, cd)) = (best.rank(), s.closest.0);
+                if m < cm || (m == cm && d < cd) {
+                    s.closest = (best.rank(), best.actions.clone());
+                }
             }
             s.beam = level;
             s.done = s.found.is_some()
@@ -341,6 +357,7 @@ mod tests {
                         observation: graph(x),
                         goal_reached: Some(x == self.goal),
                         unmet_facts: Vec::new(),
+                        mismatches: 0,
                     }
                 })
                 .collect())
