@@ -181,16 +181,34 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         ]);
         let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         assert_eq!(s["facts"], serde_json::json!(new), "{s}");
-        assert!(s["goal"]["known"]["node"].as_i64().is_some(), "{s}");
+        assert!(
+            !s["goal"]["composed"]["parts"]
+                .as_array()
+                .unwrap()
+                .is_empty(),
+            "{s}"
+        );
         let steps = s["steps"].as_array().unwrap();
-        assert!(!steps.is_empty() && steps.len() <= 60, "{s}");
-        let last_unmet = steps.last().unwrap()["unmet"].as_array().unwrap();
-        assert_eq!(s["solved"], last_unmet.is_empty(), "{s}");
+        assert!(steps.len() <= 60, "{s}");
+        let solved = steps
+            .last()
+            .is_some_and(|l| l["unmet"].as_array().unwrap().is_empty());
+        assert_eq!(s["solved"], solved, "{s}");
+        if s["plan_ended"] != serde_json::Value::Null && s["plan_ended"] != "step_limit" {
+            let last = steps.last().expect("the failing action is executed");
+            assert!(
+                last["ok"] == false && last["failure"] == s["plan_ended"],
+                "{s}"
+            );
+        }
         let out = agent(&[
             "solve", "--run", run, "--method", method, "--goal", new[0], "--goal", new[1],
         ]);
         let text = String::from_utf8_lossy(&out.stdout);
-        assert!(text.contains(" 1. ") && text.contains("solved"), "{text}");
+        assert!(
+            text.contains("planning towards") && text.contains("solved"),
+            "{text}"
+        );
     }
     let suite = concat!(env!("CARGO_MANIFEST_DIR"), "/tasks/household.txt");
     let out = agent(&["solve", "--run", run, "--suite", suite, "--json"]);
@@ -275,7 +293,18 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
             vec!["--method", "bc", "--no-apn"],
             "--method bc takes none of TAL's options",
         ),
-        (vec!["--method", "dqn"], "[possible values: tal, bc]"),
+        (
+            vec!["--method", "dqn"],
+            "[possible values: tal, bc, tal-plus]",
+        ),
+        (
+            vec!["--method", "tal", "--beam", "3"],
+            "TAL+'s (--method tal-plus), not TAL's",
+        ),
+        (
+            vec!["--method", "tal-plus", "--no-pca"],
+            "--method tal-plus takes --beam",
+        ),
         (vec!["--seeds", "7"], "`tal-agent train --run"),
         (vec!["--max-steps", "0"], "--max-steps"),
     ] {

@@ -156,16 +156,8 @@ fn print_solution(s: &Solution) {
             );
             return;
         }
-        GoalState::Known {
-            node,
-            satisfying_nodes,
-            ..
-        } => println!(
-            "  planning towards knowledge-graph node {node} ({satisfying_nodes} nodes have these facts); {} actions simulated",
-            s.simulated_actions
-        ),
         GoalState::Composed { parts } => println!(
-            "  no known state has these facts together; planning towards a goal composed of {}; {} actions simulated",
+            "  planning towards a goal composed of {}; {} actions simulated",
             parts
                 .iter()
                 .map(|(object, node)| format!(

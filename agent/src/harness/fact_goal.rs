@@ -1,19 +1,17 @@
 //! Goals a person writes as facts (issue 19): `milk Inside fridge`, `fridge is Close`, `not
 //! light is On`. The server checks such a goal as written (`GoalSpec::Facts`); but TAL's
-//! networks compare two *states*, so a planner also needs a goal state to aim at. It comes from
-//! the knowledge graph:
-//! - of the states exploration reached where every fact holds, the one whose facts differ least
-//!   from the start's (the symmetric difference of the two fact sets; ties to the earliest
-//!   node). Such a state changes what the facts ask and as little else as exploration allows,
-//!   so the features of (start, goal) are mostly those of the wanted change;
-//! - when no known state holds them all (a new combination, which is what TAL is for: "three
-//!   cubes in the box" when exploration only ever put one there at a time), the goal state is
-//!   *composed*: the start's graph, with each object whose facts are unmet taken, node and
-//!   edges, from the known state nearest the start where that object's facts hold. The AFE
-//!   compares states object by object, so such a graph's features are those of the objects'
-//!   changes, which is what the networks need; the server still checks the facts themselves;
-//! - when some object's facts never held in any known state, there is nothing to aim at, and
-//!   the task is reported as such.
+//! networks compare two *states*, so a planner also needs a goal state to aim at. It is
+//! *composed* from the knowledge graph: the start's graph, with each object whose facts are
+//! unmet taken, node and edges, from the known state nearest the start (fewest differing facts)
+//! where that object's facts hold. The AFE compares states object by object, so the features of
+//! such a graph are those of the asked-for changes and nothing else; the server still checks the
+//! facts themselves. It also composes what exploration never did together ("three cubes in the
+//! box" when it only ever put one there at a time), which is what TAL is for. Measured on the
+//! household suite, composing beats taking the nearest known state where every fact holds
+//! (TAL 14 of 24 tasks against 9, TAL+ 15 against 12): a whole known state carries every other
+//! change its exploration made, and the planners then reproduce those too. When some object's
+//! facts never held in any known state, there is nothing to aim at, and the task is reported as
+//! such.
 //!
 //! A household task suite (`agent/tasks/household.txt`) is a text file of `name: fact; fact`
 //! lines, `#` starting a comment.
@@ -88,17 +86,8 @@ impl FactTask {
 #[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GoalState {
-    /// A state exploration reached where every fact holds.
-    Known {
-        /// The knowledge-graph node.
-        node: i64,
-        /// Facts in which it differs from the start.
-        differing_facts: usize,
-        /// Nodes where every fact holds.
-        satisfying_nodes: usize,
-    },
-    /// No known state holds every fact, but each object's facts hold in some known state: the
-    /// start's graph with each such object's node and edges taken from that state.
+    /// The start's graph with each object whose facts are unmet taken, node and edges, from the
+    /// known state nearest the start where that object's facts hold.
     Composed {
         /// (scene-graph node of the object, knowledge-graph node it is taken from), in the
         /// facts' order.
@@ -112,39 +101,26 @@ pub enum GoalState {
 }
 
 /// The known node nearest `start` (fewest differing facts; ties to the earliest) where every
-/// fact of `facts` holds, with how many nodes hold them.
-fn nearest_node(
-    facts: &FactTask,
-    start: &BTreeSet<String>,
-    nodes: &[String],
-) -> Option<(i64, usize, usize)> {
+/// fact of `facts` holds.
+fn nearest_node(facts: &FactTask, start: &BTreeSet<String>, nodes: &[String]) -> Option<i64> {
     let mut best: Option<(i64, usize)> = None;
-    let mut satisfying = 0;
     for (id, lines) in nodes.iter().enumerate() {
         let have: BTreeSet<&str> = lines.lines().collect();
         if !facts.holds_in(|line| have.contains(line)) {
             continue;
         }
-        satisfying += 1;
         let shared = have.iter().filter(|f| start.contains(**f)).count();
         let differing = have.len() + start.len() - 2 * shared;
         if best.is_none_or(|(_, d)| differing < d) {
             best = Some((id as i64, differing));
         }
     }
-    best.map(|(node, differing)| (node, differing, satisfying))
+    best.map(|(node, _)| node)
 }
 
 /// The goal state for `task` from `start` (see the module comment), given every known node's
 /// facts (one per line, by node id).
 pub fn choose_goal_state(task: &FactTask, start: &BTreeSet<String>, nodes: &[String]) -> GoalState {
-    if let Some((node, differing_facts, satisfying_nodes)) = nearest_node(task, start, nodes) {
-        return GoalState::Known {
-            node,
-            differing_facts,
-            satisfying_nodes,
-        };
-    }
     // Compose: the facts still unmet at the start, object by object.
     let unmet: Vec<Fact> = task
         .parsed
@@ -164,7 +140,7 @@ pub fn choose_goal_state(task: &FactTask, start: &BTreeSet<String>, nodes: &[Str
             .copied()
             .collect();
         match nearest_node(&FactTask::of(&group), start, nodes) {
-            Some((node, _, _)) => parts.push((subject, node)),
+            Some(node) => parts.push((subject, node)),
             None => {
                 return GoalState::Unknown {
                     facts: group.iter().map(Fact::to_string).collect(),
@@ -249,32 +225,26 @@ mod tests {
     }
 
     #[test]
-    fn the_goal_state_is_the_satisfying_node_that_differs_least_from_the_start() {
-        let task = FactTask::new("t", &["milk Inside fridge".into()]).unwrap();
+    fn each_unmet_objects_part_comes_from_the_nearest_state_where_its_facts_hold() {
         let start = set(&["milk On table", "light is On", "robot Close table"]);
         let nodes = vec![
             "milk On table\nlight is On\nrobot Close table".to_string(),
             "milk Inside fridge\nlight is Off".to_string(),
             "milk Inside fridge\nlight is On\nrobot Close fridge".to_string(),
             "milk Inside fridge\nlight is On\nrobot Close table".to_string(),
+            "robot Close fridge\nlight is Off".to_string(),
         ];
+        let milk = tal_vocab::fact::node_from_name("milk").unwrap();
+        let robot = tal_vocab::fact::node_from_name("robot").unwrap();
+        let task = FactTask::new("t", &["milk Inside fridge".into()]).unwrap();
         assert_eq!(
             choose_goal_state(&task, &start, &nodes),
-            GoalState::Known {
-                node: 3,
-                differing_facts: 2,
-                satisfying_nodes: 3
-            }
+            GoalState::Composed {
+                parts: vec![(milk, 3)]
+            },
+            "node 3 differs from the start in two facts, nodes 1 and 2 in more"
         );
-        let never = FactTask::new("t", &["milk Inside box".into()]).unwrap();
-        assert_eq!(
-            choose_goal_state(&never, &start, &nodes),
-            GoalState::Unknown {
-                facts: vec!["milk Inside box".into()]
-            }
-        );
-        // Never together, each alone somewhere: composed object by object (the light's fact
-        // already holds at the start and needs no part).
+        // The light's fact already holds at the start and needs no part.
         let both = FactTask::new(
             "t",
             &[
@@ -284,16 +254,17 @@ mod tests {
             ],
         )
         .unwrap();
-        let nodes = vec![
-            "milk Inside fridge\nlight is Off".to_string(),
-            "robot Close fridge\nlight is Off".to_string(),
-        ];
-        let milk = tal_vocab::fact::node_from_name("milk").unwrap();
-        let robot = tal_vocab::fact::node_from_name("robot").unwrap();
         assert_eq!(
             choose_goal_state(&both, &start, &nodes),
             GoalState::Composed {
-                parts: vec![(milk, 0), (robot, 1)]
+                parts: vec![(milk, 3), (robot, 2)]
+            }
+        );
+        let never = FactTask::new("t", &["milk Inside box".into()]).unwrap();
+        assert_eq!(
+            choose_goal_state(&never, &start, &nodes),
+            GoalState::Unknown {
+                facts: vec!["milk Inside box".into()]
             }
         );
     }

@@ -90,6 +90,9 @@ pub struct PlanRecord {
     pub actions: Vec<u32>,
     /// The failed action's reason code, when it ended in error.
     pub failure: Option<String>,
+    /// The action that failed, when it ended in error.
+    #[serde(default)]
+    pub failed_action: Option<u32>,
 }
 
 /// What one task's plans did.
@@ -113,6 +116,7 @@ struct Plan {
     actions: Vec<u32>,
     simulated: usize,
     end: Option<(Outcome, Option<String>)>,
+    failed_action: Option<u32>,
 }
 
 /// Plans a wave of tasks with `method`: by a search in clones if the method searches (TAL+,
@@ -164,6 +168,7 @@ pub fn plan_wave(
                 actions: Vec::new(),
                 simulated: 0,
                 end: None,
+                failed_action: None,
             });
         }
     }
@@ -222,6 +227,7 @@ pub fn plan_wave(
                 plan.failed_here.insert(*action);
             } else {
                 plan.end = Some((Outcome::Error, Some(result.failure)));
+                plan.failed_action = Some(*action);
                 continue;
             }
             if plan.simulated >= rules.max_steps {
@@ -246,6 +252,7 @@ pub fn plan_wave(
             outcome,
             actions: plan.actions,
             failure,
+            failed_action: plan.failed_action,
         });
     }
     for task in &mut out {

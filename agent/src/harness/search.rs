@@ -89,8 +89,6 @@ struct TaskSearch {
     simulated: usize,
     /// The plan that reached the goal, once one did.
     found: Option<Vec<u32>>,
-    /// The last failure's reason, for a search that ends with nothing left.
-    last_failure: Option<String>,
     /// The closest state's rank and actions so far, executed when nothing reached the goal.
     closest: ((usize, f32), Vec<u32>),
     done: bool,
@@ -154,7 +152,6 @@ pub fn search_wave(
             beam: vec![root],
             simulated: 0,
             found: None,
-            last_failure: None,
             done: false,
         });
     }
@@ -186,9 +183,6 @@ pub fn search_wave(
             let s = &mut searches[k];
             s.simulated += 1;
             let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
-            if !r.ok {
-                s.last_failure = Some(r.failure.clone());
-            }
             if r.ok && r.goal_reached == Some(true) && s.found.is_none() {
                 let mut plan = s.beam[n].actions.clone();
                 plan.push(a);
@@ -263,17 +257,6 @@ pub fn search_wave(
         }
         let plan = s.found.clone().unwrap_or(s.closest.1.clone());
         let record = execute(env, bases[k], &plan)?;
-        let record = match (record.outcome, s.found.is_some()) {
-            // Nothing reached the goal and the closest state's plan ran without failing.
-            (Outcome::Incorrect, false) if s.last_failure.is_some() && plan.is_empty() => {
-                PlanRecord {
-                    outcome: Outcome::Error,
-                    failure: s.last_failure,
-                    ..record
-                }
-            }
-            _ => record,
-        };
         out.push(TaskPlans {
             outcome: record.outcome,
             plans: vec![record],
@@ -291,12 +274,14 @@ fn execute(env: &mut dyn Environment, base: u64, plan: &[u32]) -> Result<PlanRec
         outcome: Outcome::Incorrect,
         actions: Vec::with_capacity(plan.len()),
         failure: None,
+        failed_action: None,
     };
     for &a in plan {
         let r = env.step(instance, a)?;
         if !r.ok {
             record.outcome = Outcome::Error;
             record.failure = Some(r.failure);
+            record.failed_action = Some(a);
             break;
         }
         record.actions.push(a);

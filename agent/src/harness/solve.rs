@@ -144,7 +144,14 @@ pub fn solve(
                 Outcome::Incorrect => Some("step_limit".into()),
                 Outcome::Error => plan.failure.clone(),
             };
-            solution.steps = execute(env, bases[0], start, &tasks[k], &plan.actions)?;
+            // A plan that failed is executed up to and with its failing action, which shows why.
+            let actions: Vec<u32> = plan
+                .actions
+                .iter()
+                .copied()
+                .chain(plan.failed_action)
+                .collect();
+            solution.steps = execute(env, bases[0], start, &tasks[k], &actions)?;
             solution.solved = solution.steps.last().is_some_and(|s| s.unmet.is_empty());
         }
     }
@@ -157,7 +164,6 @@ pub fn solve(
 /// The graph of a goal state.
 fn goal_graph(kg: &KnowledgeGraph, start: &SceneGraph, goal: &GoalState) -> Result<pb::SceneGraph> {
     match goal {
-        GoalState::Known { node, .. } => kg.graph(*node),
         GoalState::Composed { parts } => {
             let sources: Vec<(usize, SceneGraph)> = parts
                 .iter()
@@ -170,8 +176,7 @@ fn goal_graph(kg: &KnowledgeGraph, start: &SceneGraph, goal: &GoalState) -> Resu
     }
 }
 
-/// The plan to execute: the shortest that reached the goal, else the first plan (its actions
-/// up to the one that failed).
+/// The plan to execute: the shortest that reached the goal, else the first plan.
 fn chosen_plan(plans: &TaskPlans) -> &PlanRecord {
     plans
         .plans
