@@ -82,6 +82,11 @@ impl Node {
     }
 }
 
+/// The order of ranks: closer first.
+fn closer(a: (usize, f32), b: (usize, f32)) -> std::cmp::Ordering {
+    a.0.cmp(&b.0).then(a.1.total_cmp(&b.1))
+}
+
 /// One task's search.
 struct TaskSearch {
     beam: Vec<Node>,
@@ -227,18 +232,14 @@ pub fn search_wave(
             for old in s.beam.drain(..) {
                 env.destroy(old.instance)?;
             }
-            level.sort_by(|a, b| {
-                let ((ma, da), (mb, db)) = (a.rank(), b.rank());
-                ma.cmp(&mb).then(da.total_cmp(&db))
-            });
+            level.sort_by(|a, b| closer(a.rank(), b.rank()));
             for extra in level.drain(budget.beam.min(level.len())..) {
                 env.destroy(extra.instance)?;
             }
-            if let Some(best) = level.first() {
-                let ((m, d), (cm, cd)) = (best.rank(), s.closest.0);
-                if m < cm || (m == cm && d < cd) {
-                    s.closest = (best.rank(), best.actions.clone());
-                }
+            if let Some(best) = level.first()
+                && closer(best.rank(), s.closest.0).is_lt()
+            {
+                s.closest = (best.rank(), best.actions.clone());
             }
             s.beam = level;
             s.done = s.found.is_some()
