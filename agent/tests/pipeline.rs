@@ -136,7 +136,8 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     assert!(dir.join("eval/I/tal-no-apn-no-pca.summary.json").exists());
 
     // TAL+ searches in clones within its budget, one executed plan per task, reproducibly.
-    let plus = |out: &str| {
+    // Waves of two, planned one at a time and then three at once on their own threads.
+    let plus = |lanes: &str| {
         agent(&[
             "eval",
             "--run",
@@ -147,18 +148,26 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
             "tal-plus",
             "--budget",
             "150",
+            "--wave",
+            "2",
+            "--lanes",
+            lanes,
             "--json",
         ]);
-        std::fs::read_to_string(dir.join(format!("eval/I/{out}.jsonl"))).unwrap()
+        std::fs::read_to_string(dir.join("eval/I/tal-plus-8x6-150.jsonl")).unwrap()
     };
-    let searched = plus("tal-plus-8x6-150");
+    let searched = plus("1");
     for line in searched.lines() {
         let l: serde_json::Value = serde_json::from_str(line).unwrap();
         assert!(l["simulated_actions"].as_u64().unwrap() <= 150, "{l}");
         let plans = l["plans"].as_array().unwrap();
         assert!(plans.len() == 1 && plans[0]["chooser"] == "search", "{l}");
     }
-    assert_eq!(plus("tal-plus-8x6-150"), searched, "same seed, same search");
+    assert_eq!(
+        plus("3"),
+        searched,
+        "same seed, same search, whatever the lanes"
+    );
 
     // A task written as facts, from a state the knowledge graph knows: two facts that the
     // first such state of exploration added to the start's. Solved or not, the executed steps say where the facts stand.

@@ -34,13 +34,18 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Tasks per minute and simulated actions per second of TAL with MCAS on a dataset's first test tasks.
+    /// Tasks per minute and simulated actions per second of a planner (TAL with MCAS by default)
+    /// on a dataset's first test tasks: one wave at a time, then one lane per core (whose plans
+    /// must be the same).
     Eval {
         #[command(flatten)]
         data: ModelData,
         /// Test tasks planned.
         #[arg(long, default_value_t = 48)]
         tasks: usize,
+        /// The planner: `tal`, `bc` or `tal-plus`.
+        #[arg(long, default_value = "tal", value_parser = clap::builder::PossibleValuesParser::new(tal_agent::methods::names()))]
+        method: String,
         /// Also plan the same tasks with these seeds' models side by side (a thread and a
         /// connection each, as `eval --seeds` does), against the one seed of --seed alone.
         #[arg(long, value_delimiter = ',')]
@@ -136,6 +141,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
         BenchCommand::Eval {
             data,
             tasks,
+            method,
             side_by_side,
             json,
         } => {
@@ -143,7 +149,8 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             let mut env = tal_agent::harness::env::open(None, &run)?;
             let config = EvalConfig {
                 limit: tasks,
-                ..EvalConfig::new(&data.dataset, "test", "tal", vec![data.seed])
+                lanes: 1,
+                ..EvalConfig::new(&data.dataset, "test", &method, vec![data.seed])
             };
             // The baseline: the same tasks' dataset plans replayed, the physics alone.
             let kg = KnowledgeGraph::open(&run.require_kg()?)?;
@@ -160,17 +167,31 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             env.destroy(instance)?;
             let replayed: usize = test.iter().map(|t| t.length).sum();
             // A bench's results are not the run's: they are not saved.
-            let (summary, timing, _) = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
+            let (summary, timing, lines) = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
+            let laned = EvalConfig {
+                lanes: 0,
+                ..config.clone()
+            };
+            let (_, laned_timing, laned_lines) = evaluate(env.as_ref(), &run, &laned, |_, _| {})?;
+            anyhow::ensure!(
+                laned_lines == lines,
+                "planning in lanes changed the plans: a wave's plans depend on the others"
+            );
             let mut out = serde_json::json!({
+                "method": method,
                 "tasks": summary.tasks,
-                "tal_tasks_per_minute": timing.tasks_per_minute,
-                "tal_simulated_actions_per_second": timing.simulated_actions_per_second,
+                "tasks_per_minute": timing.tasks_per_minute,
+                "simulated_actions_per_second": timing.simulated_actions_per_second,
+                "lanes_tasks_per_minute": laned_timing.tasks_per_minute,
+                "lanes_simulated_actions_per_second": laned_timing.simulated_actions_per_second,
+                "lanes_speedup": laned_timing.tasks_per_minute / timing.tasks_per_minute,
                 "replay_actions_per_second": replayed as f64 / replay_secs,
-                "tal_R_S": summary.R_S,
+                "R_S": summary.R_S,
             });
             if !side_by_side.is_empty() {
                 let config = EvalConfig {
                     seeds: side_by_side.clone(),
+                    lanes: 1,
                     ..config
                 };
                 let (_, many, _) = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
@@ -183,11 +204,17 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 println!("{out}");
             } else {
                 println!(
-                    "TAL with MCAS on the first {} test tasks of {}: {:.1} tasks/min, {:.0} simulated actions/s",
+                    "{method} on the first {} test tasks of {}, one wave at a time: {:.1} tasks/min, {:.0} simulated actions/s",
                     summary.tasks,
                     data.dataset,
                     timing.tasks_per_minute,
                     timing.simulated_actions_per_second
+                );
+                println!(
+                    "one lane of waves per core: {:.1} tasks/min, {:.0} simulated actions/s ({:.2}x; the same plans)",
+                    laned_timing.tasks_per_minute,
+                    laned_timing.simulated_actions_per_second,
+                    laned_timing.tasks_per_minute / timing.tasks_per_minute
                 );
                 println!(
                     "baseline, the same tasks' dataset plans replayed one step at a time: {:.0} actions/s",

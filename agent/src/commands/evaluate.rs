@@ -40,6 +40,10 @@ pub struct EvalArgs {
     /// Tasks planned side by side (their plans share one BatchStep per round).
     #[arg(long, default_value_t = 8)]
     pub wave: usize,
+    /// Waves each seed's models plan at once, each on its own thread and server connection
+    /// (0: as many as there are cores per seed). The results are the same whatever the count.
+    #[arg(long, default_value_t = 0)]
+    pub lanes: usize,
     /// Plan only the split's first N tasks (0: all of them).
     #[arg(long, default_value_t = 0)]
     pub limit: usize,
@@ -147,6 +151,7 @@ impl EvalArgs {
                 skip_failed: self.skip_failed,
             },
             wave: self.wave,
+            lanes: self.lanes,
             limit: self.limit,
             per_length: self.per_length,
             keep_seeds: self.keep_seeds,

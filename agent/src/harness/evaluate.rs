@@ -39,6 +39,11 @@ pub struct EvalConfig {
     pub rules: PlanRules,
     /// Tasks planned side by side.
     pub wave: usize,
+    /// Waves planned at once by each seed's models, each on its own thread and connection (0:
+    /// enough to give every core a thread). A wave's plans do not depend on what else is planned
+    /// beside it, so the lines are the same whatever the count; it only fills the cores while
+    /// one wave's networks wait on its physics.
+    pub lanes: usize,
     /// Evaluate only the first this many tasks (0: all).
     pub limit: usize,
     /// Evaluate only the first this many tasks of each plan length (0: all), before `limit`.
@@ -58,6 +63,7 @@ impl EvalConfig {
             options: MethodOptions::default(),
             rules: PlanRules::default(),
             wave: 8,
+            lanes: 0,
             limit: 0,
             per_length: 0,
             keep_seeds: false,
@@ -114,18 +120,17 @@ pub struct PlanLine {
     pub failure: Option<String>,
 }
 
-/// One seed's planner: its method with that seed's models, its own connection to the server and
-/// its own base instances, so that the seeds of an evaluation plan side by side on threads (one
-/// seed's networks run while another's actions are simulated).
+/// One seed's planner of one lane: its method with that seed's models, its own connection to the
+/// server and its own base instances, so that seeds and lanes plan side by side on threads (one
+/// planner's networks run while another's actions are simulated).
 struct SeedPlanner {
-    seed: u64,
     method: Box<dyn Method>,
     env: Box<dyn Environment + Send>,
     bases: Vec<u64>,
 }
 
-/// Evaluates `config` on `run`'s dataset split on `server`'s instances, every seed on its own
-/// connection and thread; `progress(done, total)` after every wave. Returns the summary, the
+/// Evaluates `config` on `run`'s dataset split on `server`'s instances, every seed and lane on
+/// its own connection and thread; `progress(done, total)` after every group of waves. Returns the summary, the
 /// timing and the lines (with `keep_seeds`, the earlier lines of the other seeds too), for
 /// [`save_results`].
 pub fn evaluate(
@@ -172,33 +177,37 @@ pub fn evaluate(
         config.split
     );
     let space = ActionSpace::new();
+    let lanes = lane_count(config.lanes, config.seeds.len());
     // Every seed's models first, so a missing one stops the evaluation before it starts.
-    let mut planners: Vec<SeedPlanner> = config
-        .seeds
-        .iter()
-        .map(|&seed| {
-            run.require_models(&config.dataset, seed)?;
-            let cx = LoadContext {
-                run,
-                dataset: &config.dataset,
-                seed,
-                options: &config.options,
-            };
-            Ok(SeedPlanner {
-                seed,
-                method: (entry.load)(&cx)?,
-                env: server.connect_another()?,
-                bases: Vec::new(),
-            })
+    let mut lanes: Vec<Vec<SeedPlanner>> = (0..lanes)
+        .map(|_| {
+            config
+                .seeds
+                .iter()
+                .map(|&seed| {
+                    run.require_models(&config.dataset, seed)?;
+                    let cx = LoadContext {
+                        run,
+                        dataset: &config.dataset,
+                        seed,
+                        options: &config.options,
+                    };
+                    Ok(SeedPlanner {
+                        method: (entry.load)(&cx)?,
+                        env: server.connect_another()?,
+                        bases: Vec::new(),
+                    })
+                })
+                .collect::<Result<Vec<_>>>()
         })
         .collect::<Result<_>>()?;
-    let labels = planners[0].method.plan_labels();
+    let labels = lanes[0][0].method.plan_labels();
     let kept = if config.keep_seeds {
         earlier_lines(run, config, &variant.name, &tasks, &labels)?
     } else {
         Vec::new()
     };
-    for planner in &mut planners {
+    for planner in lanes.iter_mut().flatten() {
         for _ in 0..config.wave.min(tasks.len()) {
             let base = planner.env.create(0)?.0;
             planner.bases.push(base);
@@ -207,57 +216,94 @@ pub fn evaluate(
     let started = Instant::now();
     let total = tasks.len() * config.seeds.len();
     let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
-    // A wave's states are read once and planned with every seed's models at the same time.
-    for wave in tasks.chunks(config.wave) {
-        let snapshots: Vec<(Vec<u8>, Vec<u8>)> = wave
+    // A group's waves are planned at once, one per lane; a wave's states are read once and
+    // planned with every seed's models at the same time.
+    for group in tasks.chunks(config.wave * lanes.len()) {
+        let waves: Vec<&[Task]> = group.chunks(config.wave).collect();
+        let snapshots: Vec<Vec<(Vec<u8>, Vec<u8>)>> = waves
             .iter()
-            .map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?)))
+            .map(|wave| {
+                wave.iter()
+                    .map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?)))
+                    .collect::<Result<_>>()
+            })
             .collect::<Result<_>>()?;
-        let graphs: Vec<_> = wave
+        let graphs: Vec<Vec<_>> = waves
             .iter()
-            .map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?)))
+            .map(|wave| {
+                wave.iter()
+                    .map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?)))
+                    .collect::<Result<_>>()
+            })
             .collect::<Result<_>>()?;
-        let starts: Vec<TaskStart> = (0..wave.len())
-            .map(|k| TaskStart {
-                start: &snapshots[k].0,
-                goal: GoalSpec::Snapshot(&snapshots[k].1),
-                start_graph: &graphs[k].0,
-                goal_graph: &graphs[k].1,
+        let starts: Vec<Vec<TaskStart>> = snapshots
+            .iter()
+            .zip(&graphs)
+            .map(|(snapshots, graphs)| {
+                snapshots
+                    .iter()
+                    .zip(graphs)
+                    .map(|(snapshot, graph)| TaskStart {
+                        start: &snapshot.0,
+                        goal: GoalSpec::Snapshot(&snapshot.1),
+                        start_graph: &graph.0,
+                        goal_graph: &graph.1,
+                    })
+                    .collect()
             })
             .collect();
-        let (starts, rules) = (&starts, &config.rules);
-        let planned: Vec<Vec<TaskPlans>> = std::thread::scope(|scope| {
-            let running: Vec<_> = planners
+        let rules = &config.rules;
+        // [wave][seed]
+        let planned: Vec<Vec<Vec<TaskPlans>>> = std::thread::scope(|scope| {
+            let running: Vec<Vec<_>> = lanes
                 .iter_mut()
-                .map(|p| {
-                    scope.spawn(move || {
-                        plan_tasks(p.env.as_mut(), p.method.as_mut(), &p.bases, starts, rules)
-                    })
+                .zip(&starts)
+                .map(|(lane, starts)| {
+                    lane.iter_mut()
+                        .map(|p| {
+                            scope.spawn(move || {
+                                plan_tasks(
+                                    p.env.as_mut(),
+                                    p.method.as_mut(),
+                                    &p.bases,
+                                    starts,
+                                    rules,
+                                )
+                            })
+                        })
+                        .collect()
                 })
                 .collect();
             running
                 .into_iter()
-                .map(|r| {
-                    r.join()
-                        .unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked")))
+                .map(|lane| {
+                    lane.into_iter()
+                        .map(|r| {
+                            r.join().unwrap_or_else(|_| {
+                                Err(anyhow::anyhow!("a planning thread panicked"))
+                            })
+                        })
+                        .collect::<Result<_>>()
                 })
                 .collect::<Result<_>>()
         })?;
-        for (planner, results) in planners.iter().zip(planned) {
-            for (task, result) in wave.iter().zip(results) {
-                lines.push(task_line(
-                    task,
-                    &variant.name,
-                    planner.seed,
-                    config.rules.max_steps,
-                    &result,
-                    &space,
-                ));
+        for (wave, by_seed) in waves.iter().zip(planned) {
+            for (seed, results) in config.seeds.iter().zip(by_seed) {
+                for (task, result) in wave.iter().zip(results) {
+                    lines.push(task_line(
+                        task,
+                        &variant.name,
+                        *seed,
+                        config.rules.max_steps,
+                        &result,
+                        &space,
+                    ));
+                }
             }
         }
         progress(lines.len(), total);
     }
-    for planner in &mut planners {
+    for planner in lanes.iter_mut().flatten() {
         for &b in &planner.bases {
             planner.env.destroy(b)?;
         }
@@ -296,6 +342,15 @@ pub fn evaluate(
         simulated_actions_per_second: simulated as f64 / secs,
     };
     Ok((summary, timing, lines))
+}
+
+/// Lanes per seed: `asked`, or (0) enough that every core has a planning thread.
+fn lane_count(asked: usize, seeds: usize) -> usize {
+    if asked > 0 {
+        return asked;
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (cores / seeds).max(1)
 }
 
 /// One task's line from its plans: the first plan that reached the goal is shown, else the first.

@@ -29,6 +29,9 @@ pub struct Limits {
     /// Most requests one connection has in flight (also its HTTP/2 stream limit); beyond it,
     /// requests get RESOURCE_EXHAUSTED rather than a queue.
     pub max_requests_per_connection: usize,
+    /// Most connections one client address holds open at once; beyond it, new connections are
+    /// closed as soon as they are accepted (`connections.rs`).
+    pub max_connections_per_ip: usize,
 }
 
 impl Default for Limits {
@@ -42,6 +45,7 @@ impl Default for Limits {
             max_sessions: 256,
             max_memory_bytes: None,
             max_requests_per_connection: 256,
+            max_connections_per_ip: 64,
         }
     }
 }

@@ -8,6 +8,7 @@
 //! - [`ServiceError`] (`error.rs`): every refusal, and its one conversion to a gRPC status.
 //! - `registry.rs`: instances and snapshots by id, with limits and idle eviction.
 //! - `pool.rs`: the threads physics runs on; `convert.rs`: scene types to messages and back.
+//! - `connections.rs`: connections per client address;
 //! - `auth.rs`: the bearer token; [`RunningServer`] (`serve.rs`): start and graceful stop.
 //! - [`memory`]: the live heap as the binary's allocator counts it, for the memory budget.
 //!
@@ -22,6 +23,7 @@
 
 mod auth;
 mod config;
+mod connections;
 pub mod convert;
 mod error;
 mod grpc;

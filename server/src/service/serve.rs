@@ -17,6 +17,7 @@ use tonic::transport::{Identity, Server, ServerTlsConfig};
 
 use super::auth::TokenCheck;
 use super::config::ServerConfig;
+use super::connections::{self, ConnectionCounts};
 use super::grpc::HouseGrpc;
 use super::house::HouseCore;
 
@@ -49,6 +50,7 @@ pub enum Shutdown {
 pub struct RunningServer {
     addr: SocketAddr,
     core: Arc<HouseCore>,
+    connections: ConnectionCounts,
     closing: watch::Sender<bool>,
     serving: JoinHandle<Result<(), tonic::transport::Error>>,
     health: tonic_health::server::HealthReporter,
@@ -126,7 +128,12 @@ impl RunningServer {
             .add_service(reflection_v1)
             .add_service(reflection_v1alpha)
             .add_service(house);
-        let incoming = TcpIncoming::from(listener).with_nodelay(Some(true));
+        let connections = ConnectionCounts::default();
+        let incoming = connections::bounded(
+            TcpIncoming::from(listener).with_nodelay(Some(true)),
+            config.limits.max_connections_per_ip,
+            connections.clone(),
+        );
         let mut signal = shutting_down.clone();
         let serving = tokio::spawn(router.serve_with_incoming_shutdown(incoming, async move {
             let _ = signal.wait_for(|&closing| closing).await;
@@ -138,6 +145,7 @@ impl RunningServer {
         Ok(RunningServer {
             addr,
             core,
+            connections,
             closing,
             serving,
             health,
@@ -160,6 +168,11 @@ impl RunningServer {
     /// The service state (live counts, for tests and logs).
     pub fn core(&self) -> &Arc<HouseCore> {
         &self.core
+    }
+
+    /// Connections open from `ip` (for tests and logs).
+    pub fn connections_from(&self, ip: std::net::IpAddr) -> usize {
+        self.connections.open_from(ip)
     }
 
     /// Stops accepting calls, lets the ones in flight finish (up to the grace period), and

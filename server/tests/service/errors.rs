@@ -571,3 +571,60 @@ async fn one_connection_never_has_more_requests_in_flight_than_its_limit() {
     );
     server.shutdown().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn one_address_holds_at_most_its_connections_and_gets_a_seat_back_when_one_closes() {
+    let config = ServerConfig {
+        limits: Limits {
+            max_connections_per_ip: 2,
+            ..Limits::default()
+        },
+        ..local()
+    };
+    let (server, mut first) = start_with(config).await;
+    let mut second = client::connect(&server.url(), None).await.unwrap();
+    for c in [&mut first, &mut second] {
+        let info = c
+            .get_server_info(pb::GetServerInfoRequest {})
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(info.limits.unwrap().max_connections_per_ip, 2);
+    }
+    let loopback: std::net::IpAddr = "127.0.0.1".parse().unwrap();
+    assert_eq!(server.connections_from(loopback), 2);
+    // A third connection is closed on accept: connecting or its first call fails.
+    let url = server.url();
+    let third = async move {
+        let mut c = client::connect(&url, None)
+            .await
+            .map_err(|e| e.to_string())?;
+        c.get_server_info(pb::GetServerInfoRequest {})
+            .await
+            .map_err(|s| s.to_string())
+    };
+    assert!(third.await.is_err(), "a third connection was served");
+    assert_eq!(server.connections_from(loopback), 2);
+    drop(second);
+    for _ in 0..500 {
+        if server.connections_from(loopback) < 2 {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
+    assert_eq!(
+        server.connections_from(loopback),
+        1,
+        "a closed connection frees its seat"
+    );
+    let mut again = client::connect(&server.url(), None).await.unwrap();
+    again
+        .get_server_info(pb::GetServerInfoRequest {})
+        .await
+        .unwrap();
+    first
+        .get_server_info(pb::GetServerInfoRequest {})
+        .await
+        .unwrap();
+    server.shutdown().await;
+}

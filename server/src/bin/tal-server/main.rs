@@ -69,6 +69,11 @@ struct ServeArgs {
     /// it, requests get RESOURCE_EXHAUSTED instead of a queue.
     #[arg(long, default_value_t = Limits::default().max_requests_per_connection as u32, value_parser = clap::value_parser!(u32).range(1..))]
     max_requests_per_connection: u32,
+    /// Most connections one client address may hold open at once; a connection beyond it is
+    /// closed as soon as it is accepted (the client sees UNAVAILABLE) and a warning names the
+    /// address.
+    #[arg(long, default_value_t = Limits::default().max_connections_per_ip as u32, value_parser = clap::value_parser!(u32).range(1..))]
+    max_connections_per_ip: u32,
     /// Threads that run physics; 0 means one per core.
     #[arg(long, default_value_t = 0)]
     physics_threads: usize,
@@ -215,6 +220,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             max_sessions: args.max_sessions,
             max_memory_bytes: (args.max_memory_mib > 0).then_some(args.max_memory_mib << 20),
             max_requests_per_connection: args.max_requests_per_connection as usize,
+            max_connections_per_ip: args.max_connections_per_ip as usize,
         },
         token: read_token(&args)?,
         physics_threads: args.physics_threads,
