@@ -40,8 +40,9 @@ pub struct EvalArgs {
     /// Tasks planned side by side (their plans share one BatchStep per round).
     #[arg(long, default_value_t = 8)]
     pub wave: usize,
-    /// Waves each seed's models plan at once, each on its own thread and server connection
-    /// (0: as many as there are cores per seed). The results are the same whatever the count.
+    /// Planning threads per seed, each with its own copy of the models and server connection,
+    /// taking the seed's waves in turn (0: as many as there are cores per seed). The results are
+    /// the same whatever the count.
     #[arg(long, default_value_t = 0)]
     pub lanes: usize,
     /// Plan only the split's first N tasks (0: all of them).

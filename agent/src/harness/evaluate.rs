@@ -7,6 +7,8 @@
 //! the planning rules (`tal`, `bc`, `tal-no-apn`, `bc-skip-failed`).
 
 use std::collections::BTreeMap;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -20,6 +22,7 @@ use super::lockstep::{Outcome, PlanRules, TaskPlans, TaskStart, plan_tasks};
 use super::metrics::{OverSeeds, Summary, Timing, summarize};
 use super::run_dir::RunDir;
 use crate::methods::{self, LoadContext, Method, MethodOptions, Variant};
+use tal_proto::v1 as pb;
 use tal_vocab::ActionSpace;
 
 /// What to evaluate.
@@ -39,10 +42,11 @@ pub struct EvalConfig {
     pub rules: PlanRules,
     /// Tasks planned side by side.
     pub wave: usize,
-    /// Waves planned at once by each seed's models, each on its own thread and connection (0:
-    /// enough to give every core a thread). A wave's plans do not depend on what else is planned
-    /// beside it, so the lines are the same whatever the count; it only fills the cores while
-    /// one wave's networks wait on its physics.
+    /// Planning threads per seed, each with its own copy of the models and its own connection,
+    /// taking the seed's waves in turn as they come free (0: enough to give every core a
+    /// thread). A wave's plans do not depend on what else is planned beside it, so the lines
+    /// are the same whatever the count; lanes only fill the cores while one wave's networks
+    /// wait on its physics.
     pub lanes: usize,
     /// Evaluate only the first this many tasks (0: all).
     pub limit: usize,
@@ -130,7 +134,7 @@ struct SeedPlanner {
 }
 
 /// Evaluates `config` on `run`'s dataset split on `server`'s instances, every seed and lane on
-/// its own connection and thread; `progress(done, total)` after every group of waves. Returns the summary, the
+/// its own connection and thread; `progress(done, total)` after every wave. Returns the summary, the
 /// timing and the lines (with `keep_seeds`, the earlier lines of the other seeds too), for
 /// [`save_results`].
 pub fn evaluate(
@@ -215,93 +219,73 @@ pub fn evaluate(
     }
     let started = Instant::now();
     let total = tasks.len() * config.seeds.len();
-    let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
-    // A group's waves are planned at once, one per lane; a wave's states are read once and
-    // planned with every seed's models at the same time.
-    for group in tasks.chunks(config.wave * lanes.len()) {
-        let waves: Vec<&[Task]> = group.chunks(config.wave).collect();
-        let snapshots: Vec<Vec<(Vec<u8>, Vec<u8>)>> = waves
-            .iter()
-            .map(|wave| {
-                wave.iter()
-                    .map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?)))
-                    .collect::<Result<_>>()
-            })
-            .collect::<Result<_>>()?;
-        let graphs: Vec<Vec<_>> = waves
-            .iter()
-            .map(|wave| {
-                wave.iter()
-                    .map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?)))
-                    .collect::<Result<_>>()
-            })
-            .collect::<Result<_>>()?;
-        let starts: Vec<Vec<TaskStart>> = snapshots
-            .iter()
-            .zip(&graphs)
-            .map(|(snapshots, graphs)| {
-                snapshots
-                    .iter()
-                    .zip(graphs)
-                    .map(|(snapshot, graph)| TaskStart {
-                        start: &snapshot.0,
-                        goal: GoalSpec::Snapshot(&snapshot.1),
-                        start_graph: &graph.0,
-                        goal_graph: &graph.1,
-                    })
-                    .collect()
+    let waves: Vec<&[Task]> = tasks.chunks(config.wave).collect();
+    // Each seed's lanes take its waves in turn as they come free (a wave of long tasks keeps
+    // one lane while the others go on), and the lines are put back in wave order.
+    let next_wave: Vec<AtomicUsize> = config.seeds.iter().map(|_| AtomicUsize::new(0)).collect();
+    let kg = Mutex::new(kg);
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<usize>();
+    let planned: Vec<Vec<(usize, Vec<TaskPlans>)>> = std::thread::scope(|scope| {
+        let running: Vec<_> = lanes
+            .iter_mut()
+            .flat_map(|lane| lane.iter_mut().enumerate())
+            .map(|(seed, planner)| {
+                let (waves, next, kg, done) = (&waves, &next_wave[seed], &kg, done_tx.clone());
+                let rules = &config.rules;
+                scope.spawn(move || -> Result<(usize, Vec<(usize, Vec<TaskPlans>)>)> {
+                    let mut planned = Vec::new();
+                    loop {
+                        let w = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(wave) = waves.get(w) else {
+                            return Ok((seed, planned));
+                        };
+                        let states =
+                            WaveStates::read(&kg.lock().unwrap_or_else(|e| e.into_inner()), wave)?;
+                        let starts = states.starts();
+                        let results = plan_tasks(
+                            planner.env.as_mut(),
+                            planner.method.as_mut(),
+                            &planner.bases,
+                            &starts,
+                            rules,
+                        )?;
+                        planned.push((w, results));
+                        let _ = done.send(wave.len());
+                    }
+                })
             })
             .collect();
-        let rules = &config.rules;
-        // [wave][seed]
-        let planned: Vec<Vec<Vec<TaskPlans>>> = std::thread::scope(|scope| {
-            let running: Vec<Vec<_>> = lanes
-                .iter_mut()
-                .zip(&starts)
-                .map(|(lane, starts)| {
-                    lane.iter_mut()
-                        .map(|p| {
-                            scope.spawn(move || {
-                                plan_tasks(
-                                    p.env.as_mut(),
-                                    p.method.as_mut(),
-                                    &p.bases,
-                                    starts,
-                                    rules,
-                                )
-                            })
-                        })
-                        .collect()
-                })
-                .collect();
-            running
-                .into_iter()
-                .map(|lane| {
-                    lane.into_iter()
-                        .map(|r| {
-                            r.join().unwrap_or_else(|_| {
-                                Err(anyhow::anyhow!("a planning thread panicked"))
-                            })
-                        })
-                        .collect::<Result<_>>()
-                })
-                .collect::<Result<_>>()
-        })?;
-        for (wave, by_seed) in waves.iter().zip(planned) {
-            for (seed, results) in config.seeds.iter().zip(by_seed) {
-                for (task, result) in wave.iter().zip(results) {
-                    lines.push(task_line(
-                        task,
-                        &variant.name,
-                        *seed,
-                        config.rules.max_steps,
-                        &result,
-                        &space,
-                    ));
-                }
+        drop(done_tx);
+        let mut done = 0;
+        for n in done_rx {
+            done += n;
+            progress(done, total);
+        }
+        let mut by_seed: Vec<Vec<(usize, Vec<TaskPlans>)>> =
+            config.seeds.iter().map(|_| Vec::new()).collect();
+        for r in running {
+            let (seed, planned) = r
+                .join()
+                .unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked")))?;
+            by_seed[seed].extend(planned);
+        }
+        Ok::<_, anyhow::Error>(by_seed)
+    })?;
+    let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
+    for (seed, mut results) in config.seeds.iter().zip(planned) {
+        results.sort_by_key(|r| r.0);
+        for (w, plans) in results {
+            for (task, result) in waves[w].iter().zip(plans) {
+                lines.push(task_line(
+                    task,
+                    &variant.name,
+                    *seed,
+                    config.rules.max_steps,
+                    &result,
+                    &space,
+                ));
             }
         }
-        progress(lines.len(), total);
     }
     for planner in lanes.iter_mut().flatten() {
         for &b in &planner.bases {
@@ -342,6 +326,40 @@ pub fn evaluate(
         simulated_actions_per_second: simulated as f64 / secs,
     };
     Ok((summary, timing, lines))
+}
+
+/// A wave's start and goal states, read from the knowledge graph.
+struct WaveStates {
+    snapshots: Vec<(Vec<u8>, Vec<u8>)>,
+    graphs: Vec<(pb::SceneGraph, pb::SceneGraph)>,
+}
+
+impl WaveStates {
+    fn read(kg: &KnowledgeGraph, wave: &[Task]) -> Result<WaveStates> {
+        Ok(WaveStates {
+            snapshots: wave
+                .iter()
+                .map(|t| Ok((kg.snapshot(t.start_node)?, kg.snapshot(t.goal_node)?)))
+                .collect::<Result<_>>()?,
+            graphs: wave
+                .iter()
+                .map(|t| Ok((kg.graph(t.start_node)?, kg.graph(t.goal_node)?)))
+                .collect::<Result<_>>()?,
+        })
+    }
+
+    fn starts(&self) -> Vec<TaskStart<'_>> {
+        self.snapshots
+            .iter()
+            .zip(&self.graphs)
+            .map(|(snapshot, graph)| TaskStart {
+                start: &snapshot.0,
+                goal: GoalSpec::Snapshot(&snapshot.1),
+                start_graph: &graph.0,
+                goal_graph: &graph.1,
+            })
+            .collect()
+    }
 }
 
 /// Lanes per seed: `asked`, or (0) enough that every core has a planning thread.
