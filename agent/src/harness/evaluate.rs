@@ -225,14 +225,14 @@ pub fn evaluate(
     let next_wave: Vec<AtomicUsize> = config.seeds.iter().map(|_| AtomicUsize::new(0)).collect();
     let kg = Mutex::new(kg);
     let (done_tx, done_rx) = std::sync::mpsc::channel::<usize>();
-    let planned: Vec<Vec<(usize, Vec<TaskPlans>)>> = std::thread::scope(|scope| {
+    let planned: Vec<PlannedWaves> = std::thread::scope(|scope| {
         let running: Vec<_> = lanes
             .iter_mut()
             .flat_map(|lane| lane.iter_mut().enumerate())
             .map(|(seed, planner)| {
                 let (waves, next, kg, done) = (&waves, &next_wave[seed], &kg, done_tx.clone());
                 let rules = &config.rules;
-                scope.spawn(move || -> Result<(usize, Vec<(usize, Vec<TaskPlans>)>)> {
+                scope.spawn(move || -> Result<(usize, PlannedWaves)> {
                     let mut planned = Vec::new();
                     loop {
                         let w = next.fetch_add(1, Ordering::Relaxed);
@@ -261,8 +261,7 @@ pub fn evaluate(
             done += n;
             progress(done, total);
         }
-        let mut by_seed: Vec<Vec<(usize, Vec<TaskPlans>)>> =
-            config.seeds.iter().map(|_| Vec::new()).collect();
+        let mut by_seed: Vec<PlannedWaves> = config.seeds.iter().map(|_| Vec::new()).collect();
         for r in running {
             let (seed, planned) = r
                 .join()
@@ -327,6 +326,9 @@ pub fn evaluate(
     };
     Ok((summary, timing, lines))
 }
+
+/// One seed's planned waves, each with its index in the evaluation's order of waves.
+type PlannedWaves = Vec<(usize, Vec<TaskPlans>)>;
 
 /// A wave's start and goal states, read from the knowledge graph.
 struct WaveStates {
