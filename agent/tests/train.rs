@@ -1,6 +1,7 @@
-//! Training end to end through the `tal-agent` binary on a small run: both networks train on a
-//! small Dataset-I, their histories, best checkpoints and action-feature bank are written, and
-//! the checkpoints give the same validation figures when loaded by a fresh process.
+//! Training end to end through the `tal-agent` binary on a small run: both networks (and the
+//! CQL baseline) train on a small Dataset-I, their histories, best checkpoints and
+//! action-feature bank are written, and the checkpoints give the same validation figures when
+//! loaded by a fresh process.
 
 use std::process::Command;
 
@@ -101,17 +102,20 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     let trained: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
             .unwrap();
-    let out = agent(&[
-        "validate",
-        "--run",
-        run,
-        "--dataset",
-        "I",
-        "--seed",
-        "3",
-        "--json",
-    ]);
-    let fresh: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let validate = || -> serde_json::Value {
+        let out = agent(&[
+            "validate",
+            "--run",
+            run,
+            "--dataset",
+            "I",
+            "--seed",
+            "3",
+            "--json",
+        ]);
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let fresh = validate();
     assert_eq!(fresh, trained);
     for key in [
         "afe_val_accuracy",
@@ -170,6 +174,54 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
             .unwrap();
     assert_eq!(again["apn_val_top1"], trained["apn_val_top1"]);
+
+    // The CQL baseline trains into the same folder, beside TAL's networks, and is validated
+    // with them.
+    let out = agent(
+        &[
+            &[
+                "train",
+                "--run",
+                run,
+                "--dataset",
+                "I",
+                "--seed",
+                "3",
+                "--model",
+                "cql",
+            ][..],
+            &small,
+        ]
+        .concat(),
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("cql:     2") && text.contains("CQL top-1"),
+        "{text}"
+    );
+    let csv = std::fs::read_to_string(models.join("cql_history.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        rows[0],
+        "epoch,train_loss,td,conservative,data_value,val_loss,val_accuracy,selection,secs"
+    );
+    assert_eq!(rows.len(), 3, "{csv}");
+    let conservative: f32 = rows[1].split(',').nth(3).unwrap().parse().unwrap();
+    assert!(conservative > 0.0, "a real conservative term: {csv}");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("cql.json")).unwrap()).unwrap();
+    assert_eq!(
+        (meta["model"].as_str(), meta["selected_by"].as_str()),
+        (Some("cql"), Some("top1"))
+    );
+    assert_eq!(meta["config"]["cql_alpha"], 1.0);
+    let with_cql: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
+            .unwrap();
+    let top1 = with_cql["cql_val_top1"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&top1));
+    assert_eq!(with_cql["apn_val_top1"], trained["apn_val_top1"]);
+    assert_eq!(validate(), with_cql);
 
     // A checkpoint of another format is refused with what to do.
     let meta = models.join("afe.json");

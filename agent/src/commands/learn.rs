@@ -1,4 +1,5 @@
-//! The learning stage: training the AFE and the APN, and measuring saved checkpoints.
+//! The learning stage: training the AFE and the APN (and the CQL baseline), and measuring
+//! saved checkpoints.
 
 use std::path::PathBuf;
 
@@ -22,11 +23,13 @@ use tal_agent::models::validate::{Validation, validate};
 pub struct TrainArgs {
     #[command(flatten)]
     pub data: ModelData,
-    /// Which networks to train.
+    /// Which networks to train: `all` is TAL's two (the AFE and the APN, which BC uses too);
+    /// `cql` the CQL baseline's Q-network, into the same folder.
     #[arg(long, value_enum, default_value = "all")]
     pub model: Which,
-    /// Passes over the training split for both networks (sets --afe-epochs and --apn-epochs).
-    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs"])]
+    /// Passes over the training split for every network (sets --afe-epochs, --apn-epochs and
+    /// --cql-epochs).
+    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs", "cql_epochs"])]
     pub epochs: Option<usize>,
     /// Passes of the AFE over the training split's triplets.
     #[arg(long, default_value_t = TrainConfig::default().afe_epochs)]
@@ -35,6 +38,19 @@ pub struct TrainArgs {
     /// times as many as the paper's on Dataset-I).
     #[arg(long, default_value_t = TrainConfig::default().apn_epochs)]
     pub apn_epochs: usize,
+    /// Passes of CQL's Q-network over its transitions (the APN's samples, rewarded by the paper's
+    /// Eq. 16).
+    #[arg(long, default_value_t = TrainConfig::default().cql_epochs)]
+    pub cql_epochs: usize,
+    /// CQL's α: the weight of the conservative term (log Σ exp Q − Q of the data's action, per head).
+    #[arg(long, default_value_t = TrainConfig::default().cql_alpha)]
+    pub cql_alpha: f32,
+    /// CQL's discount γ.
+    #[arg(long, default_value_t = TrainConfig::default().gamma)]
+    pub gamma: f32,
+    /// CQL: steps between copies of the online network into the target network.
+    #[arg(long, default_value_t = TrainConfig::default().target_update)]
+    pub target_update: usize,
     /// Samples per step (the graphs of a step are batched into one disjoint graph).
     #[arg(long, default_value_t = TrainConfig::default().batch)]
     pub batch: usize,
@@ -169,6 +185,13 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
         pct(v.apn_val_second),
         pct(v.apn_val_state)
     );
+    if v.cql_val_top1.is_some() {
+        println!(
+            "  CQL top-1 / top-5 (summed values)      {} / {}",
+            pct(v.cql_val_top1),
+            pct(v.cql_val_top5)
+        );
+    }
     println!(
         "  additivity cos(F12 + F23, F13)         {:>7}   another F13    {:>7}   (untrained AFE: {})",
         num(v.additivity_cos),
@@ -203,14 +226,28 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         cls_only: args.cls_only,
         val_subsample: args.val_subsample,
         every_goal: !args.final_goal_only,
+        cql_epochs: args.epochs.unwrap_or(args.cql_epochs),
+        cql_alpha: args.cql_alpha,
+        gamma: args.gamma,
+        target_update: args.target_update,
     };
     anyhow::ensure!(
         config.val_subsample > 0,
         "--val-subsample must be at least 1"
     );
     anyhow::ensure!(
-        config.afe_epochs > 0 && config.apn_epochs > 0,
-        "--epochs, --afe-epochs and --apn-epochs must be at least 1"
+        config.afe_epochs > 0 && config.apn_epochs > 0 && config.cql_epochs > 0,
+        "--epochs, --afe-epochs, --apn-epochs and --cql-epochs must be at least 1"
+    );
+    anyhow::ensure!(
+        config.target_update > 0,
+        "--target-update must be at least 1"
+    );
+    anyhow::ensure!(
+        (0.0..=1.0).contains(&config.gamma)
+            && config.cql_alpha.is_finite()
+            && config.cql_alpha >= 0.0,
+        "--gamma must be in [0, 1] and --cql-alpha at least 0"
     );
     anyhow::ensure!(config.batch > 1, "--batch must be at least 2");
     anyhow::ensure!(
@@ -223,12 +260,15 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
     } else {
         s.proposals.0.len()
     };
-    let sizes = |name: &str| {
-        if name == "afe" {
-            s.triplets.0.len()
-        } else {
-            apn_samples
-        }
+    let cql_samples = if config.every_goal {
+        s.transitions_to_every_state.len()
+    } else {
+        s.transitions.0.len()
+    };
+    let sizes = |name: &str| match name {
+        "afe" => s.triplets.0.len(),
+        "cql" => cql_samples,
+        _ => apn_samples,
     };
     let bar = super::progress::bar(0, "samples", args.json);
     let started = std::time::Instant::now();
@@ -242,17 +282,17 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
                 bar.reset();
             }
             bar.set_length(sizes(name) as u64);
-            let epochs = if name == "afe" {
-                config.afe_epochs
-            } else {
-                config.apn_epochs
+            let epochs = match name {
+                "afe" => config.afe_epochs,
+                "cql" => config.cql_epochs,
+                _ => config.apn_epochs,
             };
             bar.set_message(format!("{name} epoch {epoch}/{epochs}"));
             bar.set_position(done as u64);
         },
     )?;
     bar.finish_and_clear();
-    if args.model != Which::Apn {
+    if matches!(args.model, Which::Afe | Which::All) {
         // F_A, from the kept AFE, for planning.
         let (afe, meta) = checkpoint::load::<AfeModel>(&data.models, &Device::flex())?;
         let s = &data.samples;
@@ -296,8 +336,14 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
                 );
             }
         }
+        let wrote = match args.model {
+            Which::Cql => "cql.{bpk,json}",
+            Which::Apn => "apn.{bpk,json}",
+            Which::Afe => "afe.{bpk,json}, bank.bin",
+            Which::All => "{afe,apn}.{bpk,json}, bank.bin",
+        };
         println!(
-            "trained in {:.0} s; wrote {}/{{afe,apn}}.{{bpk,json}}, bank.bin, *_history.csv, *_history.svg, validation.json",
+            "trained in {:.0} s; wrote {}/{wrote}, *_history.csv, *_history.svg, validation.json",
             started.elapsed().as_secs_f64(),
             data.models.display()
         );

@@ -18,7 +18,8 @@ pub enum Scale {
     /// Dataset-I (100 tasks per length), one AFE epoch and two APN epochs, TAL and BC on its 200
     /// test tasks. Enough to see TAL ahead of BC; Dataset-II is left out.
     Demo,
-    /// The paper's sizes: 600 rounds, Datasets I and II in full, the default networks.
+    /// The paper's sizes: 600 rounds, Datasets I and II in full, the default networks; the
+    /// CQL baseline beside TAL and BC (as at `smoke`).
     Paper,
 }
 
@@ -30,10 +31,12 @@ struct DatasetStages {
     train: &'static [&'static str],
 }
 
-/// The flags a scale adds to each stage's command line, and the datasets it runs.
+/// The flags a scale adds to each stage's command line, the datasets it runs, and whether it
+/// trains and evaluates the CQL baseline beside TAL and BC.
 struct StageFlags {
     explore: &'static [&'static str],
     datasets: &'static [DatasetStages],
+    cql: bool,
 }
 
 /// The command lines of a run at `scale` into `out`, with models for `seeds`.
@@ -73,6 +76,7 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
                     train: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
                 },
             ],
+            cql: true,
         },
         Scale::Demo => StageFlags {
             explore: &[],
@@ -89,6 +93,7 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
                     "500",
                 ],
             }],
+            cql: false,
         },
         Scale::Paper => StageFlags {
             explore: &[],
@@ -103,9 +108,17 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
                     name: "II",
                     kind: "2",
                     dataset: &[],
-                    train: &["--afe-epochs", "7", "--apn-epochs", "5"],
+                    train: &[
+                        "--afe-epochs",
+                        "7",
+                        "--apn-epochs",
+                        "5",
+                        "--cql-epochs",
+                        "5",
+                    ],
                 },
             ],
+            cql: true,
         },
     };
     let line = |head: &[&str], tail: &[&str]| {
@@ -124,12 +137,18 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
     for d in flags.datasets {
         for seed in seeds {
             let seed = seed.to_string();
-            lines.push(line(
-                &["train", "--run", &run, "--dataset", d.name, "--seed", &seed],
-                d.train,
-            ));
+            let train = ["train", "--run", &run, "--dataset", d.name, "--seed", &seed];
+            lines.push(line(&train, d.train));
+            if flags.cql {
+                lines.push(line(&train, &[d.train, &["--model", "cql"]].concat()));
+            }
         }
-        for method in ["tal", "bc"] {
+        let methods: &[&str] = if flags.cql {
+            &["tal", "bc", "cql"]
+        } else {
+            &["tal", "bc"]
+        };
+        for &method in methods {
             let eval = [
                 "eval",
                 "--run",
@@ -220,11 +239,19 @@ mod tests {
             demo.contains(&"eval --dataset I --method bc --seeds 0,1".to_string()),
             "{demo:?}"
         );
+        assert!(demo.iter().all(|s| !s.contains("cql")), "{demo:?}");
         for scale in [Scale::Smoke, Scale::Paper] {
             let all = names(scale);
-            assert!(
-                all.contains(&"eval --dataset II --method tal --seeds 0,1".to_string()),
-                "{all:?}"
+            for expected in [
+                "eval --dataset II --method tal --seeds 0,1",
+                "eval --dataset II --method cql --seeds 0,1",
+            ] {
+                assert!(all.contains(&expected.to_string()), "{all:?}");
+            }
+            assert_eq!(
+                all.iter().filter(|s| s.ends_with("--model cql")).count(),
+                4,
+                "CQL trained per dataset and seed: {all:?}"
             );
         }
     }

@@ -7,8 +7,9 @@
 //! the planning rules (`tal`, `bc`, `tal-no-apn`, `bc-skip-failed`).
 
 use std::collections::BTreeMap;
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -221,37 +222,48 @@ pub fn evaluate(
     let total = tasks.len() * config.seeds.len();
     let waves: Vec<&[Task]> = tasks.chunks(config.wave).collect();
     // Each seed's lanes take its waves in turn as they come free (a wave of long tasks keeps
-    // one lane while the others go on), and the lines are put back in wave order.
+    // one lane while the others go on), and the lines are put back in wave order. A lane that
+    // fails stops the others before their next wave.
     let next_wave: Vec<AtomicUsize> = config.seeds.iter().map(|_| AtomicUsize::new(0)).collect();
-    let kg = Mutex::new(kg);
+    let shared = Mutex::new(SharedWaves::new(kg, config.seeds.len()));
+    let failed = AtomicBool::new(false);
     let (done_tx, done_rx) = std::sync::mpsc::channel::<usize>();
     let planned: Vec<PlannedWaves> = std::thread::scope(|scope| {
         let running: Vec<_> = lanes
             .iter_mut()
             .flat_map(|lane| lane.iter_mut().enumerate())
             .map(|(seed, planner)| {
-                let (waves, next, kg, done) = (&waves, &next_wave[seed], &kg, done_tx.clone());
-                let rules = &config.rules;
+                let (waves, next, done) = (&waves, &next_wave[seed], done_tx.clone());
+                let (shared, failed, rules) = (&shared, &failed, &config.rules);
                 scope.spawn(move || -> Result<(usize, PlannedWaves)> {
                     let mut planned = Vec::new();
-                    loop {
-                        let w = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(wave) = waves.get(w) else {
-                            return Ok((seed, planned));
-                        };
-                        let states =
-                            WaveStates::read(&kg.lock().unwrap_or_else(|e| e.into_inner()), wave)?;
-                        let starts = states.starts();
-                        let results = plan_tasks(
-                            planner.env.as_mut(),
-                            planner.method.as_mut(),
-                            &planner.bases,
-                            &starts,
-                            rules,
-                        )?;
-                        planned.push((w, results));
-                        let _ = done.send(wave.len());
+                    let mut lane = || -> Result<()> {
+                        while !failed.load(Ordering::Relaxed) {
+                            let w = next.fetch_add(1, Ordering::Relaxed);
+                            let Some(wave) = waves.get(w) else {
+                                break;
+                            };
+                            let states = shared
+                                .lock()
+                                .unwrap_or_else(|e| e.into_inner())
+                                .take(w, wave)?;
+                            let results = plan_tasks(
+                                planner.env.as_mut(),
+                                planner.method.as_mut(),
+                                &planner.bases,
+                                &states.starts(),
+                                rules,
+                            )?;
+                            planned.push((w, results));
+                            let _ = done.send(wave.len());
+                        }
+                        Ok(())
+                    };
+                    let outcome = lane();
+                    if outcome.is_err() {
+                        failed.store(true, Ordering::Relaxed);
                     }
+                    outcome.map(|()| (seed, planned))
                 })
             })
             .collect();
@@ -329,6 +341,42 @@ pub fn evaluate(
 
 /// One seed's planned waves, each with its index in the evaluation's order of waves.
 type PlannedWaves = Vec<(usize, Vec<TaskPlans>)>;
+
+/// The knowledge graph the lanes read their waves' states from, and the waves read but not yet
+/// taken by every seed: each wave is read once, whichever seed reaches it first.
+struct SharedWaves {
+    kg: KnowledgeGraph,
+    seeds: usize,
+    /// Wave index → its states and how many seeds have still to take them.
+    waiting: HashMap<usize, (Arc<WaveStates>, usize)>,
+}
+
+impl SharedWaves {
+    fn new(kg: KnowledgeGraph, seeds: usize) -> SharedWaves {
+        SharedWaves {
+            kg,
+            seeds,
+            waiting: HashMap::new(),
+        }
+    }
+
+    /// Wave `w`'s states, for one seed (each seed takes each wave once).
+    fn take(&mut self, w: usize, wave: &[Task]) -> Result<Arc<WaveStates>> {
+        if let Some((states, left)) = self.waiting.get_mut(&w) {
+            let states = states.clone();
+            *left -= 1;
+            if *left == 0 {
+                self.waiting.remove(&w);
+            }
+            return Ok(states);
+        }
+        let states = Arc::new(WaveStates::read(&self.kg, wave)?);
+        if self.seeds > 1 {
+            self.waiting.insert(w, (states.clone(), self.seeds - 1));
+        }
+        Ok(states)
+    }
+}
 
 /// A wave's start and goal states, read from the knowledge graph.
 struct WaveStates {

@@ -1,7 +1,8 @@
-//! The training samples that learning derives from a dataset's tasks (paper §III-B, §III-D):
-//! triplets [s1, a12, s2, a23, s3] of consecutive actions for the Action Feature Extractor, and
-//! (s_i, s_g) → a_i for the Action Proposal Network. States are knowledge-graph node ids; the
-//! graphs come from the knowledge graph.
+//! The training samples that learning derives from a dataset's tasks (paper §III-B, §III-D,
+//! §IV-B-1): triplets [s1, a12, s2, a23, s3] of consecutive actions for the Action Feature
+//! Extractor, (s_i, s_g) → a_i for the Action Proposal Network, and rewarded transitions
+//! (s_i, a_i, r_i, s_{i+1}; s_g) for CQL's fixed replay buffer. States are knowledge-graph node
+//! ids; the graphs come from the knowledge graph.
 
 use serde::{Deserialize, Serialize};
 
@@ -31,6 +32,71 @@ pub struct ProposalSample {
     pub goal: i64,
     /// The action the plan takes in the current state.
     pub action: u32,
+}
+
+/// One step of a path towards a goal, as an offline-RL replay buffer holds it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Transition {
+    /// The state the action is taken in.
+    pub current: i64,
+    /// The action.
+    pub action: u32,
+    /// The state it led to.
+    pub next: i64,
+    /// The goal of the episode.
+    pub goal: i64,
+    /// The paper's Eq. 16 reward of reaching `next` ([`COMPLETION_REWARD`], [`PROGRESS_REWARD`] or 0).
+    pub reward: f32,
+    /// Whether `next` is the goal (the episode ends there).
+    pub done: bool,
+}
+
+/// Eq. 16's reward for completing the task.
+pub const COMPLETION_REWARD: f32 = 100.0;
+/// Eq. 16's reward for a state closer to the goal (L1) than every earlier state of the episode.
+pub const PROGRESS_REWARD: f32 = 1.0;
+
+/// The transitions of one task towards its goal, or (`every_goal`) towards every later state of
+/// its path as well, as the APN's samples are. `distance(i, j)` is the L1 distance between the
+/// path's states i and j. Each goal is an episode from the path's start: a step is rewarded
+/// [`COMPLETION_REWARD`] when it reaches the goal, [`PROGRESS_REWARD`] when it comes closer to
+/// the goal than the start and every state before it, and 0 otherwise (paper Eq. 16).
+pub fn transitions(
+    task: &Task,
+    every_goal: bool,
+    distance: impl Fn(usize, usize) -> f32,
+) -> Vec<Transition> {
+    let first_goal = if every_goal { 1 } else { task.length };
+    let mut out = Vec::new();
+    for j in first_goal..=task.length {
+        let goal = task.nodes[j];
+        let mut closest = distance(0, j);
+        for i in 0..j {
+            let next = task.nodes[i + 1];
+            let done = next == goal;
+            let d = distance(i + 1, j);
+            let reward = if done {
+                COMPLETION_REWARD
+            } else if d < closest {
+                PROGRESS_REWARD
+            } else {
+                0.0
+            };
+            closest = closest.min(d);
+            out.push(Transition {
+                current: task.nodes[i],
+                action: task.action_ids[i],
+                next,
+                goal,
+                reward,
+                done,
+            });
+            if done {
+                break;
+            }
+        }
+    }
+    out
 }
 
 /// The AFE triplets of one task: one per pair of consecutive actions (none for a one-action task).

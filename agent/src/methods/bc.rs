@@ -4,7 +4,8 @@
 //! parts chosen so far.
 //!
 //! [`ApnPolicy`] is that choice with the APN's inputs, and TAL uses it too: its all-actions plan
-//! is BC's plan, and its candidate sets are ordered by the same scores.
+//! is BC's plan, and its candidate sets are ordered by the same scores. CQL plans with it as
+//! well, its network's outputs read as values ([`Outputs::Values`]).
 
 use std::collections::HashSet;
 
@@ -13,11 +14,11 @@ use burn::prelude::*;
 use tal_proto::v1 as pb;
 use tal_vocab::ActionSpace;
 
-use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant};
+use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant, takes_no_options};
 use crate::models::apn::Apn;
 use crate::models::checkpoint;
 use crate::models::featurize::{GraphBatch, NodeStats};
-use crate::models::parts::{PART_OFFSETS, PARTS_LEN, executable_parts, parts};
+use crate::models::parts::{PART_OFFSETS, PARTS_LEN, executable_parts, parts, score};
 
 /// BC in the registry.
 pub const ENTRY: MethodEntry = MethodEntry {
@@ -28,14 +29,7 @@ pub const ENTRY: MethodEntry = MethodEntry {
 };
 
 fn variant(options: &MethodOptions) -> Result<Variant> {
-    anyhow::ensure!(
-        *options == MethodOptions::default(),
-        "--method bc takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all) nor TAL+'s (--beam, --branch, --budget)"
-    );
-    Ok(Variant {
-        name: "bc".into(),
-        best_single_plan: false,
-    })
+    takes_no_options("bc", options)
 }
 
 fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
@@ -75,9 +69,19 @@ impl Method for Bc {
 /// The label of the plan that chooses among all executable actions.
 pub const ALL_ACTIONS: &str = "all";
 
+/// What the network's four blocks of outputs are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Outputs {
+    /// Logits, each block's softmax a distribution over its part (the APN).
+    Probabilities,
+    /// Values, as they are (CQL's Q-tables).
+    Values,
+}
+
 /// The APN of one seed, with the encodings of a wave's goals.
 pub struct ApnPolicy {
     apn: Apn,
+    outputs: Outputs,
     inputs: NodeStats,
     device: Device,
     space: ActionSpace,
@@ -98,11 +102,17 @@ impl ApnPolicy {
 
     /// A policy of this APN, whose inputs are standardised with `inputs`.
     pub fn new(apn: Apn, inputs: NodeStats) -> ApnPolicy {
+        ApnPolicy::reading(apn, inputs, Outputs::Probabilities)
+    }
+
+    /// A policy of a network of the APN's shape whose outputs are `outputs`.
+    pub fn reading(apn: Apn, inputs: NodeStats, outputs: Outputs) -> ApnPolicy {
         let space = ActionSpace::new();
         let executable = executable_parts(&space);
         ApnPolicy {
             device: apn.devices()[0].clone(),
             apn,
+            outputs,
             inputs,
             space,
             executable,
@@ -115,14 +125,32 @@ impl ApnPolicy {
         self.goals = Some(self.apn.encode(&self.batch(goals.to_vec())));
     }
 
-    /// The APN's probabilities for each plan, [`PARTS_LEN`] numbers per plan in order.
+    /// The APN's probabilities (or the values) for each plan, [`PARTS_LEN`] numbers per plan
+    /// in order.
     pub fn scores(&self, plans: &[PlanView]) -> Vec<f32> {
         let goals = self.goals.clone().expect("begin_wave before next_actions");
-        let current = self.batch(plans.iter().map(|p| p.current).collect());
-        rows(self.apn.probabilities(
-            self.apn.encode(&current),
-            goals.select(0, task_index(plans.iter().map(|p| p.task), &self.device)),
-        ))
+        let current = self
+            .apn
+            .encode(&self.batch(plans.iter().map(|p| p.current).collect()));
+        let goals = goals.select(0, task_index(plans.iter().map(|p| p.task), &self.device));
+        rows(match self.outputs {
+            Outputs::Probabilities => self.apn.probabilities(current, goals),
+            Outputs::Values => self.apn.logits(current, goals),
+        })
+    }
+
+    /// The executable action (except `excluded`) with the highest sum of its four parts' scores
+    /// (ties: the lower id); `None` when every action is excluded.
+    pub fn highest_sum(&self, row: &[f32], excluded: &HashSet<u32>) -> Option<u32> {
+        self.executable
+            .iter()
+            .filter(|a| !excluded.contains(&a.0))
+            .max_by(|x, y| {
+                score(row, x.1)
+                    .total_cmp(&score(row, y.1))
+                    .then(y.0.cmp(&x.0))
+            })
+            .map(|a| a.0)
     }
 
     /// Plan `k`'s row of `scores`.

@@ -14,21 +14,24 @@
 //!   by the APN, several sets side by side (MCAS), plus BC's all-actions plan.
 //! - `tal_plus.rs`: TAL+ (beyond the paper): TAL's networks guiding a beam search in clones
 //!   (`harness/search.rs`); such a method answers [`Method::search`] and the harness searches.
+//! - `cql.rs`: conservative Q-learning, the offline-RL baseline (paper §IV-B-1): the executable
+//!   action with the highest summed value.
 
 use std::collections::HashSet;
 
-use anyhow::{Result, bail};
+use anyhow::{Result, bail, ensure};
 use tal_proto::v1 as pb;
 
 use crate::harness::run_dir::RunDir;
 use crate::harness::search::{Guide, SearchBudget};
 
 pub mod bc;
+pub mod cql;
 pub mod tal;
 pub mod tal_plus;
 
 /// Every method `tal-agent eval --method` knows, by name.
-pub const METHODS: &[MethodEntry] = &[tal::ENTRY, bc::ENTRY, tal_plus::ENTRY];
+pub const METHODS: &[MethodEntry] = &[tal::ENTRY, bc::ENTRY, tal_plus::ENTRY, cql::ENTRY];
 
 /// One plan of a wave, as a method sees it when it chooses the plan's next action.
 pub struct PlanView<'a> {
@@ -85,6 +88,18 @@ pub struct Variant {
     pub best_single_plan: bool,
 }
 
+/// The variant of a method that takes no options (its name), or an error naming what it refuses.
+pub fn takes_no_options(method: &str, options: &MethodOptions) -> Result<Variant> {
+    ensure!(
+        *options == MethodOptions::default(),
+        "--method {method} takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all) nor TAL+'s (--beam, --branch, --budget)"
+    );
+    Ok(Variant {
+        name: method.into(),
+        best_single_plan: false,
+    })
+}
+
 /// A method's models, from the run folder.
 pub struct LoadContext<'a> {
     /// The run folder.
@@ -134,7 +149,7 @@ mod tests {
         assert_eq!(find("bc").unwrap().name, "bc");
         let err = find("dqn").err().unwrap().to_string();
         assert!(
-            err.contains("--method dqn") && err.contains("tal, bc, tal-plus"),
+            err.contains("--method dqn") && err.contains("tal, bc, tal-plus, cql"),
             "{err}"
         );
         let mut seen = HashSet::new();

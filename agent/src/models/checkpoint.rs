@@ -15,6 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::afe::AfeModel;
 use super::apn::Apn;
+use super::cql::QNetwork;
 use super::encoder::ModelConfig;
 use super::featurize::{NAMES, NODE_FEATURES, NodeStats};
 use super::parts::PARTS_LEN;
@@ -29,7 +30,7 @@ pub const FORMAT_VERSION: u32 = 3;
 pub struct CheckpointMeta {
     /// [`FORMAT_VERSION`] of the code that wrote it.
     pub format_version: u32,
-    /// `afe` or `apn`.
+    /// `afe`, `apn` or `cql`.
     pub model: String,
     /// The epoch (1-based) whose weights these are.
     pub epoch: usize,
@@ -81,7 +82,7 @@ impl Layout {
 
 /// A model that has a checkpoint name and can be rebuilt from a [`ModelConfig`].
 pub trait Checkpointed: Module + Sized {
-    /// The file stem: `afe` or `apn`.
+    /// The file stem: `afe`, `apn` or `cql`.
     const NAME: &'static str;
     /// The validation figure its best epoch is chosen by.
     const SELECTED_BY: &'static str;
@@ -102,6 +103,14 @@ impl Checkpointed for Apn {
     const SELECTED_BY: &'static str = "top1";
     fn build(config: &ModelConfig, device: &Device) -> Self {
         Apn::new(config, device)
+    }
+}
+
+impl Checkpointed for QNetwork {
+    const NAME: &'static str = "cql";
+    const SELECTED_BY: &'static str = "top1";
+    fn build(config: &ModelConfig, device: &Device) -> Self {
+        QNetwork::new(config, device)
     }
 }
 

@@ -162,6 +162,26 @@ fn raw_nodes(g: &pb::SceneGraph) -> Vec<f32> {
     out
 }
 
+/// One node's raw numbers, each divided by its column's typical change.
+fn scaled_by_change<'a>(row: &'a [f32], stats: &'a NodeStats) -> impl Iterator<Item = f32> + 'a {
+    row.iter().zip(&stats.change).map(|(x, s)| x / s)
+}
+
+/// A graph's nodes as [`GraphBatch::changes`] has them (raw, each column divided by its typical
+/// change), all in one row.
+pub fn change_scaled(g: &pb::SceneGraph, stats: &NodeStats) -> Vec<f32> {
+    raw_nodes(g)
+        .chunks(NODE_FEATURES)
+        .flat_map(|row| scaled_by_change(row, stats).collect::<Vec<_>>())
+        .collect()
+}
+
+/// The L1 (Manhattan) distance of two [`change_scaled`] states: how many typical one-action
+/// changes apart they are, summed over every node's numbers (CQL's reward, paper Eq. 16).
+pub fn l1_distance(a: &[f32], b: &[f32]) -> f32 {
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum()
+}
+
 /// A batch of graphs on the host, ready to become tensors.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct GraphBatch {
@@ -206,8 +226,7 @@ impl GraphBatch {
                         .zip(stats.mean.iter().zip(&stats.std))
                         .map(|(x, (m, s))| (x - m) / s),
                 );
-                b.changes
-                    .extend(row.iter().zip(&stats.change).map(|(x, s)| x / s));
+                b.changes.extend(scaled_by_change(row, stats));
                 b.graph_id.push(b.graphs as i64);
             }
             for k in 0..g.edge_from.len() {

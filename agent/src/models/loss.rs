@@ -71,11 +71,12 @@ pub fn mean_norm(features: Tensor<2>) -> Tensor<1> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::models::parts::{PART_OFFSETS, PART_SIZES, PARTS_LEN};
 
-    fn t(rows: &[&[f32]]) -> Tensor<2> {
+    /// A matrix of these rows, on the CPU.
+    pub(crate) fn t(rows: &[&[f32]]) -> Tensor<2> {
         let cols = rows[0].len();
         Tensor::from_data(
             TensorData::new(rows.concat(), [rows.len(), cols]),
@@ -83,7 +84,8 @@ mod tests {
         )
     }
 
-    fn value(x: Tensor<1>) -> f32 {
+    /// A one-number tensor's number.
+    pub(crate) fn value(x: Tensor<1>) -> f32 {
         x.into_scalar::<f32>()
     }
 

@@ -1,6 +1,6 @@
 //! The networks (paper §III-B, §III-D) and their training, with burn on its pure-Rust CPU
 //! backend (flex): what methods learn from the harness's samples. TAL uses both networks; BC
-//! the APN alone.
+//! the APN alone; the CQL baseline the APN's shape as a Q-network.
 //!
 //! - `featurize.rs`: scene graphs to standardised node features, edge lists and edge types, many
 //!   graphs batched into one disjoint graph with a slot per (graph, object).
@@ -8,7 +8,8 @@
 //!   per-node output, or an MLP in its place for the ablation.
 //! - `encoder.rs`: the shapes both networks share and the state encoding that lays a state's
 //!   nodes side by side, so two states are compared object by object.
-//! - `afe.rs`: the AFE and its classifier; `apn.rs`: the APN.
+//! - `afe.rs`: the AFE and its classifier; `apn.rs`: the APN; `cql.rs`: CQL's Q-network and
+//!   its TD and conservative losses.
 //! - `parts.rs`: actions as four one-hot parts (name, object 1, object 2, state).
 //! - `loss.rs`: the per-block cross-entropy, the cosine feature loss and the relative
 //!   additivity loss, each tested on its formula.
@@ -23,6 +24,7 @@
 pub mod afe;
 pub mod apn;
 pub mod checkpoint;
+pub mod cql;
 pub mod encoder;
 pub mod featurize;
 pub mod gnn;

@@ -9,6 +9,8 @@
 //!   task feature?), since candidate sets are what planning takes from the AFE.
 //! - APN loss: the same per-block cross-entropy; chosen by top-1 (the executable action with
 //!   the highest score, the sum of its four probabilities, is the plan's).
+//! - CQL (a baseline, `cql.rs`): TD loss + α · conservative term on the APN's transitions, with
+//!   a target network copied every `target_update` steps; chosen by top-1 of the summed values.
 //!
 //! The node features are standardised with statistics of the training split's states
 //! ([`NodeStats`]), saved with each checkpoint.
@@ -23,6 +25,7 @@
 use std::collections::HashMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::RwLock;
 use std::time::Instant;
 
 use anyhow::{Context, Result, anyhow};
@@ -35,7 +38,8 @@ use tal_vocab::rng::SceneRng;
 use super::afe::AfeModel;
 use super::apn::Apn;
 use super::checkpoint::{self, Checkpointed};
-use super::featurize::{GraphBatch, GraphTensors, NodeStats};
+use super::cql::{QNetwork, conservative_penalty, taken_values, td_loss, td_targets};
+use super::featurize::{GraphBatch, GraphTensors, NodeStats, change_scaled, l1_distance};
 use super::loss::{additivity, block_cross_entropy, feature_cosine, mean_norm};
 use super::parts::{PARTS_LEN, executable_parts, one_hot, parts, right_per_block, score};
 use super::train_config::{Epoch, TrainConfig};
@@ -43,7 +47,7 @@ use super::validate::cag_recall;
 use crate::harness::dataset::Task;
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
-use crate::harness::samples::{ProposalSample, Triplet};
+use crate::harness::samples::{ProposalSample, Transition, Triplet, transitions};
 
 /// The scene graphs training needs, by knowledge-graph node.
 pub struct Graphs(HashMap<i64, pb::SceneGraph>);
@@ -86,6 +90,10 @@ pub struct Samples {
     pub proposals: (Vec<ProposalSample>, Vec<ProposalSample>),
     /// APN samples of the training split towards every later state of each path.
     pub proposals_to_every_state: Vec<ProposalSample>,
+    /// CQL's rewarded transitions of the training and validation splits (towards each path's goal).
+    pub transitions: (Vec<Transition>, Vec<Transition>),
+    /// CQL's transitions of the training split towards every later state of each path.
+    pub transitions_to_every_state: Vec<Transition>,
     /// Every state the samples use.
     pub graphs: Graphs,
     /// Node-feature statistics of the training split's states.
@@ -117,7 +125,24 @@ impl Samples {
             .map(|&(a, b)| (graphs.get(a), graphs.get(b)))
             .collect();
         let stats = NodeStats::fit(train_nodes.iter().map(|&n| graphs.get(n)), &steps);
+        let rewarded = |tasks: &[Task], every_goal: bool| -> Vec<Transition> {
+            tasks
+                .iter()
+                .flat_map(|t| {
+                    let scaled: Vec<Vec<f32>> = t
+                        .nodes
+                        .iter()
+                        .map(|&n| change_scaled(graphs.get(n), &stats))
+                        .collect();
+                    transitions(t, every_goal, |i, j| l1_distance(&scaled[i], &scaled[j]))
+                })
+                .collect()
+        };
+        let transitions = (rewarded(&train, false), rewarded(val, false));
+        let transitions_to_every_state = rewarded(&train, true);
         Ok(Samples {
+            transitions,
+            transitions_to_every_state,
             triplets: (
                 crate::harness::samples::all_triplets(&train),
                 crate::harness::samples::all_triplets(val),
@@ -239,6 +264,8 @@ pub struct Objective<'a> {
     executable: Vec<(u32, [usize; 4])>,
     margin: f32,
     cls_only: bool,
+    gamma: f32,
+    cql_alpha: f32,
 }
 
 impl<'a> Objective<'a> {
@@ -253,6 +280,8 @@ impl<'a> Objective<'a> {
             executable,
             margin: config.margin,
             cls_only: config.cls_only,
+            gamma: config.gamma,
+            cql_alpha: config.cql_alpha,
         }
     }
 
@@ -341,15 +370,66 @@ impl<'a> Objective<'a> {
         )
     }
 
+    /// CQL's loss on `batch` (TD targets from `target`) and the online network's values.
+    pub fn cql(
+        &self,
+        model: &QNetwork,
+        target: &QNetwork,
+        batch: &[Transition],
+    ) -> (Loss, Tensor<2>) {
+        let d = &model.devices()[0];
+        let goals = self.batch(batch.iter().map(|t| t.goal), d);
+        let q = model.q_values(
+            model.encode(&self.batch(batch.iter().map(|t| t.current), d)),
+            model.encode(&goals),
+        );
+        let t = &target.devices()[0];
+        let next = target.q_values(
+            target.encode(&self.batch(batch.iter().map(|x| x.next), t)),
+            target.encode(&self.batch(batch.iter().map(|x| x.goal), t)),
+        );
+        let next = next.into_data().try_to_vec::<f32>().expect("f32 values");
+        let rewards: Vec<f32> = batch.iter().map(|x| x.reward).collect();
+        let done: Vec<bool> = batch.iter().map(|x| x.done).collect();
+        let targets = Tensor::<2>::from_data(
+            TensorData::new(
+                td_targets(&next, &rewards, &done, self.gamma),
+                [batch.len(), 4],
+            ),
+            d,
+        );
+        let taken = one_hots(&self.space, batch.iter().map(|x| x.action), d);
+        let td = td_loss(q.clone(), taken.clone(), targets);
+        let conservative = conservative_penalty(q.clone(), taken.clone());
+        let data_value = taken_values(q.clone(), taken).sum_dim(1).mean().detach();
+        (
+            Loss {
+                total: td.clone() + conservative.clone().mul_scalar(self.cql_alpha),
+                terms: vec![
+                    ("td", td),
+                    ("conservative", conservative),
+                    ("data_value", data_value),
+                ],
+            },
+            q,
+        )
+    }
+
     /// Per [`APN_TALLY`] entry, the samples of `batch` that the APN gets right.
     pub fn apn_correct(&self, p: &[f32], batch: &[ProposalSample]) -> Tally {
+        self.action_tally(p, batch.iter().map(|s| s.action))
+    }
+
+    /// Per [`APN_TALLY`] entry, how many rows of `p` (four blocks of scores each, an action
+    /// scored by the sum of its parts') rank `actions` first, in their top five, and per block.
+    pub fn action_tally(&self, p: &[f32], actions: impl Iterator<Item = u32>) -> Tally {
         let mut tally = vec![0; APN_TALLY.len()];
-        for (k, s) in batch.iter().enumerate() {
+        for (k, action) in actions.enumerate() {
             let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
             let ranked = self.apn_ranked(row, 5);
-            tally[0] += (ranked.first() == Some(&s.action)) as usize;
-            tally[1] += ranked.contains(&s.action) as usize;
-            for (b, right) in right_per_block(row, parts(&self.space, s.action))
+            tally[0] += (ranked.first() == Some(&action)) as usize;
+            tally[1] += ranked.contains(&action) as usize;
+            for (b, right) in right_per_block(row, parts(&self.space, action))
                 .into_iter()
                 .enumerate()
             {
@@ -464,6 +544,9 @@ struct Run<'a> {
 /// A model's loss on a batch: the loss (with its named terms) and the outputs it was computed from.
 type LossFn<'f, M, S> = dyn Fn(&M, &[S]) -> (Loss, Tensor<2>) + Sync + 'f;
 
+/// What runs after each step, with the model and the steps taken so far.
+type StepHook<'f, M> = dyn Fn(&M, usize) + 'f;
+
 /// One model's training: its samples, its loss and tally, and the figure its checkpoint is
 /// chosen by (measured on the validation subsample after every epoch).
 struct Fit<'f, M, S> {
@@ -475,6 +558,8 @@ struct Fit<'f, M, S> {
     selection: &'f dyn Fn(&M, f32) -> Result<f32>,
     /// When set, an epoch's order puts samples with the same label side by side (see [`paired`]).
     pair_by: Option<&'f dyn Fn(&S) -> u32>,
+    /// Called with the model and the number of steps taken after each step (CQL's target copy).
+    after_step: Option<&'f StepHook<'f, M>>,
 }
 
 impl Run<'_> {
@@ -518,6 +603,9 @@ impl Run<'_> {
                     grads,
                 );
                 step += 1;
+                if let Some(after_step) = fit.after_step {
+                    after_step(&model, step);
+                }
                 total += l;
                 add_terms(&mut terms, &t);
                 steps += 1;
@@ -612,8 +700,10 @@ pub enum Which {
     Afe,
     /// The APN.
     Apn,
-    /// Both.
+    /// Both the AFE and the APN (TAL's networks).
     All,
+    /// The CQL baseline's Q-network (not part of `all`).
+    Cql,
 }
 
 /// The training device: burn's CPU backend with autodiff, seeded.
@@ -632,8 +722,13 @@ pub fn train(
     mut progress: impl FnMut(&str, usize, usize),
 ) -> Result<Vec<(String, Vec<Epoch>)>> {
     anyhow::ensure!(
-        config.afe_epochs > 0 && config.apn_epochs > 0 && config.batch > 1 && config.shards > 0,
-        "epochs and shards must be at least 1, batch at least 2"
+        config.afe_epochs > 0
+            && config.apn_epochs > 0
+            && config.cql_epochs > 0
+            && config.target_update > 0
+            && config.batch > 1
+            && config.shards > 0,
+        "epochs, shards and the target update interval must be at least 1, batch at least 2"
     );
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let device = training_device(config.seed);
@@ -646,7 +741,7 @@ pub fn train(
     let mut out = Vec::new();
     // Each model is initialised from its own seeding, so training one alone gives the same
     // weights as training both.
-    if which != Which::Apn {
+    if matches!(which, Which::Afe | Which::All) {
         device.seed(config.seed);
         let model = AfeModel::new(&config.model, &device);
         let recall_samples = subsample(
@@ -677,10 +772,11 @@ pub fn train(
             } else {
                 Some(&|t: &Triplet| t.a12)
             },
+            after_step: None,
         };
         out.push(("afe".to_string(), run.fit(model, fit, &mut progress)?));
     }
-    if which != Which::Afe {
+    if matches!(which, Which::Apn | Which::All) {
         device.seed(config.seed ^ 0xA9_17);
         let model = Apn::new(&config.model, &device);
         let fit = Fit {
@@ -695,8 +791,34 @@ pub fn train(
             correct: &|o, b| objective.apn_correct(o, b),
             selection: &|_, top1| Ok(top1),
             pair_by: None,
+            after_step: None,
         };
         out.push(("apn".to_string(), run.fit(model, fit, &mut progress)?));
+    }
+    if which == Which::Cql {
+        device.seed(config.seed ^ 0xC_0_1);
+        let model = QNetwork::new(&config.model, &device);
+        let target = RwLock::new(model.valid());
+        let copy_target = |m: &QNetwork, step: usize| {
+            if step.is_multiple_of(config.target_update) {
+                *target.write().expect("the target network's lock") = m.valid();
+            }
+        };
+        let fit = Fit {
+            epochs: config.cql_epochs,
+            train: if config.every_goal {
+                &samples.transitions_to_every_state
+            } else {
+                &samples.transitions.0
+            },
+            val: &samples.transitions.1,
+            loss: &|m, b| objective.cql(m, &target.read().expect("the target network's lock"), b),
+            correct: &|o, b| objective.action_tally(o, b.iter().map(|t| t.action)),
+            selection: &|_, top1| Ok(top1),
+            pair_by: None,
+            after_step: Some(&copy_target),
+        };
+        out.push(("cql".to_string(), run.fit(model, fit, &mut progress)?));
     }
     Ok(out)
 }

@@ -7,8 +7,9 @@ use serde::{Deserialize, Serialize};
 
 use super::encoder::ModelConfig;
 
-/// How to train.
+/// How to train (a field missing from an older checkpoint's JSON takes its default).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrainConfig {
     /// The networks' shapes.
     pub model: ModelConfig,
@@ -37,6 +38,14 @@ pub struct TrainConfig {
     /// the paper: the same paths give the APN 4 times the samples on Dataset-I, and its top-1
     /// rose from 55% after six epochs to 72% after two).
     pub every_goal: bool,
+    /// Passes of CQL's Q-network over its transitions (the same paths as the APN's samples).
+    pub cql_epochs: usize,
+    /// CQL's weight α of the conservative term.
+    pub cql_alpha: f32,
+    /// CQL's discount γ.
+    pub gamma: f32,
+    /// Steps between copies of CQL's online network into its target network.
+    pub target_update: usize,
 }
 
 impl Default for TrainConfig {
@@ -54,6 +63,10 @@ impl Default for TrainConfig {
             cls_only: false,
             val_subsample: 2000,
             every_goal: true,
+            cql_epochs: 2,
+            cql_alpha: 1.0,
+            gamma: 0.99,
+            target_update: 100,
         }
     }
 }

@@ -4,6 +4,7 @@
 //!   always answering the training split's most common action;
 //! - the APN's top-1 and top-5 accuracy (the executable actions with the highest scores) and
 //!   each part's argmax, against the same majority rule over its own samples;
+//! - the same top-1 and top-5 of the CQL baseline's summed values, when it was trained;
 //! - CAG recall@k, k = 1, 5, 10, 30: for each validation sample (s_i, s_g, a_i), whether a_i
 //!   is among the top k candidates CAG reads off AFE(s_i, s_g) with the bank of the training
 //!   split's actions (what planning takes from the AFE);
@@ -25,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use super::afe::{Afe, AfeModel};
 use super::apn::Apn;
 use super::checkpoint;
+use super::cql::QNetwork;
 use super::featurize::NodeStats;
 use super::train::{Graphs, Objective, Samples, in_shards, measure};
 use super::train_config::TrainConfig;
@@ -79,6 +81,10 @@ pub struct Validation {
     pub apn_val_state: Option<f32>,
     /// The fraction of validation samples whose action is the training split's most common one.
     pub apn_val_baseline: Option<f32>,
+    /// CQL's top-1 on the validation samples: the data's action has the highest summed value.
+    pub cql_val_top1: Option<f32>,
+    /// CQL's top-5.
+    pub cql_val_top5: Option<f32>,
     /// Validation triplets.
     pub afe_val_samples: usize,
     /// Validation APN samples.
@@ -310,8 +316,23 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
             &val,
         ));
     }
+    if checkpoint::exists::<QNetwork>(dir) {
+        let (model, meta) = checkpoint::load::<QNetwork>(dir, &device)?;
+        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
+        let transitions = &samples.transitions.1;
+        // The loss needs a target network; the figures do not, so the model serves as its own.
+        let (_, tally) = measure(
+            &model,
+            transitions,
+            &meta.config,
+            &|m, b| objective.cql(m, m, b),
+            &|o, b| objective.action_tally(o, b.iter().map(|t| t.action)),
+        )?;
+        let n = transitions.len();
+        (v.cql_val_top1, v.cql_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
+    }
     anyhow::ensure!(
-        v.afe_val_accuracy.is_some() || v.apn_val_top1.is_some(),
+        v.afe_val_accuracy.is_some() || v.apn_val_top1.is_some() || v.cql_val_top1.is_some(),
         "{}: no checkpoints; run `tal-agent train` first",
         dir.display()
     );
