@@ -152,23 +152,26 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
             .collect()
     };
     let first = losses();
-    agent(
-        &[
+    let train_only = |model: &str| {
+        agent(
             &[
-                "train",
-                "--run",
-                run,
-                "--dataset",
-                "I",
-                "--seed",
-                "3",
-                "--model",
-                "apn",
-            ][..],
-            &small,
-        ]
-        .concat(),
-    );
+                &[
+                    "train",
+                    "--run",
+                    run,
+                    "--dataset",
+                    "I",
+                    "--seed",
+                    "3",
+                    "--model",
+                    model,
+                ][..],
+                &small,
+            ]
+            .concat(),
+        )
+    };
+    train_only("apn");
     assert_eq!(losses(), first, "same seed, same training");
     let again: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
@@ -177,23 +180,7 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
 
     // The CQL baseline trains into the same folder, beside TAL's networks, and is validated
     // with them.
-    let out = agent(
-        &[
-            &[
-                "train",
-                "--run",
-                run,
-                "--dataset",
-                "I",
-                "--seed",
-                "3",
-                "--model",
-                "cql",
-            ][..],
-            &small,
-        ]
-        .concat(),
-    );
+    let out = train_only("cql");
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("cql:     2") && text.contains("CQL top-1"),
@@ -214,7 +201,7 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         (meta["model"].as_str(), meta["selected_by"].as_str()),
         (Some("cql"), Some("top1"))
     );
-    assert_eq!(meta["config"]["cql_alpha"], 1.0);
+    assert_eq!(meta["config"]["cql_alpha"], 100.0);
     let with_cql: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
             .unwrap();

@@ -153,38 +153,49 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
         "validation ({} triplets, {} APN samples):",
         v.afe_val_samples, v.apn_val_samples
     );
-    println!(
-        "  classifier accuracy (all four parts)  {:>7}   majority class {:>7}",
-        pct(v.afe_val_accuracy),
-        pct(v.afe_val_baseline)
-    );
-    println!(
-        "    by part: name {}, object {}, second object {}, state {}",
-        pct(v.afe_val_name),
-        pct(v.afe_val_object),
-        pct(v.afe_val_second),
-        pct(v.afe_val_state)
-    );
-    println!(
-        "  CAG recall@1 / @5 / @10 / @30          {} / {} / {} / {}",
-        pct(v.cag_recall_at_1),
-        pct(v.cag_recall_at_5),
-        pct(v.cag_recall_at_10),
-        pct(v.cag_recall_at_30)
-    );
-    println!(
-        "  APN top-1 accuracy                     {:>7}   majority class {:>7}",
-        pct(v.apn_val_top1),
-        pct(v.apn_val_baseline)
-    );
-    println!(
-        "    top-5 {}; by part: name {}, object {}, second object {}, state {}",
-        pct(v.apn_val_top5),
-        pct(v.apn_val_name),
-        pct(v.apn_val_object),
-        pct(v.apn_val_second),
-        pct(v.apn_val_state)
-    );
+    // Each model's lines only when its checkpoint was there to measure.
+    if v.afe_val_accuracy.is_some() {
+        println!(
+            "  classifier accuracy (all four parts)  {:>7}   majority class {:>7}",
+            pct(v.afe_val_accuracy),
+            pct(v.afe_val_baseline)
+        );
+        println!(
+            "    by part: name {}, object {}, second object {}, state {}",
+            pct(v.afe_val_name),
+            pct(v.afe_val_object),
+            pct(v.afe_val_second),
+            pct(v.afe_val_state)
+        );
+        println!(
+            "  CAG recall@1 / @5 / @10 / @30          {} / {} / {} / {}",
+            pct(v.cag_recall_at_1),
+            pct(v.cag_recall_at_5),
+            pct(v.cag_recall_at_10),
+            pct(v.cag_recall_at_30)
+        );
+        println!(
+            "  additivity cos(F12 + F23, F13)         {:>7}   another F13    {:>7}   (untrained AFE: {})",
+            num(v.additivity_cos),
+            num(v.additivity_baseline),
+            num(v.additivity_untrained)
+        );
+    }
+    if v.apn_val_top1.is_some() {
+        println!(
+            "  APN top-1 accuracy                     {:>7}   majority class {:>7}",
+            pct(v.apn_val_top1),
+            pct(v.apn_val_baseline)
+        );
+        println!(
+            "    top-5 {}; by part: name {}, object {}, second object {}, state {}",
+            pct(v.apn_val_top5),
+            pct(v.apn_val_name),
+            pct(v.apn_val_object),
+            pct(v.apn_val_second),
+            pct(v.apn_val_state)
+        );
+    }
     if v.cql_val_top1.is_some() {
         println!(
             "  CQL top-1 / top-5 (summed values)      {} / {}",
@@ -192,12 +203,6 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
             pct(v.cql_val_top5)
         );
     }
-    println!(
-        "  additivity cos(F12 + F23, F13)         {:>7}   another F13    {:>7}   (untrained AFE: {})",
-        num(v.additivity_cos),
-        num(v.additivity_baseline),
-        num(v.additivity_untrained)
-    );
     Ok(())
 }
 

@@ -11,12 +11,18 @@
 //! log Σ_x exp Q_b(s, x) − Q_b(s, a_b): pushing down every value while pushing up the data's.
 //! An action's value is the sum of its four parts' (the paper's acting rule).
 //!
-//! Defaults where the TAL paper is silent: γ = 0.99, α = 1 and batch 32 as d3rlpy's DiscreteCQL;
-//! our learning rate and its cosine schedule (d3rlpy's 6.25e-5 is for its million steps; here a
-//! run is a few thousand); the target copied every 100 steps. d3rlpy copies every 8000 of its
-//! million steps, 125 copies a run; each copy carries values one more step back from the goal,
-//! and our paths are up to 10 steps long. Copied every 1000 steps (two or three copies in a
-//! run), the network's top-1 on Dataset-I validation was 9 % after the first epoch.
+//! Defaults where the TAL paper is silent, and why:
+//! - γ = 0.99 and batch 32, as d3rlpy's DiscreteCQL.
+//! - α = 100: the CQL paper's discrete experiments (Atari) have rewards of order one (clipped),
+//!   for which d3rlpy's α = 1 is set; Eq. 16's reach 100. The TD error grows with the rewards,
+//!   while the conservative term, a cross-entropy, does not, so α is scaled with them. Measured
+//!   on Dataset-I validation (seed 0, two epochs; top-1 on all of it, R_S on 120 tasks): α = 1
+//!   gives 6.9 % and 1.7 %, α = 10 gives 66.1 % and 45.0 %, α = 100 gives 73.6 % and 52.5 %.
+//! - Our learning rate and its cosine schedule (d3rlpy's 6.25e-5 is for its million steps; a run
+//!   here is a few thousand).
+//! - The target copied every 100 steps: d3rlpy copies every 8000 of its million steps, 125
+//!   copies a run, and each copy carries values one more step back from the goal, on paths of
+//!   up to 10 steps here. Copied every 1000 steps (α = 1), top-1 was 9 % after one epoch.
 
 use burn::prelude::*;
 

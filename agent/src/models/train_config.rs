@@ -40,7 +40,8 @@ pub struct TrainConfig {
     pub every_goal: bool,
     /// Passes of CQL's Q-network over its transitions (the same paths as the APN's samples).
     pub cql_epochs: usize,
-    /// CQL's weight α of the conservative term.
+    /// CQL's weight α of the conservative term (100: Eq. 16's rewards are 100 times the unit
+    /// reward that d3rlpy's α = 1 is set for; see `cql.rs`).
     pub cql_alpha: f32,
     /// CQL's discount γ.
     pub gamma: f32,
@@ -64,7 +65,7 @@ impl Default for TrainConfig {
             val_subsample: 2000,
             every_goal: true,
             cql_epochs: 2,
-            cql_alpha: 1.0,
+            cql_alpha: 100.0,
             gamma: 0.99,
             target_update: 100,
         }
