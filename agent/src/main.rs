@@ -57,8 +57,9 @@ enum Command {
         #[arg(long)]
         server: Option<String>,
     },
-    /// Trains the AFE (with its classifier) and/or the APN on a dataset's training split,
-    /// measuring the validation split after every epoch, into RUN_DIR/models/DATASET.
+    /// Trains the AFE (with its classifier) and/or the APN, or the CQL baseline, on a dataset's
+    /// training split, measuring the validation split after every epoch, into
+    /// RUN_DIR/models/DATASET.
     Train(TrainArgs),
     /// Measures a dataset's saved checkpoints on its validation split, beside majority-class
     /// and untrained baselines (what `train` prints at its end).
