@@ -11,7 +11,7 @@ use clap::{Parser, Subcommand};
 use commands::bench::{BenchCommand, run_bench};
 use commands::evaluate::{EvalArgs, run_eval, run_report};
 use commands::explore::{
-    DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_explore, run_kg,
+    DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_episodes, run_explore, run_kg,
 };
 use commands::learn::{ModelData, TrainArgs, run_train, run_validate};
 use commands::pipeline::{Scale, run_all};
@@ -57,7 +57,22 @@ enum Command {
         #[arg(long)]
         server: Option<String>,
     },
-    /// Trains the AFE (with its classifier) and/or the APN, or the CQL baseline, on a dataset's
+    /// Writes a dataset split's paths as offline-RL episodes (states, actions, the paper's
+    /// Eq. 16 rewards, terminations), one JSON line per task, into
+    /// RUN_DIR/episodes/DATASET/SPLIT.jsonl; `python -m tal_gym.minari_export` makes a Minari
+    /// dataset of them.
+    Episodes {
+        /// The run folder.
+        #[arg(long)]
+        run: PathBuf,
+        /// The dataset's name (`I`, `II`, or the --name it was sampled with).
+        #[arg(long)]
+        dataset: String,
+        /// The split.
+        #[arg(long, default_value = "train", value_parser = ["train", "val", "test"])]
+        split: String,
+    },
+    /// Trains the AFE (with its classifier) and/or the APN, or the CQL or PT baseline, on a dataset's
     /// training split, measuring the validation split after every epoch, into
     /// RUN_DIR/models/DATASET.
     Train(TrainArgs),
@@ -122,6 +137,11 @@ fn dispatch(command: Command) -> Result<()> {
             split,
             server,
         } => run_check(run, dataset, split, server),
+        Command::Episodes {
+            run,
+            dataset,
+            split,
+        } => run_episodes(run, dataset, split),
         Command::Train(args) => run_train(args),
         Command::Validate { data, json } => run_validate(data, json),
         Command::Eval(args) => run_eval(args).map(|_| ()),

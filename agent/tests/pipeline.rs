@@ -38,7 +38,8 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         report.contains("## Dataset-I")
             && report.contains("## Dataset-II")
             && report.contains("| TAL | 0 |")
-            && report.contains("| CQL | 0 |"),
+            && report.contains("| CQL | 0 |")
+            && report.contains("| PT | 0 |"),
         "{report}"
     );
     assert!(
@@ -52,7 +53,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
             .unwrap()
             .lines()
             .count();
-        for method in ["tal", "bc", "cql"] {
+        for method in ["tal", "bc", "cql", "pt"] {
             let results = dir.join("eval").join(dataset);
             let lines: Vec<serde_json::Value> =
                 std::fs::read_to_string(results.join(format!("{method}.jsonl")))
@@ -72,7 +73,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
                 assert_eq!(
                     plans.len(),
                     if method == "tal" { 8 } else { 1 },
-                    "seven candidate sets and all actions, or BC's (CQL's) one"
+                    "seven candidate sets and all actions, or BC's (CQL's, PT's) one"
                 );
                 let any = |o: &str| plans.iter().any(|p| p["outcome"] == o);
                 let expected = if any("success") {
@@ -305,7 +306,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         ),
         (
             vec!["--method", "dqn"],
-            "[possible values: tal, bc, tal-plus, cql]",
+            "[possible values: tal, bc, tal-plus, cql, pt]",
         ),
         (
             vec!["--method", "tal", "--beam", "3"],

@@ -1,5 +1,5 @@
 //! Training end to end through the `tal-agent` binary on a small run: both networks (and the
-//! CQL baseline) train on a small Dataset-I, their histories, best checkpoints and
+//! CQL and PT baselines) train on a small Dataset-I, their histories, best checkpoints and
 //! action-feature bank are written, and the checkpoints give the same validation figures when
 //! loaded by a fresh process.
 
@@ -209,6 +209,26 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     assert!((0.0..=1.0).contains(&top1));
     assert_eq!(with_cql["apn_val_top1"], trained["apn_val_top1"]);
     assert_eq!(validate(), with_cql);
+
+    // So does the Plan Transformer.
+    let out = train_only("pt");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("pt:     2") && text.contains("PT top-1") && text.contains("CQL top-1"),
+        "{text}"
+    );
+    let csv = std::fs::read_to_string(models.join("pt_history.csv")).unwrap();
+    assert!(
+        csv.starts_with("epoch,train_loss,cls,val_loss") && csv.lines().count() == 3,
+        "{csv}"
+    );
+    let with_pt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
+            .unwrap();
+    let top1 = with_pt["pt_val_top1"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&top1) && with_pt["pt_val_top5"].as_f64().unwrap() >= top1);
+    assert_eq!(with_pt["cql_val_top1"], with_cql["cql_val_top1"]);
+    assert_eq!(validate(), with_pt);
 
     // A checkpoint of another format is refused with what to do.
     let meta = models.join("afe.json");

@@ -1,11 +1,12 @@
 //! The first two stages: exploring into a knowledge graph, sampling datasets from it, replaying
-//! them, and exporting the graph.
+//! them, and exporting the graph and the datasets' paths as episodes.
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use tal_agent::harness::dataset::{self, DatasetSpec};
+use tal_agent::harness::episodes::episodes;
 use tal_agent::harness::explore::{ExploreConfig, explore, open_kg};
 use tal_agent::harness::export::{Format, export};
 use tal_agent::harness::files::write_atomic;
@@ -13,6 +14,7 @@ use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::replay::replay;
 use tal_agent::harness::run_dir::{RUN_FORMAT_VERSION, RunDir, RunInfo};
 use tal_agent::harness::stats::ExploreStats;
+use tal_agent::models::train::Graphs;
 
 #[derive(Subcommand)]
 pub enum KgCommand {
@@ -197,6 +199,38 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
         }
         println!("wrote {}/{{train,val,test}}.jsonl", dir.display());
     }
+    Ok(())
+}
+
+pub fn run_episodes(run: PathBuf, name: String, split: String) -> Result<()> {
+    let run = RunDir::new(run);
+    let kg = KnowledgeGraph::open(&run.require_kg()?)?;
+    let train = dataset::load(&run, &name, "train")?;
+    let tasks = if split == "train" {
+        train.clone()
+    } else {
+        dataset::load(&run, &name, &split)?
+    };
+    let graphs = Graphs::load(
+        &kg,
+        train
+            .iter()
+            .chain(&tasks)
+            .flat_map(|t| t.nodes.iter().copied()),
+    )?;
+    // Rewarded as CQL's replay buffer is: distances scaled by the training split's changes.
+    let stats = graphs.training_stats(&train);
+    let mut out = Vec::new();
+    for e in episodes(&tasks, &graphs, &stats) {
+        serde_json::to_writer(&mut out, &e)?;
+        out.push(b'\n');
+    }
+    let path = run.episodes(&name, &split);
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    write_atomic(&path, &out)?;
+    println!("wrote {} episodes to {}", tasks.len(), path.display());
     Ok(())
 }
 

@@ -1,4 +1,4 @@
-//! The learning stage: training the AFE and the APN (and the CQL baseline), and measuring
+//! The learning stage: training the AFE and the APN (and the CQL and PT baselines), and measuring
 //! saved checkpoints.
 
 use std::path::PathBuf;
@@ -15,7 +15,7 @@ use tal_agent::models::afe::AfeModel;
 use tal_agent::models::checkpoint;
 use tal_agent::models::encoder::ModelConfig;
 use tal_agent::models::gnn::EncoderConfig;
-use tal_agent::models::train::{Samples, Which, train};
+use tal_agent::models::train::{Samples, Which, train, training_set};
 use tal_agent::models::train_config::TrainConfig;
 use tal_agent::models::validate::{Validation, validate};
 
@@ -24,12 +24,12 @@ pub struct TrainArgs {
     #[command(flatten)]
     pub data: ModelData,
     /// Which networks to train: `all` is TAL's two (the AFE and the APN, which BC uses too);
-    /// `cql` the CQL baseline's Q-network, into the same folder.
+    /// `cql` the CQL baseline's Q-network and `pt` the Plan Transformer, into the same folder.
     #[arg(long, value_enum, default_value = "all")]
     pub model: Which,
-    /// Passes over the training split for every network (sets --afe-epochs, --apn-epochs and
-    /// --cql-epochs).
-    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs", "cql_epochs"])]
+    /// Passes over the training split for every network (sets --afe-epochs, --apn-epochs,
+    /// --cql-epochs and --pt-epochs).
+    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs", "cql_epochs", "pt_epochs"])]
     pub epochs: Option<usize>,
     /// Passes of the AFE over the training split's triplets.
     #[arg(long, default_value_t = TrainConfig::default().afe_epochs)]
@@ -51,6 +51,10 @@ pub struct TrainArgs {
     /// CQL: steps between copies of the online network into the target network.
     #[arg(long, default_value_t = TrainConfig::default().target_update)]
     pub target_update: usize,
+    /// Passes of the Plan Transformer over its samples (the APN's, each with the last four
+    /// states and actions before it).
+    #[arg(long, default_value_t = TrainConfig::default().pt_epochs)]
+    pub pt_epochs: usize,
     /// Samples per step (the graphs of a step are batched into one disjoint graph).
     #[arg(long, default_value_t = TrainConfig::default().batch)]
     pub batch: usize,
@@ -203,6 +207,13 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
             pct(v.cql_val_top5)
         );
     }
+    if v.pt_val_top1.is_some() {
+        println!(
+            "  PT top-1 / top-5                       {} / {}",
+            pct(v.pt_val_top1),
+            pct(v.pt_val_top5)
+        );
+    }
     Ok(())
 }
 
@@ -235,14 +246,18 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         cql_alpha: args.cql_alpha,
         gamma: args.gamma,
         target_update: args.target_update,
+        pt_epochs: args.epochs.unwrap_or(args.pt_epochs),
     };
     anyhow::ensure!(
         config.val_subsample > 0,
         "--val-subsample must be at least 1"
     );
     anyhow::ensure!(
-        config.afe_epochs > 0 && config.apn_epochs > 0 && config.cql_epochs > 0,
-        "--epochs, --afe-epochs, --apn-epochs and --cql-epochs must be at least 1"
+        config.afe_epochs > 0
+            && config.apn_epochs > 0
+            && config.cql_epochs > 0
+            && config.pt_epochs > 0,
+        "--epochs, --afe-epochs, --apn-epochs, --cql-epochs and --pt-epochs must be at least 1"
     );
     anyhow::ensure!(
         config.target_update > 0,
@@ -260,20 +275,12 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         "--shards must be between 1 and --batch"
     );
     let s = &data.samples;
-    let apn_samples = if config.every_goal {
-        s.proposals_to_every_state.len()
-    } else {
-        s.proposals.0.len()
-    };
-    let cql_samples = if config.every_goal {
-        s.transitions_to_every_state.len()
-    } else {
-        s.transitions.0.len()
-    };
+    let every = config.every_goal;
     let sizes = |name: &str| match name {
         "afe" => s.triplets.0.len(),
-        "cql" => cql_samples,
-        _ => apn_samples,
+        "cql" => training_set(every, &s.transitions_to_every_state, &s.transitions.0).len(),
+        "pt" => training_set(every, &s.plan_steps_to_every_state, &s.plan_steps.0).len(),
+        _ => training_set(every, &s.proposals_to_every_state, &s.proposals.0).len(),
     };
     let bar = super::progress::bar(0, "samples", args.json);
     let started = std::time::Instant::now();
@@ -290,6 +297,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
             let epochs = match name {
                 "afe" => config.afe_epochs,
                 "cql" => config.cql_epochs,
+                "pt" => config.pt_epochs,
                 _ => config.apn_epochs,
             };
             bar.set_message(format!("{name} epoch {epoch}/{epochs}"));
@@ -343,6 +351,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         }
         let wrote = match args.model {
             Which::Cql => "cql.{bpk,json}",
+            Which::Pt => "pt.{bpk,json}",
             Which::Apn => "apn.{bpk,json}",
             Which::Afe => "afe.{bpk,json}, bank.bin",
             Which::All => "{afe,apn}.{bpk,json}, bank.bin",

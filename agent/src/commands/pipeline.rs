@@ -19,7 +19,7 @@ pub enum Scale {
     /// test tasks. Enough to see TAL ahead of BC; Dataset-II is left out.
     Demo,
     /// The paper's sizes: 600 rounds, Datasets I and II in full, the default networks; the
-    /// CQL baseline beside TAL and BC (as at `smoke`).
+    /// CQL and PT baselines beside TAL and BC (as at `smoke`).
     Paper,
 }
 
@@ -32,12 +32,15 @@ struct DatasetStages {
 }
 
 /// The flags a scale adds to each stage's command line, the datasets it runs, and whether it
-/// trains and evaluates the CQL baseline beside TAL and BC.
+/// trains and evaluates the baselines with networks of their own (CQL, PT) beside TAL and BC.
 struct StageFlags {
     explore: &'static [&'static str],
     datasets: &'static [DatasetStages],
-    cql: bool,
+    baselines: bool,
 }
+
+/// The baselines with networks of their own, by the name `train --model` and `eval --method` take.
+const OWN_NETWORKS: [&str; 2] = ["cql", "pt"];
 
 /// The command lines of a run at `scale` into `out`, with models for `seeds`.
 pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
@@ -76,7 +79,7 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
                     train: &["--epochs", "2", "--hidden", "16", "--feature", "64"],
                 },
             ],
-            cql: true,
+            baselines: true,
         },
         Scale::Demo => StageFlags {
             explore: &[],
@@ -93,7 +96,7 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
                     "500",
                 ],
             }],
-            cql: false,
+            baselines: false,
         },
         Scale::Paper => StageFlags {
             explore: &[],
@@ -115,10 +118,12 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
                         "5",
                         "--cql-epochs",
                         "5",
+                        "--pt-epochs",
+                        "5",
                     ],
                 },
             ],
-            cql: true,
+            baselines: true,
         },
     };
     let line = |head: &[&str], tail: &[&str]| {
@@ -139,16 +144,14 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
             let seed = seed.to_string();
             let train = ["train", "--run", &run, "--dataset", d.name, "--seed", &seed];
             lines.push(line(&train, d.train));
-            if flags.cql {
-                lines.push(line(&train, &[d.train, &["--model", "cql"]].concat()));
+            if flags.baselines {
+                for model in OWN_NETWORKS {
+                    lines.push(line(&train, &[d.train, &["--model", model]].concat()));
+                }
             }
         }
-        let methods: &[&str] = if flags.cql {
-            &["tal", "bc", "cql"]
-        } else {
-            &["tal", "bc"]
-        };
-        for &method in methods {
+        let own: &[&str] = if flags.baselines { &OWN_NETWORKS } else { &[] };
+        for &method in ["tal", "bc"].iter().chain(own) {
             let eval = [
                 "eval",
                 "--run",
@@ -239,20 +242,31 @@ mod tests {
             demo.contains(&"eval --dataset I --method bc --seeds 0,1".to_string()),
             "{demo:?}"
         );
-        assert!(demo.iter().all(|s| !s.contains("cql")), "{demo:?}");
+        assert!(
+            demo.iter().all(|s| !s.contains("--model")
+                && !OWN_NETWORKS
+                    .iter()
+                    .any(|m| s.contains(&format!("--method {m}")))),
+            "{demo:?}"
+        );
         for scale in [Scale::Smoke, Scale::Paper] {
             let all = names(scale);
             for expected in [
                 "eval --dataset II --method tal --seeds 0,1",
                 "eval --dataset II --method cql --seeds 0,1",
+                "eval --dataset II --method pt --seeds 0,1",
             ] {
                 assert!(all.contains(&expected.to_string()), "{all:?}");
             }
-            assert_eq!(
-                all.iter().filter(|s| s.ends_with("--model cql")).count(),
-                4,
-                "CQL trained per dataset and seed: {all:?}"
-            );
+            for model in OWN_NETWORKS {
+                assert_eq!(
+                    all.iter()
+                        .filter(|s| s.ends_with(&format!("--model {model}")))
+                        .count(),
+                    4,
+                    "{model} trained per dataset and seed: {all:?}"
+                );
+            }
         }
     }
 }

@@ -7,7 +7,8 @@
 //! - `kg.rs`: the knowledge graph in SQLite; `explore.rs`: Algorithm 1 into it.
 //! - `stats.rs`: what an exploration reached, with plots; `export.rs`: DOT and GraphML.
 //! - `dataset.rs`: Datasets I and II sampled from the graph; `samples.rs`: what learning
-//!   derives from them; `replay.rs`: a task's plan replayed in the environment.
+//!   derives from them; `replay.rs`: a task's plan replayed in the environment;
+//!   `episodes.rs`: a split's paths as rewarded offline-RL episodes for other tools (Minari).
 //! - `lockstep.rs`: the plans of a wave of tasks, side by side in clones, one BatchStep a round.
 //! - `evaluate.rs`: a method over a dataset split, seed by seed, into JSON lines;
 //!   `metrics.rs`: R_S, R_I, R_E per plan length and over seeds.
@@ -20,6 +21,7 @@
 
 pub mod dataset;
 pub mod env;
+pub mod episodes;
 pub mod evaluate;
 pub mod explore;
 pub mod export;

@@ -24,9 +24,11 @@ pub fn paper_overall(dataset: &str, method: &str) -> Option<PaperRates> {
         ("I", "tal") => Some((45.78, 15.72, 38.50)),
         ("I", "bc") => Some((23.56, 58.67, 17.78)),
         ("I", "cql") => Some((10.50, 71.67, 17.83)),
+        ("I", "pt") => Some((8.67, 88.00, 3.33)),
         ("II", "tal") => Some((29.96, 27.90, 42.13)),
         ("II", "bc") => Some((6.80, 76.79, 16.41)),
         ("II", "cql") => Some((3.17, 74.57, 22.26)),
+        ("II", "pt") => Some((3.06, 86.66, 10.29)),
         _ => None,
     }
 }
@@ -43,6 +45,7 @@ pub fn paper_by_length(dataset: &str, method: &str) -> Option<BTreeMap<usize, f6
         ("II", "tal") => (4, &[59.67, 47.07, 33.87, 28.27, 19.13, 13.20, 8.53]),
         ("II", "bc") => (4, &[19.60, 11.67, 7.27, 4.33, 2.93, 1.27, 0.53]),
         ("II", "cql") => (4, &[7.60, 5.20, 5.20, 1.00, 2.60, 0.40, 0.20]),
+        ("II", "pt") => (4, &[6.80, 7.00, 5.60, 4.60, 2.20, 1.40, 0.40]),
         _ => return None,
     };
     Some(
@@ -101,7 +104,7 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
     let mut any = false;
     for &dataset in datasets {
         // The paper's methods that we have, TAL first.
-        let summaries: Vec<Summary> = ["tal", "bc", "cql"]
+        let summaries: Vec<Summary> = ["tal", "bc", "cql", "pt"]
             .iter()
             .filter_map(|m| load_summary(run, dataset, m).transpose())
             .collect::<Result<_>>()?;

@@ -184,7 +184,15 @@ impl RunDir {
         )
     }
 
-    /// The models trained on `dataset` with `seed`.
+    /// A dataset split's paths as offline-RL episodes (`tal-agent episodes`).
+    pub fn episodes(&self, dataset: &str, split: &str) -> PathBuf {
+        self.root
+            .join("episodes")
+            .join(dataset)
+            .join(format!("{split}.jsonl"))
+    }
+
+    /// Where the models trained on `dataset` with `seed` go.
     pub fn models(&self, dataset: &str, seed: u64) -> PathBuf {
         self.root
             .join("models")

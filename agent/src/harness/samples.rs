@@ -1,8 +1,9 @@
 //! The training samples that learning derives from a dataset's tasks (paper §III-B, §III-D,
 //! §IV-B-1): triplets [s1, a12, s2, a23, s3] of consecutive actions for the Action Feature
 //! Extractor, (s_i, s_g) → a_i for the Action Proposal Network, and rewarded transitions
-//! (s_i, a_i, r_i, s_{i+1}; s_g) for CQL's fixed replay buffer. States are knowledge-graph node
-//! ids; the graphs come from the knowledge graph.
+//! (s_i, a_i, r_i, s_{i+1}; s_g) for CQL's fixed replay buffer, and (s_g; s_{i-4}, a_{i-4}, ...,
+//! s_i) → a_i for the Plan Transformer. States are knowledge-graph node ids; the graphs come from
+//! the knowledge graph.
 
 use serde::{Deserialize, Serialize};
 
@@ -49,6 +50,39 @@ pub struct Transition {
     pub reward: f32,
     /// Whether `next` is the goal (the episode ends there).
     pub done: bool,
+}
+
+/// A state on the way to a goal with the last states and actions that led there, as the Plan
+/// Transformer's prompt holds them, and the action the plan takes.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PlanStep {
+    /// The goal state.
+    pub goal: i64,
+    /// The last states of the path, oldest first, the current one last.
+    pub states: Vec<i64>,
+    /// The actions between them (one fewer).
+    pub actions: Vec<u32>,
+    /// The action the plan takes in the current state.
+    pub action: u32,
+}
+
+/// The Plan Transformer's samples of one task, each with at most `context` states: towards the
+/// path's last state, or (`every_goal`) towards every later state of the path, as the APN's.
+pub fn plan_steps(task: &Task, every_goal: bool, context: usize) -> Vec<PlanStep> {
+    let first_goal = if every_goal { 1 } else { task.length };
+    (first_goal..=task.length)
+        .flat_map(|j| {
+            (0..j).map(move |i| {
+                let from = (i + 1).saturating_sub(context.max(1));
+                PlanStep {
+                    goal: task.nodes[j],
+                    states: task.nodes[from..=i].to_vec(),
+                    actions: task.action_ids[from..i].to_vec(),
+                    action: task.action_ids[i],
+                }
+            })
+        })
+        .collect()
 }
 
 /// Eq. 16's reward for completing the task.
@@ -219,6 +253,30 @@ mod tests {
             proposals_to_every_state(&t),
             vec![p(4, 9, 7), p(4, 12, 7), p(9, 12, 8)]
         );
+    }
+
+    #[test]
+    fn plan_steps_keep_the_last_states_and_the_actions_between_them() {
+        let t = task(vec![1, 2, 3, 4], vec![10, 20, 30]);
+        let step = |goal, states: &[i64], actions: &[u32], action| PlanStep {
+            goal,
+            states: states.to_vec(),
+            actions: actions.to_vec(),
+            action,
+        };
+        assert_eq!(
+            plan_steps(&t, false, 2),
+            vec![
+                step(4, &[1], &[], 10),
+                step(4, &[1, 2], &[10], 20),
+                step(4, &[2, 3], &[20], 30)
+            ],
+            "a context of two states drops the oldest"
+        );
+        let every = plan_steps(&t, true, 5);
+        assert_eq!(every.len(), 1 + 2 + 3, "towards states 1, 2 and 3");
+        assert_eq!(every[0], step(2, &[1], &[], 10));
+        assert_eq!(every[5], step(4, &[1, 2, 3], &[10, 20], 30));
     }
 
     #[test]

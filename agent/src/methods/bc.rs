@@ -162,20 +162,7 @@ impl ApnPolicy {
     /// actions (except `excluded`) that agree with the parts already chosen; `None` when every
     /// action is excluded.
     pub fn part_by_part(&self, row: &[f32], excluded: &HashSet<u32>) -> Option<u32> {
-        let mut left: Vec<&(u32, [usize; 4])> = self
-            .executable
-            .iter()
-            .filter(|a| !excluded.contains(&a.0))
-            .collect();
-        for b in 0..4 {
-            let best = left.iter().map(|a| a.1[b]).max_by(|&x, &y| {
-                row[PART_OFFSETS[b] + x]
-                    .total_cmp(&row[PART_OFFSETS[b] + y])
-                    .then(y.cmp(&x))
-            });
-            left.retain(|a| Some(a.1[b]) == best);
-        }
-        left.first().map(|a| a.0)
+        part_by_part(&self.executable, row, excluded)
     }
 
     /// An action's four parts.
@@ -205,6 +192,29 @@ impl Bc {
             apn: ApnPolicy::untrained(),
         }
     }
+}
+
+/// BC's choice among `executable` actions (with their parts), except `excluded`: block by
+/// block, the most probable part among the actions that agree with the parts already chosen
+/// (ties: the lower class); `None` when every action is excluded.
+pub fn part_by_part(
+    executable: &[(u32, [usize; 4])],
+    row: &[f32],
+    excluded: &HashSet<u32>,
+) -> Option<u32> {
+    let mut left: Vec<&(u32, [usize; 4])> = executable
+        .iter()
+        .filter(|a| !excluded.contains(&a.0))
+        .collect();
+    for b in 0..4 {
+        let best = left.iter().map(|a| a.1[b]).max_by(|&x, &y| {
+            row[PART_OFFSETS[b] + x]
+                .total_cmp(&row[PART_OFFSETS[b] + y])
+                .then(y.cmp(&x))
+        });
+        left.retain(|a| Some(a.1[b]) == best);
+    }
+    left.first().map(|a| a.0)
 }
 
 /// Plans' tasks, as an index into a wave's per-task rows.

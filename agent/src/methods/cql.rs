@@ -3,13 +3,14 @@
 //! Q_second + Q_state, for (current state, goal). The Q-network is trained by `tal-agent train
 //! --model cql` (`models/cql.rs`).
 
-use anyhow::{Context, Result};
-use burn::prelude::*;
+use anyhow::Result;
 use tal_proto::v1 as pb;
 
 use super::bc::{ALL_ACTIONS, ApnPolicy, Outputs};
-use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant, takes_no_options};
-use crate::models::checkpoint;
+use super::{
+    LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant, load_network,
+    takes_no_options,
+};
 use crate::models::cql::QNetwork;
 
 /// CQL in the registry.
@@ -25,17 +26,7 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
 }
 
 fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
-    let dir = cx.run.require_models(cx.dataset, cx.seed)?;
-    anyhow::ensure!(
-        checkpoint::exists::<QNetwork>(&dir),
-        "{}: no CQL network; run `tal-agent train --run {} --dataset {} --seed {} --model cql`",
-        dir.display(),
-        cx.run.root().display(),
-        cx.dataset,
-        cx.seed
-    );
-    let (q, meta) = checkpoint::load::<QNetwork>(&dir, &Device::flex())
-        .with_context(|| format!("the CQL network of seed {}", cx.seed))?;
+    let (q, meta) = load_network::<QNetwork>(cx)?;
     Ok(Box::new(Cql {
         policy: ApnPolicy::reading(q.into_network(), meta.inputs, Outputs::Values),
     }))

@@ -16,22 +16,32 @@
 //!   (`harness/search.rs`); such a method answers [`Method::search`] and the harness searches.
 //! - `cql.rs`: conservative Q-learning, the offline-RL baseline (paper §IV-B-1): the executable
 //!   action with the highest summed value.
+//! - `pt.rs`: the Plan Transformer, the imitation baseline with a memory (paper §IV-B-4): the
+//!   goal and the plan's last steps in, BC's part-by-part choice out.
 
 use std::collections::HashSet;
 
-use anyhow::{Result, bail, ensure};
+use anyhow::{Context, Result, bail, ensure};
 use tal_proto::v1 as pb;
 
 use crate::harness::run_dir::RunDir;
 use crate::harness::search::{Guide, SearchBudget};
+use crate::models::checkpoint::{self, CheckpointMeta, Checkpointed};
 
 pub mod bc;
 pub mod cql;
+pub mod pt;
 pub mod tal;
 pub mod tal_plus;
 
 /// Every method `tal-agent eval --method` knows, by name.
-pub const METHODS: &[MethodEntry] = &[tal::ENTRY, bc::ENTRY, tal_plus::ENTRY, cql::ENTRY];
+pub const METHODS: &[MethodEntry] = &[
+    tal::ENTRY,
+    bc::ENTRY,
+    tal_plus::ENTRY,
+    cql::ENTRY,
+    pt::ENTRY,
+];
 
 /// One plan of a wave, as a method sees it when it chooses the plan's next action.
 pub struct PlanView<'a> {
@@ -100,6 +110,24 @@ pub fn takes_no_options(method: &str, options: &MethodOptions) -> Result<Variant
     })
 }
 
+/// A baseline's own network `M` of one seed, with its description, or an error that says how to
+/// train it (`tal-agent train --model NAME`).
+pub fn load_network<M: Checkpointed>(cx: &LoadContext) -> Result<(M, CheckpointMeta)> {
+    let dir = cx.run.require_models(cx.dataset, cx.seed)?;
+    ensure!(
+        checkpoint::exists::<M>(&dir),
+        "{}: no {} network; run `tal-agent train --run {} --dataset {} --seed {} --model {}`",
+        dir.display(),
+        M::NAME,
+        cx.run.root().display(),
+        cx.dataset,
+        cx.seed,
+        M::NAME
+    );
+    checkpoint::load::<M>(&dir, &burn::prelude::Device::flex())
+        .with_context(|| format!("the {} network of seed {}", M::NAME, cx.seed))
+}
+
 /// A method's models, from the run folder.
 pub struct LoadContext<'a> {
     /// The run folder.
@@ -149,7 +177,7 @@ mod tests {
         assert_eq!(find("bc").unwrap().name, "bc");
         let err = find("dqn").err().unwrap().to_string();
         assert!(
-            err.contains("--method dqn") && err.contains("tal, bc, tal-plus, cql"),
+            err.contains("--method dqn") && err.contains("tal, bc, tal-plus, cql, pt"),
             "{err}"
         );
         let mut seen = HashSet::new();

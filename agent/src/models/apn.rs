@@ -43,15 +43,18 @@ impl Apn {
             .into_iter()
             .chain(config.proposal.iter().copied())
             .collect();
-        let head = |input: usize, out: usize| mlp(&[input, config.head_hidden, out], device);
+        // In field order, so that a seed gives the weights it gave before the heads were shared.
+        let encoder = StateEncoder::new(config, device);
+        let h = mlp(&sizes, device);
+        let [name, object, second, state] = part_heads(h1, config.head_hidden, device);
         Apn {
-            encoder: StateEncoder::new(config, device),
+            encoder,
             context: StateEncoder::part(config),
-            h: mlp(&sizes, device),
-            name: head(h1, PART_SIZES[0]),
-            object: head(h1 + PART_SIZES[0], PART_SIZES[1]),
-            second: head(h1 + PART_SIZES[0], PART_SIZES[2]),
-            state: head(h1 + PART_SIZES[0], PART_SIZES[3]),
+            h,
+            name,
+            object,
+            second,
+            state,
         }
     }
 
@@ -71,24 +74,34 @@ impl Apn {
     pub fn logits(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
         let context = current.clone().narrow(1, 0, self.context);
         let h1 = relu(run(&self.h, Tensor::cat(vec![goal - current, context], 1)));
-        let name = run(&self.name, h1.clone());
-        let conditioned = Tensor::cat(vec![softmax(name.clone(), 1), h1], 1);
-        let head = |layers: &[Linear]| run(layers, conditioned.clone());
-        Tensor::cat(
-            vec![
-                name,
-                head(&self.object),
-                head(&self.second),
-                head(&self.state),
-            ],
-            1,
-        )
+        part_logits(h1, [&self.name, &self.object, &self.second, &self.state])
     }
 
     /// The four blocks' probabilities from encoded current and goal states.
     pub fn probabilities(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
         block_softmax(self.logits(current, goal))
     }
+}
+
+/// The four two-layer heads over an `input`-wide hidden vector: the action name's, then those
+/// of object 1, object 2 and the state, which also see the name's probabilities.
+pub fn part_heads(input: usize, hidden: usize, device: &Device) -> [Vec<Linear>; 4] {
+    let head = |input: usize, out: usize| mlp(&[input, hidden, out], device);
+    [
+        head(input, PART_SIZES[0]),
+        head(input + PART_SIZES[0], PART_SIZES[1]),
+        head(input + PART_SIZES[0], PART_SIZES[2]),
+        head(input + PART_SIZES[0], PART_SIZES[3]),
+    ]
+}
+
+/// The four blocks' logits [batch, PARTS_LEN] of [`part_heads`] over `h`: the parameters' heads
+/// see the name block's probabilities beside `h`.
+pub fn part_logits(h: Tensor<2>, [name, object, second, state]: [&[Linear]; 4]) -> Tensor<2> {
+    let name = run(name, h.clone());
+    let conditioned = Tensor::cat(vec![softmax(name.clone(), 1), h], 1);
+    let head = |layers: &[Linear]| run(layers, conditioned.clone());
+    Tensor::cat(vec![name, head(object), head(second), head(state)], 1)
 }
 
 #[cfg(test)]

@@ -19,6 +19,7 @@ use super::cql::QNetwork;
 use super::encoder::ModelConfig;
 use super::featurize::{NAMES, NODE_FEATURES, NodeStats};
 use super::parts::PARTS_LEN;
+use super::pt::PlanTransformer;
 use super::train_config::TrainConfig;
 use crate::harness::files::{write_atomic, write_atomic_with};
 
@@ -30,7 +31,7 @@ pub const FORMAT_VERSION: u32 = 3;
 pub struct CheckpointMeta {
     /// [`FORMAT_VERSION`] of the code that wrote it.
     pub format_version: u32,
-    /// `afe`, `apn` or `cql`.
+    /// `afe`, `apn`, `cql` or `pt`.
     pub model: String,
     /// The epoch (1-based) whose weights these are.
     pub epoch: usize,
@@ -82,7 +83,7 @@ impl Layout {
 
 /// A model that has a checkpoint name and can be rebuilt from a [`ModelConfig`].
 pub trait Checkpointed: Module + Sized {
-    /// The file stem: `afe`, `apn` or `cql`.
+    /// The file stem: `afe`, `apn`, `cql` or `pt`.
     const NAME: &'static str;
     /// The validation figure its best epoch is chosen by.
     const SELECTED_BY: &'static str;
@@ -111,6 +112,14 @@ impl Checkpointed for QNetwork {
     const SELECTED_BY: &'static str = "top1";
     fn build(config: &ModelConfig, device: &Device) -> Self {
         QNetwork::new(config, device)
+    }
+}
+
+impl Checkpointed for PlanTransformer {
+    const NAME: &'static str = "pt";
+    const SELECTED_BY: &'static str = "top1";
+    fn build(config: &ModelConfig, device: &Device) -> Self {
+        PlanTransformer::new(config, device)
     }
 }
 
@@ -255,6 +264,7 @@ mod tests {
                 down: vec![24],
                 proposal: vec![16],
                 head_hidden: 8,
+                ..ModelConfig::default()
             },
             ..TrainConfig::default()
         }

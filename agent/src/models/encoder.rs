@@ -37,6 +37,33 @@ pub struct ModelConfig {
     pub proposal: Vec<usize>,
     /// Hidden size of each of the APN's four heads (each a two-layer MLP).
     pub head_hidden: usize,
+    /// The Plan Transformer baseline's shape (absent from checkpoints older than it).
+    #[serde(default)]
+    pub transformer: TransformerShape,
+}
+
+/// The Plan Transformer's shape (`pt.rs`): its state tokens come from the same encoder.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TransformerShape {
+    /// Width of every token.
+    pub d_model: usize,
+    /// Attention heads per layer.
+    pub heads: usize,
+    /// Transformer layers.
+    pub layers: usize,
+    /// Dropout in the attention and feed-forward blocks while training.
+    pub dropout: f64,
+}
+
+impl Default for TransformerShape {
+    fn default() -> Self {
+        TransformerShape {
+            d_model: 256,
+            heads: 4,
+            layers: 3,
+            dropout: 0.1,
+        }
+    }
 }
 
 impl Default for ModelConfig {
@@ -50,6 +77,7 @@ impl Default for ModelConfig {
             down: vec![1024, 256],
             proposal: vec![512, 256],
             head_hidden: 128,
+            transformer: TransformerShape::default(),
         }
     }
 }
@@ -140,6 +168,12 @@ pub mod test_support {
             down: vec![32],
             proposal: vec![64, 32],
             head_hidden: 32,
+            transformer: TransformerShape {
+                d_model: 32,
+                heads: 2,
+                layers: 2,
+                dropout: 0.0,
+            },
         }
     }
 

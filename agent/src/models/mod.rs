@@ -30,6 +30,7 @@ pub mod featurize;
 pub mod gnn;
 pub mod loss;
 pub mod parts;
+pub mod pt;
 pub mod train;
 pub mod train_config;
 pub mod validate;

@@ -11,6 +11,8 @@
 //!   the highest score, the sum of its four probabilities, is the plan's).
 //! - CQL (a baseline, `cql.rs`): TD loss + α · conservative term on the APN's transitions, with
 //!   a target network copied every `target_update` steps; chosen by top-1 of the summed values.
+//! - The Plan Transformer (a baseline, `pt.rs`): the per-block cross-entropy of the current
+//!   action given the goal and the last steps of the path; chosen by top-1 as the APN.
 //!
 //! The node features are standardised with statistics of the training split's states
 //! ([`NodeStats`]), saved with each checkpoint.
@@ -42,12 +44,15 @@ use super::cql::{QNetwork, conservative_penalty, taken_values, td_loss, td_targe
 use super::featurize::{GraphBatch, GraphTensors, NodeStats, change_scaled, l1_distance};
 use super::loss::{additivity, block_cross_entropy, feature_cosine, mean_norm};
 use super::parts::{PARTS_LEN, executable_parts, one_hot, parts, right_per_block, score};
+use super::pt::{self, PlanTransformer, action_slots};
 use super::train_config::{Epoch, TrainConfig};
 use super::validate::cag_recall;
 use crate::harness::dataset::Task;
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
-use crate::harness::samples::{ProposalSample, Transition, Triplet, transitions};
+use crate::harness::samples::{
+    PlanStep, ProposalSample, Transition, Triplet, plan_steps, transitions,
+};
 
 /// The scene graphs training needs, by knowledge-graph node.
 pub struct Graphs(HashMap<i64, pb::SceneGraph>);
@@ -64,9 +69,44 @@ impl Graphs {
         Ok(Graphs(map))
     }
 
+    /// Graphs given by node (tests, and tools that hold their own).
+    pub fn from_map(graphs: HashMap<i64, pb::SceneGraph>) -> Graphs {
+        Graphs(graphs)
+    }
+
     /// The graph of node `n`.
     pub fn get(&self, n: i64) -> &pb::SceneGraph {
         &self.0[&n]
+    }
+
+    /// The node-feature statistics of a training split's states and of its steps' changes (what
+    /// every model's inputs are standardised with).
+    pub fn training_stats(&self, train: &[Task]) -> NodeStats {
+        let mut nodes: Vec<i64> = train.iter().flat_map(|t| t.nodes.iter().copied()).collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        let mut steps: Vec<(i64, i64)> = train
+            .iter()
+            .flat_map(|t| t.nodes.windows(2).map(|w| (w[0], w[1])))
+            .collect();
+        steps.sort_unstable();
+        steps.dedup();
+        let steps: Vec<_> = steps
+            .iter()
+            .map(|&(a, b)| (self.get(a), self.get(b)))
+            .collect();
+        NodeStats::fit(nodes.iter().map(|&n| self.get(n)), &steps)
+    }
+
+    /// `task`'s rewarded transitions (paper Eq. 16; see [`transitions`]), the L1 distance taken
+    /// over node features scaled by `stats`' typical changes.
+    pub fn rewarded(&self, task: &Task, every_goal: bool, stats: &NodeStats) -> Vec<Transition> {
+        let scaled: Vec<Vec<f32>> = task
+            .nodes
+            .iter()
+            .map(|&n| change_scaled(self.get(n), stats))
+            .collect();
+        transitions(task, every_goal, |i, j| l1_distance(&scaled[i], &scaled[j]))
     }
 
     /// The graphs of `nodes`, standardised with `stats` and batched into one disjoint graph on `device`.
@@ -94,6 +134,11 @@ pub struct Samples {
     pub transitions: (Vec<Transition>, Vec<Transition>),
     /// CQL's transitions of the training split towards every later state of each path.
     pub transitions_to_every_state: Vec<Transition>,
+    /// The Plan Transformer's samples of the training and validation splits (towards each
+    /// path's goal).
+    pub plan_steps: (Vec<PlanStep>, Vec<PlanStep>),
+    /// Its samples of the training split towards every later state of each path.
+    pub plan_steps_to_every_state: Vec<PlanStep>,
     /// Every state the samples use.
     pub graphs: Graphs,
     /// Node-feature statistics of the training split's states.
@@ -110,39 +155,26 @@ impl Samples {
                 .chain(val)
                 .flat_map(|t| t.nodes.iter().copied()),
         )?;
-        let mut train_nodes: Vec<i64> =
-            train.iter().flat_map(|t| t.nodes.iter().copied()).collect();
-        train_nodes.sort_unstable();
-        train_nodes.dedup();
-        let mut steps: Vec<(i64, i64)> = train
-            .iter()
-            .flat_map(|t| t.nodes.windows(2).map(|w| (w[0], w[1])))
-            .collect();
-        steps.sort_unstable();
-        steps.dedup();
-        let steps: Vec<_> = steps
-            .iter()
-            .map(|&(a, b)| (graphs.get(a), graphs.get(b)))
-            .collect();
-        let stats = NodeStats::fit(train_nodes.iter().map(|&n| graphs.get(n)), &steps);
+        let stats = graphs.training_stats(&train);
         let rewarded = |tasks: &[Task], every_goal: bool| -> Vec<Transition> {
             tasks
                 .iter()
-                .flat_map(|t| {
-                    let scaled: Vec<Vec<f32>> = t
-                        .nodes
-                        .iter()
-                        .map(|&n| change_scaled(graphs.get(n), &stats))
-                        .collect();
-                    transitions(t, every_goal, |i, j| l1_distance(&scaled[i], &scaled[j]))
-                })
+                .flat_map(|t| graphs.rewarded(t, every_goal, &stats))
                 .collect()
         };
         let transitions = (rewarded(&train, false), rewarded(val, false));
         let transitions_to_every_state = rewarded(&train, true);
+        let steps = |tasks: &[Task], every_goal: bool| -> Vec<PlanStep> {
+            tasks
+                .iter()
+                .flat_map(|t| plan_steps(t, every_goal, pt::CONTEXT))
+                .collect()
+        };
         Ok(Samples {
             transitions,
             transitions_to_every_state,
+            plan_steps: (steps(&train, false), steps(val, false)),
+            plan_steps_to_every_state: steps(&train, true),
             triplets: (
                 crate::harness::samples::all_triplets(&train),
                 crate::harness::samples::all_triplets(val),
@@ -160,6 +192,12 @@ impl Samples {
             stats,
         })
     }
+}
+
+/// A model's training samples: those towards every later state of each path (`every_goal`, the
+/// default), or towards each path's goal only (the paper's).
+pub fn training_set<'s, S>(every_goal: bool, to_every_state: &'s [S], to_goal: &'s [S]) -> &'s [S] {
+    if every_goal { to_every_state } else { to_goal }
 }
 
 /// The concatenated one-hots of `actions`, one row each.
@@ -356,17 +394,10 @@ impl<'a> Objective<'a> {
         let d = &model.devices()[0];
         let current = model.encode(&self.batch(batch.iter().map(|s| s.current), d));
         let goal = model.encode(&self.batch(batch.iter().map(|s| s.goal), d));
-        let logits = model.logits(current, goal);
-        let loss = block_cross_entropy(
-            logits.clone(),
-            one_hots(&self.space, batch.iter().map(|s| s.action), d),
-        );
-        (
-            Loss {
-                total: loss.clone(),
-                terms: vec![("cls", loss)],
-            },
-            super::parts::block_softmax(logits),
+        self.imitation(
+            model.logits(current, goal),
+            batch.iter().map(|s| s.action),
+            d,
         )
     }
 
@@ -412,6 +443,64 @@ impl<'a> Objective<'a> {
                 ],
             },
             q,
+        )
+    }
+
+    /// The Plan Transformer's loss on `batch` and its four blocks' probabilities. Each state the
+    /// batch holds is encoded once.
+    pub fn pt(&self, model: &PlanTransformer, batch: &[PlanStep]) -> (Loss, Tensor<2>) {
+        let d = &model.devices()[0];
+        let mut nodes: Vec<i64> = Vec::new();
+        let mut slots: HashMap<i64, i64> = HashMap::new();
+        let mut slot = |n: i64| {
+            *slots.entry(n).or_insert_with(|| {
+                nodes.push(n);
+                nodes.len() as i64 - 1
+            })
+        };
+        let goals: Vec<i64> = batch.iter().map(|s| slot(s.goal)).collect();
+        // Slots after a row's current state repeat it: they are never attended to.
+        let states: Vec<i64> = batch
+            .iter()
+            .flat_map(|s| (0..pt::CONTEXT).map(|k| s.states[k.min(s.states.len() - 1)]))
+            .map(&mut slot)
+            .collect();
+        let encoded = model.encode(&self.batch(nodes.iter().copied(), d));
+        let width = encoded.dims()[1];
+        let index = |rows: Vec<i64>| {
+            let n = rows.len();
+            Tensor::<1, Int>::from_data(TensorData::new(rows, [n]), d)
+        };
+        let goal = encoded.clone().select(0, index(goals));
+        let states = encoded
+            .select(0, index(states))
+            .reshape([batch.len(), pt::CONTEXT, width]);
+        let history: Vec<&[u32]> = batch.iter().map(|s| s.actions.as_slice()).collect();
+        let lengths: Vec<usize> = batch.iter().map(|s| s.states.len()).collect();
+        let logits = model.logits(
+            goal,
+            states,
+            action_slots(&self.space, &history, d),
+            &lengths,
+        );
+        self.imitation(logits, batch.iter().map(|s| s.action), d)
+    }
+
+    /// An imitation loss (the APN's, PT's): the per-block cross-entropy of `logits` against the
+    /// data's `actions`, and the four blocks' probabilities.
+    fn imitation(
+        &self,
+        logits: Tensor<2>,
+        actions: impl Iterator<Item = u32>,
+        device: &Device,
+    ) -> (Loss, Tensor<2>) {
+        let loss = block_cross_entropy(logits.clone(), one_hots(&self.space, actions, device));
+        (
+            Loss {
+                total: loss.clone(),
+                terms: vec![("cls", loss)],
+            },
+            super::parts::block_softmax(logits),
         )
     }
 
@@ -562,6 +651,28 @@ struct Fit<'f, M, S> {
     after_step: Option<&'f StepHook<'f, M>>,
 }
 
+impl<'f, M, S> Fit<'f, M, S> {
+    /// A model chosen by its tally's first figure (top-1), with no pairing and no step hook.
+    fn by_top1(
+        epochs: usize,
+        train: &'f [S],
+        val: &'f [S],
+        loss: &'f LossFn<'f, M, S>,
+        correct: &'f (dyn Fn(&[f32], &[S]) -> Tally + Sync),
+    ) -> Fit<'f, M, S> {
+        Fit {
+            epochs,
+            train,
+            val,
+            loss,
+            correct,
+            selection: &|_, top1| Ok(top1),
+            pair_by: None,
+            after_step: None,
+        }
+    }
+}
+
 impl Run<'_> {
     /// The shared epoch loop: train, measure the validation subsample, keep the best weights.
     fn fit<M: Checkpointed + Sync, S: Clone + Sync>(
@@ -704,6 +815,8 @@ pub enum Which {
     All,
     /// The CQL baseline's Q-network (not part of `all`).
     Cql,
+    /// The Plan Transformer baseline (not part of `all`).
+    Pt,
 }
 
 /// The training device: burn's CPU backend with autodiff, seeded.
@@ -725,6 +838,7 @@ pub fn train(
         config.afe_epochs > 0
             && config.apn_epochs > 0
             && config.cql_epochs > 0
+            && config.pt_epochs > 0
             && config.target_update > 0
             && config.batch > 1
             && config.shards > 0,
@@ -779,20 +893,19 @@ pub fn train(
     if matches!(which, Which::Apn | Which::All) {
         device.seed(config.seed ^ 0xA9_17);
         let model = Apn::new(&config.model, &device);
-        let fit = Fit {
-            epochs: config.apn_epochs,
-            train: if config.every_goal {
-                &samples.proposals_to_every_state
-            } else {
-                &samples.proposals.0
-            },
-            val: &samples.proposals.1,
-            loss: &|m, b| objective.apn(m, b),
-            correct: &|o, b| objective.apn_correct(o, b),
-            selection: &|_, top1| Ok(top1),
-            pair_by: None,
-            after_step: None,
-        };
+        let loss = |m: &Apn, b: &[ProposalSample]| objective.apn(m, b);
+        let correct = |o: &[f32], b: &[ProposalSample]| objective.apn_correct(o, b);
+        let fit = Fit::by_top1(
+            config.apn_epochs,
+            training_set(
+                config.every_goal,
+                &samples.proposals_to_every_state,
+                &samples.proposals.0,
+            ),
+            &samples.proposals.1,
+            &loss,
+            &correct,
+        );
         out.push(("apn".to_string(), run.fit(model, fit, &mut progress)?));
     }
     if which == Which::Cql {
@@ -804,21 +917,45 @@ pub fn train(
                 *target.write().expect("the target network's lock") = m.valid();
             }
         };
+        let loss = |m: &QNetwork, b: &[Transition]| {
+            objective.cql(m, &target.read().expect("the target network's lock"), b)
+        };
+        let correct =
+            |o: &[f32], b: &[Transition]| objective.action_tally(o, b.iter().map(|t| t.action));
         let fit = Fit {
-            epochs: config.cql_epochs,
-            train: if config.every_goal {
-                &samples.transitions_to_every_state
-            } else {
-                &samples.transitions.0
-            },
-            val: &samples.transitions.1,
-            loss: &|m, b| objective.cql(m, &target.read().expect("the target network's lock"), b),
-            correct: &|o, b| objective.action_tally(o, b.iter().map(|t| t.action)),
-            selection: &|_, top1| Ok(top1),
-            pair_by: None,
             after_step: Some(&copy_target),
+            ..Fit::by_top1(
+                config.cql_epochs,
+                training_set(
+                    config.every_goal,
+                    &samples.transitions_to_every_state,
+                    &samples.transitions.0,
+                ),
+                &samples.transitions.1,
+                &loss,
+                &correct,
+            )
         };
         out.push(("cql".to_string(), run.fit(model, fit, &mut progress)?));
+    }
+    if which == Which::Pt {
+        device.seed(config.seed ^ 0x97_7F);
+        let model = PlanTransformer::new(&config.model, &device);
+        let loss = |m: &PlanTransformer, b: &[PlanStep]| objective.pt(m, b);
+        let correct =
+            |o: &[f32], b: &[PlanStep]| objective.action_tally(o, b.iter().map(|s| s.action));
+        let fit = Fit::by_top1(
+            config.pt_epochs,
+            training_set(
+                config.every_goal,
+                &samples.plan_steps_to_every_state,
+                &samples.plan_steps.0,
+            ),
+            &samples.plan_steps.1,
+            &loss,
+            &correct,
+        );
+        out.push(("pt".to_string(), run.fit(model, fit, &mut progress)?));
     }
     Ok(out)
 }

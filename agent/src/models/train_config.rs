@@ -47,6 +47,8 @@ pub struct TrainConfig {
     pub gamma: f32,
     /// Steps between copies of CQL's online network into its target network.
     pub target_update: usize,
+    /// Passes of the Plan Transformer over its samples (the same paths as the APN's).
+    pub pt_epochs: usize,
 }
 
 impl Default for TrainConfig {
@@ -68,6 +70,7 @@ impl Default for TrainConfig {
             cql_alpha: 100.0,
             gamma: 0.99,
             target_update: 100,
+            pt_epochs: 2,
         }
     }
 }

@@ -4,7 +4,8 @@
 //!   always answering the training split's most common action;
 //! - the APN's top-1 and top-5 accuracy (the executable actions with the highest scores) and
 //!   each part's argmax, against the same majority rule over its own samples;
-//! - the same top-1 and top-5 of the CQL baseline's summed values, when it was trained;
+//! - the same top-1 and top-5 of the CQL baseline's summed values and of the Plan Transformer's
+//!   summed probabilities, when they were trained;
 //! - CAG recall@k, k = 1, 5, 10, 30: for each validation sample (s_i, s_g, a_i), whether a_i
 //!   is among the top k candidates CAG reads off AFE(s_i, s_g) with the bank of the training
 //!   split's actions (what planning takes from the AFE);
@@ -28,6 +29,7 @@ use super::apn::Apn;
 use super::checkpoint;
 use super::cql::QNetwork;
 use super::featurize::NodeStats;
+use super::pt::PlanTransformer;
 use super::train::{Graphs, Objective, Samples, in_shards, measure};
 use super::train_config::TrainConfig;
 use crate::harness::samples::{ProposalSample, Triplet};
@@ -85,6 +87,12 @@ pub struct Validation {
     pub cql_val_top1: Option<f32>,
     /// CQL's top-5.
     pub cql_val_top5: Option<f32>,
+    /// The Plan Transformer's top-1 on its validation samples (the APN's, with their history).
+    #[serde(default)]
+    pub pt_val_top1: Option<f32>,
+    /// Its top-5.
+    #[serde(default)]
+    pub pt_val_top5: Option<f32>,
     /// Validation triplets.
     pub afe_val_samples: usize,
     /// Validation APN samples.
@@ -331,8 +339,25 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         let n = transitions.len();
         (v.cql_val_top1, v.cql_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
     }
+    if checkpoint::exists::<PlanTransformer>(dir) {
+        let (model, meta) = checkpoint::load::<PlanTransformer>(dir, &device)?;
+        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
+        let steps = &samples.plan_steps.1;
+        let (_, tally) = measure(
+            &model,
+            steps,
+            &meta.config,
+            &|m, b| objective.pt(m, b),
+            &|o, b| objective.action_tally(o, b.iter().map(|s| s.action)),
+        )?;
+        let n = steps.len();
+        (v.pt_val_top1, v.pt_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
+    }
     anyhow::ensure!(
-        v.afe_val_accuracy.is_some() || v.apn_val_top1.is_some() || v.cql_val_top1.is_some(),
+        v.afe_val_accuracy.is_some()
+            || v.apn_val_top1.is_some()
+            || v.cql_val_top1.is_some()
+            || v.pt_val_top1.is_some(),
         "{}: no checkpoints; run `tal-agent train` first",
         dir.display()
     );
