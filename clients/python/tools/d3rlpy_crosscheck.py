@@ -77,16 +77,17 @@ def algorithms(alpha: float, target_update: int, seed: int):
     import d3rlpy
 
     d3rlpy.seed(seed)
-    scaler = d3rlpy.preprocessing.StandardObservationScaler()
+    # Each algorithm fits its own scaler to the data when it starts training.
+    scaler = d3rlpy.preprocessing.StandardObservationScaler
     return {
-        "cql": d3rlpy.algos.DiscreteCQLConfig(alpha=alpha, target_update_interval=target_update, observation_scaler=scaler).create(
+        "cql": d3rlpy.algos.DiscreteCQLConfig(alpha=alpha, target_update_interval=target_update, observation_scaler=scaler()).create(
             device="cpu:0"
         ),
-        "bc": d3rlpy.algos.DiscreteBCConfig(observation_scaler=d3rlpy.preprocessing.StandardObservationScaler()).create(device="cpu:0"),
+        "bc": d3rlpy.algos.DiscreteBCConfig(observation_scaler=scaler()).create(device="cpu:0"),
     }
 
 
-def score(policy, run: pathlib.Path, dataset: str, split: str, action_size: int) -> dict:
+def score(policy, run: pathlib.Path, dataset: str, split: str) -> dict:
     """R_S, R_I and R_E of ``policy`` (a d3rlpy algorithm) on a split's tasks, overall and by length."""
     import gymnasium as gym
 
@@ -162,7 +163,6 @@ def main(argv: list[str] | None = None) -> int:
     # d3rlpy logs every parameter (the scaler's 13 104 means among them) at info level.
     structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.WARNING))
     data = mdp_dataset(args.minari_id)
-    action_size = data.dataset_info.action_size
     steps = {"cql": args.cql_steps, "bc": args.bc_steps}
     results = {"minari_id": args.minari_id, "steps": steps, "alpha": args.alpha, "target_update": args.target_update, "seed": args.seed}
     for name, algo in algorithms(args.alpha, args.target_update, args.seed).items():
@@ -178,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             logger_adapter=d3rlpy.logging.NoopAdapterFactory(),
         )
         trained = time.time() - started
-        figures = score(algo, args.run, args.dataset, args.split, action_size)
+        figures = score(algo, args.run, args.dataset, args.split)
         results[name] = {**figures, "train_secs": round(trained, 1), "score_secs": round(time.time() - started - trained, 1)}
         print(json.dumps({name: results[name]}), flush=True)
     if args.out:
