@@ -86,7 +86,8 @@ enum Command {
         json: bool,
     },
     /// Plans every task of a dataset split with a method (TAL, BC), for the models of each seed,
-    /// into RUN_DIR/eval/DATASET/VARIANT.jsonl, VARIANT.summary.json and VARIANT.timing.json.
+    /// into RUN_DIR/eval/DATASET/VARIANT.jsonl, VARIANT.summary.json and VARIANT.timing.json
+    /// (another split than test into RUN_DIR/eval/DATASET/SPLIT/, so it never replaces them).
     Eval(EvalArgs),
     /// Plans a task written as facts (`--goal "milk Inside fridge" --goal "fridge is Close"`),
     /// or each task of a suite file, with trained models, and executes the plan found, printing

@@ -124,6 +124,26 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         "same seed, same plans"
     );
 
+    // The validation split's results go beside the test split's, never over them.
+    agent(&[
+        "eval",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--split",
+        "val",
+        "--limit",
+        "4",
+        "--json",
+    ]);
+    let val = std::fs::read_to_string(dir.join("eval/I/val/tal.summary.json")).unwrap();
+    assert!(val.contains("\"split\": \"val\""), "{val}");
+    assert!(
+        std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == before,
+        "evaluating on val left the test split's lines alone"
+    );
+
     // Ablations run without retraining and are named by their flags.
     agent(&[
         "eval",

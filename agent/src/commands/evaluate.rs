@@ -215,7 +215,7 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     if !args.json {
         println!(
             "wrote {}/{}.{{jsonl,summary.json,timing.json}}",
-            run.eval(&config.dataset).display(),
+            run.eval(&config.dataset, &config.split).display(),
             summary.method
         );
     }

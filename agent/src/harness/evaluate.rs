@@ -3,8 +3,9 @@
 //! error rates (R_S, R_I, R_E) per plan length and overall, mean and spread over seeds.
 //!
 //! [`save_results`] writes them to `RUN_DIR/eval/DATASET/VARIANT.jsonl`, `VARIANT.summary.json`
-//! and `VARIANT.timing.json` (each atomically), where VARIANT names the method, its options and
-//! the planning rules (`tal`, `bc`, `tal-no-apn`, `bc-skip-failed`).
+//! and `VARIANT.timing.json` (each atomically; another split than test in `eval/DATASET/SPLIT/`),
+//! where VARIANT names the method, its options and the planning rules (`tal`, `bc`,
+//! `tal-no-apn`, `bc-skip-failed`).
 
 use std::collections::BTreeMap;
 use std::collections::HashMap;
@@ -471,7 +472,7 @@ fn earlier_lines(
     tasks: &[Task],
     labels: &[String],
 ) -> Result<Vec<TaskLine>> {
-    let path = run.eval_lines(&config.dataset, variant);
+    let path = run.eval_lines(&config.dataset, &config.split, variant);
     if !path.exists() {
         return Ok(Vec::new());
     }
@@ -526,28 +527,29 @@ pub fn failure_reasons(lines: &[TaskLine]) -> BTreeMap<String, usize> {
     counts
 }
 
-/// Writes a variant's lines, summary and timing under `RUN_DIR/eval/DATASET`, each atomically.
+/// Writes a variant's lines, summary and timing where [`RunDir::eval`] puts the summary's
+/// dataset and split, each atomically.
 pub fn save_results(
     run: &RunDir,
     summary: &Summary,
     timing: &Timing,
     lines: &[TaskLine],
 ) -> Result<()> {
-    let dir = run.eval(&summary.dataset);
+    let (dataset, split, variant) = (&summary.dataset, &summary.split, &summary.method);
+    let dir = run.eval(dataset, split);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut jsonl = Vec::new();
     for l in lines {
         jsonl.extend(serde_json::to_vec(l)?);
         jsonl.push(b'\n');
     }
-    let (dataset, variant) = (&summary.dataset, &summary.method);
-    write_atomic(&run.eval_lines(dataset, variant), &jsonl)?;
+    write_atomic(&run.eval_lines(dataset, split, variant), &jsonl)?;
     write_atomic(
-        &run.eval_summary(dataset, variant),
+        &run.eval_summary(dataset, split, variant),
         serde_json::to_string_pretty(summary)?.as_bytes(),
     )?;
     write_atomic(
-        &run.eval_timing(dataset, variant),
+        &run.eval_timing(dataset, split, variant),
         serde_json::to_string_pretty(timing)?.as_bytes(),
     )
 }
@@ -568,9 +570,9 @@ fn best_single_plan(
     (o, b, Some(label))
 }
 
-/// Reads a variant's summary, if it was evaluated.
+/// Reads a variant's summary on a dataset's test split, if it was evaluated.
 pub fn load_summary(run: &RunDir, dataset: &str, variant: &str) -> Result<Option<Summary>> {
-    let path = run.eval_summary(dataset, variant);
+    let path = run.eval_summary(dataset, "test", variant);
     if !path.exists() {
         return Ok(None);
     }

@@ -8,9 +8,10 @@
 //! RUN_DIR/{stats.json,actions.svg,objects.svg}   what exploration reached (tal-agent explore)
 //! RUN_DIR/datasets/NAME/SPLIT.jsonl        a dataset's tasks             (tal-agent dataset)
 //! RUN_DIR/models/DATASET/seed-S/           one seed's networks and bank  (tal-agent train)
-//! RUN_DIR/eval/DATASET/VARIANT.jsonl       one line per task and seed    (tal-agent eval)
+//! RUN_DIR/eval/DATASET/VARIANT.jsonl       one line per test task and seed (tal-agent eval)
 //! RUN_DIR/eval/DATASET/VARIANT.summary.json    R_S, R_I, R_E (deterministic)
 //! RUN_DIR/eval/DATASET/VARIANT.timing.json     how long it took (not deterministic)
+//! RUN_DIR/eval/DATASET/SPLIT/VARIANT.*     the same for another split (`eval --split val`)
 //! RUN_DIR/report.md, report_success_by_length.svg                        (tal-agent report)
 //! ```
 //!
@@ -211,24 +212,33 @@ impl RunDir {
         )
     }
 
-    /// Where the evaluations on a dataset go.
-    pub fn eval(&self, dataset: &str) -> PathBuf {
-        self.root.join("eval").join(dataset)
+    /// Where the evaluations on a dataset's split go: the test split's (what the report reads)
+    /// in `eval/DATASET`, another split's in its own folder below it, so that evaluating on
+    /// the validation split while tuning never replaces a test figure.
+    pub fn eval(&self, dataset: &str, split: &str) -> PathBuf {
+        let dir = self.root.join("eval").join(dataset);
+        if split == "test" {
+            dir
+        } else {
+            dir.join(split)
+        }
     }
 
     /// A variant's lines, one per task and seed.
-    pub fn eval_lines(&self, dataset: &str, variant: &str) -> PathBuf {
-        self.eval(dataset).join(format!("{variant}.jsonl"))
+    pub fn eval_lines(&self, dataset: &str, split: &str, variant: &str) -> PathBuf {
+        self.eval(dataset, split).join(format!("{variant}.jsonl"))
     }
 
     /// A variant's summary (deterministic: no wall-clock figures).
-    pub fn eval_summary(&self, dataset: &str, variant: &str) -> PathBuf {
-        self.eval(dataset).join(format!("{variant}.summary.json"))
+    pub fn eval_summary(&self, dataset: &str, split: &str, variant: &str) -> PathBuf {
+        self.eval(dataset, split)
+            .join(format!("{variant}.summary.json"))
     }
 
     /// How long a variant's evaluation took.
-    pub fn eval_timing(&self, dataset: &str, variant: &str) -> PathBuf {
-        self.eval(dataset).join(format!("{variant}.timing.json"))
+    pub fn eval_timing(&self, dataset: &str, split: &str, variant: &str) -> PathBuf {
+        self.eval(dataset, split)
+            .join(format!("{variant}.timing.json"))
     }
 
     /// The report.
@@ -278,8 +288,13 @@ mod tests {
                 .contains("`tal-agent train --run /nonexistent/r --dataset I --seed 2`")
         );
         assert_eq!(
-            run.eval_summary("I", "tal"),
+            run.eval_summary("I", "test", "tal"),
             PathBuf::from("/nonexistent/r/eval/I/tal.summary.json")
+        );
+        assert_eq!(
+            run.eval_lines("I", "val", "tal"),
+            PathBuf::from("/nonexistent/r/eval/I/val/tal.jsonl"),
+            "another split's results never replace the test split's"
         );
     }
 

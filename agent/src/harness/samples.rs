@@ -24,6 +24,13 @@ pub struct Triplet {
     pub s3: i64,
 }
 
+/// A sample labelled with the action the dataset's plan takes: what the action-scoring networks
+/// (the APN, CQL's Q-network, the Plan Transformer) are measured against.
+pub trait Labelled {
+    /// The data's action.
+    fn action(&self) -> u32;
+}
+
 /// A state on the way to a goal and the action the plan takes there.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ProposalSample {
@@ -179,6 +186,24 @@ pub fn all_triplets(tasks: &[Task]) -> Vec<Triplet> {
 /// Every task's APN samples, in order.
 pub fn all_proposals(tasks: &[Task]) -> Vec<ProposalSample> {
     tasks.iter().flat_map(proposals).collect()
+}
+
+impl Labelled for ProposalSample {
+    fn action(&self) -> u32 {
+        self.action
+    }
+}
+
+impl Labelled for Transition {
+    fn action(&self) -> u32 {
+        self.action
+    }
+}
+
+impl Labelled for PlanStep {
+    fn action(&self) -> u32 {
+        self.action
+    }
 }
 
 #[cfg(test)]

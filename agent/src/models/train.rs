@@ -51,7 +51,7 @@ use crate::harness::dataset::Task;
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
 use crate::harness::samples::{
-    PlanStep, ProposalSample, Transition, Triplet, plan_steps, transitions,
+    Labelled, PlanStep, ProposalSample, Transition, Triplet, plan_steps, transitions,
 };
 
 /// The scene graphs training needs, by knowledge-graph node.
@@ -504,16 +504,12 @@ impl<'a> Objective<'a> {
         )
     }
 
-    /// Per [`APN_TALLY`] entry, the samples of `batch` that the APN gets right.
-    pub fn apn_correct(&self, p: &[f32], batch: &[ProposalSample]) -> Tally {
-        self.action_tally(p, batch.iter().map(|s| s.action))
-    }
-
     /// Per [`APN_TALLY`] entry, how many rows of `p` (four blocks of scores each, an action
-    /// scored by the sum of its parts') rank `actions` first, in their top five, and per block.
-    pub fn action_tally(&self, p: &[f32], actions: impl Iterator<Item = u32>) -> Tally {
+    /// scored by the sum of its parts') rank the data's action of `batch`'s sample first, in
+    /// their top five, and per block: the figures of every action-scoring network.
+    pub fn action_correct<S: Labelled>(&self, p: &[f32], batch: &[S]) -> Tally {
         let mut tally = vec![0; APN_TALLY.len()];
-        for (k, action) in actions.enumerate() {
+        for (k, action) in batch.iter().map(Labelled::action).enumerate() {
             let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
             let ranked = self.apn_ranked(row, 5);
             tally[0] += (ranked.first() == Some(&action)) as usize;
@@ -894,7 +890,7 @@ pub fn train(
         device.seed(config.seed ^ 0xA9_17);
         let model = Apn::new(&config.model, &device);
         let loss = |m: &Apn, b: &[ProposalSample]| objective.apn(m, b);
-        let correct = |o: &[f32], b: &[ProposalSample]| objective.apn_correct(o, b);
+        let correct = |o: &[f32], b: &[ProposalSample]| objective.action_correct(o, b);
         let fit = Fit::by_top1(
             config.apn_epochs,
             training_set(
@@ -920,8 +916,7 @@ pub fn train(
         let loss = |m: &QNetwork, b: &[Transition]| {
             objective.cql(m, &target.read().expect("the target network's lock"), b)
         };
-        let correct =
-            |o: &[f32], b: &[Transition]| objective.action_tally(o, b.iter().map(|t| t.action));
+        let correct = |o: &[f32], b: &[Transition]| objective.action_correct(o, b);
         let fit = Fit {
             after_step: Some(&copy_target),
             ..Fit::by_top1(
@@ -942,8 +937,7 @@ pub fn train(
         device.seed(config.seed ^ 0x97_7F);
         let model = PlanTransformer::new(&config.model, &device);
         let loss = |m: &PlanTransformer, b: &[PlanStep]| objective.pt(m, b);
-        let correct =
-            |o: &[f32], b: &[PlanStep]| objective.action_tally(o, b.iter().map(|s| s.action));
+        let correct = |o: &[f32], b: &[PlanStep]| objective.action_correct(o, b);
         let fit = Fit::by_top1(
             config.pt_epochs,
             training_set(

@@ -26,13 +26,13 @@ use serde::{Deserialize, Serialize};
 
 use super::afe::{Afe, AfeModel};
 use super::apn::Apn;
-use super::checkpoint;
+use super::checkpoint::{self, Checkpointed};
 use super::cql::QNetwork;
 use super::featurize::NodeStats;
 use super::pt::PlanTransformer;
-use super::train::{Graphs, Objective, Samples, in_shards, measure};
+use super::train::{Graphs, Loss, Objective, Samples, Tally, in_shards, measure};
 use super::train_config::TrainConfig;
-use crate::harness::samples::{ProposalSample, Triplet};
+use crate::harness::samples::{Labelled, ProposalSample, Triplet};
 use crate::methods::tal::bank::Bank;
 use crate::methods::tal::cag::{Cag, PAPER_COMPONENTS};
 
@@ -295,16 +295,9 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
             .0,
         );
     }
-    if checkpoint::exists::<Apn>(dir) {
-        let (model, meta) = checkpoint::load::<Apn>(dir, &device)?;
-        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
-        let (_, tally) = measure(
-            &model,
-            &proposals.1,
-            &meta.config,
-            &|m, b| objective.apn(m, b),
-            &|o, b| objective.apn_correct(o, b),
-        )?;
+    if let Some(tally) =
+        action_tally::<Apn, _>(dir, samples, &device, &proposals.1, &|o, m, b| o.apn(m, b))?
+    {
         let n = proposals.1.len();
         (v.apn_val_top1, v.apn_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
         (
@@ -324,32 +317,20 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
             &val,
         ));
     }
-    if checkpoint::exists::<QNetwork>(dir) {
-        let (model, meta) = checkpoint::load::<QNetwork>(dir, &device)?;
-        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
-        let transitions = &samples.transitions.1;
-        // The loss needs a target network; the figures do not, so the model serves as its own.
-        let (_, tally) = measure(
-            &model,
-            transitions,
-            &meta.config,
-            &|m, b| objective.cql(m, m, b),
-            &|o, b| objective.action_tally(o, b.iter().map(|t| t.action)),
-        )?;
+    let transitions = &samples.transitions.1;
+    // The loss needs a target network; the figures do not, so the model serves as its own.
+    if let Some(tally) =
+        action_tally::<QNetwork, _>(dir, samples, &device, transitions, &|o, m, b| {
+            o.cql(m, m, b)
+        })?
+    {
         let n = transitions.len();
         (v.cql_val_top1, v.cql_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
     }
-    if checkpoint::exists::<PlanTransformer>(dir) {
-        let (model, meta) = checkpoint::load::<PlanTransformer>(dir, &device)?;
-        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
-        let steps = &samples.plan_steps.1;
-        let (_, tally) = measure(
-            &model,
-            steps,
-            &meta.config,
-            &|m, b| objective.pt(m, b),
-            &|o, b| objective.action_tally(o, b.iter().map(|s| s.action)),
-        )?;
+    let steps = &samples.plan_steps.1;
+    if let Some(tally) =
+        action_tally::<PlanTransformer, _>(dir, samples, &device, steps, &|o, m, b| o.pt(m, b))?
+    {
         let n = steps.len();
         (v.pt_val_top1, v.pt_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
     }
@@ -362,6 +343,30 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         dir.display()
     );
     Ok(v)
+}
+
+/// The action choices ([`APN_TALLY`](super::train::APN_TALLY)) of `dir`'s checkpoint of an
+/// action-scoring network `M` on `rows`, scored by `outputs`; `None` when it was not trained.
+fn action_tally<M: Checkpointed + Sync, S: Labelled + Sync>(
+    dir: &Path,
+    samples: &Samples,
+    device: &Device,
+    rows: &[S],
+    outputs: &(impl Fn(&Objective, &M, &[S]) -> (Loss, Tensor<2>) + Sync),
+) -> Result<Option<Tally>> {
+    if !checkpoint::exists::<M>(dir) {
+        return Ok(None);
+    }
+    let (model, meta) = checkpoint::load::<M>(dir, device)?;
+    let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
+    let (_, tally) = measure(
+        &model,
+        rows,
+        &meta.config,
+        &|m, b| outputs(&objective, m, b),
+        &|o, b| objective.action_correct(o, b),
+    )?;
+    Ok(Some(tally))
 }
 
 #[cfg(test)]
