@@ -88,6 +88,11 @@ pub struct TrainArgs {
     /// every later state of the path, (s_i, s_j) → a_i for all j > i).
     #[arg(long)]
     pub final_goal_only: bool,
+    /// Beyond the paper: also train the APN (and so BC) towards goals up to N actions away,
+    /// reached by linking the training split's transitions where its paths share a state
+    /// (one goal per state and distance; nothing outside the training split). 0: off
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    pub stitch: usize,
     /// Ablation: an MLP in place of the graph network.
     #[arg(long)]
     pub mlp: bool,
@@ -242,6 +247,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         cls_only: args.cls_only,
         val_subsample: args.val_subsample,
         every_goal: !args.final_goal_only,
+        stitch: args.stitch,
         cql_epochs: args.epochs.unwrap_or(args.cql_epochs),
         cql_alpha: args.cql_alpha,
         gamma: args.gamma,

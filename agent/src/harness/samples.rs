@@ -178,6 +178,69 @@ pub fn proposals_to_every_state(task: &Task) -> Vec<ProposalSample> {
         .collect()
 }
 
+/// APN samples towards goals farther than any training path reaches, made from the training
+/// split's own transitions: they link up where one path passes through a state another path
+/// starts from or reaches. For every state of `tasks`, and every distance d from 2 to
+/// `max_length` actions along those transitions, one state at exactly that distance (seeded
+/// choice) is a goal, labelled with the first action of a shortest way there (ties: the path
+/// found first, in the order of `tasks`). Pairs the paths themselves already hold
+/// ([`proposals_to_every_state`]) are left out. No state or transition outside `tasks` is used.
+pub fn stitched_proposals(tasks: &[Task], max_length: usize, seed: u64) -> Vec<ProposalSample> {
+    use std::collections::{BTreeMap, HashMap, HashSet, VecDeque};
+    let mut next: BTreeMap<i64, Vec<(i64, u32)>> = BTreeMap::new();
+    let mut held = HashSet::new();
+    for t in tasks {
+        for i in 0..t.length {
+            let out = next.entry(t.nodes[i]).or_default();
+            if !out.iter().any(|&(n, _)| n == t.nodes[i + 1]) {
+                out.push((t.nodes[i + 1], t.action_ids[i]));
+            }
+        }
+        held.extend(
+            proposals_to_every_state(t)
+                .iter()
+                .map(|p| (p.current, p.goal)),
+        );
+    }
+    let mut rng = tal_vocab::rng::SceneRng::new(seed);
+    let mut samples = Vec::new();
+    for &source in next.keys() {
+        // Breadth first: each state's distance and the first action of the way it was found.
+        let mut first: HashMap<i64, (usize, u32)> = HashMap::from([(source, (0, 0))]);
+        let mut by_distance: Vec<Vec<i64>> = vec![Vec::new(); max_length + 1];
+        let mut queue = VecDeque::from([source]);
+        while let Some(n) = queue.pop_front() {
+            let (d, a0) = first[&n];
+            if d == max_length {
+                continue;
+            }
+            for &(m, a) in next.get(&n).map_or(&[][..], Vec::as_slice) {
+                if let std::collections::hash_map::Entry::Vacant(e) = first.entry(m) {
+                    e.insert((d + 1, if d == 0 { a } else { a0 }));
+                    by_distance[d + 1].push(m);
+                    queue.push_back(m);
+                }
+            }
+        }
+        for goals in by_distance.iter().skip(2) {
+            let fresh: Vec<i64> = goals
+                .iter()
+                .copied()
+                .filter(|g| !held.contains(&(source, *g)))
+                .collect();
+            if !fresh.is_empty() {
+                let goal = fresh[rng.below(fresh.len())];
+                samples.push(ProposalSample {
+                    current: source,
+                    goal,
+                    action: first[&goal].1,
+                });
+            }
+        }
+    }
+    samples
+}
+
 /// Every task's triplets, in order.
 pub fn all_triplets(tasks: &[Task]) -> Vec<Triplet> {
     tasks.iter().flat_map(triplets).collect()
@@ -277,6 +340,43 @@ mod tests {
         assert_eq!(
             proposals_to_every_state(&t),
             vec![p(4, 9, 7), p(4, 12, 7), p(9, 12, 8)]
+        );
+    }
+
+    #[test]
+    fn stitched_samples_link_paths_through_shared_states_and_use_nothing_else() {
+        // 1 -a10-> 2 -a20-> 3 in one path, 3 -a30-> 4 -a40-> 5 in another, 2 -a50-> 6 in a third.
+        let paths = [
+            task(vec![1, 2, 3], vec![10, 20]),
+            task(vec![3, 4, 5], vec![30, 40]),
+            task(vec![2, 6], vec![50]),
+        ];
+        let mut got = stitched_proposals(&paths, 4, 7);
+        got.sort_by_key(|p| (p.current, p.goal));
+        let p = |current, goal, action| ProposalSample {
+            current,
+            goal,
+            action,
+        };
+        // From 1: distance 2 is 3 (held by the first path) or 6 (new), 3 from 4, 4 from 5.
+        // From 2: distance 2 is 4, 3 is 5. From 3 nothing new. 4, 5, 6 lead nowhere new.
+        assert_eq!(
+            got,
+            vec![
+                p(1, 4, 10),
+                p(1, 5, 10),
+                p(1, 6, 10),
+                p(2, 4, 20),
+                p(2, 5, 20)
+            ]
+        );
+        assert_eq!(
+            stitched_proposals(&paths, 4, 7),
+            stitched_proposals(&paths, 4, 7)
+        );
+        assert!(
+            stitched_proposals(&paths, 1, 7).is_empty(),
+            "a path of one step is held"
         );
     }
 

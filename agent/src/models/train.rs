@@ -51,7 +51,8 @@ use crate::harness::dataset::Task;
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
 use crate::harness::samples::{
-    Labelled, PlanStep, ProposalSample, Transition, Triplet, plan_steps, transitions,
+    Labelled, PlanStep, ProposalSample, Transition, Triplet, plan_steps, stitched_proposals,
+    transitions,
 };
 
 /// The scene graphs training needs, by knowledge-graph node.
@@ -891,13 +892,22 @@ pub fn train(
         let model = Apn::new(&config.model, &device);
         let loss = |m: &Apn, b: &[ProposalSample]| objective.apn(m, b);
         let correct = |o: &[f32], b: &[ProposalSample]| objective.action_correct(o, b);
+        let mut train = training_set(
+            config.every_goal,
+            &samples.proposals_to_every_state,
+            &samples.proposals.0,
+        )
+        .to_vec();
+        if config.stitch > 0 {
+            train.extend(stitched_proposals(
+                &samples.train_tasks,
+                config.stitch,
+                config.seed,
+            ));
+        }
         let fit = Fit::by_top1(
             config.apn_epochs,
-            training_set(
-                config.every_goal,
-                &samples.proposals_to_every_state,
-                &samples.proposals.0,
-            ),
+            &train,
             &samples.proposals.1,
             &loss,
             &correct,

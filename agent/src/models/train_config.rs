@@ -38,6 +38,10 @@ pub struct TrainConfig {
     /// the paper: the same paths give the APN 4 times the samples on Dataset-I, and its top-1
     /// rose from 55% after six epochs to 72% after two).
     pub every_goal: bool,
+    /// Beyond the paper: also train the APN towards goals up to this many actions away along
+    /// the training split's transitions linked where paths share a state
+    /// ([`stitched_proposals`](crate::harness::samples::stitched_proposals)); 0: off.
+    pub stitch: usize,
     /// Passes of CQL's Q-network over its transitions (the same paths as the APN's samples).
     pub cql_epochs: usize,
     /// CQL's weight α of the conservative term (100: Eq. 16's rewards are 100 times the unit
@@ -66,6 +70,7 @@ impl Default for TrainConfig {
             cls_only: false,
             val_subsample: 2000,
             every_goal: true,
+            stitch: 0,
             cql_epochs: 2,
             cql_alpha: 100.0,
             gamma: 0.99,
