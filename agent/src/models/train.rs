@@ -899,11 +899,14 @@ pub fn train(
         )
         .to_vec();
         if config.stitch > 0 {
-            train.extend(stitched_proposals(
-                &samples.train_tasks,
-                config.stitch,
-                config.seed,
-            ));
+            let stitched = stitched_proposals(&samples.train_tasks, config.stitch, config.seed);
+            tracing::info!(
+                paths = train.len(),
+                stitched = stitched.len(),
+                up_to = config.stitch,
+                "APN samples: the paths' own and those stitched from the training split"
+            );
+            train.extend(stitched);
         }
         let fit = Fit::by_top1(
             config.apn_epochs,
