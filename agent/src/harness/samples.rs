@@ -358,8 +358,8 @@ mod tests {
             goal,
             action,
         };
-        // From 1: distance 2 is 3 (held by the first path) or 6 (new), 3 from 4, 4 from 5.
-        // From 2: distance 2 is 4, 3 is 5. From 3 nothing new. 4, 5, 6 lead nowhere new.
+        // From 1: at distance 2 lie 3 (held by the first path) and 6 (new); at 3 lies 4, at 4
+        // lies 5. From 2: at 2 lies 4, at 3 lies 5. From 3, 5 is held; 4, 5, 6 lead nowhere.
         assert_eq!(
             got,
             vec![
