@@ -171,7 +171,7 @@ impl ApnPolicy {
     }
 
     fn batch(&self, graphs: Vec<&pb::SceneGraph>) -> crate::models::featurize::GraphTensors {
-        GraphBatch::new(graphs, &self.inputs).to_tensors(&self.device)
+        GraphBatch::tensors(graphs, &self.inputs, &self.device)
     }
 }
 

@@ -70,7 +70,7 @@ impl Pt {
     }
 
     fn batch(&self, graphs: Vec<&pb::SceneGraph>) -> GraphTensors {
-        GraphBatch::new(graphs, &self.inputs).to_tensors(&self.device)
+        GraphBatch::tensors(graphs, &self.inputs, &self.device)
     }
 
     /// The four distributions of each plan's next action, [`PARTS_LEN`] numbers per plan, with

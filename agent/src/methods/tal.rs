@@ -273,11 +273,7 @@ impl Tal {
     fn task_features(&self, plans: &[&PlanView]) -> Vec<f32> {
         let device = self.afe.devices()[0].clone();
         let goals = self.goals.clone().expect("begin_wave before next_actions");
-        let from = GraphBatch::new(
-            plans.iter().map(|p| p.current).collect::<Vec<_>>(),
-            &self.afe_inputs,
-        )
-        .to_tensors(&device);
+        let from = GraphBatch::tensors(plans.iter().map(|p| p.current), &self.afe_inputs, &device);
         let tasks = task_index(plans.iter().map(|p| p.task), &device);
         rows(
             self.afe
@@ -294,10 +290,11 @@ impl Method for Tal {
     fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()> {
         self.apn.begin_wave(goals);
         let device = self.afe.devices()[0].clone();
-        self.goals = Some(
-            self.afe
-                .encode(&GraphBatch::new(goals.to_vec(), &self.afe_inputs).to_tensors(&device)),
-        );
+        self.goals = Some(self.afe.encode(&GraphBatch::tensors(
+            goals.iter().copied(),
+            &self.afe_inputs,
+            &device,
+        )));
         self.plans = goals
             .iter()
             .flat_map(|_| self.choosers.iter().map(|&c| PlanState::new(c)))

@@ -175,7 +175,7 @@ mod tests {
         let _ = all;
         let stats = crate::models::encoder::test_support::change_stats(&base, &changed);
         let batch = |g: &[&tal_proto::v1::SceneGraph]| {
-            crate::models::featurize::GraphBatch::new(g.iter().copied(), &stats).to_tensors(&device)
+            crate::models::featurize::GraphBatch::tensors(g.iter().copied(), &stats, &device)
         };
         let (from, to) = (batch(&before), batch(&after));
         // Only the object block is asked for: which object changed.

@@ -145,8 +145,8 @@ mod tests {
         let goal: Vec<&_> = changed.iter().map(|_| &base).collect();
         let stats = crate::models::encoder::test_support::change_stats(&base, &changed);
         let (c, g) = (
-            GraphBatch::new(current, &stats).to_tensors(&device),
-            GraphBatch::new(goal, &stats).to_tensors(&device),
+            GraphBatch::tensors(current, &stats, &device),
+            GraphBatch::tensors(goal, &stats, &device),
         );
         let targets: Vec<f32> = actions.iter().flat_map(|&a| one_hot(&space, a)).collect();
         let targets = Tensor::<2>::from_data(

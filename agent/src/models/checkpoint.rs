@@ -307,8 +307,8 @@ mod tests {
             &tal_server::scene::Scene::new(3).observe(),
         );
         let (a, b) = (
-            GraphBatch::new([&g], &meta.inputs).to_tensors(&device),
-            GraphBatch::new([&h], &meta.inputs).to_tensors(&device),
+            GraphBatch::tensors([&g], &meta.inputs, &device),
+            GraphBatch::tensors([&h], &meta.inputs, &device),
         );
         let before = apn.forward(&a, &b).into_data().try_to_vec::<f32>().unwrap();
         let after = loaded

@@ -208,7 +208,7 @@ pub mod test_support {
         device: &Device,
     ) -> GraphTensors {
         let stats = NodeStats::fit(graphs.clone(), &[]);
-        GraphBatch::new(graphs, &stats).to_tensors(device)
+        GraphBatch::tensors(graphs, &stats, device)
     }
 
     /// Statistics of the one-object changes: the states and each change from the base.

@@ -259,26 +259,42 @@ impl GraphBatch {
         slots
     }
 
+    /// Batches `graphs` (standardised with `stats`) straight into tensors on `device`: what
+    /// every caller that does not look at the batch itself wants.
+    pub fn tensors<'a>(
+        graphs: impl IntoIterator<Item = &'a pb::SceneGraph>,
+        stats: &NodeStats,
+        device: &Device,
+    ) -> GraphTensors {
+        GraphBatch::new(graphs, stats).into_tensors(device)
+    }
+
     /// The batch as tensors on `device`.
     pub fn to_tensors(&self, device: &Device) -> GraphTensors {
+        self.clone().into_tensors(device)
+    }
+
+    /// [`GraphBatch::to_tensors`], consuming the batch (no copy of its numbers).
+    pub fn into_tensors(self, device: &Device) -> GraphTensors {
         let ints = |v: Vec<i64>| {
             let n = v.len();
             Tensor::<1, Int>::from_data(TensorData::new(v, [n]), device)
         };
+        let (nodes, slots) = (self.nodes(), self.slots());
         GraphTensors {
-            names: ints(self.names.clone()),
+            names: ints(self.names),
             features: Tensor::from_data(
-                TensorData::new(self.features.clone(), [self.nodes(), NODE_FEATURES]),
+                TensorData::new(self.features, [nodes, NODE_FEATURES]),
                 device,
             ),
             changes: Tensor::from_data(
-                TensorData::new(self.changes.clone(), [self.nodes(), NODE_FEATURES]),
+                TensorData::new(self.changes, [nodes, NODE_FEATURES]),
                 device,
             ),
-            src: ints(self.src.clone()),
-            dst: ints(self.dst.clone()),
-            edge_type: ints(self.edge_type.clone()),
-            slots: ints(self.slots()),
+            src: ints(self.src),
+            dst: ints(self.dst),
+            edge_type: ints(self.edge_type),
+            slots: ints(slots),
             graphs: self.graphs,
         }
     }

@@ -222,7 +222,7 @@ mod tests {
         let space = ActionSpace::new();
         let (base, changed) = one_object_changed();
         let stats = crate::models::encoder::test_support::change_stats(&base, &changed);
-        let g = GraphBatch::new([&base, &changed[0].1], &stats).to_tensors(&device);
+        let g = GraphBatch::tensors([&base, &changed[0].1], &stats, &device);
         let want = [space.executable()[0], space.executable()[400]];
         let actions = action_slots(&space, &[&want[..1], &want[1..]], &device);
         let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();

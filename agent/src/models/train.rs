@@ -117,7 +117,7 @@ impl Graphs {
         stats: &NodeStats,
         device: &Device,
     ) -> GraphTensors {
-        GraphBatch::new(nodes.map(|n| &self.0[&n]), stats).to_tensors(device)
+        GraphBatch::tensors(nodes.map(|n| &self.0[&n]), stats, device)
     }
 }
 
