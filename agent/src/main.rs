@@ -115,6 +115,11 @@ enum Command {
         /// Seeds to train and evaluate models for, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         seeds: Vec<u64>,
+        /// Beyond the paper: train TAL's APN (and so BC) also towards goals up to N actions
+        /// away stitched from the training split (`train --stitch N`; the README's "goals
+        /// stitched from the training split"). 0: off
+        #[arg(long, default_value_t = 0, value_name = "N")]
+        stitch: usize,
     },
     /// Benchmarks: training samples per second, evaluation throughput.
     Bench {
@@ -148,7 +153,12 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Eval(args) => run_eval(args).map(|_| ()),
         Command::Solve(args) => run_solve(args),
         Command::Report { run } => run_report(run),
-        Command::Run { out, scale, seeds } => run_all(&out, scale, &seeds),
+        Command::Run {
+            out,
+            scale,
+            seeds,
+            stitch,
+        } => run_all(&out, scale, &seeds, stitch),
         Command::Bench { command } => run_bench(command),
         Command::Kg { command } => run_kg(command),
     }

@@ -42,8 +42,10 @@ struct StageFlags {
 /// The baselines with networks of their own, by the name `train --model` and `eval --method` take.
 const OWN_NETWORKS: [&str; 2] = ["cql", "pt"];
 
-/// The command lines of a run at `scale` into `out`, with models for `seeds`.
-pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
+/// The command lines of a run at `scale` into `out`, with models for `seeds`; `stitch` > 0
+/// passes `--stitch` to the training of TAL's networks (the APN's, and so BC's, samples; the
+/// baselines keep their own).
+pub fn stages(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Vec<Vec<String>> {
     let run = out.display().to_string();
     let seed_list = seeds
         .iter()
@@ -139,11 +141,17 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
             d.dataset,
         ));
     }
+    let stitch = stitch.to_string();
+    let stitched: &[&str] = if stitch == "0" {
+        &[]
+    } else {
+        &["--stitch", &stitch]
+    };
     for d in flags.datasets {
         for seed in seeds {
             let seed = seed.to_string();
             let train = ["train", "--run", &run, "--dataset", d.name, "--seed", &seed];
-            lines.push(line(&train, d.train));
+            lines.push(line(&train, &[d.train, stitched].concat()));
             if flags.baselines {
                 for model in OWN_NETWORKS {
                     lines.push(line(&train, &[d.train, &["--model", model]].concat()));
@@ -171,11 +179,11 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64]) -> Vec<Vec<String>> {
 }
 
 /// Runs every stage in order, stopping at the first that fails, and prints each stage's time.
-pub fn run_all(out: &Path, scale: Scale, seeds: &[u64]) -> Result<()> {
+pub fn run_all(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Result<()> {
     anyhow::ensure!(!seeds.is_empty(), "--seeds must name at least one seed");
     let started = Instant::now();
     let mut times: Vec<(String, f64)> = Vec::new();
-    for args in stages(out, scale, seeds) {
+    for args in stages(out, scale, seeds, stitch) {
         println!("\n$ tal-agent {}", args.join(" "));
         let cli = crate::Cli::try_parse_from(
             std::iter::once("tal-agent".to_string()).chain(args.iter().cloned()),
@@ -221,7 +229,7 @@ mod tests {
     #[test]
     fn each_scale_runs_its_datasets_and_ends_with_the_report() {
         let names = |scale| -> Vec<String> {
-            stages(Path::new("r"), scale, &[0, 1])
+            stages(Path::new("r"), scale, &[0, 1], 0)
                 .iter()
                 .map(|a| stage_name(a))
                 .collect()
@@ -268,5 +276,25 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn stitching_reaches_the_training_of_tals_networks_only() {
+        let lines = stages(Path::new("r"), Scale::Paper, &[0], 10);
+        let trains: Vec<String> = lines
+            .iter()
+            .filter(|a| a[0] == "train")
+            .map(|a| a.join(" "))
+            .collect();
+        assert_eq!(trains.len(), 6, "{trains:?}");
+        for t in &trains {
+            assert_eq!(t.ends_with("--stitch 10"), !t.contains("--model"), "{t}");
+        }
+        assert!(
+            stages(Path::new("r"), Scale::Paper, &[0], 0)
+                .iter()
+                .all(|a| !a.contains(&"--stitch".to_string())),
+            "off by default"
+        );
     }
 }
