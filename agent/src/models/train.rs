@@ -1,7 +1,9 @@
 //! Training the AFE (with its classifier) and the APN on a dataset's training split, with a
 //! fixed subsample of the validation split measured after every epoch: each loss term, the
 //! accuracies and the figure the checkpoint is chosen by go to a CSV file and an SVG plot, and
-//! the best epoch's weights by that figure are kept as a checkpoint.
+//! the best epoch's weights by that figure are kept as a checkpoint: the latest epoch within one
+//! standard error of the best figure ([`replaces_checkpoint`]), since on a subsample of a few
+//! thousand a difference below that is noise and the later epoch is the better trained.
 //!
 //! - AFE loss per batch of triplets: L_cls(a12) + L_cls(a23) + L_f + L_add (or L_cls only),
 //!   L_cls a softmax cross-entropy per one-hot block (`loss.rs`). Its checkpoint is chosen by
@@ -737,9 +739,13 @@ impl Run<'_> {
                 secs: started.elapsed().as_secs_f64(),
             };
             tracing::info!(model = name, ?record, "epoch");
-            let best = history.iter().all(|h| record.selection > h.selection);
+            let best = history
+                .iter()
+                .map(|h| h.selection)
+                .fold(record.selection, f32::max);
+            let keep = replaces_checkpoint(record.selection, best, val.len());
             history.push(record);
-            if best {
+            if keep {
                 let e = &history[epoch - 1];
                 checkpoint::save(
                     &self.dir,
@@ -793,6 +799,17 @@ impl Run<'_> {
             history,
         )
     }
+}
+
+/// Whether an epoch whose selection figure (a fraction of `n` validation samples) is `figure`
+/// replaces the checkpoint, `best` being the best figure of the epochs so far, this one
+/// included: when it is within one standard error, √(best (1 − best) / n), of the best. A
+/// later epoch is trained longer, and a difference below the subsample's noise does not say
+/// that the earlier one is better (with 2000 samples and a figure near 0.77 that is 0.9 points).
+pub fn replaces_checkpoint(figure: f32, best: f32, n: usize) -> bool {
+    let p = best.clamp(0.0, 1.0) as f64;
+    let standard_error = (p * (1.0 - p) / n.max(1) as f64).sqrt();
+    figure as f64 >= best as f64 - standard_error
 }
 
 /// The learning rate of step `step` of `total`: `lr` falling along half a cosine to `lr / 10`.
@@ -969,6 +986,32 @@ pub fn train(
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_later_epoch_within_the_noise_of_the_best_replaces_the_checkpoint() {
+        // CAG recall@10 of 0.772 then 0.770 on 2000 samples: one standard error is 0.0094.
+        assert!(super::replaces_checkpoint(0.770, 0.772, 2000));
+        assert!(
+            super::replaces_checkpoint(0.772, 0.772, 2000),
+            "the best itself"
+        );
+        assert!(
+            !super::replaces_checkpoint(0.760, 0.772, 2000),
+            "1.2 points below"
+        );
+        assert!(
+            super::replaces_checkpoint(0.760, 0.772, 500),
+            "noisier on fewer samples"
+        );
+        assert!(
+            !super::replaces_checkpoint(0.5, 1.0, 2000),
+            "a perfect best has no noise"
+        );
+        assert!(
+            super::replaces_checkpoint(0.0, 0.0, 10),
+            "the first epoch of a bad model"
+        );
+    }
+
     use super::*;
 
     #[test]
