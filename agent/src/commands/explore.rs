@@ -175,11 +175,21 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
         )
     };
     let name = args.name.unwrap_or_else(|| spec.name.clone());
-    let data = dataset::sample(&dataset::tree_of(&kg)?, &spec)?;
+    let data = dataset::sample(
+        &dataset::tree_of(&kg)?,
+        &spec,
+        &dataset::goal_unmet_at_start(&kg),
+    )?;
     let dir = dataset::save(&run, &name, &data)?;
     let counts = dataset::counts(&data);
     for (length, asked, found) in &data.short {
         eprintln!("length {length}: {asked} tasks asked, only {found} distinct paths exist");
+    }
+    if data.not_tasks > 0 {
+        eprintln!(
+            "{} paths passed over: the goal check already held at their start",
+            data.not_tasks
+        );
     }
     if args.json {
         println!("{}", serde_json::to_string(&counts)?);

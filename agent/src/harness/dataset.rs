@@ -10,6 +10,9 @@
 //! goal nodes not used by any other task and paths that neither contain nor are contained in a
 //! chosen one; then containment allowed; then goal nodes shared with tasks of other lengths.
 //! Each task appears once, and a length that cannot supply enough distinct paths says so.
+//! A path whose goal check already holds at its start (its actions changed nothing the check
+//! compares, e.g. a push that left the object within its threshold) is not a task and is passed
+//! over ([`goal_unmet_at_start`]).
 //!
 //! Paths start anywhere in the graph by default; `from_root` keeps only paths from the initial
 //! node (see the README for why that cannot give the paper's sizes).
@@ -118,6 +121,8 @@ pub struct Dataset {
     pub splits: BTreeMap<&'static str, Vec<Task>>,
     /// Lengths with fewer distinct paths than asked: (length, asked over all splits, found).
     pub short: Vec<(usize, usize, usize)>,
+    /// Paths passed over because the goal check already held at their start.
+    pub not_tasks: usize,
 }
 
 /// The knowledge graph's tree: each node's parent edge and depth.
@@ -193,7 +198,11 @@ impl Tree {
 }
 
 /// Samples a dataset from the tree.
-pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
+pub fn sample(
+    tree: &Tree,
+    spec: &DatasetSpec,
+    is_task: &dyn Fn(&[i64]) -> Result<bool>,
+) -> Result<Dataset> {
     let lengths: std::collections::BTreeSet<usize> = spec
         .wanted
         .values()
@@ -207,6 +216,7 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
     let mut chosen_paths: Vec<Vec<i64>> = Vec::new();
     let mut by_length: BTreeMap<usize, Vec<Vec<i64>>> = BTreeMap::new();
     let mut short = Vec::new();
+    let mut not_tasks: HashSet<i64> = HashSet::new();
     // Longest first: long paths are the scarce ones, and the ones that contain others.
     for &length in lengths.iter().rev() {
         let asked: usize = spec.wanted.values().filter_map(|m| m.get(&length)).sum();
@@ -241,6 +251,12 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
                     .path(goal, length, spec.from_root)
                     .expect("a candidate");
                 if pass == 0 && contains_or_contained(&path, &chosen_paths, &through) {
+                    continue;
+                }
+                // Judged once per path: a path of this length is fixed by its goal.
+                if !is_task(&path)? {
+                    taken.insert(goal);
+                    not_tasks.insert(goal);
                     continue;
                 }
                 taken.insert(goal);
@@ -302,7 +318,24 @@ pub fn sample(tree: &Tree, spec: &DatasetSpec) -> Result<Dataset> {
             dealt += share;
         }
     }
-    Ok(Dataset { splits, short })
+    Ok(Dataset {
+        splits,
+        short,
+        not_tasks: not_tasks.len(),
+    })
+}
+
+/// [`sample`]'s `is_task` for a knowledge graph: whether the server's goal check (the scene's
+/// own, `scene/goal.rs`) still fails at the path's start, its goal being the path's last state.
+pub fn goal_unmet_at_start(kg: &KnowledgeGraph) -> impl Fn(&[i64]) -> Result<bool> + '_ {
+    move |path| {
+        let graph = |node: i64| -> Result<tal_server::scene::graph::SceneGraph> {
+            tal_server::service::convert::graph_from_proto("graph", &kg.graph(node)?)
+                .map_err(|e| anyhow::anyhow!("node {node}'s scene graph: {e}"))
+        };
+        let (start, goal) = (graph(path[0])?, graph(*path.last().expect("non-empty"))?);
+        Ok(!tal_server::scene::goal::goal_reached(&start, &start, &goal).reached)
+    }
 }
 
 fn contains_or_contained(
@@ -419,6 +452,10 @@ mod tests {
         }
     }
 
+    fn every_path(_: &[i64]) -> Result<bool> {
+        Ok(true)
+    }
+
     /// 0 → 1 → 2 → 3 → 4 and 0 → 5 → 6, 2 → 7.
     fn tree() -> Tree {
         Tree::new(
@@ -466,7 +503,7 @@ mod tests {
             seed: 1,
             from_root: false,
         };
-        let d = sample(&tree(), &spec).unwrap();
+        let d = sample(&tree(), &spec, &every_path).unwrap();
         let train = &d.splits["train"];
         assert!(d.short.is_empty());
         assert_eq!(train.len(), 3);
@@ -488,10 +525,10 @@ mod tests {
     fn a_short_length_is_reported_and_an_impossible_one_refused() {
         // Length 4 has exactly one path (to node 4).
         let spec = DatasetSpec::one(5, 4..=4, 0, false);
-        let d = sample(&tree(), &spec).unwrap();
+        let d = sample(&tree(), &spec, &every_path).unwrap();
         assert_eq!(d.short, vec![(4, 5, 1)]);
         assert_eq!(d.splits.values().map(Vec::len).sum::<usize>(), 1);
-        let e = sample(&tree(), &DatasetSpec::one(5, 5..=5, 0, false))
+        let e = sample(&tree(), &DatasetSpec::one(5, 5..=5, 0, false), &every_path)
             .err()
             .unwrap()
             .to_string();
@@ -506,7 +543,7 @@ mod tests {
         let spec = DatasetSpec::one(10, 1..=1, 0, false);
         assert_eq!(spec.wanted["train"][&1], 6);
         assert_eq!((spec.wanted["val"][&1], spec.wanted["test"][&1]), (2, 2));
-        let d = sample(&tree(), &spec).unwrap();
+        let d = sample(&tree(), &spec, &every_path).unwrap();
         assert_eq!(
             d.short,
             vec![(1, 10, 7)],
@@ -514,5 +551,26 @@ mod tests {
         );
         let ids: HashSet<&String> = d.splits.values().flatten().map(|t| &t.id).collect();
         assert_eq!(ids.len(), 7);
+    }
+
+    #[test]
+    fn a_path_whose_goal_already_holds_at_its_start_is_passed_over() {
+        // Seven paths of length 1; the one that ends at node 3 is no task.
+        let spec = DatasetSpec::one(10, 1..=1, 0, false);
+        let d = sample(&tree(), &spec, &|path: &[i64]| {
+            Ok(*path.last().unwrap() != 3)
+        })
+        .unwrap();
+        let tasks: Vec<&Task> = d.splits.values().flatten().collect();
+        assert_eq!(tasks.len(), 6);
+        assert!(tasks.iter().all(|t| t.goal_node != 3), "{tasks:?}");
+        assert_eq!(d.not_tasks, 1);
+        assert_eq!(d.short, vec![(1, 10, 6)]);
+        let e = sample(&tree(), &spec, &|_: &[i64]| {
+            anyhow::bail!("node 9 is corrupt")
+        })
+        .err()
+        .unwrap();
+        assert!(e.to_string().contains("node 9"), "{e}");
     }
 }
