@@ -141,11 +141,11 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Vec<Vec
             d.dataset,
         ));
     }
-    let stitch = stitch.to_string();
-    let stitched: &[&str] = if stitch == "0" {
-        &[]
+    let up_to = stitch.to_string();
+    let stitched: &[&str] = if stitch > 0 {
+        &["--stitch", &up_to]
     } else {
-        &["--stitch", &stitch]
+        &[]
     };
     for d in flags.datasets {
         for seed in seeds {

@@ -216,7 +216,7 @@ pub fn sample(
     let mut chosen_paths: Vec<Vec<i64>> = Vec::new();
     let mut by_length: BTreeMap<usize, Vec<Vec<i64>>> = BTreeMap::new();
     let mut short = Vec::new();
-    let mut not_tasks: HashSet<i64> = HashSet::new();
+    let mut not_tasks = 0;
     // Longest first: long paths are the scarce ones, and the ones that contain others.
     for &length in lengths.iter().rev() {
         let asked: usize = spec.wanted.values().filter_map(|m| m.get(&length)).sum();
@@ -254,12 +254,11 @@ pub fn sample(
                     continue;
                 }
                 // Judged once per path: a path of this length is fixed by its goal.
+                taken.insert(goal);
                 if !is_task(&path)? {
-                    taken.insert(goal);
-                    not_tasks.insert(goal);
+                    not_tasks += 1;
                     continue;
                 }
-                taken.insert(goal);
                 picked.push(path);
             }
         }
@@ -321,7 +320,7 @@ pub fn sample(
     Ok(Dataset {
         splits,
         short,
-        not_tasks: not_tasks.len(),
+        not_tasks,
     })
 }
 

@@ -986,33 +986,24 @@ pub fn train(
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn a_later_epoch_within_the_noise_of_the_best_replaces_the_checkpoint() {
-        // CAG recall@10 of 0.772 then 0.770 on 2000 samples: one standard error is 0.0094.
-        assert!(super::replaces_checkpoint(0.770, 0.772, 2000));
-        assert!(
-            super::replaces_checkpoint(0.772, 0.772, 2000),
-            "the best itself"
-        );
-        assert!(
-            !super::replaces_checkpoint(0.760, 0.772, 2000),
-            "1.2 points below"
-        );
-        assert!(
-            super::replaces_checkpoint(0.760, 0.772, 500),
-            "noisier on fewer samples"
-        );
-        assert!(
-            !super::replaces_checkpoint(0.5, 1.0, 2000),
-            "a perfect best has no noise"
-        );
-        assert!(
-            super::replaces_checkpoint(0.0, 0.0, 10),
-            "the first epoch of a bad model"
-        );
+        // (figure, best, samples, replaces, why); near 0.77 on 2000 samples one standard error
+        // is 0.0094.
+        let cases = [
+            (0.770, 0.772, 2000, true, "0.2 points below the best"),
+            (0.772, 0.772, 2000, true, "the best itself"),
+            (0.760, 0.772, 2000, false, "1.2 points below"),
+            (0.760, 0.772, 500, true, "noisier on fewer samples"),
+            (0.5, 1.0, 2000, false, "a perfect best has no noise"),
+            (0.0, 0.0, 10, true, "the first epoch of a bad model"),
+        ];
+        for (figure, best, n, replaces, why) in cases {
+            assert_eq!(replaces_checkpoint(figure, best, n), replaces, "{why}");
+        }
     }
-
-    use super::*;
 
     #[test]
     fn paired_orders_put_equal_labels_side_by_side_and_keep_every_sample_once() {
