@@ -2,17 +2,8 @@
 //! `cargo run --release -p tal-server --example not_still -- SEED ACTIONS`.
 use tal_server::scene::ObjectId;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
-fn main() {
-    let args: Vec<u64> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("numbers"))
-        .collect();
-    let cfg = WalkConfig {
-        seed: args.first().copied().unwrap_or(1),
-        actions: args.get(1).copied().unwrap_or(2000) as usize,
-        check_every: 0,
-        ..WalkConfig::default()
-    };
+fn main() -> Result<(), String> {
+    let cfg = WalkConfig::from_args(1, 2000)?;
     random_walk(&cfg, |scene, outcome, _| {
         if !outcome.still {
             println!(
@@ -43,4 +34,5 @@ fn main() {
             }
         }
     });
+    Ok(())
 }

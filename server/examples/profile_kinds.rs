@@ -5,17 +5,8 @@ use std::collections::BTreeMap;
 
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
 
-fn main() {
-    let args: Vec<u64> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().expect("SEED and ACTIONS are numbers"))
-        .collect();
-    let cfg = WalkConfig {
-        seed: args.first().copied().unwrap_or(5),
-        actions: args.get(1).copied().unwrap_or(3000) as usize,
-        check_every: 0,
-        ..WalkConfig::default()
-    };
+fn main() -> Result<(), String> {
+    let cfg = WalkConfig::from_args(5, 3000)?;
     // (count, seconds, ticks) per "kind/outcome".
     let mut stats: BTreeMap<String, (usize, f64, u64)> = BTreeMap::new();
     random_walk(&cfg, |_, outcome, took| {
@@ -43,4 +34,5 @@ fn main() {
         "total {total:.2}s in step => {:.0} actions/s",
         cfg.actions as f64 / total
     );
+    Ok(())
 }

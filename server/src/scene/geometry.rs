@@ -13,8 +13,11 @@ use super::world::{Scene, yaw_rotation};
 const SPOT_STEP: f32 = 0.05;
 /// A placed object is released this far above the surface and falls onto it.
 pub const RELEASE_HEIGHT: f32 = 0.005;
-/// How far below an object's bottom the sole probe reaches when asking what it rests on.
-const SOLE_DEPTH: f32 = 0.015;
+/// How far apart two parts may be and still be in contact, when asking what an object rests
+/// on. Measured over random walks (the `supports_by_contacts` example), parts at rest on
+/// another overlap by 0 to 3 mm, and the nearest that do not touch are 12 mm apart (an object
+/// on a tray, over the floor under the tray).
+pub const SUPPORT_GAP: f32 = 0.006;
 
 impl Scene {
     /// The AABB of an object's enabled colliders (both bodies of an enclosure); for the dirt,
@@ -143,33 +146,87 @@ impl Scene {
         })
     }
 
-    /// What `o` rests on: the objects touched by a thin probe just under the middle of its
-    /// bottom face (half its footprint, reaching 1.5 cm down). Empty for held objects.
+    /// What `o` rests on: the objects one of whose parts touches one of `o`'s from below, by
+    /// parry's exact contact query on the current poses (within [`SUPPORT_GAP`], the contact
+    /// normal from `o` within 45° of straight down). Empty for held objects.
+    ///
+    /// Before 2026-12-17 this was a thin probe under the middle of the object's bounding box,
+    /// which also caught what lay on the floor between a chair's legs (`chair On cube_gray`)
+    /// or beside a rod lying diagonally. Not Rapier's own contact manifolds either: a sleeping
+    /// body keeps those of its last awake update (distances of 12 mm for a cube at rest on the
+    /// floor), and an object on a thin tray has manifolds with the floor under the tray within
+    /// the 2 cm prediction distance (`cargo run --release -p tal-server --example
+    /// supports_by_contacts` counts how often they disagree with this answer).
     pub fn supports_of(&self, o: ObjectId) -> Vec<ObjectId> {
         let Some(body) = self.main_body(o) else {
             return Vec::new();
         };
-        if !self.physics.bodies[body].is_enabled() {
+        let body = &self.physics.bodies[body];
+        if !body.is_enabled() {
             return Vec::new();
         }
-        let Some(aabb) = self.aabb(o) else {
-            return Vec::new();
-        };
-        let half = aabb.half_extents();
-        let centre = aabb.center();
-        let sole = Cuboid::new(Vector::new(half.x * 0.5, half.y * 0.5, SOLE_DEPTH * 0.5));
-        let at = Pose::from_translation(Vector::new(
-            centre.x,
-            centre.y,
-            aabb.mins.z - SOLE_DEPTH * 0.5 + 0.002,
-        ));
         let skip = o.index() as u128;
         let keep = move |_: ColliderHandle, c: &Collider| c.is_enabled() && c.user_data != skip;
-        let mut found: Vec<ObjectId> = self
-            .physics
-            .intersect_shape(at, &sole, QueryFilter::default().predicate(&keep))
-            .filter_map(|(_, c)| ObjectId::from_index(c.user_data as usize))
-            .collect();
+        let mut found: Vec<ObjectId> = Vec::new();
+        for &handle in body.colliders() {
+            let part = &self.physics.colliders[handle];
+            let near = part.compute_aabb().loosened(SUPPORT_GAP);
+            for (_, other) in self
+                .physics
+                .intersect_aabb_conservative(near, QueryFilter::default().predicate(&keep))
+            {
+                let touch = rapier3d::parry::query::contact(
+                    part.position(),
+                    part.shape(),
+                    other.position(),
+                    other.shape(),
+                    SUPPORT_GAP,
+                );
+                if matches!(touch, Ok(Some(c)) if c.normal1.z < -core::f32::consts::FRAC_1_SQRT_2) {
+                    found.extend(ObjectId::from_index(other.user_data as usize));
+                }
+            }
+        }
+        found.sort();
+        found.dedup();
+        found
+    }
+
+    /// What Rapier's solver says `o` rests on: the objects with a contact manifold whose normal
+    /// points up into `o` (within 45° of vertical) and that has a point nearer than `max_dist`.
+    /// A cross-check for [`Scene::supports_of`] (the support test and the
+    /// `supports_by_contacts` example); stale for sleeping bodies, see there.
+    pub fn manifold_supports_of(&self, o: ObjectId, max_dist: f32) -> Vec<ObjectId> {
+        let Some(body) = self.main_body(o) else {
+            return Vec::new();
+        };
+        let physics = &self.physics;
+        let mut found = Vec::new();
+        for &handle in physics.bodies[body].colliders() {
+            for pair in physics.narrow_phase.contact_pairs_with(handle) {
+                // Manifold normals point from collider1 to collider2.
+                let (other, sign) = if pair.collider1 == handle {
+                    (pair.collider2, -1.0)
+                } else {
+                    (pair.collider1, 1.0)
+                };
+                let Some(x) = physics
+                    .colliders
+                    .get(other)
+                    .filter(|c| c.is_enabled())
+                    .and_then(|c| ObjectId::from_index(c.user_data as usize))
+                else {
+                    continue;
+                };
+                let upward = pair.manifolds().iter().any(|m| {
+                    sign * m.data.normal.z > core::f32::consts::FRAC_1_SQRT_2
+                        && m.points.iter().any(|p| p.dist < max_dist)
+                });
+                if upward && x != o {
+                    found.push(x);
+                }
+            }
+        }
         found.sort();
         found.dedup();
         found
@@ -212,4 +269,36 @@ pub fn gap(a: &Aabb, b: &Aabb) -> f32 {
     let dy = d(a.mins.y, a.maxs.y, b.mins.y, b.maxs.y);
     let dz = d(a.mins.z, a.maxs.z, b.mins.z, b.maxs.z);
     libm::sqrtf(dx * dx + dy * dy + dz * dz)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::catalog;
+
+    /// The case the bounding-box probe got wrong: a cube on the floor between a chair's legs.
+    #[test]
+    fn a_cube_between_the_chairs_legs_does_not_carry_the_chair() {
+        let mut scene = Scene::new(0);
+        let (chair, cube, floor) = (
+            catalog::id("chair"),
+            catalog::id("cube_gray"),
+            catalog::id("floor"),
+        );
+        let under = scene.position(chair);
+        let half = cube.spec().half_extents();
+        let body = scene.main_body(cube).expect("the cube has a body");
+        let b = &mut scene.physics.bodies[body];
+        b.set_translation(Vector::new(under.x, under.y, half[2] + 0.001), true);
+        b.set_linvel(Vector::ZERO, true);
+        scene.settle();
+        let (chair_box, cube_box) = (scene.aabb(chair).unwrap(), scene.aabb(cube).unwrap());
+        assert!(
+            xy_gap(&chair_box, &cube_box) == 0.0 && cube_box.maxs.z < chair_box.mins.z + 0.3,
+            "the cube lies under the chair's seat, inside its footprint"
+        );
+        assert_eq!(scene.supports_of(chair), vec![floor]);
+        assert_eq!(scene.supports_of(cube), vec![floor]);
+        assert!(!scene.observe().facts().contains("chair On cube_gray"));
+    }
 }

@@ -39,6 +39,26 @@ impl Default for WalkConfig {
     }
 }
 
+impl WalkConfig {
+    /// The walk of the examples' command line `[SEED] [ACTIONS]` (defaults given), without
+    /// determinism checks.
+    pub fn from_args(seed: u64, actions: usize) -> Result<WalkConfig, String> {
+        let args: Vec<String> = std::env::args().skip(1).collect();
+        let number = |i: usize, default: u64| -> Result<u64, String> {
+            args.get(i).map_or(Ok(default), |a| {
+                a.parse()
+                    .map_err(|_| format!("SEED and ACTIONS are numbers, not {a:?}"))
+            })
+        };
+        Ok(WalkConfig {
+            seed: number(0, seed)?,
+            actions: number(1, actions as u64)? as usize,
+            check_every: 0,
+            ..WalkConfig::default()
+        })
+    }
+}
+
 /// What a walk saw.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct WalkReport {

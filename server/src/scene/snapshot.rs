@@ -36,20 +36,27 @@ const DECODE_LIMIT: usize = 64 << 20;
 /// The shortest secret a key may be made from.
 pub const MIN_KEY_BYTES: usize = 32;
 
-/// A fingerprint of the house: the catalog, the physics parameters and the settled world of
-/// seed 0 as observed (so a change of shapes, solver or Rapier version that moves anything
-/// changes it too). Snapshots and knowledge graphs of another house are refused.
+/// A fingerprint of the house: the catalog, the physics parameters, the version of the rules
+/// that read facts off the world ([`FACT_RULES_VERSION`]) and the settled world of seed 0 as
+/// observed (so a change of shapes, solver or Rapier version that moves anything changes it
+/// too). Snapshots and knowledge graphs of another house are refused.
 pub static SCENE_FINGERPRINT: LazyLock<u32> = LazyLock::new(|| {
     let mut physics = PhysicsWorld::new();
     set_house_parameters(&mut physics);
     let house = format!(
-        "{OBJECTS:?}|{:?}|{:?}|{:?}",
+        "{OBJECTS:?}|{:?}|{:?}|{FACT_RULES_VERSION}|{:?}",
         physics.gravity,
         physics.integration_parameters,
         Scene::new(0).observe()
     );
     crc32fast::hash(house.as_bytes())
 });
+
+/// The version of the rules that turn the world into facts. A change of them (which objects a
+/// state says rest on which) need not show in seed 0's graph, but it changes the graphs of
+/// knowledge graphs explored before, so it is part of the fingerprint. 2: supports from exact
+/// contacts (2026-12-17; 1: a probe under the bounding box).
+pub const FACT_RULES_VERSION: u32 = 2;
 
 /// The secret that seals a server's snapshots. Servers that share a key accept each other's
 /// snapshots (and the knowledge graphs written through them); nothing else is accepted.

@@ -6,6 +6,7 @@
 //! - `snapshots`: bit-identical continuations after restore and clone; bad bytes are refused.
 //! - `goal`: the goal check compares task-related objects and names what fails.
 //! - `fuzz`: thousands of random actions from random states.
+//! - `support`: every On fact of random walks has the support's material under the object's.
 
 mod actions;
 mod fuzz;
@@ -13,6 +14,7 @@ mod goal;
 mod layout;
 mod physics;
 mod snapshots;
+mod support;
 
 use tal_server::scene::snapshot::SnapshotKey;
 use tal_server::scene::{Action, ObjectId, Scene, SceneGraph, StepOutcome};
