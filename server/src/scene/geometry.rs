@@ -147,8 +147,9 @@ impl Scene {
     }
 
     /// What `o` rests on: the objects one of whose parts touches one of `o`'s from below, by
-    /// parry's exact contact query on the current poses (within [`SUPPORT_GAP`], the contact
-    /// normal from `o` within 45° of straight down). Empty for held objects.
+    /// parry's exact contact query on the current poses: within [`SUPPORT_GAP`], and either the
+    /// contact normal from `o` within 45° of straight down or the other part's top level with
+    /// the bottom of `o`'s part (within the same gap). Empty for held objects.
     ///
     /// Before 2026-12-17 this was a thin probe under the middle of the object's bounding box,
     /// which also caught what lay on the floor between a chair's legs (`chair On cube_gray`)
@@ -170,7 +171,8 @@ impl Scene {
         let mut found: Vec<ObjectId> = Vec::new();
         for &handle in body.colliders() {
             let part = &self.physics.colliders[handle];
-            let near = part.compute_aabb().loosened(SUPPORT_GAP);
+            let own = part.compute_aabb();
+            let (near, bottom) = (own.loosened(SUPPORT_GAP), own.mins.z);
             for (_, other) in self
                 .physics
                 .intersect_aabb_conservative(near, QueryFilter::default().predicate(&keep))
@@ -182,7 +184,12 @@ impl Scene {
                     other.shape(),
                     SUPPORT_GAP,
                 );
-                if matches!(touch, Ok(Some(c)) if c.normal1.z < -core::f32::consts::FRAC_1_SQRT_2) {
+                let Ok(Some(touch)) = touch else { continue };
+                // Under it: the contact normal points down, or (an edge resting on an edge,
+                // whose normal parry may give sideways) the other part's top is level with
+                // this part's bottom.
+                let level = (other.compute_aabb().maxs.z - bottom).abs() <= SUPPORT_GAP;
+                if touch.normal1.z < -core::f32::consts::FRAC_1_SQRT_2 || level {
                     found.extend(ObjectId::from_index(other.user_data as usize));
                 }
             }

@@ -116,6 +116,13 @@ pub(crate) fn set_house_parameters(physics: &mut PhysicsWorld) {
     physics.gravity = Vector::new(0.0, 0.0, GRAVITY);
     physics.integration_parameters = IntegrationParameters {
         dt: TICK_SECONDS,
+        // Rapier reuses a contact pair's manifold while the two colliders moved less than this
+        // relative to each other since its last full update (default 5 cm). At 5 cm an object
+        // whose support was pushed a few centimetres away stayed up on the stale manifold, in
+        // the air: 104 object-states resting on nothing over four walks of 1500 actions,
+        // against 1 (a tray wedged between two walls) at 2 mm, for about 15 % fewer settled
+        // actions per second (see the support test and README's *Benchmarks*).
+        normalized_contact_recycle_distance: 0.002,
         ..IntegrationParameters::default()
     };
 }
