@@ -442,9 +442,14 @@ impl EmbeddedEnv {
         };
         let server_runtime = tokio::runtime::Runtime::new().map_err(|e| failed(&e))?;
         let server = server_runtime
-            .block_on(RunningServer::start(ServerConfig {
-                snapshot_key,
-                ..ServerConfig::local()
+            .block_on(RunningServer::start({
+                let mut config = ServerConfig::local();
+                config.snapshot_key = snapshot_key;
+                // Its one client is this process: a deadline could only cut a large batch on a
+                // busy machine, and what it guards against (a client waiting without bound on
+                // a shared server) cannot happen here.
+                config.limits.request_timeout = None;
+                config
             }))
             .map_err(|e| failed(&e))?;
         let remote = RemoteEnv::connect(&server.url(), None, None)?;

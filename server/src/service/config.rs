@@ -32,6 +32,9 @@ pub struct Limits {
     /// Most connections one client address holds open at once; beyond it, new connections are
     /// closed as soon as they are accepted (`connections.rs`).
     pub max_connections_per_ip: usize,
+    /// A unary call that has not answered within this long gets DEADLINE_EXCEEDED (the work
+    /// it started still finishes; `deadline.rs`); `None`: no deadline of the server's own.
+    pub request_timeout: Option<Duration>,
 }
 
 impl Default for Limits {
@@ -46,6 +49,7 @@ impl Default for Limits {
             max_memory_bytes: None,
             max_requests_per_connection: 256,
             max_connections_per_ip: 64,
+            request_timeout: Some(Duration::from_secs(120)),
         }
     }
 }

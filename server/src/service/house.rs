@@ -634,6 +634,7 @@ impl HouseCore {
                 max_requests_per_connection: l.max_requests_per_connection as u32,
                 max_memory_bytes: l.max_memory_bytes.unwrap_or(0) as u64,
                 max_connections_per_ip: l.max_connections_per_ip as u32,
+                request_timeout_ms: l.request_timeout.map_or(0, |t| t.as_millis() as u64),
             }),
             heap_bytes: memory::live_heap_bytes().unwrap_or(0) as u64,
             live_instances: self.instances.len() as u32,

@@ -9,7 +9,8 @@
 //! - `registry.rs`: instances and snapshots by id, with limits and idle eviction.
 //! - `pool.rs`: the threads physics runs on; `convert.rs`: scene types to messages and back.
 //! - `connections.rs`: connections per client address;
-//! - `auth.rs`: the bearer token; [`RunningServer`] (`serve.rs`): start and graceful stop.
+//! - `auth.rs`: the bearer token; `deadline.rs`: the server's own deadline on every call;
+//!   [`RunningServer`] (`serve.rs`): start and graceful stop.
 //! - [`memory`]: the live heap as the binary's allocator counts it, for the memory budget.
 //!
 //! ```no_run
@@ -25,6 +26,7 @@ mod auth;
 mod config;
 mod connections;
 pub mod convert;
+mod deadline;
 mod error;
 mod grpc;
 mod house;

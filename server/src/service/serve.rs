@@ -18,6 +18,7 @@ use tonic::transport::{Identity, Server, ServerTlsConfig};
 use super::auth::TokenCheck;
 use super::config::ServerConfig;
 use super::connections::{self, ConnectionCounts};
+use super::deadline::DeadlineLayer;
 use super::grpc::HouseGrpc;
 use super::house::HouseCore;
 
@@ -124,6 +125,7 @@ impl RunningServer {
         }
         let router = builder
             .layer(InterceptorLayer::new(TokenCheck::new(config.token.clone())))
+            .layer(DeadlineLayer::new(config.limits.request_timeout))
             .add_service(health_service)
             .add_service(reflection_v1)
             .add_service(reflection_v1alpha)

@@ -244,12 +244,7 @@ async fn goals_from_snapshots_and_observations_are_reported_by_every_step() {
     let (server, mut c) = start().await;
     let id = create(&mut c, 2).await;
     // The goal state: the book on table2, reached in a clone.
-    let scout = c
-        .clone_instance(pb::CloneInstanceRequest { instance_id: id })
-        .await
-        .unwrap()
-        .into_inner()
-        .instance_id;
+    let scout = clone_of(&mut c, id).await;
     let goal_obs = step(&mut c, scout, "pickNplaceAonB(book, table2)")
         .await
         .observation;
@@ -328,12 +323,7 @@ async fn goals_from_snapshots_and_observations_are_reported_by_every_step() {
         status.task_objects
     );
     // Clones carry the goal; ClearGoal removes it.
-    let copy = c
-        .clone_instance(pb::CloneInstanceRequest { instance_id: fresh })
-        .await
-        .unwrap()
-        .into_inner()
-        .instance_id;
+    let copy = clone_of(&mut c, fresh).await;
     assert!(
         step(&mut c, copy, "pickNplaceAonB(book, table2)")
             .await
@@ -381,12 +371,7 @@ async fn a_goal_of_facts_checks_only_them_and_lists_those_still_unmet() {
     // Moving the robot changes many things a goal state would compare; a fact goal ignores them.
     let r = step(&mut c, id, "moveTo(couch)").await;
     assert_eq!(r.goal.unwrap().unmet_facts, vec!["book On table2"]);
-    let copy = c
-        .clone_instance(pb::CloneInstanceRequest { instance_id: id })
-        .await
-        .unwrap()
-        .into_inner()
-        .instance_id;
+    let copy = clone_of(&mut c, id).await;
     for instance in [id, copy] {
         let status = step(&mut c, instance, "pickNplaceAonB(book, table2)")
             .await

@@ -52,14 +52,7 @@ async fn clones_and_restores_continue_bit_identically() {
         .unwrap()
         .into_inner()
         .data;
-    let clone = c
-        .clone_instance(pb::CloneInstanceRequest {
-            instance_id: original,
-        })
-        .await
-        .unwrap()
-        .into_inner()
-        .instance_id;
+    let clone = clone_of(&mut c, original).await;
     let by_id = create(&mut c, 99).await;
     use pb::restore_request::Source;
     restore(&mut c, by_id, Source::SnapshotId(snapshot_id))

@@ -479,19 +479,12 @@ async fn limits_are_resource_exhausted_and_free_up_again() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sessions_beyond_the_limit_are_refused_until_one_closes() {
-    let config = ServerConfig {
-        limits: Limits {
-            max_sessions: 1,
-            ..Limits::default()
-        },
-        ..local()
-    };
-    let (server, mut c) = start_with(config).await;
-    let info = c
-        .get_server_info(pb::GetServerInfoRequest {})
-        .await
-        .unwrap();
-    assert_eq!(info.into_inner().limits.unwrap().max_sessions, 1);
+    let (server, mut c, reported) = start_with_limits(Limits {
+        max_sessions: 1,
+        ..Limits::default()
+    })
+    .await;
+    assert_eq!(reported.max_sessions, 1);
     // The first session stays open while its request stream does.
     let (open, requests) = tokio::sync::mpsc::channel::<pb::SessionRequest>(4);
     let first = c
@@ -626,5 +619,64 @@ async fn one_address_holds_at_most_its_connections_and_gets_a_seat_back_when_one
         .get_server_info(pb::GetServerInfoRequest {})
         .await
         .unwrap();
+    server.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_call_past_the_servers_deadline_gets_deadline_exceeded_and_its_steps_still_finish() {
+    let deadline = std::time::Duration::from_millis(300);
+    let (server, mut c, reported) = start_with_limits(Limits {
+        request_timeout: Some(deadline),
+        ..Limits::default()
+    })
+    .await;
+    assert_eq!(reported.request_timeout_ms, 300);
+    let first = create(&mut c, 0).await;
+    let mut ids = vec![first];
+    for _ in 1..256 {
+        ids.push(clone_of(&mut c, first).await);
+    }
+    // 256 pushes of the box take seconds on two physics threads.
+    let batch = pb::BatchStepRequest {
+        steps: ids
+            .iter()
+            .map(|&id| by_text(id, "pushTo(box, stick)"))
+            .collect(),
+    };
+    let started = std::time::Instant::now();
+    let refused = c.batch_step(batch).await.unwrap_err();
+    assert_eq!(refused.code(), Code::DeadlineExceeded, "{refused:?}");
+    assert!(
+        refused.message().contains("--request-timeout"),
+        "the message names the limit: {}",
+        refused.message()
+    );
+    assert!(
+        started.elapsed() < deadline * 10,
+        "answered at the deadline"
+    );
+    // The steps run to their end: every instance ends one whole action further, none half-way.
+    // Until then an Observe waits for its instance behind the batch's queue, and may itself
+    // run past the deadline.
+    let mut after = Vec::new();
+    for &id in &ids {
+        let mut actions = None;
+        for _ in 0..200 {
+            let observed = c.observe(pb::ObserveRequest { instance_id: id }).await;
+            match observed {
+                Ok(r) => {
+                    actions = Some(r.into_inner().actions);
+                    break;
+                }
+                Err(s) if s.code() == Code::DeadlineExceeded => continue,
+                Err(s) => panic!("observing instance {id}: {s:?}"),
+            }
+        }
+        after.push(actions.expect("the batch finishes within 200 deadlines"));
+    }
+    assert!(
+        after.iter().all(|&a| a == 1),
+        "actions after the batch: {after:?}"
+    );
     server.shutdown().await;
 }

@@ -21,7 +21,7 @@ use tal_proto::v1 as pb;
 use tal_server::scene::SceneGraph;
 use tal_server::scene::snapshot::SnapshotKey;
 use tal_server::service::convert::graph_from_proto;
-use tal_server::service::{RunningServer, ServerConfig};
+use tal_server::service::{Limits, RunningServer, ServerConfig};
 use tonic::Code;
 
 /// The snapshot key of the tests' servers, so a test can seal or check bytes in-process.
@@ -61,6 +61,28 @@ pub async fn create(c: &mut Client, seed: u64) -> u64 {
     .unwrap()
     .into_inner()
     .instance_id
+}
+
+/// Clones an instance and returns the copy's id.
+pub async fn clone_of(c: &mut Client, instance_id: u64) -> u64 {
+    c.clone_instance(pb::CloneInstanceRequest { instance_id })
+        .await
+        .unwrap()
+        .into_inner()
+        .instance_id
+}
+
+/// A server with these limits, a client connected to it, and the limits the server reports.
+pub async fn start_with_limits(limits: Limits) -> (RunningServer, Client, pb::Limits) {
+    let (server, mut c) = start_with(ServerConfig { limits, ..local() }).await;
+    let reported = c
+        .get_server_info(pb::GetServerInfoRequest {})
+        .await
+        .unwrap()
+        .into_inner()
+        .limits
+        .expect("the server reports its limits");
+    (server, c, reported)
 }
 
 /// A step request naming the action by text.

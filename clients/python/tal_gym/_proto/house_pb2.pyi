@@ -248,7 +248,7 @@ class GetServerInfoRequest(_message.Message):
     def __init__(self) -> None: ...
 
 class Limits(_message.Message):
-    __slots__ = ("max_instances", "max_snapshots", "idle_ttl_secs", "max_message_bytes", "physics_threads", "max_batch", "max_sessions", "max_requests_per_connection", "max_memory_bytes", "max_connections_per_ip")
+    __slots__ = ("max_instances", "max_snapshots", "idle_ttl_secs", "max_message_bytes", "physics_threads", "max_batch", "max_sessions", "max_requests_per_connection", "max_memory_bytes", "max_connections_per_ip", "request_timeout_ms")
     MAX_INSTANCES_FIELD_NUMBER: _ClassVar[int]
     MAX_SNAPSHOTS_FIELD_NUMBER: _ClassVar[int]
     IDLE_TTL_SECS_FIELD_NUMBER: _ClassVar[int]
@@ -259,6 +259,7 @@ class Limits(_message.Message):
     MAX_REQUESTS_PER_CONNECTION_FIELD_NUMBER: _ClassVar[int]
     MAX_MEMORY_BYTES_FIELD_NUMBER: _ClassVar[int]
     MAX_CONNECTIONS_PER_IP_FIELD_NUMBER: _ClassVar[int]
+    REQUEST_TIMEOUT_MS_FIELD_NUMBER: _ClassVar[int]
     max_instances: int
     max_snapshots: int
     idle_ttl_secs: int
@@ -269,7 +270,8 @@ class Limits(_message.Message):
     max_requests_per_connection: int
     max_memory_bytes: int
     max_connections_per_ip: int
-    def __init__(self, max_instances: _Optional[int] = ..., max_snapshots: _Optional[int] = ..., idle_ttl_secs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., physics_threads: _Optional[int] = ..., max_batch: _Optional[int] = ..., max_sessions: _Optional[int] = ..., max_requests_per_connection: _Optional[int] = ..., max_memory_bytes: _Optional[int] = ..., max_connections_per_ip: _Optional[int] = ...) -> None: ...
+    request_timeout_ms: int
+    def __init__(self, max_instances: _Optional[int] = ..., max_snapshots: _Optional[int] = ..., idle_ttl_secs: _Optional[int] = ..., max_message_bytes: _Optional[int] = ..., physics_threads: _Optional[int] = ..., max_batch: _Optional[int] = ..., max_sessions: _Optional[int] = ..., max_requests_per_connection: _Optional[int] = ..., max_memory_bytes: _Optional[int] = ..., max_connections_per_ip: _Optional[int] = ..., request_timeout_ms: _Optional[int] = ...) -> None: ...
 
 class GetServerInfoResponse(_message.Message):
     __slots__ = ("server_version", "protocol", "snapshot_format_version", "scene_fingerprint", "limits", "live_instances", "live_snapshots", "node_names", "state_names", "action_names", "auth_required", "heap_bytes")

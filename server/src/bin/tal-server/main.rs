@@ -74,6 +74,11 @@ struct ServeArgs {
     /// address.
     #[arg(long, default_value_t = Limits::default().max_connections_per_ip as u32, value_parser = clap::value_parser!(u32).range(1..))]
     max_connections_per_ip: u32,
+    /// A call that has not answered within this long gets DEADLINE_EXCEEDED (the steps it
+    /// started still run to their end, so no instance is left half-stepped): `500ms`, `90`,
+    /// `2m`; `0`: no deadline of the server's own (a client's own deadline still applies).
+    #[arg(long, default_value = "120s", value_parser = parse_duration)]
+    request_timeout: Duration,
     /// Threads that run physics; 0 means one per core.
     #[arg(long, default_value_t = 0)]
     physics_threads: usize,
@@ -107,15 +112,21 @@ fn parse_duration(text: &str) -> Result<Duration, String> {
         .find(|c: char| !c.is_ascii_digit())
         .map_or((text, ""), |i| text.split_at(i));
     let n: u64 = number.parse().map_err(|_| {
-        format!("{text:?} is not a duration: use seconds (`90`) or a unit (`90s`, `15m`, `2h`)")
+        format!(
+            "{text:?} is not a duration: use seconds (`90`) or a unit (`500ms`, `90s`, `15m`, `2h`)"
+        )
     })?;
-    let secs = match unit {
-        "" | "s" => n,
-        "m" => n * 60,
-        "h" => n * 3600,
-        _ => return Err(format!("{text:?}: unknown unit {unit:?}; use s, m or h")),
-    };
-    Ok(Duration::from_secs(secs))
+    Ok(match unit {
+        "ms" => Duration::from_millis(n),
+        "" | "s" => Duration::from_secs(n),
+        "m" => Duration::from_secs(n * 60),
+        "h" => Duration::from_secs(n * 3600),
+        _ => {
+            return Err(format!(
+                "{text:?}: unknown unit {unit:?}; use ms, s, m or h"
+            ));
+        }
+    })
 }
 
 fn init_logs(format: &str) {
@@ -221,6 +232,7 @@ async fn serve(args: ServeArgs) -> Result<(), String> {
             max_memory_bytes: (args.max_memory_mib > 0).then_some(args.max_memory_mib << 20),
             max_requests_per_connection: args.max_requests_per_connection as usize,
             max_connections_per_ip: args.max_connections_per_ip as usize,
+            request_timeout: (!args.request_timeout.is_zero()).then_some(args.request_timeout),
         },
         token: read_token(&args)?,
         physics_threads: args.physics_threads,
