@@ -4,7 +4,7 @@
 //! held is On or Inside something. The probe under the whole object's bounding box used before
 //! broke the first (a cube lying on the floor between a chair's legs made `chair On
 //! cube_gray`); Rapier's contact recycling at its default 5 cm broke the second (objects stayed
-//! up in the air on the stale manifold of a support pushed away: 39 states of these walks).
+//! up in the air on the stale manifold of a support pushed away: 39 object-states of these walks).
 
 use tal_server::scene::catalog::BodyKind;
 use tal_server::scene::random_walk::{WalkConfig, random_walk};
