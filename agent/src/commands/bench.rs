@@ -15,6 +15,8 @@ use tal_agent::harness::replay::replay;
 use tal_agent::harness::run_dir::RunDir;
 use tal_agent::models::afe::AfeModel;
 use tal_agent::models::apn::Apn;
+use tal_agent::models::flops;
+use tal_agent::models::train::Samples;
 use tal_agent::models::train::{Loss, Objective, gradients, training_device};
 use tal_agent::models::train_config::TrainConfig;
 use tal_vocab::rng::SceneRng;
@@ -88,6 +90,74 @@ fn samples_per_second<M: tal_agent::models::checkpoint::Checkpointed + Sync, S: 
     median(rates)
 }
 
+/// Mean edges per scene graph of the first 1000 training triplets' states, rounded.
+fn mean_edges(samples: &Samples) -> usize {
+    let states: Vec<i64> = samples
+        .triplets
+        .0
+        .iter()
+        .take(1000)
+        .flat_map(|t| [t.s1, t.s2, t.s3])
+        .collect();
+    let edges: usize = states
+        .iter()
+        .map(|&n| samples.graphs.get(n).edge_from.len())
+        .sum();
+    (edges as f64 / states.len().max(1) as f64).round() as usize
+}
+
+/// Median seconds of `reps` runs (after one untimed) of `products`, each made with random
+/// matrices of its shape on `device` at burn's own parallelism: a step's matrix products
+/// without the rest of the step (element-wise work, allocation, autodiff bookkeeping).
+fn products_secs(products: &[flops::Product], device: &burn::prelude::Device, reps: usize) -> f64 {
+    use burn::prelude::Tensor;
+    use burn::tensor::Distribution;
+    let operands: Vec<_> = products
+        .iter()
+        .map(|p| {
+            (
+                Tensor::<2>::random([p.m, p.k], Distribution::Default, device),
+                Tensor::<2>::random([p.k, p.n], Distribution::Default, device),
+                p.count,
+            )
+        })
+        .collect();
+    let mut secs = Vec::new();
+    for rep in 0..=reps.max(1) {
+        let started = Instant::now();
+        for (a, b, count) in &operands {
+            for _ in 0..*count {
+                // flex computes eagerly: the product is made here (a copy out would be timed too).
+                drop(a.clone().matmul(b.clone()));
+            }
+        }
+        if rep > 0 {
+            secs.push(started.elapsed().as_secs_f64());
+        }
+    }
+    median(secs)
+}
+
+/// Median floating-point operations per second of a 1024 × 1024 × 1024 matrix product on
+/// `device`, over `reps` products after one untimed: about what the machine's matrix products
+/// can do at their best (the networks' products are smaller and do less).
+fn matmul_rate(device: &burn::prelude::Device, reps: usize) -> f64 {
+    use burn::prelude::Tensor;
+    use burn::tensor::Distribution;
+    let n = 1024;
+    let a = Tensor::<2>::random([n, n], Distribution::Default, device);
+    let b = Tensor::<2>::random([n, n], Distribution::Default, device);
+    let mut rates = Vec::new();
+    for rep in 0..=reps.max(1) {
+        let started = Instant::now();
+        drop(a.clone().matmul(b.clone()));
+        if rep > 0 {
+            rates.push(2.0 * (n * n * n) as f64 / started.elapsed().as_secs_f64());
+        }
+    }
+    median(rates)
+}
+
 pub fn run_bench(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Train { data, steps, json } => {
@@ -116,9 +186,27 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     &|m, b| objective.apn(m, b).0,
                 );
             }
+            // The matrix products of a step, and how long the same products take alone.
+            let model = TrainConfig::default().model;
+            let (batch, edges) = (TrainConfig::default().batch, mean_edges(&samples));
+            let device = training_device(0);
+            let steps_products = [
+                flops::afe_step(&model, batch, edges),
+                flops::apn_step(&model, batch, edges),
+            ];
+            let work = steps_products
+                .each_ref()
+                .map(|p| flops::total(p) / batch as f64);
+            let alone = steps_products
+                .each_ref()
+                .map(|p| batch as f64 / products_secs(p, &device, steps));
+            let peak = matmul_rate(&device, steps);
             let out = serde_json::json!({
                 "afe_samples_per_sec_1_shard": rates[0][0], "afe_samples_per_sec_2_shards": rates[1][0], "afe_speedup": rates[1][0] / rates[0][0],
                 "apn_samples_per_sec_1_shard": rates[0][1], "apn_samples_per_sec_2_shards": rates[1][1], "apn_speedup": rates[1][1] / rates[0][1],
+                "afe_gflop_per_sample": work[0] / 1e9, "apn_gflop_per_sample": work[1] / 1e9,
+                "afe_samples_per_sec_products_alone": alone[0], "apn_samples_per_sec_products_alone": alone[1],
+                "mean_edges": edges, "matmul_1024_gflops": peak / 1e9,
             });
             if json {
                 println!("{out}");
@@ -129,12 +217,21 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 );
                 for (name, m) in [("AFE (triplets)", 0), ("APN (samples) ", 1)] {
                     println!(
-                        "  {name}: {:6.1} with 1 shard, {:6.1} with 2 shards ({:.2}x)",
+                        "  {name}: {:6.1} with 1 shard, {:6.1} with 2 shards ({:.2}x); {:.3} GFLOP of matrix products each, {:.1} GFLOP/s; the same products alone: {:6.1}/s",
                         rates[0][m],
                         rates[1][m],
-                        rates[1][m] / rates[0][m]
+                        rates[1][m] / rates[0][m],
+                        work[m] / 1e9,
+                        rates[1][m] * work[m] / 1e9,
+                        alone[m],
                     );
                 }
+                println!(
+                    "  the machine's matrix products at their best (1024 x 1024 x 1024, median of {steps}): {:.1} GFLOP/s, {:.0} AFE triplets/s and {:.0} APN samples/s at that rate (mean {edges} edges per graph)",
+                    peak / 1e9,
+                    peak / work[0],
+                    peak / work[1],
+                );
             }
             Ok(())
         }

@@ -59,18 +59,23 @@ impl Afe {
         self.encoder.forward(g)
     }
 
-    /// A triplet's F12, F23 and F13 from three encoder passes.
+    /// A triplet's F12, F23 and F13 from its three encoded states, the three differences
+    /// through the up-sampling in one pass.
     pub fn triplet(
         &self,
-        s1: &GraphTensors,
-        s2: &GraphTensors,
-        s3: &GraphTensors,
+        e1: Tensor<2>,
+        e2: Tensor<2>,
+        e3: Tensor<2>,
     ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
-        let (e1, e2, e3) = (self.encode(s1), self.encode(s2), self.encode(s3));
+        let n = e1.dims()[0];
+        let f = self.features(
+            Tensor::cat(vec![e1.clone(), e2.clone(), e1], 0),
+            Tensor::cat(vec![e2, e3.clone(), e3], 0),
+        );
         (
-            self.features(e1.clone(), e2.clone()),
-            self.features(e2, e3.clone()),
-            self.features(e1, e3),
+            f.clone().narrow(0, 0, n),
+            f.clone().narrow(0, n, n),
+            f.narrow(0, 2 * n, n),
         )
     }
 
@@ -151,6 +156,20 @@ mod tests {
             Classifier::new(&small(), &device).forward(f).dims(),
             [2, PARTS_LEN]
         );
+        // A triplet's three features in one pass are the features of its three pairs.
+        let (f12, f23, f13) = afe.triplet(
+            afe.encode(&tensors([&base], &device)),
+            afe.encode(&tensors([&changed[0].1], &device)),
+            afe.encode(&tensors([&changed[1].1], &device)),
+        );
+        for (fused, from, to) in [(f12, 0, 1), (f23, 1, 2), (f13, 0, 2)] {
+            let graphs = [&base, &changed[0].1, &changed[1].1];
+            let alone = afe.forward(
+                &tensors([graphs[from]], &device),
+                &tensors([graphs[to]], &device),
+            );
+            assert!((fused - alone).abs().max().into_scalar::<f32>() < 1e-4);
+        }
         // The encodings' differences add up exactly: E(s3) − E(s1) = (E(s2) − E(s1)) + (E(s3) − E(s2)).
         let (e1, e2, e3) = (
             afe.encode(&tensors([&base], &device)),

@@ -19,6 +19,8 @@
 //!   trainer, the checkpoints and the history plot).
 //! - `checkpoint.rs`: weights with their configuration, input statistics and format version;
 //!   mismatches refused.
+//! - `flops.rs`: the matrix-product work of a training step, counted from the shapes (for
+//!   `bench train`'s comparison with what the machine's matrix products can do).
 //! - `validate.rs`: the validation figures of saved checkpoints beside their baselines.
 
 pub mod afe;
@@ -27,6 +29,7 @@ pub mod checkpoint;
 pub mod cql;
 pub mod encoder;
 pub mod featurize;
+pub mod flops;
 pub mod gnn;
 pub mod loss;
 pub mod parts;

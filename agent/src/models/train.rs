@@ -121,6 +121,44 @@ impl Graphs {
     ) -> GraphTensors {
         GraphBatch::tensors(nodes.map(|n| &self.0[&n]), stats, device)
     }
+
+    /// Each list's states encoded by `encode`, [list length, width] per list. The distinct
+    /// states of all the lists go through the encoder once, as one batch: one pass of larger
+    /// matrix products instead of a pass per list (a triplet's three states, a sample's current
+    /// state and goal), and a state that two rows share is encoded once.
+    pub fn encoded(
+        &self,
+        lists: &[Vec<i64>],
+        stats: &NodeStats,
+        device: &Device,
+        encode: impl Fn(&GraphTensors) -> Tensor<2>,
+    ) -> Vec<Tensor<2>> {
+        let mut distinct: Vec<i64> = Vec::new();
+        let mut row_of: HashMap<i64, i64> = HashMap::new();
+        let rows: Vec<Vec<i64>> = lists
+            .iter()
+            .map(|list| {
+                list.iter()
+                    .map(|&n| {
+                        *row_of.entry(n).or_insert_with(|| {
+                            distinct.push(n);
+                            distinct.len() as i64 - 1
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let encoded = encode(&self.batch(distinct.into_iter(), stats, device));
+        rows.into_iter()
+            .map(|r| {
+                let n = r.len();
+                encoded.clone().select(
+                    0,
+                    Tensor::<1, Int>::from_data(TensorData::new(r, [n]), device),
+                )
+            })
+            .collect()
+    }
 }
 
 /// A dataset's learning samples and the scene graphs they need.
@@ -326,23 +364,43 @@ impl<'a> Objective<'a> {
         }
     }
 
-    fn batch(&self, nodes: impl Iterator<Item = i64>, device: &Device) -> GraphTensors {
-        self.graphs.batch(nodes, self.stats, device)
+    /// [`Graphs::encoded`] with the objective's statistics.
+    fn encoded(
+        &self,
+        lists: &[Vec<i64>],
+        device: &Device,
+        encode: impl Fn(&GraphTensors) -> Tensor<2>,
+    ) -> Vec<Tensor<2>> {
+        self.graphs.encoded(lists, self.stats, device, encode)
     }
 
     /// The AFE's loss on `batch` and the classifier's logits for each a12.
     pub fn afe(&self, model: &AfeModel, batch: &[Triplet]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let s1 = self.batch(batch.iter().map(|t| t.s1), d);
-        let s2 = self.batch(batch.iter().map(|t| t.s2), d);
-        let s3 = self.batch(batch.iter().map(|t| t.s3), d);
-        let (f12, f23, f13) = model.afe.triplet(&s1, &s2, &s3);
-        let logits12 = model.classifier.forward(f12.clone());
+        let [e1, e2, e3]: [Tensor<2>; 3] = self
+            .encoded(
+                &[
+                    batch.iter().map(|t| t.s1).collect(),
+                    batch.iter().map(|t| t.s2).collect(),
+                    batch.iter().map(|t| t.s3).collect(),
+                ],
+                d,
+                |g| model.afe.encode(g),
+            )
+            .try_into()
+            .expect("three lists");
+        let (f12, f23, f13) = model.afe.triplet(e1, e2, e3);
+        // a12 and a23 through the classifier in one pass.
+        let n = batch.len();
+        let logits = model
+            .classifier
+            .forward(Tensor::cat(vec![f12.clone(), f23.clone()], 0));
+        let logits12 = logits.clone().narrow(0, 0, n);
         let cls = block_cross_entropy(
             logits12.clone(),
             one_hots(&self.space, batch.iter().map(|t| t.a12), d),
         ) + block_cross_entropy(
-            model.classifier.forward(f23.clone()),
+            logits.narrow(0, n, n),
             one_hots(&self.space, batch.iter().map(|t| t.a23), d),
         );
         let labels: Vec<u32> = batch
@@ -395,8 +453,17 @@ impl<'a> Objective<'a> {
     /// The APN's loss on `batch` and its four blocks' probabilities.
     pub fn apn(&self, model: &Apn, batch: &[ProposalSample]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let current = model.encode(&self.batch(batch.iter().map(|s| s.current), d));
-        let goal = model.encode(&self.batch(batch.iter().map(|s| s.goal), d));
+        let [current, goal]: [Tensor<2>; 2] = self
+            .encoded(
+                &[
+                    batch.iter().map(|s| s.current).collect(),
+                    batch.iter().map(|s| s.goal).collect(),
+                ],
+                d,
+                |g| model.encode(g),
+            )
+            .try_into()
+            .expect("two lists");
         self.imitation(
             model.logits(current, goal),
             batch.iter().map(|s| s.action),
@@ -412,16 +479,24 @@ impl<'a> Objective<'a> {
         batch: &[Transition],
     ) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let goals = self.batch(batch.iter().map(|t| t.goal), d);
-        let q = model.q_values(
-            model.encode(&self.batch(batch.iter().map(|t| t.current), d)),
-            model.encode(&goals),
-        );
+        let goals: Vec<i64> = batch.iter().map(|t| t.goal).collect();
+        let [current, goal]: [Tensor<2>; 2] = self
+            .encoded(
+                &[batch.iter().map(|t| t.current).collect(), goals.clone()],
+                d,
+                |g| model.encode(g),
+            )
+            .try_into()
+            .expect("two lists");
+        let q = model.q_values(current, goal);
         let t = &target.devices()[0];
-        let next = target.q_values(
-            target.encode(&self.batch(batch.iter().map(|x| x.next), t)),
-            target.encode(&self.batch(batch.iter().map(|x| x.goal), t)),
-        );
+        let [next, goal]: [Tensor<2>; 2] = self
+            .encoded(&[batch.iter().map(|x| x.next).collect(), goals], t, |g| {
+                target.encode(g)
+            })
+            .try_into()
+            .expect("two lists");
+        let next = target.q_values(next, goal);
         let next = next.into_data().try_to_vec::<f32>().expect("f32 values");
         let rewards: Vec<f32> = batch.iter().map(|x| x.reward).collect();
         let done: Vec<bool> = batch.iter().map(|x| x.done).collect();
@@ -453,31 +528,19 @@ impl<'a> Objective<'a> {
     /// batch holds is encoded once.
     pub fn pt(&self, model: &PlanTransformer, batch: &[PlanStep]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let mut nodes: Vec<i64> = Vec::new();
-        let mut slots: HashMap<i64, i64> = HashMap::new();
-        let mut slot = |n: i64| {
-            *slots.entry(n).or_insert_with(|| {
-                nodes.push(n);
-                nodes.len() as i64 - 1
-            })
-        };
-        let goals: Vec<i64> = batch.iter().map(|s| slot(s.goal)).collect();
         // Slots after a row's current state repeat it: they are never attended to.
         let states: Vec<i64> = batch
             .iter()
             .flat_map(|s| (0..pt::CONTEXT).map(|k| s.states[k.min(s.states.len() - 1)]))
-            .map(&mut slot)
             .collect();
-        let encoded = model.encode(&self.batch(nodes.iter().copied(), d));
-        let width = encoded.dims()[1];
-        let index = |rows: Vec<i64>| {
-            let n = rows.len();
-            Tensor::<1, Int>::from_data(TensorData::new(rows, [n]), d)
-        };
-        let goal = encoded.clone().select(0, index(goals));
-        let states = encoded
-            .select(0, index(states))
-            .reshape([batch.len(), pt::CONTEXT, width]);
+        let [goal, states]: [Tensor<2>; 2] = self
+            .encoded(&[batch.iter().map(|s| s.goal).collect(), states], d, |g| {
+                model.encode(g)
+            })
+            .try_into()
+            .expect("two lists");
+        let width = states.dims()[1];
+        let states = states.reshape([batch.len(), pt::CONTEXT, width]);
         let history: Vec<&[u32]> = batch.iter().map(|s| s.actions.as_slice()).collect();
         let lengths: Vec<usize> = batch.iter().map(|s| s.states.len()).collect();
         let logits = model.logits(
@@ -987,6 +1050,30 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn states_encoded_once_for_several_lists_are_each_lists_own_encodings() {
+        use crate::models::encoder::test_support::{house, small};
+        let device = Device::flex();
+        device.seed(6);
+        let graphs = Graphs::from_map((0..4).map(|n| (n, house(n as u64))).collect());
+        let stats = NodeStats::fit((0..4).map(|n| graphs.get(n)), &[]);
+        let encoder = crate::models::encoder::StateEncoder::new(&small(), &device);
+        // Lists that share states and repeat one.
+        let lists = [vec![0, 1, 1], vec![2, 0], vec![3]];
+        let encodes = std::cell::Cell::new(0);
+        let encoded = graphs.encoded(&lists, &stats, &device, |g| {
+            encodes.set(encodes.get() + 1);
+            assert_eq!(g.graphs, 4, "each distinct state once");
+            encoder.forward(g)
+        });
+        assert_eq!(encodes.get(), 1, "one pass of the encoder");
+        for (list, rows) in lists.iter().zip(encoded) {
+            let own = encoder.forward(&graphs.batch(list.iter().copied(), &stats, &device));
+            assert_eq!(rows.dims(), own.dims());
+            assert!((rows - own).abs().max().into_scalar::<f32>() < 1e-5);
+        }
+    }
 
     #[test]
     fn a_later_epoch_within_the_noise_of_the_best_replaces_the_checkpoint() {

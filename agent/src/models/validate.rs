@@ -183,12 +183,20 @@ pub fn additivity_cos(
     let (mut own, mut other) = (0.0, 0.0);
     for batch in triplets.chunks(config.batch.max(64) * config.shards.max(1)) {
         for (a, b) in in_shards(batch, config.shards, |part| {
-            let (s1, s2, s3) = (
-                graphs.batch(part.iter().map(|t| t.s1), stats, &device),
-                graphs.batch(part.iter().map(|t| t.s2), stats, &device),
-                graphs.batch(part.iter().map(|t| t.s3), stats, &device),
-            );
-            let (f12, f23, f13) = afe.triplet(&s1, &s2, &s3);
+            let [e1, e2, e3]: [Tensor<2>; 3] = graphs
+                .encoded(
+                    &[
+                        part.iter().map(|t| t.s1).collect(),
+                        part.iter().map(|t| t.s2).collect(),
+                        part.iter().map(|t| t.s3).collect(),
+                    ],
+                    stats,
+                    &device,
+                    |g| afe.encode(g),
+                )
+                .try_into()
+                .expect("three lists");
+            let (f12, f23, f13) = afe.triplet(e1, e2, e3);
             let sum12 = f12 + f23;
             let n = part.len();
             let shifted: Vec<i64> = (0..n).map(|k| ((k + n / 2) % n) as i64).collect();
