@@ -18,9 +18,11 @@ impl TokenCheck {
     }
 }
 
-/// Compares in time that depends only on the lengths, so the token cannot be guessed byte by byte.
+/// Compares in time that depends only on the lengths, so the token cannot be guessed byte by
+/// byte (`subtle` keeps the compiler from turning the comparison back into an early exit).
 fn same(a: &[u8], b: &[u8]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+    use subtle::ConstantTimeEq;
+    a.ct_eq(b).into()
 }
 
 impl tonic::service::Interceptor for TokenCheck {
