@@ -14,7 +14,10 @@ use burn::prelude::*;
 use tal_proto::v1 as pb;
 use tal_vocab::ActionSpace;
 
-use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant, takes_no_options};
+use super::{
+    LoadContext, Method, MethodEntry, MethodOptions, PlanView, SharedStates, Variant,
+    takes_no_options,
+};
 use crate::models::apn::Apn;
 use crate::models::checkpoint;
 use crate::models::featurize::{GraphBatch, NodeStats};
@@ -127,16 +130,19 @@ impl ApnPolicy {
 
     /// The APN's probabilities (or the values) for each plan, [`PARTS_LEN`] numbers per plan
     /// in order.
+    /// Plans that share a task and a state are computed once ([`SharedStates`]).
     pub fn scores(&self, plans: &[PlanView]) -> Vec<f32> {
         let goals = self.goals.clone().expect("begin_wave before next_actions");
+        let shared = SharedStates::of(plans);
+        let plans = &shared.distinct;
         let current = self
             .apn
             .encode(&self.batch(plans.iter().map(|p| p.current).collect()));
         let goals = goals.select(0, task_index(plans.iter().map(|p| p.task), &self.device));
-        rows(match self.outputs {
+        shared.expand(&rows(match self.outputs {
             Outputs::Probabilities => self.apn.probabilities(current, goals),
             Outputs::Values => self.apn.logits(current, goals),
-        })
+        }))
     }
 
     /// The executable action (except `excluded`) with the highest sum of its four parts' scores

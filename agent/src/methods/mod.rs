@@ -44,6 +44,7 @@ pub const METHODS: &[MethodEntry] = &[
 ];
 
 /// One plan of a wave, as a method sees it when it chooses the plan's next action.
+#[derive(Clone, Copy)]
 pub struct PlanView<'a> {
     /// The plan's index in the wave: task `plan / plans_per_task`, plan label `plan % plans_per_task`.
     pub plan: usize,
@@ -53,6 +54,64 @@ pub struct PlanView<'a> {
     pub current: &'a pb::SceneGraph,
     /// Actions that already failed in this state (with `--skip-failed` only): never choose them.
     pub failed_here: &'a HashSet<u32>,
+}
+
+/// The distinct (task, current state) pairs of a round's plans. A task's plans start in one
+/// state and, choosing the same actions, stay in the same states (clones step bit-identically),
+/// so the networks need each pair once: a method computes its rows for [`SharedStates::distinct`]
+/// and [`SharedStates::expand`] gives every plan its pair's rows.
+pub struct SharedStates<'a> {
+    /// The first plan of each pair, in the order the pairs first appear.
+    pub distinct: Vec<PlanView<'a>>,
+    /// Each plan's pair, an index into `distinct`.
+    pair_of: Vec<usize>,
+}
+
+impl<'a> SharedStates<'a> {
+    /// The pairs of `plans`.
+    pub fn of(plans: &[PlanView<'a>]) -> SharedStates<'a> {
+        let mut distinct: Vec<PlanView<'a>> = Vec::new();
+        let mut by_key: std::collections::HashMap<(usize, u64), Vec<usize>> = Default::default();
+        let pair_of = plans
+            .iter()
+            .map(|p| {
+                let same = by_key.entry((p.task, state_key(p.current))).or_default();
+                match same.iter().find(|&&d| distinct[d].current == p.current) {
+                    Some(&d) => d,
+                    None => {
+                        distinct.push(*p);
+                        same.push(distinct.len() - 1);
+                        distinct.len() - 1
+                    }
+                }
+            })
+            .collect();
+        SharedStates { distinct, pair_of }
+    }
+
+    /// `rows` (one row per distinct pair, row after row) as one row per plan, in plan order.
+    pub fn expand(&self, rows: &[f32]) -> Vec<f32> {
+        let width = rows.len() / self.distinct.len().max(1);
+        self.pair_of
+            .iter()
+            .flat_map(|&d| &rows[d * width..(d + 1) * width])
+            .copied()
+            .collect()
+    }
+}
+
+/// A hash of every number of a scene graph (pairs are confirmed by comparing the graphs).
+fn state_key(g: &pb::SceneGraph) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    g.state_bits.hash(&mut h);
+    for x in g.sizes.iter().chain(&g.positions).chain(&g.orientations) {
+        x.to_bits().hash(&mut h);
+    }
+    g.edge_from.hash(&mut h);
+    g.edge_to.hash(&mut h);
+    g.edge_relation.hash(&mut h);
+    h.finish()
 }
 
 /// A planning method: what the harness calls to plan a wave of tasks.
@@ -171,6 +230,41 @@ pub fn names() -> Vec<&'static str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn plans_sharing_a_task_and_a_state_are_computed_once_and_each_gets_its_rows() {
+        let start = pb::SceneGraph {
+            state_bits: vec![1, 2],
+            positions: vec![0.5; 6],
+            ..Default::default()
+        };
+        let mut moved = start.clone();
+        moved.positions[4] += 1e-6;
+        let none = HashSet::new();
+        let view = |plan, task, current| PlanView {
+            plan,
+            task,
+            current,
+            failed_here: &none,
+        };
+        // Plans 0, 1 and 3 share task 0's start; plan 2 moved; plan 4 is another task's.
+        let plans = [
+            view(0, 0, &start),
+            view(1, 0, &start),
+            view(2, 0, &moved),
+            view(3, 0, &start),
+            view(4, 1, &start),
+        ];
+        let shared = SharedStates::of(&plans);
+        let firsts: Vec<usize> = shared.distinct.iter().map(|p| p.plan).collect();
+        assert_eq!(firsts, [0, 2, 4]);
+        // Two numbers per distinct pair come back as two per plan.
+        let rows = [10.0, 11.0, 20.0, 21.0, 40.0, 41.0];
+        assert_eq!(
+            shared.expand(&rows),
+            [10.0, 11.0, 10.0, 11.0, 20.0, 21.0, 10.0, 11.0, 40.0, 41.0]
+        );
+    }
 
     #[test]
     fn methods_are_found_by_name_and_an_unknown_one_is_refused_with_the_list() {

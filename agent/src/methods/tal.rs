@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use tal_proto::v1 as pb;
 
 use super::bc::{ALL_ACTIONS, ApnPolicy, rows, task_index};
-use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant};
+use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, SharedStates, Variant};
 use crate::models::afe::{Afe, AfeModel};
 use crate::models::checkpoint;
 use crate::models::featurize::{GraphBatch, NodeStats};
@@ -255,8 +255,7 @@ impl Tal {
     /// The task features F_T of these plans (row after row) and the APN's probabilities for
     /// them ([`ApnPolicy::scores`]), after [`Method::begin_wave`].
     pub fn features_and_scores(&self, plans: &[PlanView]) -> (Vec<f32>, Vec<f32>) {
-        let refs: Vec<&PlanView> = plans.iter().collect();
-        (self.task_features(&refs), self.apn.scores(plans))
+        (self.task_features(plans), self.apn.scores(plans))
     }
 
     /// The candidate generator.
@@ -270,15 +269,18 @@ impl Tal {
     }
 
     /// The AFE's task features F_T of these plans, [`Afe::features`]'s width per plan.
-    fn task_features(&self, plans: &[&PlanView]) -> Vec<f32> {
+    /// Plans that share a task and a state are computed once ([`SharedStates`]).
+    fn task_features(&self, plans: &[PlanView]) -> Vec<f32> {
         let device = self.afe.devices()[0].clone();
         let goals = self.goals.clone().expect("begin_wave before next_actions");
+        let shared = SharedStates::of(plans);
+        let plans = &shared.distinct;
         let from = GraphBatch::tensors(plans.iter().map(|p| p.current), &self.afe_inputs, &device);
         let tasks = task_index(plans.iter().map(|p| p.task), &device);
-        rows(
+        shared.expand(&rows(
             self.afe
                 .features(self.afe.encode(&from), goals.select(0, tasks)),
-        )
+        ))
     }
 }
 
@@ -304,9 +306,10 @@ impl Method for Tal {
 
     fn next_actions(&mut self, plans: &[PlanView]) -> Result<Vec<Option<u32>>> {
         let scores = self.apn.scores(plans);
-        let renew: Vec<&PlanView> = plans
+        let renew: Vec<PlanView> = plans
             .iter()
             .filter(|p| self.plans[p.plan].needs_candidates())
+            .copied()
             .collect();
         if !renew.is_empty() {
             let features = self.task_features(&renew);
