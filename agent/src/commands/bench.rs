@@ -279,6 +279,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 "tasks": summary.tasks,
                 "tasks_per_minute": timing.tasks_per_minute,
                 "simulated_actions_per_second": timing.simulated_actions_per_second,
+                "server_steps_per_second": timing.server_steps_per_second,
                 "lanes_tasks_per_minute": laned_timing.tasks_per_minute,
                 "lanes_simulated_actions_per_second": laned_timing.simulated_actions_per_second,
                 "lanes_speedup": laned_timing.tasks_per_minute / timing.tasks_per_minute,
@@ -301,11 +302,12 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 println!("{out}");
             } else {
                 println!(
-                    "{method} on the first {} test tasks of {}, one wave at a time: {:.1} tasks/min, {:.0} simulated actions/s",
+                    "{method} on the first {} test tasks of {}, one wave at a time: {:.1} tasks/min, {:.0} simulated actions/s ({:.0} server steps/s, plans sharing a state and an action sharing a step)",
                     summary.tasks,
                     data.dataset,
                     timing.tasks_per_minute,
-                    timing.simulated_actions_per_second
+                    timing.simulated_actions_per_second,
+                    timing.server_steps_per_second
                 );
                 println!(
                     "one lane of waves per core: {:.1} tasks/min, {:.0} simulated actions/s ({:.2}x; the same plans)",

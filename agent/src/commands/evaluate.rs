@@ -188,8 +188,10 @@ pub fn print_summary(s: &Summary, timing: &Timing, json: bool) -> Result<()> {
         );
     }
     println!(
-        "  {:.1} tasks/min, {:.0} simulated actions/s",
-        timing.tasks_per_minute, timing.simulated_actions_per_second
+        "  {:.1} tasks/min, {:.0} simulated actions/s ({:.0} server steps/s: plans in one state choosing one action share a step)",
+        timing.tasks_per_minute,
+        timing.simulated_actions_per_second,
+        timing.server_steps_per_second
     );
     Ok(())
 }

@@ -284,10 +284,12 @@ pub fn evaluate(
         Ok::<_, anyhow::Error>(by_seed)
     })?;
     let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
+    let mut stepped = 0;
     for (seed, mut results) in config.seeds.iter().zip(planned) {
         results.sort_by_key(|r| r.0);
         for (w, plans) in results {
             for (task, result) in waves[w].iter().zip(plans) {
+                stepped += result.stepped;
                 lines.push(task_line(
                     task,
                     &variant.name,
@@ -336,6 +338,7 @@ pub fn evaluate(
         tasks_planned: planned,
         tasks_per_minute: planned as f64 / secs * 60.0,
         simulated_actions_per_second: simulated as f64 / secs,
+        server_steps_per_second: stepped as f64 / secs,
     };
     Ok((summary, timing, lines))
 }

@@ -1,7 +1,8 @@
 //! Plans of many tasks at once, in lockstep clones (the loop every method is evaluated by).
 //!
-//! Every plan of every task in a wave runs in its own clone of its task's start state on the
-//! server. Each round asks the method for the next action of every unfinished plan (one call,
+//! Every plan of every task in a wave runs as if in its own clone of its task's start state on
+//! the server: plans at one instance that choose one action share the step, and a clone is made
+//! when they part ([`StepGroup`]). Each round asks the method for the next action of every unfinished plan (one call,
 //! so a method batches its network passes), and executes them all with one BatchStep (which
 //! the server runs in parallel). A method's plans per task are its [`Method::plan_labels`].
 //!
@@ -102,8 +103,57 @@ pub struct TaskPlans {
     pub outcome: Outcome,
     /// Every plan, in chooser order.
     pub plans: Vec<PlanRecord>,
-    /// Actions simulated over all plans (failed ones included).
+    /// Actions simulated over all plans (failed ones included), each plan's counted.
     pub simulated: usize,
+    /// Steps the server ran for them: plans in one state that chose one action shared a step
+    /// ([`StepGroup`]). Not saved with the results.
+    #[serde(skip)]
+    pub stepped: usize,
+}
+
+/// The plans that share an instance (so a state) and chose the same action this round: they
+/// share one step. Plans are grouped so since a task's plans start in one clone and often
+/// choose alike for a while (on 120 Dataset-I validation tasks, 1.6 plan actions per step); a
+/// clone is made only when plans at one instance part ways.
+struct StepGroup {
+    instance: u64,
+    action: u32,
+    plans: Vec<usize>,
+}
+
+impl StepGroup {
+    /// Puts plan `p`, at `instance` and choosing `action`, into its group.
+    fn join(groups: &mut Vec<StepGroup>, instance: u64, action: u32, p: usize) {
+        match groups
+            .iter_mut()
+            .find(|g| g.instance == instance && g.action == action)
+        {
+            Some(g) => g.plans.push(p),
+            None => groups.push(StepGroup {
+                instance,
+                action,
+                plans: vec![p],
+            }),
+        }
+    }
+
+    /// Copy on write: the first group at an instance keeps it; every other group at it gets a
+    /// clone, all made before anything steps (clones continue bit-identically, so a plan's
+    /// outcome is the one it would have had in a clone of its own).
+    fn copy_on_write(
+        groups: &mut [StepGroup],
+        env: &mut dyn Environment,
+        instances: &mut Vec<u64>,
+    ) -> Result<()> {
+        let mut kept = HashSet::new();
+        for group in groups {
+            if !kept.insert(group.instance) {
+                group.instance = env.clone_instance(group.instance)?;
+                instances.push(group.instance);
+            }
+        }
+        Ok(())
+    }
 }
 
 struct Plan {
@@ -155,14 +205,20 @@ pub fn plan_wave(
     anyhow::ensure!(!labels.is_empty(), "the method makes no plans");
     method.begin_wave(&tasks.iter().map(|t| t.goal_graph).collect::<Vec<_>>())?;
     let mut plans: Vec<Plan> = Vec::new();
+    let mut task_steps = vec![0; tasks.len()];
+    // Every instance the wave makes, destroyed at its end.
+    let mut instances: Vec<u64> = Vec::new();
     for (k, task) in tasks.iter().enumerate() {
         env.restore(bases[k], task.start)?;
         env.set_goal(bases[k], task.goal)?;
+        // A task's plans start in one clone, and share it until they choose different actions.
+        let instance = env.clone_instance(bases[k])?;
+        instances.push(instance);
         for label in &labels {
             plans.push(Plan {
                 task: k,
                 label: label.clone(),
-                instance: env.clone_instance(bases[k])?,
+                instance,
                 current: task.start_graph.clone(),
                 failed_here: HashSet::new(),
                 actions: Vec::new(),
@@ -195,55 +251,60 @@ pub fn plan_wave(
             chosen.len(),
             active.len()
         );
-        let mut stepping = Vec::with_capacity(active.len());
-        let mut steps = Vec::with_capacity(active.len());
+        let mut groups: Vec<StepGroup> = Vec::new();
         for (&p, action) in active.iter().zip(chosen) {
             match action {
-                Some(action) => {
-                    stepping.push(p);
-                    steps.push((plans[p].instance, action));
-                }
+                Some(action) => StepGroup::join(&mut groups, plans[p].instance, action, p),
                 // Only with skip_failed: every choice left here has failed.
                 None => {
                     plans[p].end = Some((Outcome::Error, Some("every_choice_failed".to_string())))
                 }
             }
         }
-        for (&p, ((_, action), result)) in stepping
-            .iter()
-            .zip(steps.iter().zip(env.batch_step(&steps)?))
-        {
-            let plan = &mut plans[p];
-            plan.simulated += 1;
-            if result.ok {
-                plan.actions.push(*action);
-                plan.current = result.observation;
-                plan.failed_here.clear();
-                if result.goal_reached == Some(true) {
-                    plan.end = Some((Outcome::Success, None));
+        StepGroup::copy_on_write(&mut groups, env, &mut instances)?;
+        let steps: Vec<(u64, u32)> = groups.iter().map(|g| (g.instance, g.action)).collect();
+        for (group, result) in groups.iter().zip(env.batch_step(&steps)?) {
+            task_steps[plans[group.plans[0]].task] += 1;
+            for &p in &group.plans {
+                let plan = &mut plans[p];
+                plan.instance = group.instance;
+                plan.simulated += 1;
+                if result.ok {
+                    plan.actions.push(group.action);
+                    plan.current = result.observation.clone();
+                    plan.failed_here.clear();
+                    if result.goal_reached == Some(true) {
+                        plan.end = Some((Outcome::Success, None));
+                        continue;
+                    }
+                } else if rules.skip_failed {
+                    plan.failed_here.insert(group.action);
+                } else {
+                    plan.end = Some((Outcome::Error, Some(result.failure.clone())));
+                    plan.failed_action = Some(group.action);
                     continue;
                 }
-            } else if rules.skip_failed {
-                plan.failed_here.insert(*action);
-            } else {
-                plan.end = Some((Outcome::Error, Some(result.failure)));
-                plan.failed_action = Some(*action);
-                continue;
-            }
-            if plan.simulated >= rules.max_steps {
-                plan.end = Some((Outcome::Incorrect, None));
+                if plan.simulated >= rules.max_steps {
+                    plan.end = Some((Outcome::Incorrect, None));
+                }
             }
         }
+    }
+    for instance in instances {
+        env.destroy(instance)?;
     }
     let mut out: Vec<TaskPlans> = (0..tasks.len())
         .map(|_| TaskPlans {
             outcome: Outcome::Incorrect,
             plans: Vec::new(),
             simulated: 0,
+            stepped: 0,
         })
         .collect();
+    for (task, steps) in out.iter_mut().zip(task_steps) {
+        task.stepped = steps;
+    }
     for plan in plans {
-        env.destroy(plan.instance)?;
         let (outcome, failure) = plan.end.expect("every plan ended");
         let task = &mut out[plan.task];
         task.simulated += plan.simulated;
@@ -275,15 +336,32 @@ mod tests {
         assert_eq!(task_outcome([]), Incorrect);
     }
 
-    /// An environment in which every action fails: enough to watch what a plan does after a
-    /// failure. It records the actions it was asked to execute.
-    struct FailingEnv {
+    /// An environment whose actions end by a rule (`outcome`: ok, goal reached) and never change
+    /// the observation: enough to watch what plans do. It records the steps it was asked for,
+    /// the clones it made and the instances destroyed.
+    struct ScriptedEnv {
         graph: pb::SceneGraph,
+        outcome: fn(u32) -> (bool, bool),
         next: u64,
         asked: Vec<(u64, u32)>,
+        clones: usize,
+        destroyed: Vec<u64>,
     }
 
-    impl Environment for FailingEnv {
+    impl ScriptedEnv {
+        fn new(graph: pb::SceneGraph, outcome: fn(u32) -> (bool, bool)) -> ScriptedEnv {
+            ScriptedEnv {
+                graph,
+                outcome,
+                next: 0,
+                asked: Vec::new(),
+                clones: 0,
+                destroyed: Vec::new(),
+            }
+        }
+    }
+
+    impl Environment for ScriptedEnv {
         fn actions(&self) -> &[crate::harness::env::ActionEntry] {
             &[]
         }
@@ -303,17 +381,23 @@ mod tests {
             steps: &[(u64, u32)],
         ) -> EnvResult<Vec<crate::harness::env::StepResult>> {
             self.asked.extend_from_slice(steps);
-            let failed = crate::harness::env::StepResult {
-                ok: false,
-                failure: "blocked".into(),
-                observation: self.graph.clone(),
-                goal_reached: Some(false),
-                unmet_facts: Vec::new(),
-                mismatches: 1,
-            };
-            Ok(steps.iter().map(|_| failed.clone()).collect())
+            Ok(steps
+                .iter()
+                .map(|&(_, action)| {
+                    let (ok, goal) = (self.outcome)(action);
+                    crate::harness::env::StepResult {
+                        ok,
+                        failure: if ok { String::new() } else { "blocked".into() },
+                        observation: self.graph.clone(),
+                        goal_reached: Some(goal),
+                        unmet_facts: Vec::new(),
+                        mismatches: (!goal) as usize,
+                    }
+                })
+                .collect())
         }
         fn clone_instance(&mut self, _instance: u64) -> EnvResult<u64> {
+            self.clones += 1;
             Ok(self.create(0)?.0)
         }
         fn snapshot(&mut self, _instance: u64) -> EnvResult<Vec<u8>> {
@@ -328,39 +412,114 @@ mod tests {
         fn set_goal(&mut self, _instance: u64, _goal: GoalSpec) -> EnvResult<()> {
             Ok(())
         }
-        fn destroy(&mut self, _instance: u64) -> EnvResult<()> {
+        fn destroy(&mut self, instance: u64) -> EnvResult<()> {
+            self.destroyed.push(instance);
             Ok(())
         }
         fn scene_fingerprint(&self) -> String {
             "00000000".into()
         }
         fn describe(&self) -> String {
-            "an environment where every action fails".into()
+            "a scripted environment".into()
         }
         fn connect_another(&self) -> EnvResult<Box<dyn Environment + Send>> {
             Err(EnvError::Unsupported("one connection only".into()))
         }
     }
 
-    #[test]
-    fn a_failed_action_ends_the_plan_unless_skip_failed_which_never_retries_it_in_that_state() {
-        let graph = tal_server::service::convert::graph_to_proto(
-            &tal_server::scene::Scene::new(0).observe(),
-        );
-        let task = TaskStart {
+    fn house() -> pb::SceneGraph {
+        tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(0).observe())
+    }
+
+    fn task(graph: &pb::SceneGraph) -> TaskStart<'_> {
+        TaskStart {
             start: &[],
             goal: GoalSpec::Snapshot(&[]),
-            start_graph: &graph,
-            goal_graph: &graph,
+            start_graph: graph,
+            goal_graph: graph,
+        }
+    }
+
+    /// Plans that follow fixed scripts of actions, one script per plan.
+    struct Scripted {
+        scripts: Vec<Vec<u32>>,
+        rounds: Vec<usize>,
+    }
+
+    impl Method for Scripted {
+        fn plan_labels(&self) -> Vec<String> {
+            (0..self.scripts.len()).map(|k| k.to_string()).collect()
+        }
+        fn begin_wave(&mut self, _goals: &[&pb::SceneGraph]) -> Result<()> {
+            Ok(())
+        }
+        fn next_actions(&mut self, plans: &[PlanView]) -> Result<Vec<Option<u32>>> {
+            Ok(plans
+                .iter()
+                .map(|p| {
+                    self.rounds[p.plan] += 1;
+                    self.scripts[p.plan].get(self.rounds[p.plan] - 1).copied()
+                })
+                .collect())
+        }
+    }
+
+    #[test]
+    fn plans_share_a_step_while_they_choose_alike_and_a_clone_when_they_part() {
+        let graph = house();
+        // Action 7 reaches the goal, 99 fails, the rest succeed.
+        let mut env = ScriptedEnv::new(graph.clone(), |a| (a != 99, a == 7));
+        let mut method = Scripted {
+            scripts: vec![vec![1, 2, 7], vec![1, 2, 3, 3, 3], vec![1, 4, 99]],
+            rounds: vec![0; 3],
         };
+        let rules = PlanRules {
+            max_steps: 5,
+            skip_failed: false,
+        };
+        let out = plan_wave(&mut env, &mut method, &[0], &[task(&graph)], &rules)
+            .unwrap()
+            .remove(0);
+        let ends: Vec<(Outcome, Vec<u32>, Option<u32>)> = out
+            .plans
+            .iter()
+            .map(|p| (p.outcome, p.actions.clone(), p.failed_action))
+            .collect();
+        assert_eq!(
+            ends,
+            [
+                (Outcome::Success, vec![1, 2, 7], None),
+                (Outcome::Incorrect, vec![1, 2, 3, 3, 3], None),
+                (Outcome::Error, vec![1, 4], Some(99)),
+            ],
+            "each plan's own outcome, as in a clone of its own"
+        );
+        assert_eq!(out.outcome, Outcome::Success);
+        // Rounds: {1} for all three; {2, 2} and {4}; {7} and {3} at one instance, {99}; {3}; {3}.
+        assert_eq!((out.simulated, out.stepped), (11, 8));
+        let steps: Vec<usize> = env.asked.iter().map(|a| a.1 as usize).collect();
+        assert_eq!(steps, [1, 2, 4, 7, 3, 99, 3, 3]);
+        assert_eq!(env.clones, 3, "the task's clone, then one per parting");
+        let mut destroyed = env.destroyed.clone();
+        destroyed.sort_unstable();
+        destroyed.dedup();
+        assert_eq!(destroyed.len(), 3, "every clone destroyed once");
+        // The parted plans stepped in their own instances.
+        let at = |action: u32| env.asked.iter().find(|a| a.1 == action).unwrap().0;
+        assert_ne!(at(4), at(2));
+        assert_ne!(at(7), at(3));
+        assert_eq!(at(99), at(4));
+    }
+
+    #[test]
+    fn a_failed_action_ends_the_plan_unless_skip_failed_which_never_retries_it_in_that_state() {
+        let graph = house();
+        let task = task(&graph);
         // One network for both runs (an untrained APN is initialised at random).
         let mut bc = crate::methods::bc::Bc::untrained();
         let mut plan = |skip_failed: bool| {
-            let mut env = FailingEnv {
-                graph: graph.clone(),
-                next: 0,
-                asked: Vec::new(),
-            };
+            // Every action fails.
+            let mut env = ScriptedEnv::new(graph.clone(), |_| (false, false));
             let rules = PlanRules {
                 max_steps: 5,
                 skip_failed,

@@ -124,8 +124,13 @@ pub struct Timing {
     pub tasks_planned: usize,
     /// Tasks planned per minute.
     pub tasks_per_minute: f64,
-    /// Actions simulated per second, over every plan of every seed planned.
+    /// Actions simulated per second, over every plan of every seed planned (each plan's
+    /// actions counted, also where plans shared a step).
     pub simulated_actions_per_second: f64,
+    /// Steps the server ran per second: plans in one state choosing one action share a step
+    /// (`lockstep.rs`), so this is at most the figure above (absent from older files).
+    #[serde(default)]
+    pub server_steps_per_second: f64,
 }
 
 /// The rates of outcomes keyed by (seed, plan length): overall and per plan length, each per

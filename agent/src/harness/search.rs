@@ -262,6 +262,7 @@ pub fn search_wave(
             outcome: record.outcome,
             plans: vec![record],
             simulated: s.simulated,
+            stepped: s.simulated,
         });
     }
     Ok(out)
