@@ -2,9 +2,9 @@
 //!
 //! Every plan of every task in a wave runs as if in its own clone of its task's start state on
 //! the server: plans at one instance that choose one action share the step, and a clone is made
-//! when they part ([`StepGroup`]). Each round asks the method for the next action of every unfinished plan (one call,
-//! so a method batches its network passes), and executes them all with one BatchStep (which
-//! the server runs in parallel). A method's plans per task are its [`Method::plan_labels`].
+//! when they part (`StepGroup`). Each round asks the method for the next action of every
+//! unfinished plan (one call, so a method batches its network passes), and executes them all
+//! with one BatchStep (which the server runs in parallel). A method's plans per task are its [`Method::plan_labels`].
 //!
 //! A plan stops at the goal (success), at an action that fails (error) or after `max_steps`
 //! (incorrect). A task succeeds if any of its plans reached the goal; otherwise it is an error
@@ -106,7 +106,7 @@ pub struct TaskPlans {
     /// Actions simulated over all plans (failed ones included), each plan's counted.
     pub simulated: usize,
     /// Steps the server ran for them: plans in one state that chose one action shared a step
-    /// ([`StepGroup`]). Not saved with the results.
+    /// (`StepGroup`). Not saved with the results.
     #[serde(skip)]
     pub stepped: usize,
 }
