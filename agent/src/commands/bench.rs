@@ -16,8 +16,7 @@ use tal_agent::harness::run_dir::RunDir;
 use tal_agent::models::afe::AfeModel;
 use tal_agent::models::apn::Apn;
 use tal_agent::models::flops;
-use tal_agent::models::train::Samples;
-use tal_agent::models::train::{Loss, Objective, gradients, training_device};
+use tal_agent::models::train::{Loss, Objective, Samples, gradients, training_device};
 use tal_agent::models::train_config::TrainConfig;
 use tal_vocab::rng::SceneRng;
 
@@ -138,26 +137,6 @@ fn products_secs(products: &[flops::Product], device: &burn::prelude::Device, re
     median(secs)
 }
 
-/// Median floating-point operations per second of a 1024 × 1024 × 1024 matrix product on
-/// `device`, over `reps` products after one untimed: about what the machine's matrix products
-/// can do at their best (the networks' products are smaller and do less).
-fn matmul_rate(device: &burn::prelude::Device, reps: usize) -> f64 {
-    use burn::prelude::Tensor;
-    use burn::tensor::Distribution;
-    let n = 1024;
-    let a = Tensor::<2>::random([n, n], Distribution::Default, device);
-    let b = Tensor::<2>::random([n, n], Distribution::Default, device);
-    let mut rates = Vec::new();
-    for rep in 0..=reps.max(1) {
-        let started = Instant::now();
-        drop(a.clone().matmul(b.clone()));
-        if rep > 0 {
-            rates.push(2.0 * (n * n * n) as f64 / started.elapsed().as_secs_f64());
-        }
-    }
-    median(rates)
-}
-
 pub fn run_bench(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Train { data, steps, json } => {
@@ -200,7 +179,15 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             let alone = steps_products
                 .each_ref()
                 .map(|p| batch as f64 / products_secs(p, &device, steps));
-            let peak = matmul_rate(&device, steps);
+            // About what the machine's matrix products do at their best (the networks' are
+            // smaller and do less).
+            let square = [flops::Product {
+                m: 1024,
+                k: 1024,
+                n: 1024,
+                count: 1,
+            }];
+            let peak = flops::total(&square) / products_secs(&square, &device, steps);
             let out = serde_json::json!({
                 "afe_samples_per_sec_1_shard": rates[0][0], "afe_samples_per_sec_2_shards": rates[1][0], "afe_speedup": rates[1][0] / rates[0][0],
                 "apn_samples_per_sec_1_shard": rates[0][1], "apn_samples_per_sec_2_shards": rates[1][1], "apn_speedup": rates[1][1] / rates[0][1],

@@ -4,7 +4,8 @@
 //! the server: plans at one instance that choose one action share the step, and a clone is made
 //! when they part (`StepGroup`). Each round asks the method for the next action of every
 //! unfinished plan (one call, so a method batches its network passes), and executes them all
-//! with one BatchStep (which the server runs in parallel). A method's plans per task are its [`Method::plan_labels`].
+//! with one BatchStep (which the server runs in parallel). A method's plans per task are its
+//! [`Method::plan_labels`].
 //!
 //! A plan stops at the goal (success), at an action that fails (error) or after `max_steps`
 //! (incorrect). A task succeeds if any of its plans reached the goal; otherwise it is an error
@@ -112,9 +113,9 @@ pub struct TaskPlans {
 }
 
 /// The plans that share an instance (so a state) and chose the same action this round: they
-/// share one step. Plans are grouped so since a task's plans start in one clone and often
-/// choose alike for a while (on 120 Dataset-I validation tasks, 1.6 plan actions per step); a
-/// clone is made only when plans at one instance part ways.
+/// share one step. A task's plans start in one clone and often choose alike for a while (on
+/// 120 Dataset-I validation tasks, 1.6 plan actions per step); a clone is made only when plans
+/// at one instance part ways.
 struct StepGroup {
     instance: u64,
     action: u32,
@@ -293,17 +294,15 @@ pub fn plan_wave(
     for instance in instances {
         env.destroy(instance)?;
     }
-    let mut out: Vec<TaskPlans> = (0..tasks.len())
-        .map(|_| TaskPlans {
+    let mut out: Vec<TaskPlans> = task_steps
+        .into_iter()
+        .map(|stepped| TaskPlans {
             outcome: Outcome::Incorrect,
             plans: Vec::new(),
             simulated: 0,
-            stepped: 0,
+            stepped,
         })
         .collect();
-    for (task, steps) in out.iter_mut().zip(task_steps) {
-        task.stepped = steps;
-    }
     for plan in plans {
         let (outcome, failure) = plan.end.expect("every plan ended");
         let task = &mut out[plan.task];

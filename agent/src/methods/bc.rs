@@ -129,8 +129,7 @@ impl ApnPolicy {
     }
 
     /// The APN's probabilities (or the values) for each plan, [`PARTS_LEN`] numbers per plan
-    /// in order.
-    /// Plans that share a task and a state are computed once ([`SharedStates`]).
+    /// in order. Plans that share a task and a state are computed once ([`SharedStates`]).
     pub fn scores(&self, plans: &[PlanView]) -> Vec<f32> {
         let goals = self.goals.clone().expect("begin_wave before next_actions");
         let shared = SharedStates::of(plans);

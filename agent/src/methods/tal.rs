@@ -268,8 +268,8 @@ impl Tal {
         &self.apn
     }
 
-    /// The AFE's task features F_T of these plans, [`Afe::features`]'s width per plan.
-    /// Plans that share a task and a state are computed once ([`SharedStates`]).
+    /// The AFE's task features F_T of these plans, [`Afe::features`]'s width per plan. Plans
+    /// that share a task and a state are computed once ([`SharedStates`]).
     fn task_features(&self, plans: &[PlanView]) -> Vec<f32> {
         let device = self.afe.devices()[0].clone();
         let goals = self.goals.clone().expect("begin_wave before next_actions");

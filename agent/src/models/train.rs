@@ -39,7 +39,7 @@ use tal_proto::v1 as pb;
 use tal_vocab::ActionSpace;
 use tal_vocab::rng::SceneRng;
 
-use super::afe::AfeModel;
+use super::afe::{Afe, AfeModel};
 use super::apn::Apn;
 use super::checkpoint::{self, Checkpointed};
 use super::cql::{QNetwork, conservative_penalty, taken_values, td_loss, td_targets};
@@ -126,13 +126,13 @@ impl Graphs {
     /// states of all the lists go through the encoder once, as one batch: one pass of larger
     /// matrix products instead of a pass per list (a triplet's three states, a sample's current
     /// state and goal), and a state that two rows share is encoded once.
-    pub fn encoded(
+    pub fn encoded<const N: usize>(
         &self,
-        lists: &[Vec<i64>],
+        lists: &[Vec<i64>; N],
         stats: &NodeStats,
         device: &Device,
         encode: impl Fn(&GraphTensors) -> Tensor<2>,
-    ) -> Vec<Tensor<2>> {
+    ) -> [Tensor<2>; N] {
         let mut distinct: Vec<i64> = Vec::new();
         let mut row_of: HashMap<i64, i64> = HashMap::new();
         let rows: Vec<Vec<i64>> = lists
@@ -149,15 +149,36 @@ impl Graphs {
             })
             .collect();
         let encoded = encode(&self.batch(distinct.into_iter(), stats, device));
-        rows.into_iter()
-            .map(|r| {
-                let n = r.len();
-                encoded.clone().select(
-                    0,
-                    Tensor::<1, Int>::from_data(TensorData::new(r, [n]), device),
-                )
-            })
-            .collect()
+        let mut rows = rows.into_iter();
+        std::array::from_fn(|_| {
+            let r = rows.next().expect("one row list per list");
+            let n = r.len();
+            encoded.clone().select(
+                0,
+                Tensor::<1, Int>::from_data(TensorData::new(r, [n]), device),
+            )
+        })
+    }
+
+    /// A batch of triplets' F12, F23 and F13 by `afe`, their states encoded once.
+    pub fn triplet_features(
+        &self,
+        afe: &Afe,
+        batch: &[Triplet],
+        stats: &NodeStats,
+        device: &Device,
+    ) -> (Tensor<2>, Tensor<2>, Tensor<2>) {
+        let [e1, e2, e3] = self.encoded(
+            &[
+                batch.iter().map(|t| t.s1).collect(),
+                batch.iter().map(|t| t.s2).collect(),
+                batch.iter().map(|t| t.s3).collect(),
+            ],
+            stats,
+            device,
+            |g| afe.encode(g),
+        );
+        afe.triplet(e1, e2, e3)
     }
 }
 
@@ -365,31 +386,21 @@ impl<'a> Objective<'a> {
     }
 
     /// [`Graphs::encoded`] with the objective's statistics.
-    fn encoded(
+    fn encoded<const N: usize>(
         &self,
-        lists: &[Vec<i64>],
+        lists: &[Vec<i64>; N],
         device: &Device,
         encode: impl Fn(&GraphTensors) -> Tensor<2>,
-    ) -> Vec<Tensor<2>> {
+    ) -> [Tensor<2>; N] {
         self.graphs.encoded(lists, self.stats, device, encode)
     }
 
     /// The AFE's loss on `batch` and the classifier's logits for each a12.
     pub fn afe(&self, model: &AfeModel, batch: &[Triplet]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let [e1, e2, e3]: [Tensor<2>; 3] = self
-            .encoded(
-                &[
-                    batch.iter().map(|t| t.s1).collect(),
-                    batch.iter().map(|t| t.s2).collect(),
-                    batch.iter().map(|t| t.s3).collect(),
-                ],
-                d,
-                |g| model.afe.encode(g),
-            )
-            .try_into()
-            .expect("three lists");
-        let (f12, f23, f13) = model.afe.triplet(e1, e2, e3);
+        let (f12, f23, f13) = self
+            .graphs
+            .triplet_features(&model.afe, batch, self.stats, d);
         // a12 and a23 through the classifier in one pass.
         let n = batch.len();
         let logits = model
@@ -453,17 +464,14 @@ impl<'a> Objective<'a> {
     /// The APN's loss on `batch` and its four blocks' probabilities.
     pub fn apn(&self, model: &Apn, batch: &[ProposalSample]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
-        let [current, goal]: [Tensor<2>; 2] = self
-            .encoded(
-                &[
-                    batch.iter().map(|s| s.current).collect(),
-                    batch.iter().map(|s| s.goal).collect(),
-                ],
-                d,
-                |g| model.encode(g),
-            )
-            .try_into()
-            .expect("two lists");
+        let [current, goal] = self.encoded(
+            &[
+                batch.iter().map(|s| s.current).collect(),
+                batch.iter().map(|s| s.goal).collect(),
+            ],
+            d,
+            |g| model.encode(g),
+        );
         self.imitation(
             model.logits(current, goal),
             batch.iter().map(|s| s.action),
@@ -480,22 +488,16 @@ impl<'a> Objective<'a> {
     ) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
         let goals: Vec<i64> = batch.iter().map(|t| t.goal).collect();
-        let [current, goal]: [Tensor<2>; 2] = self
-            .encoded(
-                &[batch.iter().map(|t| t.current).collect(), goals.clone()],
-                d,
-                |g| model.encode(g),
-            )
-            .try_into()
-            .expect("two lists");
+        let [current, goal] = self.encoded(
+            &[batch.iter().map(|t| t.current).collect(), goals.clone()],
+            d,
+            |g| model.encode(g),
+        );
         let q = model.q_values(current, goal);
         let t = &target.devices()[0];
-        let [next, goal]: [Tensor<2>; 2] = self
-            .encoded(&[batch.iter().map(|x| x.next).collect(), goals], t, |g| {
-                target.encode(g)
-            })
-            .try_into()
-            .expect("two lists");
+        let [next, goal] = self.encoded(&[batch.iter().map(|x| x.next).collect(), goals], t, |g| {
+            target.encode(g)
+        });
         let next = target.q_values(next, goal);
         let next = next.into_data().try_to_vec::<f32>().expect("f32 values");
         let rewards: Vec<f32> = batch.iter().map(|x| x.reward).collect();
@@ -533,12 +535,10 @@ impl<'a> Objective<'a> {
             .iter()
             .flat_map(|s| (0..pt::CONTEXT).map(|k| s.states[k.min(s.states.len() - 1)]))
             .collect();
-        let [goal, states]: [Tensor<2>; 2] = self
-            .encoded(&[batch.iter().map(|s| s.goal).collect(), states], d, |g| {
+        let [goal, states] =
+            self.encoded(&[batch.iter().map(|s| s.goal).collect(), states], d, |g| {
                 model.encode(g)
-            })
-            .try_into()
-            .expect("two lists");
+            });
         let width = states.dims()[1];
         let states = states.reshape([batch.len(), pt::CONTEXT, width]);
         let history: Vec<&[u32]> = batch.iter().map(|s| s.actions.as_slice()).collect();

@@ -183,20 +183,7 @@ pub fn additivity_cos(
     let (mut own, mut other) = (0.0, 0.0);
     for batch in triplets.chunks(config.batch.max(64) * config.shards.max(1)) {
         for (a, b) in in_shards(batch, config.shards, |part| {
-            let [e1, e2, e3]: [Tensor<2>; 3] = graphs
-                .encoded(
-                    &[
-                        part.iter().map(|t| t.s1).collect(),
-                        part.iter().map(|t| t.s2).collect(),
-                        part.iter().map(|t| t.s3).collect(),
-                    ],
-                    stats,
-                    &device,
-                    |g| afe.encode(g),
-                )
-                .try_into()
-                .expect("three lists");
-            let (f12, f23, f13) = afe.triplet(e1, e2, e3);
+            let (f12, f23, f13) = graphs.triplet_features(afe, part, stats, &device);
             let sum12 = f12 + f23;
             let n = part.len();
             let shifted: Vec<i64> = (0..n).map(|k| ((k + n / 2) % n) as i64).collect();
