@@ -14,7 +14,7 @@ use commands::explore::{
     DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_episodes, run_explore, run_kg,
 };
 use commands::learn::{ModelData, TrainArgs, run_train, run_validate};
-use commands::pipeline::{Scale, run_all};
+use commands::pipeline::{Methods, Scale, run_all};
 use commands::solve::{SolveArgs, run_solve};
 
 /// mimalloc rather than glibc's allocator, as in tal-server (see the workspace Cargo.toml).
@@ -112,6 +112,11 @@ enum Command {
         /// the paper's sizes, both datasets.
         #[arg(long, value_enum, default_value = "demo")]
         scale: Scale,
+        /// scale: the scale's own methods (TAL and BC; CQL and PT too at smoke and paper); all:
+        /// every row of the paper's Tables II–V, TD-MPC2 with and without MPC and TAL's seven
+        /// ablations included (their networks trained too).
+        #[arg(long, value_enum, default_value = "scale")]
+        methods: Methods,
         /// Seeds to train and evaluate models for, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "0")]
         seeds: Vec<u64>,
@@ -156,9 +161,10 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Run {
             out,
             scale,
+            methods,
             seeds,
             stitch,
-        } => run_all(&out, scale, &seeds, stitch),
+        } => run_all(&out, scale, methods, &seeds, stitch),
         Command::Bench { command } => run_bench(command),
         Command::Kg { command } => run_kg(command),
     }

@@ -1,5 +1,5 @@
 //! Training end to end through the `tal-agent` binary on a small run: both networks (and the
-//! CQL and PT baselines) train on a small Dataset-I, their histories, best checkpoints and
+//! CQL, PT and TD-MPC2 baselines, and a retrained ablation) train on a small Dataset-I, their histories, best checkpoints and
 //! action-feature bank are written, and the checkpoints give the same validation figures when
 //! loaded by a fresh process.
 
@@ -229,6 +229,122 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     assert!((0.0..=1.0).contains(&top1) && with_pt["pt_val_top5"].as_f64().unwrap() >= top1);
     assert_eq!(with_pt["cql_val_top1"], with_cql["cql_val_top1"]);
     assert_eq!(validate(), with_pt);
+
+    // TD-MPC2 too: each of its loss terms logged, its prior validated, and both of its
+    // methods plan with it against an embedded server.
+    let out = train_only("tdmpc2");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("tdmpc2:     2") && text.contains("TD-MPC2 prior top-1"),
+        "{text}"
+    );
+    let csv = std::fs::read_to_string(models.join("tdmpc2_history.csv")).unwrap();
+    assert!(
+        csv.starts_with("epoch,train_loss,consistency,reward,value,policy,prior,val_loss")
+            && csv.lines().count() == 3,
+        "{csv}"
+    );
+    let with_tdmpc2: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
+            .unwrap();
+    let top1 = with_tdmpc2["tdmpc2_val_top1"].as_f64().unwrap();
+    assert!(
+        (0.0..=1.0).contains(&top1) && with_tdmpc2["tdmpc2_val_top5"].as_f64().unwrap() >= top1
+    );
+    assert_eq!(validate(), with_tdmpc2);
+    for method in ["tdmpc2", "tdmpc2-nompc"] {
+        let out = agent(&[
+            "eval",
+            "--run",
+            run,
+            "--dataset",
+            "I",
+            "--method",
+            method,
+            "--seeds",
+            "3",
+            "--split",
+            "val",
+            "--limit",
+            "3",
+            "--json",
+        ]);
+        let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(summary["method"], method);
+        let rates = ["R_S", "R_I", "R_E"].map(|k| summary[k].as_f64().unwrap());
+        assert!(
+            (rates.iter().sum::<f64>() - 100.0).abs() < 1e-6,
+            "{summary}"
+        );
+    }
+
+    // A retrained ablation goes beside the main models and leaves them as they were.
+    let main_afe = std::fs::read(models.join("afe.bpk")).unwrap();
+    let out = agent(
+        &[
+            &[
+                "train",
+                "--run",
+                run,
+                "--dataset",
+                "I",
+                "--seed",
+                "3",
+                "--cls-only",
+            ][..],
+            &small,
+        ]
+        .concat(),
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("afe:     2") && !text.contains("apn:"),
+        "the AFE alone: {text}"
+    );
+    let ablation = models.join("cls-only");
+    assert!(ablation.join("afe.json").exists() && ablation.join("bank.bin").exists());
+    assert!(
+        !ablation.join("apn.json").exists(),
+        "the main APN serves it"
+    );
+    assert_eq!(std::fs::read(models.join("afe.bpk")).unwrap(), main_afe);
+    let out = agent(&[
+        "eval",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--seeds",
+        "3",
+        "--split",
+        "val",
+        "--limit",
+        "3",
+        "--cls-only",
+        "--json",
+    ]);
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(summary["method"], "tal-cls-only");
+    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args([
+            "eval",
+            "--run",
+            run,
+            "--dataset",
+            "I",
+            "--seeds",
+            "3",
+            "--split",
+            "val",
+            "--mlp",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("seed-3/mlp") && err.contains("--mlp"),
+        "says how to train the missing ablation: {err}"
+    );
 
     // A checkpoint of another format is refused with what to do.
     let meta = models.join("afe.json");

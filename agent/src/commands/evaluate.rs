@@ -11,6 +11,7 @@ use tal_agent::harness::run_dir::RunDir;
 use tal_agent::harness::search::SearchBudget;
 use tal_agent::methods::tal::{Ablations, CandidateScore};
 use tal_agent::methods::{self, MethodOptions};
+use tal_agent::models::train_config::Retrained;
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -67,6 +68,14 @@ pub struct EvalArgs {
     /// Ablation: no all-actions plan beside the candidate sets.
     #[arg(long)]
     pub no_all: bool,
+    /// Ablation: plan with the AFE trained with the classification loss only (`train
+    /// --cls-only`, RUN_DIR/models/DATASET/seed-S/cls-only) and the main APN.
+    #[arg(long)]
+    pub cls_only: bool,
+    /// Ablation: plan with the networks whose graph network is an MLP (`train --mlp`,
+    /// RUN_DIR/models/DATASET/seed-S/mlp).
+    #[arg(long)]
+    pub mlp: bool,
     /// TAL, beyond the paper: rank candidates by the `product` of the APN's four part
     /// probabilities instead of their `sum` (the paper's). Written as its own variant
     /// (`tal-product`).
@@ -121,6 +130,10 @@ impl EvalArgs {
             no_early_stop: self.no_early_stop,
             no_pca: self.no_pca,
             no_all: self.no_all,
+            retrained: Retrained {
+                cls_only: self.cls_only,
+                mlp: self.mlp,
+            },
         };
         anyhow::ensure!(self.max_steps > 0, "--max-steps must be at least 1");
         anyhow::ensure!(self.wave > 0, "--wave must be at least 1");

@@ -16,7 +16,7 @@ use tal_agent::models::checkpoint;
 use tal_agent::models::encoder::ModelConfig;
 use tal_agent::models::gnn::EncoderConfig;
 use tal_agent::models::train::{Samples, Which, train, training_set};
-use tal_agent::models::train_config::TrainConfig;
+use tal_agent::models::train_config::{Retrained, TrainConfig};
 use tal_agent::models::validate::{Validation, validate};
 
 #[derive(Args)]
@@ -24,12 +24,13 @@ pub struct TrainArgs {
     #[command(flatten)]
     pub data: ModelData,
     /// Which networks to train: `all` is TAL's two (the AFE and the APN, which BC uses too);
-    /// `cql` the CQL baseline's Q-network and `pt` the Plan Transformer, into the same folder.
+    /// `cql` the CQL baseline's Q-network, `pt` the Plan Transformer and `tdmpc2` TD-MPC2's
+    /// world model, values and policy prior, into the same folder.
     #[arg(long, value_enum, default_value = "all")]
     pub model: Which,
     /// Passes over the training split for every network (sets --afe-epochs, --apn-epochs,
-    /// --cql-epochs and --pt-epochs).
-    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs", "cql_epochs", "pt_epochs"])]
+    /// --cql-epochs, --pt-epochs and --tdmpc2-epochs).
+    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs", "cql_epochs", "pt_epochs", "tdmpc2_epochs"])]
     pub epochs: Option<usize>,
     /// Passes of the AFE over the training split's triplets.
     #[arg(long, default_value_t = TrainConfig::default().afe_epochs)]
@@ -48,13 +49,16 @@ pub struct TrainArgs {
     /// CQL's discount γ.
     #[arg(long, default_value_t = TrainConfig::default().gamma)]
     pub gamma: f32,
-    /// CQL: steps between copies of the online network into the target network.
+    /// CQL and TD-MPC2: steps between copies of the online network into the target network.
     #[arg(long, default_value_t = TrainConfig::default().target_update)]
     pub target_update: usize,
     /// Passes of the Plan Transformer over its samples (the APN's, each with the last four
     /// states and actions before it).
     #[arg(long, default_value_t = TrainConfig::default().pt_epochs)]
     pub pt_epochs: usize,
+    /// Passes of TD-MPC2 over its segments (up to three transitions from each of CQL's).
+    #[arg(long, default_value_t = TrainConfig::default().tdmpc2_epochs)]
+    pub tdmpc2_epochs: usize,
     /// Samples per step (the graphs of a step are batched into one disjoint graph).
     #[arg(long, default_value_t = TrainConfig::default().batch)]
     pub batch: usize,
@@ -81,7 +85,9 @@ pub struct TrainArgs {
     /// subsample; the whole validation split is measured once at the end).
     #[arg(long, default_value_t = TrainConfig::default().val_subsample)]
     pub val_subsample: usize,
-    /// Ablation: train the AFE with the classification loss only.
+    /// Ablation (the paper's "AFE" column): train the AFE with the classification loss only.
+    /// Only the AFE is trained, into RUN_DIR/models/DATASET/seed-S/cls-only (TAL plans with it and
+    /// the main APN: `eval --cls-only`).
     #[arg(long)]
     pub cls_only: bool,
     /// The paper's APN samples: towards each training path's last state only (default: towards
@@ -93,7 +99,8 @@ pub struct TrainArgs {
     /// (one goal per state and distance; nothing outside the training split). 0: off
     #[arg(long, default_value_t = 0, value_name = "N")]
     pub stitch: usize,
-    /// Ablation: an MLP in place of the graph network.
+    /// Ablation (the paper's "GNN" column): an MLP in place of the graph network, in both
+    /// networks, trained into RUN_DIR/models/DATASET/seed-S/mlp (`eval --mlp` plans with them).
     #[arg(long)]
     pub mlp: bool,
     /// The paper's AFE: ReLU between the up-sampling layers (default: linear, so that features
@@ -127,6 +134,11 @@ pub struct ModelRun {
 
 impl ModelData {
     pub fn load(&self) -> Result<ModelRun> {
+        self.load_retrained(Retrained::default())
+    }
+
+    /// The samples, with the models of a retrained ablation (their own folder).
+    pub fn load_retrained(&self, retrained: Retrained) -> Result<ModelRun> {
         let run = RunDir::new(&self.run);
         let kg = KnowledgeGraph::open(&run.require_kg()?)?;
         let (train, val) = (
@@ -135,7 +147,7 @@ impl ModelData {
         );
         Ok(ModelRun {
             samples: Samples::new(&kg, train, &val)?,
-            models: run.models(&self.dataset, self.seed),
+            models: run.retrained_models(&self.dataset, self.seed, retrained),
         })
     }
 }
@@ -219,11 +231,17 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
             pct(v.pt_val_top5)
         );
     }
+    if v.tdmpc2_val_top1.is_some() {
+        println!(
+            "  TD-MPC2 prior top-1 / top-5            {} / {}",
+            pct(v.tdmpc2_val_top1),
+            pct(v.tdmpc2_val_top5)
+        );
+    }
     Ok(())
 }
 
-pub fn run_train(args: TrainArgs) -> Result<()> {
-    let data = args.data.load()?;
+pub fn run_train(mut args: TrainArgs) -> Result<()> {
     let model = ModelConfig {
         encoder: EncoderConfig {
             hidden: args.hidden,
@@ -253,6 +271,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         gamma: args.gamma,
         target_update: args.target_update,
         pt_epochs: args.epochs.unwrap_or(args.pt_epochs),
+        tdmpc2_epochs: args.epochs.unwrap_or(args.tdmpc2_epochs),
     };
     anyhow::ensure!(
         config.val_subsample > 0,
@@ -262,8 +281,9 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         config.afe_epochs > 0
             && config.apn_epochs > 0
             && config.cql_epochs > 0
-            && config.pt_epochs > 0,
-        "--epochs, --afe-epochs, --apn-epochs, --cql-epochs and --pt-epochs must be at least 1"
+            && config.pt_epochs > 0
+            && config.tdmpc2_epochs > 0,
+        "--epochs, --afe-epochs, --apn-epochs, --cql-epochs, --pt-epochs and --tdmpc2-epochs must be at least 1"
     );
     anyhow::ensure!(
         config.target_update > 0,
@@ -280,12 +300,32 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         config.shards > 0 && config.shards <= config.batch,
         "--shards must be between 1 and --batch"
     );
+    let retrained = Retrained::of(&config);
+    if retrained
+        == (Retrained {
+            cls_only: true,
+            mlp: false,
+        })
+    {
+        anyhow::ensure!(
+            matches!(args.model, Which::Afe | Which::All),
+            "--cls-only changes the AFE's loss only: train it with --model afe (or all); the APN of this ablation is the main one's"
+        );
+        // The same seed would give the main APN again: planning takes the main one.
+        args.model = Which::Afe;
+    }
+    let data = args.data.load_retrained(retrained)?;
+    if let Some(tag) = retrained.tag() {
+        tracing::info!(ablation = tag, models = %data.models.display(), "a retrained ablation: its networks go beside the main ones");
+    }
     let s = &data.samples;
     let every = config.every_goal;
     let sizes = |name: &str| match name {
         "afe" => s.triplets.0.len(),
         "cql" => training_set(every, &s.transitions_to_every_state, &s.transitions.0).len(),
         "pt" => training_set(every, &s.plan_steps_to_every_state, &s.plan_steps.0).len(),
+        // One segment per transition.
+        "tdmpc2" => training_set(every, &s.transitions_to_every_state, &s.transitions.0).len(),
         _ => training_set(every, &s.proposals_to_every_state, &s.proposals.0).len(),
     };
     let bar = super::progress::bar(0, "samples", args.json);
@@ -304,6 +344,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
                 "afe" => config.afe_epochs,
                 "cql" => config.cql_epochs,
                 "pt" => config.pt_epochs,
+                "tdmpc2" => config.tdmpc2_epochs,
                 _ => config.apn_epochs,
             };
             bar.set_message(format!("{name} epoch {epoch}/{epochs}"));
@@ -358,6 +399,7 @@ pub fn run_train(args: TrainArgs) -> Result<()> {
         let wrote = match args.model {
             Which::Cql => "cql.{bpk,json}",
             Which::Pt => "pt.{bpk,json}",
+            Which::Tdmpc2 => "tdmpc2.{bpk,json}",
             Which::Apn => "apn.{bpk,json}",
             Which::Afe => "afe.{bpk,json}, bank.bin",
             Which::All => "{afe,apn}.{bpk,json}, bank.bin",

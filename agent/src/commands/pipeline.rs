@@ -39,13 +39,47 @@ struct StageFlags {
     baselines: bool,
 }
 
-/// The baselines with networks of their own, by the name `train --model` and `eval --method` take.
-const OWN_NETWORKS: [&str; 2] = ["cql", "pt"];
+/// Which methods a run trains and evaluates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Methods {
+    /// The scale's own: TAL and BC, with CQL and PT beside them at the smoke and paper scales.
+    Scale,
+    /// Every row of the paper's Tables II–V: TAL, BC, CQL, PT, TD-MPC2 with and without MPC,
+    /// and TAL's seven ablations (the two that need networks of their own are trained too).
+    All,
+}
+
+/// The baselines with networks of their own: the name `train --model` takes, and the
+/// `eval --method`s that plan with that network.
+const OWN_NETWORKS: [(&str, &[&str]); 3] = [
+    ("cql", &["cql"]),
+    ("pt", &["pt"]),
+    ("tdmpc2", &["tdmpc2", "tdmpc2-nompc"]),
+];
+
+/// TAL's ablations as `eval` switches (paper Tables III and V), and the two of them whose
+/// networks `train` makes with the same switch.
+const ABLATIONS: [&str; 7] = [
+    "--cls-only",
+    "--mlp",
+    "--no-apn",
+    "--no-mcas",
+    "--no-early-stop",
+    "--no-pca",
+    "--no-all",
+];
+const RETRAINED_ABLATIONS: [&str; 2] = ["--cls-only", "--mlp"];
 
 /// The command lines of a run at `scale` into `out`, with models for `seeds`; `stitch` > 0
 /// passes `--stitch` to the training of TAL's networks (the APN's, and so BC's, samples; the
 /// baselines keep their own).
-pub fn stages(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Vec<Vec<String>> {
+pub fn stages(
+    out: &Path,
+    scale: Scale,
+    methods: Methods,
+    seeds: &[u64],
+    stitch: usize,
+) -> Vec<Vec<String>> {
     let run = out.display().to_string();
     let seed_list = seeds
         .iter()
@@ -147,20 +181,28 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Vec<Vec
     } else {
         &[]
     };
+    let all = methods == Methods::All;
+    // At the scale's own methods, TD-MPC2 (the slowest to plan with) is left to `all`.
+    let own: Vec<(&str, &[&str])> = OWN_NETWORKS
+        .into_iter()
+        .filter(|(model, _)| all || (flags.baselines && *model != "tdmpc2"))
+        .collect();
     for d in flags.datasets {
         for seed in seeds {
             let seed = seed.to_string();
             let train = ["train", "--run", &run, "--dataset", d.name, "--seed", &seed];
             lines.push(line(&train, &[d.train, stitched].concat()));
-            if flags.baselines {
-                for model in OWN_NETWORKS {
-                    lines.push(line(&train, &[d.train, &["--model", model]].concat()));
+            for (model, _) in &own {
+                lines.push(line(&train, &[d.train, &["--model", model]].concat()));
+            }
+            if all {
+                for switch in RETRAINED_ABLATIONS {
+                    lines.push(line(&train, &[d.train, stitched, &[switch]].concat()));
                 }
             }
         }
-        let own: &[&str] = if flags.baselines { &OWN_NETWORKS } else { &[] };
-        for &method in ["tal", "bc"].iter().chain(own) {
-            let eval = [
+        let eval = |method: &str, switch: &[&str]| {
+            let head = [
                 "eval",
                 "--run",
                 &run,
@@ -171,7 +213,18 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Vec<Vec
                 "--seeds",
                 &seed_list,
             ];
-            lines.push(line(&eval, &[]));
+            line(&head, switch)
+        };
+        let planners = ["tal", "bc"]
+            .into_iter()
+            .chain(own.iter().flat_map(|(_, methods)| methods.iter().copied()));
+        for method in planners {
+            lines.push(eval(method, &[]));
+        }
+        if all {
+            for switch in ABLATIONS {
+                lines.push(eval("tal", &[switch]));
+            }
         }
     }
     lines.push(line(&["report", "--run", &run], &[]));
@@ -179,11 +232,17 @@ pub fn stages(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Vec<Vec
 }
 
 /// Runs every stage in order, stopping at the first that fails, and prints each stage's time.
-pub fn run_all(out: &Path, scale: Scale, seeds: &[u64], stitch: usize) -> Result<()> {
+pub fn run_all(
+    out: &Path,
+    scale: Scale,
+    methods: Methods,
+    seeds: &[u64],
+    stitch: usize,
+) -> Result<()> {
     anyhow::ensure!(!seeds.is_empty(), "--seeds must name at least one seed");
     let started = Instant::now();
     let mut times: Vec<(String, f64)> = Vec::new();
-    for args in stages(out, scale, seeds, stitch) {
+    for args in stages(out, scale, methods, seeds, stitch) {
         println!("\n$ tal-agent {}", args.join(" "));
         let cli = crate::Cli::try_parse_from(
             std::iter::once("tal-agent".to_string()).chain(args.iter().cloned()),
@@ -229,7 +288,7 @@ mod tests {
     #[test]
     fn each_scale_runs_its_datasets_and_ends_with_the_report() {
         let names = |scale| -> Vec<String> {
-            stages(Path::new("r"), scale, &[0, 1], 0)
+            stages(Path::new("r"), scale, Methods::Scale, &[0, 1], 0)
                 .iter()
                 .map(|a| stage_name(a))
                 .collect()
@@ -254,7 +313,7 @@ mod tests {
             demo.iter().all(|s| !s.contains("--model")
                 && !OWN_NETWORKS
                     .iter()
-                    .any(|m| s.contains(&format!("--method {m}")))),
+                    .any(|(m, _)| s.contains(&format!("--method {m}")))),
             "{demo:?}"
         );
         for scale in [Scale::Smoke, Scale::Paper] {
@@ -266,7 +325,7 @@ mod tests {
             ] {
                 assert!(all.contains(&expected.to_string()), "{all:?}");
             }
-            for model in OWN_NETWORKS {
+            for (model, _) in &OWN_NETWORKS[..2] {
                 assert_eq!(
                     all.iter()
                         .filter(|s| s.ends_with(&format!("--model {model}")))
@@ -275,12 +334,52 @@ mod tests {
                     "{model} trained per dataset and seed: {all:?}"
                 );
             }
+            assert!(
+                all.iter().all(|s| !s.contains("tdmpc2")),
+                "left to --methods all"
+            );
         }
     }
 
     #[test]
+    fn all_methods_train_and_evaluate_every_row_of_the_papers_tables() {
+        let lines: Vec<String> = stages(Path::new("r"), Scale::Paper, Methods::All, &[0, 1, 2], 0)
+            .iter()
+            .map(|a| stage_name(a))
+            .collect();
+        for dataset in ["I", "II"] {
+            let trains = |tail: &str| {
+                lines
+                    .iter()
+                    .filter(|s| {
+                        s.starts_with(&format!("train --dataset {dataset} ")) && s.ends_with(tail)
+                    })
+                    .count()
+            };
+            for tail in [
+                "--model tdmpc2",
+                "--model cql",
+                "--model pt",
+                "--cls-only",
+                "--mlp",
+            ] {
+                assert_eq!(trains(tail), 3, "{tail} per seed on {dataset}: {lines:?}");
+            }
+            for method in ["tal", "bc", "cql", "pt", "tdmpc2", "tdmpc2-nompc"] {
+                let want = format!("eval --dataset {dataset} --method {method} --seeds 0,1,2");
+                assert!(lines.contains(&want), "{want}: {lines:?}");
+            }
+            for switch in ABLATIONS {
+                let want = format!("eval --dataset {dataset} --method tal --seeds 0,1,2 {switch}");
+                assert!(lines.contains(&want), "{want}");
+            }
+        }
+        assert_eq!(lines.last().map(String::as_str), Some("report"));
+    }
+
+    #[test]
     fn stitching_reaches_the_training_of_tals_networks_only() {
-        let lines = stages(Path::new("r"), Scale::Paper, &[0], 10);
+        let lines = stages(Path::new("r"), Scale::Paper, Methods::Scale, &[0], 10);
         let trains: Vec<String> = lines
             .iter()
             .filter(|a| a[0] == "train")
@@ -291,7 +390,7 @@ mod tests {
             assert_eq!(t.ends_with("--stitch 10"), !t.contains("--model"), "{t}");
         }
         assert!(
-            stages(Path::new("r"), Scale::Paper, &[0], 0)
+            stages(Path::new("r"), Scale::Paper, Methods::Scale, &[0], 0)
                 .iter()
                 .all(|a| !a.contains(&"--stitch".to_string())),
             "off by default"

@@ -1,6 +1,6 @@
 //! The run's report: Markdown tables shaped like the paper's Tables II and IV (R_S, R_I, R_E
-//! per method, and R_S per plan length), our numbers beside the paper's, the ablation table
-//! when ablations were evaluated, and a plot of R_S by plan length per method. It reads only
+//! per method, and R_S per plan length), our numbers beside the paper's, the ablation tables in
+//! the layout of its Tables III and V when ablations were evaluated, and a plot of R_S by plan length per method. It reads only
 //! the evaluation summaries, so it can be written again at any time.
 
 use std::collections::BTreeMap;
@@ -29,23 +29,27 @@ pub fn paper_overall(dataset: &str, method: &str) -> Option<PaperRates> {
         ("II", "bc") => Some((6.80, 76.79, 16.41)),
         ("II", "cql") => Some((3.17, 74.57, 22.26)),
         ("II", "pt") => Some((3.06, 86.66, 10.29)),
+        ("I", "tdmpc2") => Some((2.33, 0.00, 97.67)),
+        ("I", "tdmpc2-nompc") => Some((9.33, 66.50, 24.17)),
+        ("II", "tdmpc2") => Some((0.60, 0.00, 99.40)),
+        ("II", "tdmpc2-nompc") => Some((3.86, 85.14, 11.00)),
         _ => None,
     }
 }
 
 /// The paper's R_S per plan length (Table III's full TAL row; Table IV), where it gives them.
 pub fn paper_by_length(dataset: &str, method: &str) -> Option<BTreeMap<usize, f64>> {
+    if method == "tal" {
+        return PAPER_ABLATIONS[PAPER_ABLATIONS.len() - 1]
+            .on(dataset)
+            .map(|(_, by_length)| by_length);
+    }
     let (first, values): (usize, &[f64]) = match (dataset, method) {
-        ("I", "tal") => (
-            1,
-            &[
-                98.33, 81.67, 71.11, 58.89, 51.11, 31.67, 25.00, 17.78, 11.67, 10.56,
-            ],
-        ),
-        ("II", "tal") => (4, &[59.67, 47.07, 33.87, 28.27, 19.13, 13.20, 8.53]),
         ("II", "bc") => (4, &[19.60, 11.67, 7.27, 4.33, 2.93, 1.27, 0.53]),
         ("II", "cql") => (4, &[7.60, 5.20, 5.20, 1.00, 2.60, 0.40, 0.20]),
         ("II", "pt") => (4, &[6.80, 7.00, 5.60, 4.60, 2.20, 1.40, 0.40]),
+        ("II", "tdmpc2") => (4, &[1.20, 0.80, 1.20, 0.40, 0.60, 0.00, 0.00]),
+        ("II", "tdmpc2-nompc") => (4, &[10.60, 7.20, 4.60, 2.00, 1.80, 0.80, 0.00]),
         _ => return None,
     };
     Some(
@@ -57,14 +61,130 @@ pub fn paper_by_length(dataset: &str, method: &str) -> Option<BTreeMap<usize, f6
     )
 }
 
-/// The paper's Dataset-I ablations (Table III): variant, R_S, R_I, R_E.
-const PAPER_ABLATIONS: [(&str, f64, f64, f64); 5] = [
-    ("tal-no-apn", 32.17, 26.50, 41.33),
-    ("tal-no-mcas", 33.00, 22.94, 44.06),
-    ("tal-no-early-stop", 37.06, 2.61, 60.33),
-    ("tal-no-pca", 36.83, 6.00, 57.17),
-    ("tal-no-all", 41.78, 15.00, 43.22),
+/// One row of the paper's ablation tables (Table III for Dataset-I, V for Dataset-II).
+pub struct PaperAblation {
+    /// Our variant's name (what `eval` writes for these switches).
+    pub variant: &'static str,
+    /// Which of the seven components the row keeps, in the tables' column order: AFE (with
+    /// its additivity and cosine losses), GNN, APN, MCAS, early stop, PCA, the all-actions plan.
+    pub keeps: [bool; 7],
+    /// R_S, R_I, R_E on Dataset-I, then on Dataset-II.
+    pub rates: [PaperRates; 2],
+    /// R_S per plan length: Dataset-I's lengths 1–10, Dataset-II's 4–10.
+    pub by_length: ([f64; 10], [f64; 7]),
+}
+
+/// The tables' seven columns, in order.
+pub const ABLATION_COLUMNS: [&str; 7] = ["AFE", "GNN", "APN", "MCAS", "ES", "PCA", "A_all"];
+
+/// The paper's ablation rows, in its order; the full TAL row is last.
+pub const PAPER_ABLATIONS: [PaperAblation; 8] = [
+    PaperAblation {
+        variant: "tal-cls-only",
+        keeps: [false, true, true, true, true, true, true],
+        rates: [(40.17, 15.67, 44.17), (23.51, 26.72, 49.76)],
+        by_length: (
+            [
+                93.33, 81.67, 68.33, 46.67, 33.33, 28.33, 20.00, 20.00, 3.33, 6.67,
+            ],
+            [49.07, 37.07, 27.80, 21.47, 13.07, 9.73, 6.40],
+        ),
+    },
+    PaperAblation {
+        variant: "tal-mlp",
+        keeps: [true, false, true, true, true, true, true],
+        rates: [(39.50, 11.50, 49.00), (28.73, 27.73, 43.53)],
+        by_length: (
+            [
+                91.11, 75.56, 66.67, 50.56, 33.89, 37.22, 15.56, 14.44, 4.44, 5.56,
+            ],
+            [56.33, 43.60, 31.80, 27.60, 18.87, 13.93, 9.00],
+        ),
+    },
+    PaperAblation {
+        variant: "tal-no-apn",
+        keeps: [true, true, false, true, true, true, true],
+        rates: [(32.17, 26.50, 41.33), (12.83, 20.20, 66.97)],
+        by_length: (
+            [
+                78.89, 65.00, 57.78, 38.89, 29.44, 22.22, 13.89, 6.67, 1.67, 7.22,
+            ],
+            [29.73, 19.67, 14.07, 11.07, 7.60, 4.40, 3.27],
+        ),
+    },
+    PaperAblation {
+        variant: "tal-no-mcas",
+        keeps: [true, true, true, false, true, true, true],
+        rates: [(33.00, 22.94, 44.06), (17.61, 37.01, 45.38)],
+        by_length: (
+            [
+                93.33, 72.22, 56.67, 38.33, 31.67, 15.56, 10.00, 7.22, 0.56, 4.44,
+            ],
+            [42.00, 28.73, 19.27, 14.73, 9.67, 5.27, 3.60],
+        ),
+    },
+    PaperAblation {
+        variant: "tal-no-early-stop",
+        keeps: [true, true, true, true, false, true, true],
+        rates: [(37.06, 2.61, 60.33), (26.80, 10.87, 62.33)],
+        by_length: (
+            [
+                93.33, 79.44, 58.89, 47.78, 36.67, 19.44, 17.22, 10.00, 1.11, 6.67,
+            ],
+            [56.73, 40.67, 30.00, 23.87, 16.87, 11.73, 7.73],
+        ),
+    },
+    PaperAblation {
+        variant: "tal-no-pca",
+        keeps: [true, true, true, true, true, false, true],
+        rates: [(36.83, 6.00, 57.17), (22.07, 18.35, 59.58)],
+        by_length: (
+            [
+                98.33, 79.44, 63.89, 38.89, 31.67, 19.44, 11.67, 9.44, 5.00, 10.56,
+            ],
+            [48.73, 34.40, 25.27, 19.00, 12.53, 8.60, 5.93],
+        ),
+    },
+    PaperAblation {
+        variant: "tal-no-all",
+        keeps: [true, true, true, true, true, true, false],
+        rates: [(41.78, 15.00, 43.22), (28.53, 31.16, 43.30)],
+        by_length: (
+            [
+                93.89, 80.00, 68.33, 58.89, 39.44, 25.00, 20.00, 15.00, 7.22, 10.00,
+            ],
+            [57.40, 44.27, 33.13, 26.47, 18.73, 12.27, 7.47],
+        ),
+    },
+    PaperAblation {
+        variant: "tal",
+        keeps: [true; 7],
+        rates: [(45.78, 15.72, 38.50), (29.96, 27.80, 42.13)],
+        by_length: (
+            [
+                98.33, 81.67, 71.11, 58.89, 51.11, 31.67, 25.00, 17.78, 11.67, 10.56,
+            ],
+            [59.67, 47.07, 33.87, 28.27, 19.13, 13.20, 8.53],
+        ),
+    },
 ];
+
+impl PaperAblation {
+    /// The paper's R_S, R_I, R_E and R_S by length on `dataset` (`I` or `II`).
+    fn on(&self, dataset: &str) -> Option<(PaperRates, BTreeMap<usize, f64>)> {
+        let (k, first, values): (usize, usize, &[f64]) = match dataset {
+            "I" => (0, 1, &self.by_length.0),
+            "II" => (1, 4, &self.by_length.1),
+            _ => return None,
+        };
+        let by_length = values
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| (first + i, v))
+            .collect();
+        Some((self.rates[k], by_length))
+    }
+}
 
 /// Variants of ours with no counterpart in the paper: candidates ranked by the product of the
 /// APN's part probabilities (the paper sums them), and plans that go on after a failed action
@@ -104,7 +224,7 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
     let mut any = false;
     for &dataset in datasets {
         // The paper's methods that we have, TAL first.
-        let summaries: Vec<Summary> = ["tal", "bc", "cql", "pt"]
+        let summaries: Vec<Summary> = ["tal", "bc", "cql", "pt", "tdmpc2", "tdmpc2-nompc"]
             .iter()
             .filter_map(|m| load_summary(run, dataset, m).transpose())
             .collect::<Result<_>>()?;
@@ -209,39 +329,25 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
                 }
             )?;
         }
-        let variants = PAPER_ABLATIONS
+        ablation_table(&mut md, run, dataset)?;
+        let others: Vec<Summary> = BEYOND_PAPER
             .iter()
-            .map(|&(v, s, i, e)| (v, (dataset == "I").then_some((s, i, e))))
-            .chain(BEYOND_PAPER.iter().map(|&v| (v, None)));
-        let ablations: Vec<(Summary, Option<PaperRates>)> = variants
-            .filter_map(|(v, paper)| {
-                load_summary(run, dataset, v)
-                    .transpose()
-                    .map(|r| r.map(|x| (x, paper)))
-            })
+            .filter_map(|v| load_summary(run, dataset, v).transpose())
             .collect::<Result<_>>()?;
-        if !ablations.is_empty() {
+        if !others.is_empty() {
             writeln!(
                 md,
-                "\nAblations and other variants (no retraining; `product` ranks candidates by the product of the APN's part probabilities, `skip-failed` plans go on after a failed action):\n"
+                "\nOther variants (beyond the paper; `product` ranks candidates by the product of the APN's part probabilities, `skip-failed` plans go on after a failed action):\n"
             )?;
-            writeln!(
-                md,
-                "| Variant | Seeds | R_S (ours) | R_S (paper) | R_I (ours) | R_E (ours) |"
-            )?;
-            writeln!(md, "|---|---|---|---|---|---|")?;
-            for (s, p) in &ablations {
-                let set = s
-                    .best_set
-                    .as_ref()
-                    .map_or(String::new(), |b| format!(" (best set {b})"));
+            writeln!(md, "| Variant | Seeds | R_S | R_I | R_E |")?;
+            writeln!(md, "|---|---|---|---|---|")?;
+            for s in &others {
                 writeln!(
                     md,
-                    "| {}{set} | {} | {} | {} | {} | {} |",
+                    "| {} | {} | {} | {} | {} |",
                     s.method,
                     seed_list(&s.seeds),
                     ours(&s.overall),
-                    p.map_or("-".into(), |p| cell(p.0)),
                     cell(s.R_I),
                     cell(s.R_E)
                 )?;
@@ -262,6 +368,83 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
 }
 
 /// R_S against plan length, one line per method and dataset.
+/// The ablation table in the paper's layout (Table III, or V for Dataset-II), when any
+/// ablation was evaluated: which components each row keeps, R_S ours beside the paper's, R_I
+/// and R_E, and R_S per plan length as "ours (paper)".
+fn ablation_table(md: &mut String, run: &RunDir, dataset: &str) -> Result<()> {
+    let rows: Vec<(&PaperAblation, Summary)> = PAPER_ABLATIONS
+        .iter()
+        .filter_map(|a| {
+            load_summary(run, dataset, a.variant)
+                .transpose()
+                .map(|r| r.map(|s| (a, s)))
+        })
+        .collect::<Result<_>>()?;
+    if !rows.iter().any(|(a, _)| a.variant != "tal") {
+        return Ok(());
+    }
+    let lengths: Vec<usize> = rows
+        .iter()
+        .flat_map(|(_, s)| s.by_length.keys().copied())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    writeln!(
+        md,
+        "\nAblations, in the layout of the paper's Table {} (✓ kept, ✗ removed; R_S by plan length as ours (paper)):\n",
+        if dataset == "II" { "V" } else { "III" }
+    )?;
+    let head: Vec<String> = ABLATION_COLUMNS
+        .iter()
+        .map(|c| c.to_string())
+        .chain(
+            [
+                "Seeds",
+                "R_S (ours)",
+                "R_S (paper)",
+                "R_I (ours / paper)",
+                "R_E (ours / paper)",
+            ]
+            .map(String::from),
+        )
+        .chain(lengths.iter().map(|l| l.to_string()))
+        .collect();
+    writeln!(md, "| {} |", head.join(" | "))?;
+    writeln!(md, "|{}", "---|".repeat(head.len()))?;
+    for (a, s) in &rows {
+        let paper = a.on(dataset);
+        let pair = |ours: f64, theirs: Option<f64>| {
+            theirs.map_or(cell(ours), |p| format!("{} / {}", cell(ours), cell(p)))
+        };
+        let mut cells: Vec<String> = a
+            .keeps
+            .iter()
+            .map(|&k| if k { "✓" } else { "✗" }.to_string())
+            .chain([
+                seed_list(&s.seeds),
+                ours(&s.overall),
+                paper.as_ref().map_or("-".into(), |p| cell(p.0.0)),
+                pair(s.R_I, paper.as_ref().map(|p| p.0.1)),
+                pair(s.R_E, paper.as_ref().map(|p| p.0.2)),
+            ])
+            .chain(lengths.iter().map(|l| {
+                let theirs = paper.as_ref().and_then(|p| p.1.get(l).copied());
+                match (s.by_length.get(l), theirs) {
+                    (Some(o), Some(p)) => format!("{} ({})", cell(o.R_S), cell(p)),
+                    (Some(o), None) => cell(o.R_S),
+                    (None, _) => "-".into(),
+                }
+            }))
+            .collect();
+        if let Some(best) = &s.best_set {
+            // Without MCAS each set is a plan of its own; the best is reported.
+            cells[3] = format!("✗ (best set {best})");
+        }
+        writeln!(md, "| {} |", cells.join(" | "))?;
+    }
+    Ok(())
+}
+
 fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Result<()> {
     let longest = curves
         .iter()

@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use tal_server::scene::snapshot::{SnapshotKey, random_secret};
 
 use super::files::{create_secret, write_atomic};
+use crate::models::train_config::Retrained;
 
 /// Bumped whenever the layout of a run folder changes.
 pub const RUN_FORMAT_VERSION: u32 = 1;
@@ -203,11 +204,32 @@ impl RunDir {
 
     /// The models trained on `dataset` with `seed`, which must exist.
     pub fn require_models(&self, dataset: &str, seed: u64) -> Result<PathBuf> {
+        self.require_retrained_models(dataset, seed, Retrained::default())
+    }
+
+    /// The networks of a retrained ablation (`train --cls-only`, `--mlp`): a folder of their own
+    /// below the seed's main models; the main models themselves for none.
+    pub fn retrained_models(&self, dataset: &str, seed: u64, retrained: Retrained) -> PathBuf {
+        let main = self.models(dataset, seed);
+        match retrained.tag() {
+            Some(tag) => main.join(tag),
+            None => main,
+        }
+    }
+
+    /// [`RunDir::retrained_models`], which must exist.
+    pub fn require_retrained_models(
+        &self,
+        dataset: &str,
+        seed: u64,
+        retrained: Retrained,
+    ) -> Result<PathBuf> {
         self.require(
-            self.models(dataset, seed),
+            self.retrained_models(dataset, seed, retrained),
             format!(
-                "tal-agent train --run {} --dataset {dataset} --seed {seed}",
-                self.root.display()
+                "tal-agent train --run {} --dataset {dataset} --seed {seed}{}",
+                self.root.display(),
+                retrained.switches()
             ),
         )
     }

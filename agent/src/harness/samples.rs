@@ -140,6 +140,40 @@ pub fn transitions(
     out
 }
 
+/// Up to a horizon of consecutive transitions of one episode, TD-MPC2's training unit: its
+/// model is rolled out along them from the first state.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Segment {
+    /// The transitions, in order; each starts where the one before ended, towards one goal.
+    pub steps: Vec<Transition>,
+}
+
+impl Labelled for Segment {
+    fn action(&self) -> u32 {
+        self.steps[0].action
+    }
+}
+
+/// One segment from each transition of `transitions` (episodes laid out one after another, as
+/// [`transitions`] gives them): it and the next ones of its episode, at most `horizon` in all.
+pub fn segments(transitions: &[Transition], horizon: usize) -> Vec<Segment> {
+    let continues =
+        |a: &Transition, b: &Transition| !a.done && a.goal == b.goal && a.next == b.current;
+    (0..transitions.len())
+        .map(|k| {
+            let mut steps = vec![transitions[k]];
+            while steps.len() < horizon {
+                let (last, at) = (steps[steps.len() - 1], k + steps.len());
+                match transitions.get(at) {
+                    Some(&t) if continues(&last, &t) => steps.push(t),
+                    _ => break,
+                }
+            }
+            Segment { steps }
+        })
+        .collect()
+}
+
 /// The AFE triplets of one task: one per pair of consecutive actions (none for a one-action task).
 pub fn triplets(task: &Task) -> Vec<Triplet> {
     (0..task.length.saturating_sub(1))
@@ -283,6 +317,29 @@ mod tests {
             nodes,
             action_ids,
         }
+    }
+
+    #[test]
+    fn segments_follow_one_episode_and_stop_at_its_goal_or_the_horizon() {
+        // Towards every later state: episodes to 9, to 12, to 30, laid one after another.
+        let t = task(vec![4, 9, 12, 30], vec![7, 8, 9]);
+        let all = transitions(&t, true, |i, j| (j as f32 - i as f32).abs());
+        let segs = segments(&all, 2);
+        assert_eq!(segs.len(), all.len(), "one from each transition");
+        let path = |s: &Segment| -> Vec<(i64, i64, i64)> {
+            s.steps
+                .iter()
+                .map(|x| (x.current, x.next, x.goal))
+                .collect()
+        };
+        // The one-step episode to 9 ends there; the next segment starts the episode to 12.
+        assert_eq!(path(&segs[0]), [(4, 9, 9)]);
+        assert_eq!(path(&segs[1]), [(4, 9, 12), (9, 12, 12)]);
+        assert_eq!(path(&segs[2]), [(9, 12, 12)]);
+        // The episode to 30: cut at the horizon, then shorter towards its end.
+        assert_eq!(path(&segs[3]), [(4, 9, 30), (9, 12, 30)]);
+        assert_eq!(path(&segs[5]), [(12, 30, 30)]);
+        assert!(segs.iter().all(|s| s.action() == s.steps[0].action));
     }
 
     #[test]

@@ -97,9 +97,13 @@ pub struct ApnPolicy {
 impl ApnPolicy {
     /// The APN saved with one seed's models.
     pub fn load(cx: &LoadContext) -> Result<ApnPolicy> {
-        let dir = cx.run.require_models(cx.dataset, cx.seed)?;
-        let (apn, meta) = checkpoint::load::<Apn>(&dir, &Device::flex())
-            .with_context(|| format!("the models of seed {}", cx.seed))?;
+        ApnPolicy::load_from(&cx.run.require_models(cx.dataset, cx.seed)?, cx.seed)
+    }
+
+    /// The APN saved in `dir` (seed `seed`'s models, or a retrained ablation's).
+    pub fn load_from(dir: &std::path::Path, seed: u64) -> Result<ApnPolicy> {
+        let (apn, meta) = checkpoint::load::<Apn>(dir, &Device::flex())
+            .with_context(|| format!("the models of seed {seed}"))?;
         Ok(ApnPolicy::new(apn, meta.inputs))
     }
 
@@ -147,15 +151,7 @@ impl ApnPolicy {
     /// The executable action (except `excluded`) with the highest sum of its four parts' scores
     /// (ties: the lower id); `None` when every action is excluded.
     pub fn highest_sum(&self, row: &[f32], excluded: &HashSet<u32>) -> Option<u32> {
-        self.executable
-            .iter()
-            .filter(|a| !excluded.contains(&a.0))
-            .max_by(|x, y| {
-                score(row, x.1)
-                    .total_cmp(&score(row, y.1))
-                    .then(y.0.cmp(&x.0))
-            })
-            .map(|a| a.0)
+        highest_sum(&self.executable, row, excluded)
     }
 
     /// Plan `k`'s row of `scores`.
@@ -197,6 +193,32 @@ impl Bc {
             apn: ApnPolicy::untrained(),
         }
     }
+}
+
+/// The action among `executable` (with their parts), except `excluded`, with the highest sum
+/// of its four parts' scores in `row` (ties: the lower id); `None` when every action is excluded.
+pub fn highest_sum(
+    executable: &[(u32, [usize; 4])],
+    row: &[f32],
+    excluded: &HashSet<u32>,
+) -> Option<u32> {
+    best_executable(executable, excluded, |k| score(row, executable[k].1))
+}
+
+/// The action among `executable`, except `excluded`, whose `value` (of its index in
+/// `executable`) is highest (ties: the lower id); `None` when every action is excluded.
+pub fn best_executable(
+    executable: &[(u32, [usize; 4])],
+    excluded: &HashSet<u32>,
+    value: impl Fn(usize) -> f32,
+) -> Option<u32> {
+    executable
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| !excluded.contains(&a.0))
+        .map(|(k, a)| (value(k), a.0))
+        .max_by(|x, y| x.0.total_cmp(&y.0).then(y.1.cmp(&x.1)))
+        .map(|(_, id)| id)
 }
 
 /// BC's choice among `executable` actions (with their parts), except `excluded`: block by

@@ -16,6 +16,8 @@
 //!   (`harness/search.rs`); such a method answers [`Method::search`] and the harness searches.
 //! - `cql.rs`: conservative Q-learning, the offline-RL baseline (paper §IV-B-1): the executable
 //!   action with the highest summed value.
+//! - `tdmpc2.rs`: TD-MPC2, the model-based baseline (paper §IV-B-2): MPPI over categorical
+//!   distributions in its learned latent model, or (`tdmpc2-nompc`) its policy prior alone.
 //! - `pt.rs`: the Plan Transformer, the imitation baseline with a memory (paper §IV-B-4): the
 //!   goal and the plan's last steps in, BC's part-by-part choice out.
 
@@ -33,6 +35,7 @@ pub mod cql;
 pub mod pt;
 pub mod tal;
 pub mod tal_plus;
+pub mod tdmpc2;
 
 /// Every method `tal-agent eval --method` knows, by name.
 pub const METHODS: &[MethodEntry] = &[
@@ -41,6 +44,8 @@ pub const METHODS: &[MethodEntry] = &[
     tal_plus::ENTRY,
     cql::ENTRY,
     pt::ENTRY,
+    tdmpc2::ENTRY,
+    tdmpc2::NO_MPC_ENTRY,
 ];
 
 /// One plan of a wave, as a method sees it when it chooses the plan's next action.
@@ -101,7 +106,7 @@ impl<'a> SharedStates<'a> {
 }
 
 /// A hash of every number of a scene graph (pairs are confirmed by comparing the graphs).
-fn state_key(g: &pb::SceneGraph) -> u64 {
+pub(crate) fn state_key(g: &pb::SceneGraph) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
     g.state_bits.hash(&mut h);
@@ -161,7 +166,7 @@ pub struct Variant {
 pub fn takes_no_options(method: &str, options: &MethodOptions) -> Result<Variant> {
     ensure!(
         *options == MethodOptions::default(),
-        "--method {method} takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all) nor TAL+'s (--beam, --branch, --budget)"
+        "--method {method} takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all, --cls-only, --mlp) nor TAL+'s (--beam, --branch, --budget)"
     );
     Ok(Variant {
         name: method.into(),

@@ -23,9 +23,11 @@ use tal_proto::v1 as pb;
 use super::bc::{ALL_ACTIONS, ApnPolicy, rows, task_index};
 use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, SharedStates, Variant};
 use crate::models::afe::{Afe, AfeModel};
+use crate::models::apn::Apn;
 use crate::models::checkpoint;
 use crate::models::featurize::{GraphBatch, NodeStats};
 use crate::models::parts::{log_product_score, score};
+use crate::models::train_config::Retrained;
 use bank::Bank;
 use cag::{Cag, PAPER_COMPONENTS};
 
@@ -62,7 +64,8 @@ pub enum CandidateScore {
     Product,
 }
 
-/// The ablations that need no retraining.
+/// The paper's seven ablations (Tables III and V): five need no retraining, two plan with
+/// networks of their own ([`Retrained`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Ablations {
     /// Candidates in index order instead of by APN score.
@@ -75,6 +78,9 @@ pub struct Ablations {
     pub no_pca: bool,
     /// No all-actions plan beside the candidate sets.
     pub no_all: bool,
+    /// The two that need networks of their own (`train --cls-only`, `--mlp`).
+    #[serde(default)]
+    pub retrained: Retrained,
 }
 
 fn variant(options: &MethodOptions) -> Result<Variant> {
@@ -96,6 +102,10 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
             name.push_str(tag);
         }
     }
+    if let Some(tag) = a.retrained.tag() {
+        name.push('-');
+        name.push_str(&tag);
+    }
     if options.score == CandidateScore::Product {
         name.push_str("-product");
     }
@@ -111,9 +121,18 @@ fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
 
 /// TAL with the models of `cx` (TAL+ guides its search with the same).
 pub fn load_tal(cx: &LoadContext) -> Result<Tal> {
-    let dir = cx.run.require_models(cx.dataset, cx.seed)?;
+    let retrained = cx.options.ablations.retrained;
+    let dir = cx
+        .run
+        .require_retrained_models(cx.dataset, cx.seed, retrained)?;
     let (afe, afe_meta) = checkpoint::load::<AfeModel>(&dir, &Device::flex())
         .with_context(|| format!("the models of seed {}", cx.seed))?;
+    // The AFE-only ablation keeps the main APN (its switch does not touch the APN).
+    let apn_dir = if checkpoint::exists::<Apn>(&dir) {
+        dir.clone()
+    } else {
+        cx.run.require_models(cx.dataset, cx.seed)?
+    };
     let components = if cx.options.ablations.no_pca {
         None
     } else {
@@ -122,7 +141,7 @@ pub fn load_tal(cx: &LoadContext) -> Result<Tal> {
     let cag = Cag::new(&Bank::load(&dir)?, components)?;
     Ok(Tal::new(
         (afe.afe, afe_meta.inputs),
-        ApnPolicy::load(cx)?,
+        ApnPolicy::load_from(&apn_dir, cx.seed)?,
         cag,
         choosers(cx.options),
         (!cx.options.ablations.no_apn).then_some(cx.options.score),

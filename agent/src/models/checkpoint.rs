@@ -20,6 +20,7 @@ use super::encoder::ModelConfig;
 use super::featurize::{NAMES, NODE_FEATURES, NodeStats};
 use super::parts::PARTS_LEN;
 use super::pt::PlanTransformer;
+use super::tdmpc2::TdMpc2;
 use super::train_config::TrainConfig;
 use crate::harness::files::{write_atomic, write_atomic_with};
 
@@ -120,6 +121,14 @@ impl Checkpointed for PlanTransformer {
     const SELECTED_BY: &'static str = "top1";
     fn build(config: &ModelConfig, device: &Device) -> Self {
         PlanTransformer::new(config, device)
+    }
+}
+
+impl Checkpointed for TdMpc2 {
+    const NAME: &'static str = "tdmpc2";
+    const SELECTED_BY: &'static str = "top1";
+    fn build(config: &ModelConfig, device: &Device) -> Self {
+        TdMpc2::new(config, device)
     }
 }
 

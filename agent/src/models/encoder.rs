@@ -17,6 +17,7 @@ use burn::tensor::activation::relu;
 
 use super::featurize::{GraphTensors, NAMES, NODE_FEATURES};
 use super::gnn::{EncoderConfig, GraphEncoder};
+use super::tdmpc2::TdMpcShape;
 
 /// Shapes of both networks.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -40,6 +41,9 @@ pub struct ModelConfig {
     /// The Plan Transformer baseline's shape (absent from checkpoints older than it).
     #[serde(default)]
     pub transformer: TransformerShape,
+    /// The TD-MPC2 baseline's shape (absent from checkpoints older than it).
+    #[serde(default)]
+    pub tdmpc2: TdMpcShape,
 }
 
 /// The Plan Transformer's shape (`pt.rs`): its state tokens come from the same encoder.
@@ -78,6 +82,7 @@ impl Default for ModelConfig {
             proposal: vec![512, 256],
             head_hidden: 128,
             transformer: TransformerShape::default(),
+            tdmpc2: TdMpcShape::default(),
         }
     }
 }
@@ -173,6 +178,13 @@ pub mod test_support {
                 heads: 2,
                 layers: 2,
                 dropout: 0.0,
+            },
+            tdmpc2: TdMpcShape {
+                latent: 16,
+                hidden: 32,
+                q_functions: 2,
+                bins: 21,
+                simnorm_group: 8,
             },
         }
     }

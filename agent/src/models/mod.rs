@@ -10,6 +10,8 @@
 //!   nodes side by side, so two states are compared object by object.
 //! - `afe.rs`: the AFE and its classifier; `apn.rs`: the APN; `cql.rs`: CQL's Q-network and
 //!   its TD and conservative losses.
+//! - `tdmpc2.rs`: TD-MPC2's latent world model, values and policy prior, and their losses
+//!   (the model-based baseline).
 //! - `parts.rs`: actions as four one-hot parts (name, object 1, object 2, state).
 //! - `loss.rs`: the per-block cross-entropy, the cosine feature loss and the relative
 //!   additivity loss, each tested on its formula.
@@ -34,6 +36,7 @@ pub mod gnn;
 pub mod loss;
 pub mod parts;
 pub mod pt;
+pub mod tdmpc2;
 pub mod train;
 pub mod train_config;
 pub mod validate;

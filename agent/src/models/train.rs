@@ -13,6 +13,9 @@
 //!   the highest score, the sum of its four probabilities, is the plan's).
 //! - CQL (a baseline, `cql.rs`): TD loss + α · conservative term on the APN's transitions, with
 //!   a target network copied every `target_update` steps; chosen by top-1 of the summed values.
+//! - TD-MPC2 (a baseline, `tdmpc2.rs`): its world model's, values' and policy prior's losses
+//!   over segments of up to three transitions, TD targets from a target network copied every
+//!   `target_update` steps; chosen by the policy prior's top-1.
 //! - The Plan Transformer (a baseline, `pt.rs`): the per-block cross-entropy of the current
 //!   action given the goal and the last steps of the path; chosen by top-1 as the APN.
 //!
@@ -45,16 +48,19 @@ use super::checkpoint::{self, Checkpointed};
 use super::cql::{QNetwork, conservative_penalty, taken_values, td_loss, td_targets};
 use super::featurize::{GraphBatch, GraphTensors, NodeStats, change_scaled, l1_distance};
 use super::loss::{additivity, block_cross_entropy, feature_cosine, mean_norm};
-use super::parts::{PARTS_LEN, executable_parts, one_hot, parts, right_per_block, score};
+use super::parts::{
+    PARTS_LEN, block_softmax, executable_parts, one_hot, parts, right_per_block, score,
+};
 use super::pt::{self, PlanTransformer, action_slots};
+use super::tdmpc2::{HORIZON as TDMPC2_HORIZON, SegmentInputs, TdMpc2};
 use super::train_config::{Epoch, TrainConfig};
 use super::validate::cag_recall;
 use crate::harness::dataset::Task;
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
 use crate::harness::samples::{
-    Labelled, PlanStep, ProposalSample, Transition, Triplet, plan_steps, stitched_proposals,
-    transitions,
+    Labelled, PlanStep, ProposalSample, Segment, Transition, Triplet, plan_steps, segments,
+    stitched_proposals, transitions,
 };
 
 /// The scene graphs training needs, by knowledge-graph node.
@@ -526,6 +532,97 @@ impl<'a> Objective<'a> {
         )
     }
 
+    /// TD-MPC2's loss on a batch of segments (TD targets bootstrapped from `target`) and its
+    /// policy prior's four blocks' probabilities at each segment's first state.
+    pub fn tdmpc2(&self, model: &TdMpc2, target: &TdMpc2, batch: &[Segment]) -> (Loss, Tensor<2>) {
+        let d = &model.devices()[0];
+        let (n, horizon) = (
+            batch.len(),
+            batch.iter().map(|s| s.steps.len()).max().unwrap_or(1),
+        );
+        // A segment shorter than the batch's horizon repeats its last step, masked out.
+        let step = |s: &Segment, t: usize| s.steps[t.min(s.steps.len() - 1)];
+        let per_step = |f: &dyn Fn(&Transition) -> i64| -> Vec<i64> {
+            (0..horizon)
+                .flat_map(|t| batch.iter().map(move |s| f(&step(s, t))))
+                .collect()
+        };
+        let reached = per_step(&|x| x.next);
+        let goals: Vec<i64> = batch.iter().map(|s| s.steps[0].goal).collect();
+        let [first, reached_z, goal] = self.encoded(
+            &[
+                batch.iter().map(|s| s.steps[0].current).collect(),
+                reached.clone(),
+                goals.clone(),
+            ],
+            d,
+            |g| model.encode(g),
+        );
+        // The bootstrap: the target network's two Q-functions (chosen by the batch, so the same
+        // seed gives the same pairs) at the state reached, with the target policy's action.
+        let t = &target.devices()[0];
+        let [target_reached, target_goal] =
+            self.encoded(&[reached, goals], t, |g| target.encode(g));
+        let target_goal = Tensor::cat(vec![target_goal; horizon], 0);
+        let action =
+            block_softmax(target.policy_logits(target_reached.clone(), target_goal.clone()));
+        let qs = target.q_logits(target_reached, target_goal, action);
+        let members = qs.len();
+        let i = batch[0].steps[0].current.unsigned_abs() as usize % members;
+        let j = (i + 1 + n % members.saturating_sub(1).max(1)) % members;
+        let (qi, qj) = (
+            target.expected_values(qs[i].clone()),
+            target.expected_values(qs[j].clone()),
+        );
+        let rows = |f: &dyn Fn(usize, &Segment) -> f32| -> Vec<Vec<f32>> {
+            (0..horizon)
+                .map(|t| {
+                    batch
+                        .iter()
+                        .enumerate()
+                        .map(|(k, s)| f(t * n + k, s))
+                        .collect()
+                })
+                .collect()
+        };
+        let inputs = SegmentInputs {
+            first,
+            reached: (0..horizon)
+                .map(|t| reached_z.clone().narrow(0, t * n, n))
+                .collect(),
+            goal,
+            actions: (0..horizon)
+                .map(|t| one_hots(&self.space, batch.iter().map(|s| step(s, t).action), d))
+                .collect(),
+            rewards: rows(&|r, s| step(s, r / n).reward),
+            bootstrap: rows(&|r, s| {
+                if step(s, r / n).done {
+                    0.0
+                } else {
+                    self.gamma * qi[r].min(qj[r])
+                }
+            }),
+            mask: rows(&|r, s| ((r / n) < s.steps.len()) as u8 as f32)
+                .into_iter()
+                .map(|m| Tensor::<2>::from_data(TensorData::new(m, [n, 1]), d))
+                .collect(),
+        };
+        let out = model.segment_loss(inputs);
+        (
+            Loss {
+                total: out.total,
+                terms: vec![
+                    ("consistency", out.consistency),
+                    ("reward", out.reward),
+                    ("value", out.value),
+                    ("policy", out.policy),
+                    ("prior", out.prior),
+                ],
+            },
+            out.first_probabilities,
+        )
+    }
+
     /// The Plan Transformer's loss on `batch` and its four blocks' probabilities. Each state the
     /// batch holds is encoded once.
     pub fn pt(&self, model: &PlanTransformer, batch: &[PlanStep]) -> (Loss, Tensor<2>) {
@@ -864,6 +961,33 @@ impl Run<'_> {
     }
 }
 
+/// A target network (CQL's, TD-MPC2's): a copy of the online network without autodiff,
+/// renewed every `every` steps, that the TD targets are computed with.
+struct Target<M> {
+    network: RwLock<M>,
+    every: usize,
+}
+
+impl<M: Module> Target<M> {
+    fn of(online: &M, every: usize) -> Target<M> {
+        Target {
+            network: RwLock::new(online.valid()),
+            every,
+        }
+    }
+
+    /// Copies `online` when `steps` (the steps taken so far) is a multiple of the interval.
+    fn renew(&self, online: &M, steps: usize) {
+        if steps.is_multiple_of(self.every) {
+            *self.network.write().expect("the target network's lock") = online.valid();
+        }
+    }
+
+    fn get(&self) -> std::sync::RwLockReadGuard<'_, M> {
+        self.network.read().expect("the target network's lock")
+    }
+}
+
 /// Whether an epoch whose selection figure (a fraction of `n` validation samples) is `figure`
 /// replaces the checkpoint, `best` being the best figure of the epochs so far, this one
 /// included: when it is within one standard error, √(best (1 − best) / n), of the best. A
@@ -894,6 +1018,8 @@ pub enum Which {
     Cql,
     /// The Plan Transformer baseline (not part of `all`).
     Pt,
+    /// The TD-MPC2 baseline (not part of `all`).
+    Tdmpc2,
 }
 
 /// The training device: burn's CPU backend with autodiff, seeded.
@@ -916,6 +1042,7 @@ pub fn train(
             && config.apn_epochs > 0
             && config.cql_epochs > 0
             && config.pt_epochs > 0
+            && config.tdmpc2_epochs > 0
             && config.target_update > 0
             && config.batch > 1
             && config.shards > 0,
@@ -1000,15 +1127,9 @@ pub fn train(
     if which == Which::Cql {
         device.seed(config.seed ^ 0xC_0_1);
         let model = QNetwork::new(&config.model, &device);
-        let target = RwLock::new(model.valid());
-        let copy_target = |m: &QNetwork, step: usize| {
-            if step.is_multiple_of(config.target_update) {
-                *target.write().expect("the target network's lock") = m.valid();
-            }
-        };
-        let loss = |m: &QNetwork, b: &[Transition]| {
-            objective.cql(m, &target.read().expect("the target network's lock"), b)
-        };
+        let target = Target::of(&model, config.target_update);
+        let copy_target = |m: &QNetwork, step: usize| target.renew(m, step);
+        let loss = |m: &QNetwork, b: &[Transition]| objective.cql(m, &target.get(), b);
         let correct = |o: &[f32], b: &[Transition]| objective.action_correct(o, b);
         let fit = Fit {
             after_step: Some(&copy_target),
@@ -1043,6 +1164,28 @@ pub fn train(
             &correct,
         );
         out.push(("pt".to_string(), run.fit(model, fit, &mut progress)?));
+    }
+    if which == Which::Tdmpc2 {
+        device.seed(config.seed ^ 0x7D_3C2);
+        let model = TdMpc2::new(&config.model, &device);
+        let target = Target::of(&model, config.target_update);
+        let copy_target = |m: &TdMpc2, step: usize| target.renew(m, step);
+        let loss = |m: &TdMpc2, b: &[Segment]| objective.tdmpc2(m, &target.get(), b);
+        let correct = |o: &[f32], b: &[Segment]| objective.action_correct(o, b);
+        let train = segments(
+            training_set(
+                config.every_goal,
+                &samples.transitions_to_every_state,
+                &samples.transitions.0,
+            ),
+            TDMPC2_HORIZON,
+        );
+        let val = segments(&samples.transitions.1, TDMPC2_HORIZON);
+        let fit = Fit {
+            after_step: Some(&copy_target),
+            ..Fit::by_top1(config.tdmpc2_epochs, &train, &val, &loss, &correct)
+        };
+        out.push(("tdmpc2".to_string(), run.fit(model, fit, &mut progress)?));
     }
     Ok(out)
 }

@@ -53,6 +53,8 @@ pub struct TrainConfig {
     pub target_update: usize,
     /// Passes of the Plan Transformer over its samples (the same paths as the APN's).
     pub pt_epochs: usize,
+    /// Passes of TD-MPC2 over its segments (one starting at each of CQL's transitions).
+    pub tdmpc2_epochs: usize,
 }
 
 impl Default for TrainConfig {
@@ -76,6 +78,7 @@ impl Default for TrainConfig {
             gamma: 0.99,
             target_update: 100,
             pt_epochs: 2,
+            tdmpc2_epochs: 2,
         }
     }
 }
@@ -97,4 +100,65 @@ pub struct Epoch {
     pub selection: f32,
     /// Wall time of the epoch.
     pub secs: f64,
+}
+
+/// The two ablations of the paper's Tables III and V that need networks of their own: the AFE
+/// trained with the classification loss only (the "AFE" column) and an MLP in place of the
+/// graph network (the "GNN" column). Their networks live beside the main ones, in a folder
+/// named by [`Retrained::tag`], so that training an ablation never replaces the models that
+/// TAL's other results come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Retrained {
+    /// The AFE with L_cls only (the APN is the main one's: the switch does not touch it).
+    pub cls_only: bool,
+    /// Both networks with an MLP instead of the graph network.
+    pub mlp: bool,
+}
+
+impl Retrained {
+    /// The ablation `config` trains.
+    pub fn of(config: &TrainConfig) -> Retrained {
+        Retrained {
+            cls_only: config.cls_only,
+            mlp: config.model.encoder.mlp,
+        }
+    }
+
+    /// The folder (below a seed's models) and the variant suffix: `cls-only`, `mlp` or
+    /// `cls-only-mlp`; `None` for the main networks.
+    pub fn tag(&self) -> Option<String> {
+        let tags: Vec<&str> = [(self.cls_only, "cls-only"), (self.mlp, "mlp")]
+            .iter()
+            .filter(|t| t.0)
+            .map(|t| t.1)
+            .collect();
+        (!tags.is_empty()).then(|| tags.join("-"))
+    }
+
+    /// The `train` switches that make these networks (for messages that say how).
+    pub fn switches(&self) -> String {
+        [(self.cls_only, " --cls-only"), (self.mlp, " --mlp")]
+            .iter()
+            .filter(|t| t.0)
+            .map(|t| t.1)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_retrained_ablation_has_its_own_folder_and_the_main_networks_none() {
+        let tag = |cls_only, mlp| Retrained { cls_only, mlp }.tag();
+        assert_eq!(tag(false, false), None);
+        assert_eq!(tag(true, false).as_deref(), Some("cls-only"));
+        assert_eq!(tag(false, true).as_deref(), Some("mlp"));
+        assert_eq!(tag(true, true).as_deref(), Some("cls-only-mlp"));
+        let mut config = TrainConfig::default();
+        assert_eq!(Retrained::of(&config), Retrained::default());
+        config.model.encoder.mlp = true;
+        assert_eq!(Retrained::of(&config).switches(), " --mlp");
+    }
 }

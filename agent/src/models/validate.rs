@@ -30,9 +30,10 @@ use super::checkpoint::{self, Checkpointed};
 use super::cql::QNetwork;
 use super::featurize::NodeStats;
 use super::pt::PlanTransformer;
+use super::tdmpc2::{HORIZON as TDMPC2_HORIZON, TdMpc2};
 use super::train::{Graphs, Loss, Objective, Samples, Tally, in_shards, measure};
 use super::train_config::TrainConfig;
-use crate::harness::samples::{Labelled, ProposalSample, Triplet};
+use crate::harness::samples::{Labelled, ProposalSample, Triplet, segments};
 use crate::methods::tal::bank::Bank;
 use crate::methods::tal::cag::{Cag, PAPER_COMPONENTS};
 
@@ -93,6 +94,13 @@ pub struct Validation {
     /// Its top-5.
     #[serde(default)]
     pub pt_val_top5: Option<f32>,
+    /// TD-MPC2's policy prior's top-1 on the segments that start at CQL's validation
+    /// transitions (the prior alone: what `tdmpc2-nompc` acts on).
+    #[serde(default)]
+    pub tdmpc2_val_top1: Option<f32>,
+    /// Its top-5.
+    #[serde(default)]
+    pub tdmpc2_val_top5: Option<f32>,
     /// Validation triplets.
     pub afe_val_samples: usize,
     /// Validation APN samples.
@@ -329,11 +337,19 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         let n = steps.len();
         (v.pt_val_top1, v.pt_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
     }
+    let segments = segments(&samples.transitions.1, TDMPC2_HORIZON);
+    if let Some(tally) = action_tally::<TdMpc2, _>(dir, samples, &device, &segments, &|o, m, b| {
+        o.tdmpc2(m, m, b)
+    })? {
+        let n = segments.len();
+        (v.tdmpc2_val_top1, v.tdmpc2_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
+    }
     anyhow::ensure!(
         v.afe_val_accuracy.is_some()
             || v.apn_val_top1.is_some()
             || v.cql_val_top1.is_some()
-            || v.pt_val_top1.is_some(),
+            || v.pt_val_top1.is_some()
+            || v.tdmpc2_val_top1.is_some(),
         "{}: no checkpoints; run `tal-agent train` first",
         dir.display()
     );
