@@ -21,7 +21,10 @@
 //! policy apart). The policy's loss is −Q(z, g, π)/S − 10⁻⁴ · entropy on the rolled-out
 //! latents (detached) with the Q-functions' weights held fixed, plus the cross-entropy of its
 //! four blocks against the data's action: the paper's second adaptation, the prior's mean
-//! constrained towards the data action. Departures, said where they are made: the target
+//! constrained towards the data action. That cross-entropy is taken on the latents themselves,
+//! not detached, so it trains the encoder too: with the prior on detached latents only, one
+//! epoch on Dataset-I left the prior's top-1 at 0.15 % and the consistency loss at 3·10⁻⁵ (the
+//! latent had collapsed: the rewards, mostly 0, are all the encoder learned from). Departures, said where they are made: the target
 //! network is a copy every `target_update` steps instead of a Polyak average with τ = 0.01
 //! (both take about a hundred steps to follow), the value scale S is the batch's 5–95 %
 //! percentile range instead of a running one, and the policy maximises the value in symlog
@@ -343,8 +346,12 @@ impl TdMpc2 {
             let (zd, gd) = (z.clone().detach(), x.goal.clone().detach());
             let logits = self.policy_logits(zd.clone(), gd.clone());
             let probabilities = block_softmax(logits.clone());
+            // The pull towards the data's action also trains the encoder (adaptation (c): one
+            // backward pass for every loss): the value term alone would leave the latent free
+            // to forget what tells actions apart.
+            let attached = self.policy_logits(z.clone(), x.goal.clone());
             if t == 0 {
-                first_probabilities = Some(probabilities.clone());
+                first_probabilities = Some(block_softmax(attached.clone()));
             }
             let fixed = self.fixed_q_logits(zd, gd, probabilities.clone());
             let q = fixed
@@ -360,13 +367,12 @@ impl TdMpc2 {
                     .try_to_vec::<f32>()
                     .expect("f32"),
             );
-            let log_p = block_log_softmax(logits.clone());
-            let entropy = (probabilities * log_p.clone()).sum_dim(1).neg();
+            let log_p = block_log_softmax(logits);
+            let entropy = (probabilities * log_p).sum_dim(1).neg();
             let objective = q.div_scalar(scale).neg() - entropy.mul_scalar(ENTROPY_COEFFICIENT);
             policy = policy + masked_mean(objective, mask.clone()).mul_scalar(weight);
-            prior = prior
-                + masked_mean((log_p * a.clone()).sum_dim(1).neg(), mask.clone())
-                    .mul_scalar(weight);
+            let pulled = (block_log_softmax(attached) * a.clone()).sum_dim(1).neg();
+            prior = prior + masked_mean(pulled, mask.clone()).mul_scalar(weight);
             // The model's predictions along the segment.
             reward = reward
                 + soft_cross_entropy(
