@@ -156,6 +156,8 @@ pub fn stages(
                         "5",
                         "--pt-epochs",
                         "5",
+                        "--tdmpc2-epochs",
+                        "5",
                     ],
                 },
             ],
@@ -335,7 +337,8 @@ mod tests {
                 );
             }
             assert!(
-                all.iter().all(|s| !s.contains("tdmpc2")),
+                all.iter()
+                    .all(|s| !s.contains("--model tdmpc2") && !s.contains("--method tdmpc2")),
                 "left to --methods all"
             );
         }

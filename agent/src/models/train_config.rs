@@ -53,7 +53,8 @@ pub struct TrainConfig {
     pub target_update: usize,
     /// Passes of the Plan Transformer over its samples (the same paths as the APN's).
     pub pt_epochs: usize,
-    /// Passes of TD-MPC2 over its segments (one starting at each of CQL's transitions).
+    /// Passes of TD-MPC2 over its segments (one starting at each of CQL's transitions; one pass
+    /// over Dataset-I's 39 600 takes about 25 minutes here).
     pub tdmpc2_epochs: usize,
 }
 
@@ -78,7 +79,7 @@ impl Default for TrainConfig {
             gamma: 0.99,
             target_update: 100,
             pt_epochs: 2,
-            tdmpc2_epochs: 2,
+            tdmpc2_epochs: 1,
         }
     }
 }
