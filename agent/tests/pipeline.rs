@@ -326,7 +326,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         ),
         (
             vec!["--method", "dqn"],
-            "[possible values: tal, bc, tal-plus, cql, pt]",
+            "[possible values: tal, bc, tal-plus, cql, pt, tdmpc2, tdmpc2-nompc]",
         ),
         (
             vec!["--method", "tal", "--beam", "3"],
