@@ -316,8 +316,7 @@ impl Method for TdMpcPolicy {
                     .iter()
                     .map(|p| SceneRng::new(state_key(p.current) ^ keys[p.task].rotate_left(29)))
                     .collect();
-                // The first step's distribution over the executable actions, laid out as a
-                // row of PARTS_LEN-free scores: one number per executable action.
+                // Each pair's row: the first step's probability of each executable action.
                 self.plan(z, g, &mut rngs, m).concat()
             }
         };

@@ -218,16 +218,6 @@ impl TdMpc2 {
             .collect()
     }
 
-    /// The size of the bins' distributions.
-    pub fn bins(&self) -> usize {
-        self.bins
-    }
-
-    /// The number of Q-functions.
-    pub fn q_functions(&self) -> usize {
-        self.qs.len()
-    }
-
     fn simnorm(&self, x: Tensor<2>) -> Tensor<2> {
         let [n, l] = x.dims();
         softmax(x.reshape([n, l / self.group, self.group]), 2).reshape([n, l])

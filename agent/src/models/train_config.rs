@@ -125,24 +125,25 @@ impl Retrained {
         }
     }
 
-    /// The folder (below a seed's models) and the variant suffix: `cls-only`, `mlp` or
-    /// `cls-only-mlp`; `None` for the main networks.
-    pub fn tag(&self) -> Option<String> {
-        let tags: Vec<&str> = [(self.cls_only, "cls-only"), (self.mlp, "mlp")]
-            .iter()
-            .filter(|t| t.0)
-            .map(|t| t.1)
-            .collect();
-        (!tags.is_empty()).then(|| tags.join("-"))
-    }
-
-    /// The `train` switches that make these networks (for messages that say how).
-    pub fn switches(&self) -> String {
-        [(self.cls_only, " --cls-only"), (self.mlp, " --mlp")]
+    /// The switches that are on, by name (`cls-only`, `mlp`).
+    fn names(&self) -> Vec<&'static str> {
+        [(self.cls_only, "cls-only"), (self.mlp, "mlp")]
             .iter()
             .filter(|t| t.0)
             .map(|t| t.1)
             .collect()
+    }
+
+    /// The folder (below a seed's models) and the variant suffix: `cls-only`, `mlp` or
+    /// `cls-only-mlp`; `None` for the main networks.
+    pub fn tag(&self) -> Option<String> {
+        let names = self.names();
+        (!names.is_empty()).then(|| names.join("-"))
+    }
+
+    /// The `train` switches that make these networks (for messages that say how).
+    pub fn switches(&self) -> String {
+        self.names().iter().map(|n| format!(" --{n}")).collect()
     }
 }
 
