@@ -252,7 +252,49 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         (0.0..=1.0).contains(&top1) && with_tdmpc2["tdmpc2_val_top5"].as_f64().unwrap() >= top1
     );
     assert_eq!(validate(), with_tdmpc2);
-    for method in ["tdmpc2", "tdmpc2-nompc"] {
+
+    // Meta-DT: its context model first (the reward decoder's accuracy beside the majority
+    // class), then its decision transformer over it, validated and planning like the others.
+    let out = train_only("metadt");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("metadt_context:     2")
+            && text.contains("metadt:     2")
+            && text.contains("Meta-DT reward decoder accuracy")
+            && text.contains("Meta-DT top-1"),
+        "{text}"
+    );
+    let csv = std::fs::read_to_string(models.join("metadt_context_history.csv")).unwrap();
+    assert!(
+        csv.starts_with("epoch,train_loss,reward,val_loss") && csv.lines().count() == 3,
+        "{csv}"
+    );
+    let csv = std::fs::read_to_string(models.join("metadt_history.csv")).unwrap();
+    assert!(
+        csv.starts_with("epoch,train_loss,cls,val_loss") && csv.lines().count() == 3,
+        "{csv}"
+    );
+    let with_metadt: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
+            .unwrap();
+    for key in [
+        "metadt_reward_accuracy",
+        "metadt_reward_baseline",
+        "metadt_val_top1",
+    ] {
+        let x = with_metadt[key].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&x), "{key}: {with_metadt}");
+    }
+    assert!(
+        with_metadt["metadt_val_top5"].as_f64().unwrap()
+            >= with_metadt["metadt_val_top1"].as_f64().unwrap()
+    );
+    assert_eq!(
+        with_metadt["tdmpc2_val_top1"],
+        with_tdmpc2["tdmpc2_val_top1"]
+    );
+    assert_eq!(validate(), with_metadt);
+    for method in ["tdmpc2", "tdmpc2-nompc", "metadt"] {
         let out = agent(&[
             "eval",
             "--run",

@@ -1,4 +1,4 @@
-//! The learning stage: training the AFE and the APN (and the CQL and PT baselines), and measuring
+//! The learning stage: training the AFE and the APN (and the baselines' networks), and measuring
 //! saved checkpoints.
 
 use std::path::PathBuf;
@@ -24,13 +24,14 @@ pub struct TrainArgs {
     #[command(flatten)]
     pub data: ModelData,
     /// Which networks to train: `all` is TAL's two (the AFE and the APN, which BC uses too);
-    /// `cql` the CQL baseline's Q-network, `pt` the Plan Transformer and `tdmpc2` TD-MPC2's
-    /// world model, values and policy prior, into the same folder.
+    /// `cql` the CQL baseline's Q-network, `pt` the Plan Transformer, `tdmpc2` TD-MPC2's
+    /// world model, values and policy prior, and `metadt` Meta-DT's context model and then its
+    /// decision transformer, into the same folder.
     #[arg(long, value_enum, default_value = "all")]
     pub model: Which,
     /// Passes over the training split for every network (sets --afe-epochs, --apn-epochs,
-    /// --cql-epochs, --pt-epochs and --tdmpc2-epochs).
-    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs", "cql_epochs", "pt_epochs", "tdmpc2_epochs"])]
+    /// --cql-epochs, --pt-epochs, --tdmpc2-epochs, --metadt-context-epochs and --metadt-epochs).
+    #[arg(long, conflicts_with_all = ["afe_epochs", "apn_epochs", "cql_epochs", "pt_epochs", "tdmpc2_epochs", "metadt_context_epochs", "metadt_epochs"])]
     pub epochs: Option<usize>,
     /// Passes of the AFE over the training split's triplets.
     #[arg(long, default_value_t = TrainConfig::default().afe_epochs)]
@@ -59,6 +60,13 @@ pub struct TrainArgs {
     /// Passes of TD-MPC2 over its segments (up to three transitions from each of CQL's).
     #[arg(long, default_value_t = TrainConfig::default().tdmpc2_epochs)]
     pub tdmpc2_epochs: usize,
+    /// Passes of Meta-DT's context model (its context encoder and reward decoder) over CQL's
+    /// transitions, each with the four before it.
+    #[arg(long, default_value_t = TrainConfig::default().metadt_context_epochs)]
+    pub metadt_context_epochs: usize,
+    /// Passes of Meta-DT's decision transformer over the same samples, its context model frozen.
+    #[arg(long, default_value_t = TrainConfig::default().metadt_epochs)]
+    pub metadt_epochs: usize,
     /// Samples per step (the graphs of a step are batched into one disjoint graph).
     #[arg(long, default_value_t = TrainConfig::default().batch)]
     pub batch: usize,
@@ -238,6 +246,20 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
             pct(v.tdmpc2_val_top5)
         );
     }
+    if v.metadt_reward_accuracy.is_some() {
+        println!(
+            "  Meta-DT reward decoder accuracy        {:>7}   majority class {:>7}",
+            pct(v.metadt_reward_accuracy),
+            pct(v.metadt_reward_baseline)
+        );
+    }
+    if v.metadt_val_top1.is_some() {
+        println!(
+            "  Meta-DT top-1 / top-5                  {} / {}",
+            pct(v.metadt_val_top1),
+            pct(v.metadt_val_top5)
+        );
+    }
     Ok(())
 }
 
@@ -272,6 +294,8 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         target_update: args.target_update,
         pt_epochs: args.epochs.unwrap_or(args.pt_epochs),
         tdmpc2_epochs: args.epochs.unwrap_or(args.tdmpc2_epochs),
+        metadt_context_epochs: args.epochs.unwrap_or(args.metadt_context_epochs),
+        metadt_epochs: args.epochs.unwrap_or(args.metadt_epochs),
     };
     anyhow::ensure!(
         config.val_subsample > 0,
@@ -282,8 +306,10 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
             && config.apn_epochs > 0
             && config.cql_epochs > 0
             && config.pt_epochs > 0
-            && config.tdmpc2_epochs > 0,
-        "--epochs, --afe-epochs, --apn-epochs, --cql-epochs, --pt-epochs and --tdmpc2-epochs must be at least 1"
+            && config.tdmpc2_epochs > 0
+            && config.metadt_context_epochs > 0
+            && config.metadt_epochs > 0,
+        "--epochs and every --*-epochs must be at least 1"
     );
     anyhow::ensure!(
         config.target_update > 0,
@@ -324,8 +350,10 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         "afe" => s.triplets.0.len(),
         "cql" => training_set(every, &s.transitions_to_every_state, &s.transitions.0).len(),
         "pt" => training_set(every, &s.plan_steps_to_every_state, &s.plan_steps.0).len(),
-        // One segment per transition.
-        "tdmpc2" => training_set(every, &s.transitions_to_every_state, &s.transitions.0).len(),
+        // One segment (TD-MPC2) or history (Meta-DT) per transition.
+        "tdmpc2" | "metadt_context" | "metadt" => {
+            training_set(every, &s.transitions_to_every_state, &s.transitions.0).len()
+        }
         _ => training_set(every, &s.proposals_to_every_state, &s.proposals.0).len(),
     };
     let bar = super::progress::bar(0, "samples", args.json);
@@ -345,6 +373,8 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
                 "cql" => config.cql_epochs,
                 "pt" => config.pt_epochs,
                 "tdmpc2" => config.tdmpc2_epochs,
+                "metadt_context" => config.metadt_context_epochs,
+                "metadt" => config.metadt_epochs,
                 _ => config.apn_epochs,
             };
             bar.set_message(format!("{name} epoch {epoch}/{epochs}"));
@@ -369,10 +399,10 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
     let validation = data.validate()?;
     if !args.json {
         for (name, history) in &results {
-            let selection = if name == "afe" {
-                "recall@10"
-            } else {
-                "    top-1"
+            let selection = match name.as_str() {
+                "afe" => "recall@10",
+                "metadt_context" => "   reward",
+                _ => "    top-1",
             };
             let terms: Vec<&str> = history
                 .first()
@@ -400,6 +430,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
             Which::Cql => "cql.{bpk,json}",
             Which::Pt => "pt.{bpk,json}",
             Which::Tdmpc2 => "tdmpc2.{bpk,json}",
+            Which::Metadt => "{metadt_context,metadt}.{bpk,json}",
             Which::Apn => "apn.{bpk,json}",
             Which::Afe => "afe.{bpk,json}, bank.bin",
             Which::All => "{afe,apn}.{bpk,json}, bank.bin",

@@ -45,17 +45,21 @@ pub enum Methods {
     /// The scale's own: TAL and BC, with CQL and PT beside them at the smoke and paper scales.
     Scale,
     /// Every row of the paper's Tables II–V: TAL, BC, CQL, PT, TD-MPC2 with and without MPC,
-    /// and TAL's seven ablations (the two that need networks of their own are trained too).
+    /// Meta-DT, and TAL's seven ablations (the two that need networks of their own are trained too).
     All,
 }
 
 /// The baselines with networks of their own: the name `train --model` takes, and the
 /// `eval --method`s that plan with that network.
-const OWN_NETWORKS: [(&str, &[&str]); 3] = [
+const OWN_NETWORKS: [(&str, &[&str]); 4] = [
     ("cql", &["cql"]),
     ("pt", &["pt"]),
     ("tdmpc2", &["tdmpc2", "tdmpc2-nompc"]),
+    ("metadt", &["metadt"]),
 ];
+
+/// The baselines left to `--methods all`: the slowest to train (Meta-DT) or to plan with (TD-MPC2).
+const ONLY_IN_ALL: [&str; 2] = ["tdmpc2", "metadt"];
 
 /// TAL's ablations as `eval` switches (paper Tables III and V), and the two of them whose
 /// networks `train` makes with the same switch.
@@ -158,6 +162,10 @@ pub fn stages(
                         "5",
                         "--tdmpc2-epochs",
                         "5",
+                        "--metadt-context-epochs",
+                        "3",
+                        "--metadt-epochs",
+                        "5",
                     ],
                 },
             ],
@@ -184,10 +192,9 @@ pub fn stages(
         &[]
     };
     let all = methods == Methods::All;
-    // At the scale's own methods, TD-MPC2 (the slowest to plan with) is left to `all`.
     let own: Vec<(&str, &[&str])> = OWN_NETWORKS
         .into_iter()
-        .filter(|(model, _)| all || (flags.baselines && *model != "tdmpc2"))
+        .filter(|(model, _)| all || (flags.baselines && !ONLY_IN_ALL.contains(model)))
         .collect();
     for d in flags.datasets {
         for seed in seeds {
@@ -336,11 +343,13 @@ mod tests {
                     "{model} trained per dataset and seed: {all:?}"
                 );
             }
-            assert!(
-                all.iter()
-                    .all(|s| !s.contains("--model tdmpc2") && !s.contains("--method tdmpc2")),
-                "left to --methods all"
-            );
+            for model in ONLY_IN_ALL {
+                assert!(
+                    all.iter().all(|s| !s.contains(&format!("--model {model}"))
+                        && !s.contains(&format!("--method {model}"))),
+                    "{model} left to --methods all"
+                );
+            }
         }
     }
 
@@ -361,6 +370,7 @@ mod tests {
             };
             for tail in [
                 "--model tdmpc2",
+                "--model metadt",
                 "--model cql",
                 "--model pt",
                 "--cls-only",
@@ -368,7 +378,7 @@ mod tests {
             ] {
                 assert_eq!(trains(tail), 3, "{tail} per seed on {dataset}: {lines:?}");
             }
-            for method in ["tal", "bc", "cql", "pt", "tdmpc2", "tdmpc2-nompc"] {
+            for method in ["tal", "bc", "cql", "pt", "tdmpc2", "tdmpc2-nompc", "metadt"] {
                 let want = format!("eval --dataset {dataset} --method {method} --seeds 0,1,2");
                 assert!(lines.contains(&want), "{want}: {lines:?}");
             }

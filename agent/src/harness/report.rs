@@ -33,6 +33,8 @@ pub fn paper_overall(dataset: &str, method: &str) -> Option<PaperRates> {
         ("I", "tdmpc2-nompc") => Some((9.33, 66.50, 24.17)),
         ("II", "tdmpc2") => Some((0.60, 0.00, 99.40)),
         ("II", "tdmpc2-nompc") => Some((3.86, 85.14, 11.00)),
+        ("I", "metadt") => Some((5.33, 0.00, 94.67)),
+        ("II", "metadt") => Some((4.71, 3.57, 91.71)),
         _ => None,
     }
 }
@@ -50,6 +52,7 @@ pub fn paper_by_length(dataset: &str, method: &str) -> Option<BTreeMap<usize, f6
         ("II", "pt") => (4, &[6.80, 7.00, 5.60, 4.60, 2.20, 1.40, 0.40]),
         ("II", "tdmpc2") => (4, &[1.20, 0.80, 1.20, 0.40, 0.60, 0.00, 0.00]),
         ("II", "tdmpc2-nompc") => (4, &[10.60, 7.20, 4.60, 2.00, 1.80, 0.80, 0.00]),
+        ("II", "metadt") => (4, &[11.80, 7.40, 6.00, 3.00, 3.00, 1.60, 0.20]),
         _ => return None,
     };
     Some(
@@ -224,10 +227,11 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
     let mut any = false;
     for &dataset in datasets {
         // The paper's methods that we have, TAL first.
-        let summaries: Vec<Summary> = ["tal", "bc", "cql", "pt", "tdmpc2", "tdmpc2-nompc"]
-            .iter()
-            .filter_map(|m| load_summary(run, dataset, m).transpose())
-            .collect::<Result<_>>()?;
+        let summaries: Vec<Summary> =
+            ["tal", "bc", "cql", "pt", "tdmpc2", "tdmpc2-nompc", "metadt"]
+                .iter()
+                .filter_map(|m| load_summary(run, dataset, m).transpose())
+                .collect::<Result<_>>()?;
         if summaries.is_empty() {
             continue;
         }

@@ -157,8 +157,6 @@ impl Labelled for Segment {
 /// One segment from each transition of `transitions` (episodes laid out one after another, as
 /// [`transitions`] gives them): it and the next ones of its episode, at most `horizon` in all.
 pub fn segments(transitions: &[Transition], horizon: usize) -> Vec<Segment> {
-    let continues =
-        |a: &Transition, b: &Transition| !a.done && a.goal == b.goal && a.next == b.current;
     (0..transitions.len())
         .map(|k| {
             let mut steps = vec![transitions[k]];
@@ -170,6 +168,64 @@ pub fn segments(transitions: &[Transition], horizon: usize) -> Vec<Segment> {
                 }
             }
             Segment { steps }
+        })
+        .collect()
+}
+
+/// Whether `b` is the transition after `a` in one episode.
+fn continues(a: &Transition, b: &Transition) -> bool {
+    !a.done && a.goal == b.goal && a.next == b.current
+}
+
+/// A transition with the transitions before it in its episode, Meta-DT's training unit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct History {
+    /// The transitions, oldest first, the sample's own last.
+    pub steps: Vec<Transition>,
+    /// The return to go from each step: its reward and those after it in the episode.
+    pub returns: Vec<f32>,
+}
+
+impl History {
+    /// The sample's own transition.
+    pub fn current(&self) -> &Transition {
+        self.steps
+            .last()
+            .expect("a history holds its own transition")
+    }
+}
+
+impl Labelled for History {
+    fn action(&self) -> u32 {
+        self.current().action
+    }
+}
+
+/// One history for each transition of `transitions` (episodes laid out one after another, as
+/// [`transitions`] gives them): it and up to `before` transitions before it in its episode.
+pub fn histories(transitions: &[Transition], before: usize) -> Vec<History> {
+    let n = transitions.len();
+    let mut to_go = vec![0.0f32; n];
+    for k in (0..n).rev() {
+        let later = match transitions.get(k + 1) {
+            Some(next) if continues(&transitions[k], next) => to_go[k + 1],
+            _ => 0.0,
+        };
+        to_go[k] = transitions[k].reward + later;
+    }
+    (0..n)
+        .map(|k| {
+            let mut first = k;
+            while first > 0
+                && k - first < before
+                && continues(&transitions[first - 1], &transitions[first])
+            {
+                first -= 1;
+            }
+            History {
+                steps: transitions[first..=k].to_vec(),
+                returns: to_go[first..=k].to_vec(),
+            }
         })
         .collect()
 }
@@ -434,6 +490,42 @@ mod tests {
         assert!(
             stitched_proposals(&paths, 1, 7).is_empty(),
             "a path of one step is held"
+        );
+    }
+
+    #[test]
+    fn histories_keep_the_steps_before_in_their_episode_and_the_returns_to_go() {
+        let t = task(vec![1, 2, 3, 4], vec![10, 20, 30]);
+        // Every goal: episodes towards 2, 3 and 4, each from the start.
+        let all = transitions(&t, true, |i, j| (j as f32 - i as f32).abs());
+        let h = histories(&all, 1);
+        assert_eq!(h.len(), all.len());
+        let shape: Vec<(usize, i64, u32)> = h
+            .iter()
+            .map(|x| (x.steps.len(), x.current().goal, x.action()))
+            .collect();
+        assert_eq!(
+            shape,
+            vec![
+                (1, 2, 10),
+                (1, 3, 10),
+                (2, 3, 20),
+                (1, 4, 10),
+                (2, 4, 20),
+                (2, 4, 30)
+            ],
+            "a new episode starts without history; at most one transition before"
+        );
+        // Towards 4: progress, progress, completion.
+        let last = &h[5];
+        assert_eq!(last.steps[0].action, 20);
+        assert_eq!(
+            last.returns,
+            vec![PROGRESS_REWARD + COMPLETION_REWARD, COMPLETION_REWARD]
+        );
+        assert_eq!(
+            h[3].returns,
+            vec![2.0 * PROGRESS_REWARD + COMPLETION_REWARD]
         );
     }
 

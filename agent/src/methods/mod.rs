@@ -20,6 +20,8 @@
 //!   distributions in its learned latent model, or (`tdmpc2-nompc`) its policy prior alone.
 //! - `pt.rs`: the Plan Transformer, the imitation baseline with a memory (paper §IV-B-4): the
 //!   goal and the plan's last steps in, BC's part-by-part choice out.
+//! - `metadt.rs`: Meta-DT, the offline meta-RL baseline (paper §IV-B-3): PT's inputs with each
+//!   step's return to go and the context its world model infers, BC's choice out.
 
 use std::collections::HashSet;
 
@@ -32,6 +34,7 @@ use crate::models::checkpoint::{self, CheckpointMeta, Checkpointed};
 
 pub mod bc;
 pub mod cql;
+pub mod metadt;
 pub mod pt;
 pub mod tal;
 pub mod tal_plus;
@@ -46,6 +49,7 @@ pub const METHODS: &[MethodEntry] = &[
     pt::ENTRY,
     tdmpc2::ENTRY,
     tdmpc2::NO_MPC_ENTRY,
+    metadt::ENTRY,
 ];
 
 /// One plan of a wave, as a method sees it when it chooses the plan's next action.

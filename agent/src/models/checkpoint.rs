@@ -18,6 +18,7 @@ use super::apn::Apn;
 use super::cql::QNetwork;
 use super::encoder::ModelConfig;
 use super::featurize::{NAMES, NODE_FEATURES, NodeStats};
+use super::metadt::{ContextModel, MetaDt};
 use super::parts::PARTS_LEN;
 use super::pt::PlanTransformer;
 use super::tdmpc2::TdMpc2;
@@ -32,7 +33,7 @@ pub const FORMAT_VERSION: u32 = 3;
 pub struct CheckpointMeta {
     /// [`FORMAT_VERSION`] of the code that wrote it.
     pub format_version: u32,
-    /// `afe`, `apn`, `cql` or `pt`.
+    /// `afe`, `apn`, `cql`, `pt`, `tdmpc2`, `metadt_context` or `metadt`.
     pub model: String,
     /// The epoch (1-based) whose weights these are.
     pub epoch: usize,
@@ -129,6 +130,23 @@ impl Checkpointed for TdMpc2 {
     const SELECTED_BY: &'static str = "top1";
     fn build(config: &ModelConfig, device: &Device) -> Self {
         TdMpc2::new(config, device)
+    }
+}
+
+impl Checkpointed for ContextModel {
+    const NAME: &'static str = "metadt_context";
+    const SELECTED_BY: &'static str = "reward_accuracy";
+    fn build(config: &ModelConfig, device: &Device) -> Self {
+        ContextModel::new(config, device)
+    }
+}
+
+impl Checkpointed for MetaDt {
+    const NAME: &'static str = "metadt";
+    const SELECTED_BY: &'static str = "top1";
+    /// Its context model and target return come from the saved weights.
+    fn build(config: &ModelConfig, device: &Device) -> Self {
+        MetaDt::new(config, ContextModel::new(config, device), 1.0, device)
     }
 }
 

@@ -17,6 +17,7 @@ use burn::tensor::activation::relu;
 
 use super::featurize::{GraphTensors, NAMES, NODE_FEATURES};
 use super::gnn::{EncoderConfig, GraphEncoder};
+use super::metadt::MetaDtShape;
 use super::tdmpc2::TdMpcShape;
 
 /// Shapes of both networks.
@@ -44,6 +45,9 @@ pub struct ModelConfig {
     /// The TD-MPC2 baseline's shape (absent from checkpoints older than it).
     #[serde(default)]
     pub tdmpc2: TdMpcShape,
+    /// The Meta-DT baseline's context model (absent from checkpoints older than it).
+    #[serde(default)]
+    pub metadt: MetaDtShape,
 }
 
 /// The Plan Transformer's shape (`pt.rs`): its state tokens come from the same encoder.
@@ -83,6 +87,7 @@ impl Default for ModelConfig {
             head_hidden: 128,
             transformer: TransformerShape::default(),
             tdmpc2: TdMpcShape::default(),
+            metadt: MetaDtShape::default(),
         }
     }
 }
@@ -185,6 +190,10 @@ pub mod test_support {
                 q_functions: 2,
                 bins: 21,
                 simnorm_group: 8,
+            },
+            metadt: MetaDtShape {
+                context_dim: 8,
+                context_hidden: 16,
             },
         }
     }

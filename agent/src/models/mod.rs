@@ -12,6 +12,8 @@
 //!   its TD and conservative losses.
 //! - `tdmpc2.rs`: TD-MPC2's latent world model, values and policy prior, and their losses
 //!   (the model-based baseline).
+//! - `pt.rs`: the Plan Transformer; `metadt.rs`: Meta-DT's context-aware world model and its
+//!   decision transformer (the offline meta-RL baseline).
 //! - `parts.rs`: actions as four one-hot parts (name, object 1, object 2, state).
 //! - `loss.rs`: the per-block cross-entropy, the cosine feature loss and the relative
 //!   additivity loss, each tested on its formula.
@@ -34,6 +36,7 @@ pub mod featurize;
 pub mod flops;
 pub mod gnn;
 pub mod loss;
+pub mod metadt;
 pub mod parts;
 pub mod pt;
 pub mod tdmpc2;

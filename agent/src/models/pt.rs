@@ -21,7 +21,7 @@ use burn::nn::{Embedding, EmbeddingConfig, LayerNorm, LayerNormConfig, Linear, L
 use burn::prelude::*;
 
 use super::apn::{part_heads, part_logits};
-use super::encoder::{ModelConfig, StateEncoder};
+use super::encoder::{ModelConfig, StateEncoder, TransformerShape};
 use super::featurize::GraphTensors;
 use super::parts::{PARTS_LEN, one_hot};
 use tal_vocab::ActionSpace;
@@ -63,10 +63,7 @@ impl PlanTransformer {
             state_token: LinearConfig::new(width, d).init(device),
             action_token: LinearConfig::new(PARTS_LEN, d).init(device),
             position: EmbeddingConfig::new(TOKENS, d).init(device),
-            transformer: TransformerEncoderConfig::new(d, 4 * d, shape.heads, shape.layers)
-                .with_dropout(shape.dropout)
-                .with_norm_first(true)
-                .init(device),
+            transformer: transformer(shape, device),
             norm: LayerNormConfig::new(d).init(device),
             name,
             object,
@@ -95,45 +92,81 @@ impl PlanTransformer {
         lengths: &[usize],
     ) -> Tensor<2> {
         let [batch, _, _] = states.dims();
-        let device = states.device();
         let d = self.d_model;
         let goal = self.goal_token.forward(goal).reshape([batch, 1, d]);
         let states = self.state_token.forward(states);
-        // A zero action after the last state, so that states and actions interleave as pairs.
-        let actions = Tensor::cat(
-            vec![
-                self.action_token.forward(actions),
-                Tensor::zeros([batch, 1, d], &device),
-            ],
-            1,
+        let tokens = window_tokens(
+            goal,
+            vec![states],
+            self.action_token.forward(actions),
+            &self.position,
         );
-        let steps = Tensor::stack::<4>(vec![states, actions], 2)
-            .reshape([batch, TOKENS, d])
-            .narrow(1, 0, TOKENS - 1);
-        let positions = Tensor::<1, Int>::arange(0..TOKENS as i64, &device)
-            .reshape([1, TOKENS])
-            .expand([batch, TOKENS]);
-        let tokens = Tensor::cat(vec![goal, steps], 1) + self.position.forward(positions);
-        let causal = Tensor::<2, Bool>::tril_mask([TOKENS, TOKENS], 0, &device)
-            .expand([batch, TOKENS, TOKENS]);
-        let out = self
-            .norm
-            .forward(
-                self.transformer
-                    .forward(TransformerEncoderInput::new(tokens).mask_attn(causal)),
-            )
-            .reshape([batch * TOKENS, d]);
-        let current: Vec<i64> = lengths
-            .iter()
-            .enumerate()
-            .map(|(b, &n)| (b * TOKENS + current_token(n)) as i64)
-            .collect();
-        let current = Tensor::<1, Int>::from_data(TensorData::new(current, [batch]), &device);
+        let current: Vec<usize> = lengths.iter().map(|&n| current_token(n)).collect();
         part_logits(
-            out.select(0, current),
+            causal_outputs(&self.transformer, &self.norm, tokens, &current),
             [&self.name, &self.object, &self.second, &self.state],
         )
     }
+}
+
+/// The transformer of a decision-making model of this shape: pre-norm as GPT-2, the
+/// feed-forward block 4 times the width.
+pub fn transformer(shape: &TransformerShape, device: &Device) -> TransformerEncoder {
+    let d = shape.d_model;
+    TransformerEncoderConfig::new(d, 4 * d, shape.heads, shape.layers)
+        .with_dropout(shape.dropout)
+        .with_norm_first(true)
+        .init(device)
+}
+
+/// A decision-making transformer's tokens [batch, 1 + k · steps − 1, d] with their learned
+/// positions: the goal [batch, 1, d], then per step of the window its `per_step` tokens (each
+/// [batch, steps, d], in order) and its action (`actions`: [batch, steps − 1, d]; the current
+/// step, the last, has none yet).
+pub fn window_tokens(
+    goal: Tensor<3>,
+    per_step: Vec<Tensor<3>>,
+    actions: Tensor<3>,
+    position: &Embedding,
+) -> Tensor<3> {
+    let [batch, steps, d] = per_step[0].dims();
+    let device = goal.device();
+    let len = (per_step.len() + 1) * steps;
+    // A zero action after the last step, so that every step has the same tokens.
+    let actions = Tensor::cat(vec![actions, Tensor::zeros([batch, 1, d], &device)], 1);
+    let steps = Tensor::stack::<4>(per_step.into_iter().chain([actions]).collect(), 2)
+        .reshape([batch, len, d])
+        .narrow(1, 0, len - 1);
+    let positions = Tensor::<1, Int>::arange(0..len as i64, &device)
+        .reshape([1, len])
+        .expand([batch, len]);
+    Tensor::cat(vec![goal, steps], 1) + position.forward(positions)
+}
+
+/// The final layer-normed output [batch, d] at token `current[b]` of each row of `tokens`
+/// [batch, tokens, d], attention causal (a token sees itself and those before it): what a
+/// decision-making transformer (PT, Meta-DT) reads its action off.
+pub fn causal_outputs(
+    transformer: &TransformerEncoder,
+    norm: &LayerNorm,
+    tokens: Tensor<3>,
+    current: &[usize],
+) -> Tensor<2> {
+    let [batch, len, d] = tokens.dims();
+    let device = tokens.device();
+    let causal = Tensor::<2, Bool>::tril_mask([len, len], 0, &device).expand([batch, len, len]);
+    let out = norm
+        .forward(transformer.forward(TransformerEncoderInput::new(tokens).mask_attn(causal)))
+        .reshape([batch * len, d]);
+    let rows: Vec<i64> = current
+        .iter()
+        .enumerate()
+        .map(|(b, &t)| (b * len + t) as i64)
+        .collect();
+    out.select(
+        0,
+        Tensor::<1, Int>::from_data(TensorData::new(rows, [batch]), &device),
+    )
 }
 
 /// The `actions` input of [`PlanTransformer::logits`]: each row's actions as one-hots, oldest

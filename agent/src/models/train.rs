@@ -18,6 +18,9 @@
 //!   `target_update` steps; chosen by the policy prior's top-1.
 //! - The Plan Transformer (a baseline, `pt.rs`): the per-block cross-entropy of the current
 //!   action given the goal and the last steps of the path; chosen by top-1 as the APN.
+//! - Meta-DT (a baseline, `metadt.rs`), in two stages: its context model on the reward
+//!   decoder's cross-entropy over Eq. 16's three rewards, chosen by that accuracy; then, that
+//!   model frozen, its decision transformer on the per-block cross-entropy, chosen by top-1.
 //!
 //! The node features are standardised with statistics of the training split's states
 //! ([`NodeStats`]), saved with each checkpoint.
@@ -48,6 +51,7 @@ use super::checkpoint::{self, Checkpointed};
 use super::cql::{QNetwork, conservative_penalty, taken_values, td_loss, td_targets};
 use super::featurize::{GraphBatch, GraphTensors, NodeStats, change_scaled, l1_distance};
 use super::loss::{additivity, block_cross_entropy, feature_cosine, mean_norm};
+use super::metadt::{self, ContextInputs, ContextModel, ContextStep, MetaDt, reward_class};
 use super::parts::{
     PARTS_LEN, block_softmax, executable_parts, one_hot, parts, right_per_block, score,
 };
@@ -59,8 +63,8 @@ use crate::harness::dataset::Task;
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
 use crate::harness::samples::{
-    Labelled, PlanStep, ProposalSample, Segment, Transition, Triplet, plan_steps, segments,
-    stitched_proposals, transitions,
+    COMPLETION_REWARD, History, Labelled, PlanStep, ProposalSample, Segment, Transition, Triplet,
+    histories, plan_steps, segments, stitched_proposals, transitions,
 };
 
 /// The scene graphs training needs, by knowledge-graph node.
@@ -649,6 +653,156 @@ impl<'a> Objective<'a> {
         self.imitation(logits, batch.iter().map(|s| s.action), d)
     }
 
+    /// The one-hots of each step's action in `histories`, history by history (the current
+    /// step's included), to borrow from.
+    fn history_one_hots(&self, batch: &[History]) -> Vec<Vec<Vec<f32>>> {
+        batch
+            .iter()
+            .map(|h| {
+                h.steps
+                    .iter()
+                    .map(|t| one_hot(&self.space, t.action))
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Meta-DT's context model's loss on `batch` (the reward decoder's cross-entropy over the
+    /// three classes of each sample's own reward, in the context of the up to
+    /// [`metadt::HISTORY`] transitions before it) and the classes' probabilities.
+    pub fn metadt_context(&self, model: &ContextModel, batch: &[History]) -> (Loss, Tensor<2>) {
+        let d = &model.devices()[0];
+        let before =
+            |h: &History| h.steps.len().saturating_sub(metadt::HISTORY + 1)..h.steps.len() - 1;
+        let [context_states, current, goal] = self.encoded(
+            &[
+                batch
+                    .iter()
+                    .flat_map(|h| h.steps[before(h)].iter().map(|t| t.current))
+                    .collect(),
+                batch.iter().map(|h| h.current().current).collect(),
+                batch.iter().map(|h| h.current().goal).collect(),
+            ],
+            d,
+            |g| model.encode(g),
+        );
+        let hots = self.history_one_hots(batch);
+        let mut row = 0;
+        let contexts: Vec<Vec<ContextStep>> = batch
+            .iter()
+            .zip(&hots)
+            .map(|(h, hots)| {
+                before(h)
+                    .map(|k| {
+                        row += 1;
+                        ContextStep {
+                            state_row: row - 1,
+                            action: &hots[k],
+                            reward: h.steps[k].reward,
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let z = model.context(ContextInputs::new(context_states, &contexts, goal.clone()));
+        let logits = model.reward_logits(
+            current,
+            one_hots(&self.space, batch.iter().map(|h| h.action()), d),
+            z,
+            goal,
+        );
+        let classes: Vec<i64> = batch
+            .iter()
+            .map(|h| reward_class(h.current().reward) as i64)
+            .collect();
+        let targets = Tensor::<1, Int>::from_data(TensorData::new(classes, [batch.len()]), d)
+            .one_hot(metadt::REWARD_CLASSES)
+            .float();
+        let loss = burn::tensor::loss::cross_entropy_with_logits(logits.clone(), targets);
+        (
+            Loss {
+                total: loss.clone(),
+                terms: vec![("reward", loss)],
+            },
+            burn::tensor::activation::softmax(logits, 1),
+        )
+    }
+
+    /// How many rows of `p` (the reward decoder's three probabilities each) put the highest on
+    /// `batch`'s own reward class.
+    pub fn reward_correct(&self, p: &[f32], batch: &[History]) -> Tally {
+        let right = p
+            .chunks(metadt::REWARD_CLASSES)
+            .zip(batch)
+            .filter(|(row, h)| {
+                let best = (0..row.len()).fold(0, |b, i| if row[i] > row[b] { i } else { b });
+                best == reward_class(h.current().reward)
+            })
+            .count();
+        vec![right]
+    }
+
+    /// Meta-DT's decision transformer's loss on `batch` (the per-block cross-entropy of each
+    /// sample's own action given the goal, the window's returns to go, states, contexts and
+    /// actions) and the four blocks' probabilities. Its context model is frozen.
+    pub fn metadt(&self, model: &MetaDt, batch: &[History]) -> (Loss, Tensor<2>) {
+        let d = &model.devices()[0];
+        let window = |h: &History| h.steps.len().saturating_sub(metadt::WINDOW)..h.steps.len();
+        let goals: Vec<i64> = batch.iter().map(|h| h.current().goal).collect();
+        let [states, goal] = self.encoded(
+            &[
+                batch
+                    .iter()
+                    .flat_map(|h| h.steps[window(h)].iter().map(|t| t.current))
+                    .collect(),
+                goals.clone(),
+            ],
+            d,
+            |g| model.encode(g),
+        );
+        let [context_states, context_goal] = self.encoded(
+            &[
+                batch
+                    .iter()
+                    .flat_map(|h| h.steps.iter().map(|t| t.current))
+                    .collect(),
+                goals,
+            ],
+            d,
+            |g| model.context.encode(g),
+        );
+        let hots = self.history_one_hots(batch);
+        let (mut row, mut context_row) = (0, 0);
+        let plans: Vec<Vec<metadt::PlanStep>> = batch
+            .iter()
+            .zip(&hots)
+            .map(|(h, hots)| {
+                let in_window = window(h);
+                (0..h.steps.len())
+                    .map(|k| {
+                        context_row += 1;
+                        // Steps before the window are read as context only.
+                        let state_row = if in_window.contains(&k) {
+                            row += 1;
+                            row - 1
+                        } else {
+                            0
+                        };
+                        metadt::PlanStep {
+                            state_row,
+                            context_row: context_row - 1,
+                            action: &hots[k],
+                            reward: h.steps[k].reward,
+                            to_go: h.returns[k],
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let logits = model.plan_logits(states, goal, context_states, context_goal, &plans);
+        self.imitation(logits, batch.iter().map(|h| h.action()), d)
+    }
+
     /// An imitation loss (the APN's, PT's): the per-block cross-entropy of `logits` against the
     /// data's `actions`, and the four blocks' probabilities.
     fn imitation(
@@ -947,10 +1101,10 @@ impl Run<'_> {
             )?;
         }
         write_atomic(&self.dir.join(format!("{name}_history.csv")), &csv)?;
-        let selection = if name == "afe" {
-            "CAG recall@10"
-        } else {
-            "top-1"
+        let selection = match name {
+            "afe" => "CAG recall@10",
+            "metadt_context" => "reward accuracy",
+            _ => "top-1",
         };
         crate::harness::plot::curves(
             &self.dir.join(format!("{name}_history.svg")),
@@ -1020,6 +1174,8 @@ pub enum Which {
     Pt,
     /// The TD-MPC2 baseline (not part of `all`).
     Tdmpc2,
+    /// The Meta-DT baseline: its context model, then its decision transformer (not part of `all`).
+    Metadt,
 }
 
 /// The training device: burn's CPU backend with autodiff, seeded.
@@ -1043,6 +1199,8 @@ pub fn train(
             && config.cql_epochs > 0
             && config.pt_epochs > 0
             && config.tdmpc2_epochs > 0
+            && config.metadt_context_epochs > 0
+            && config.metadt_epochs > 0
             && config.target_update > 0
             && config.batch > 1
             && config.shards > 0,
@@ -1186,6 +1344,38 @@ pub fn train(
             ..Fit::by_top1(config.tdmpc2_epochs, &train, &val, &loss, &correct)
         };
         out.push(("tdmpc2".to_string(), run.fit(model, fit, &mut progress)?));
+    }
+    if which == Which::Metadt {
+        let train = histories(
+            training_set(
+                config.every_goal,
+                &samples.transitions_to_every_state,
+                &samples.transitions.0,
+            ),
+            metadt::STEPS_BEFORE,
+        );
+        let val = histories(&samples.transitions.1, metadt::STEPS_BEFORE);
+        device.seed(config.seed ^ 0xD7_C0);
+        let context = ContextModel::new(&config.model, &device);
+        let loss = |m: &ContextModel, b: &[History]| objective.metadt_context(m, b);
+        let correct = |o: &[f32], b: &[History]| objective.reward_correct(o, b);
+        let fit = Fit::by_top1(config.metadt_context_epochs, &train, &val, &loss, &correct);
+        out.push((
+            ContextModel::NAME.to_string(),
+            run.fit(context, fit, &mut progress)?,
+        ));
+        // The kept epoch's context model, frozen under the transformer.
+        let (context, _) = checkpoint::load::<ContextModel>(dir, &device)?;
+        device.seed(config.seed ^ 0xD7_D7);
+        let highest = train
+            .iter()
+            .flat_map(|h| &h.returns)
+            .fold(0.0f32, |a, &r| a.max(r));
+        let model = MetaDt::new(&config.model, context, highest / COMPLETION_REWARD, &device);
+        let loss = |m: &MetaDt, b: &[History]| objective.metadt(m, b);
+        let correct = |o: &[f32], b: &[History]| objective.action_correct(o, b);
+        let fit = Fit::by_top1(config.metadt_epochs, &train, &val, &loss, &correct);
+        out.push(("metadt".to_string(), run.fit(model, fit, &mut progress)?));
     }
     Ok(out)
 }

@@ -56,6 +56,10 @@ pub struct TrainConfig {
     /// Passes of TD-MPC2 over its segments (one starting at each of CQL's transitions; one pass
     /// over Dataset-I's 39 600 takes about 25 minutes here).
     pub tdmpc2_epochs: usize,
+    /// Passes of Meta-DT's context model over its transitions (CQL's, each with those before it).
+    pub metadt_context_epochs: usize,
+    /// Passes of Meta-DT's decision transformer over the same samples.
+    pub metadt_epochs: usize,
 }
 
 impl Default for TrainConfig {
@@ -80,6 +84,8 @@ impl Default for TrainConfig {
             target_update: 100,
             pt_epochs: 2,
             tdmpc2_epochs: 1,
+            metadt_context_epochs: 1,
+            metadt_epochs: 2,
         }
     }
 }

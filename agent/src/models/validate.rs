@@ -29,11 +29,12 @@ use super::apn::Apn;
 use super::checkpoint::{self, Checkpointed};
 use super::cql::QNetwork;
 use super::featurize::NodeStats;
+use super::metadt::{self, ContextModel, MetaDt, reward_class};
 use super::pt::PlanTransformer;
 use super::tdmpc2::{HORIZON as TDMPC2_HORIZON, TdMpc2};
 use super::train::{Graphs, Loss, Objective, Samples, Tally, in_shards, measure};
 use super::train_config::TrainConfig;
-use crate::harness::samples::{Labelled, ProposalSample, Triplet, segments};
+use crate::harness::samples::{Labelled, ProposalSample, Transition, Triplet, histories, segments};
 use crate::methods::tal::bank::Bank;
 use crate::methods::tal::cag::{Cag, PAPER_COMPONENTS};
 
@@ -101,6 +102,19 @@ pub struct Validation {
     /// Its top-5.
     #[serde(default)]
     pub tdmpc2_val_top5: Option<f32>,
+    /// Meta-DT's reward decoder: the class of each validation transition's Eq. 16 reward
+    /// predicted right, in the context of the transitions before it.
+    #[serde(default)]
+    pub metadt_reward_accuracy: Option<f32>,
+    /// The fraction of validation transitions whose reward is the training split's most common class.
+    #[serde(default)]
+    pub metadt_reward_baseline: Option<f32>,
+    /// Meta-DT's top-1 on CQL's validation transitions (each with the steps before it).
+    #[serde(default)]
+    pub metadt_val_top1: Option<f32>,
+    /// Its top-5.
+    #[serde(default)]
+    pub metadt_val_top5: Option<f32>,
     /// Validation triplets.
     pub afe_val_samples: usize,
     /// Validation APN samples.
@@ -344,12 +358,38 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         let n = segments.len();
         (v.tdmpc2_val_top1, v.tdmpc2_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
     }
+    let histories = histories(&samples.transitions.1, metadt::STEPS_BEFORE);
+    if checkpoint::exists::<ContextModel>(dir) {
+        let (model, meta) = checkpoint::load::<ContextModel>(dir, &device)?;
+        let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
+        let (_, tally) = measure(
+            &model,
+            &histories,
+            &meta.config,
+            &|m, b| objective.metadt_context(m, b),
+            &|o, b| objective.reward_correct(o, b),
+        )?;
+        v.metadt_reward_accuracy = fraction(tally[0], histories.len());
+        let class = |t: &Transition| reward_class(t.reward) as u32;
+        let val: Vec<u32> = samples.transitions.1.iter().map(class).collect();
+        v.metadt_reward_baseline = Some(majority_baseline(
+            samples.transitions_to_every_state.iter().map(class),
+            &val,
+        ));
+    }
+    if let Some(tally) =
+        action_tally::<MetaDt, _>(dir, samples, &device, &histories, &|o, m, b| o.metadt(m, b))?
+    {
+        let n = histories.len();
+        (v.metadt_val_top1, v.metadt_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
+    }
     anyhow::ensure!(
         v.afe_val_accuracy.is_some()
             || v.apn_val_top1.is_some()
             || v.cql_val_top1.is_some()
             || v.pt_val_top1.is_some()
-            || v.tdmpc2_val_top1.is_some(),
+            || v.tdmpc2_val_top1.is_some()
+            || v.metadt_reward_accuracy.is_some(),
         "{}: no checkpoints; run `tal-agent train` first",
         dir.display()
     );
