@@ -26,7 +26,8 @@ pub struct TrainArgs {
     /// Which networks to train: `all` is TAL's two (the AFE and the APN, which BC uses too);
     /// `cql` the CQL baseline's Q-network, `pt` the Plan Transformer, `tdmpc2` TD-MPC2's
     /// world model, values and policy prior, and `metadt` Meta-DT's context model and then its
-    /// decision transformer, into the same folder.
+    /// decision transformer (`metadt-transformer`: the transformer alone, over the saved context
+    /// model), into the same folder.
     #[arg(long, value_enum, default_value = "all")]
     pub model: Which,
     /// Passes over the training split for every network (sets --afe-epochs, --apn-epochs,
@@ -431,6 +432,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
             Which::Pt => "pt.{bpk,json}",
             Which::Tdmpc2 => "tdmpc2.{bpk,json}",
             Which::Metadt => "{metadt_context,metadt}.{bpk,json}",
+            Which::MetadtTransformer => "metadt.{bpk,json}",
             Which::Apn => "apn.{bpk,json}",
             Which::Afe => "afe.{bpk,json}, bank.bin",
             Which::All => "{afe,apn}.{bpk,json}, bank.bin",

@@ -14,8 +14,10 @@
 //! - **The decision transformer** ([`MetaDt`], the official `MetaDecisionTransformer`): tokens
 //!   goal, then (R̂_t, s_t, a_t) for the last [`WINDOW`] steps, the current state last and no
 //!   action after it. R̂ is the return to go (Eq. 16's rewards still to come on the path, over
-//!   [`COMPLETION_REWARD`]); the state token is a linear map of [a linear map of the state's
-//!   encoding to `context_dim` ‖ z of that step], as the official one. The goal token is the
+//!   [`COMPLETION_REWARD`]); the state token is a linear map of [the state's encoding ‖ z of
+//!   that step] (the official one first maps the state to `context_dim` numbers, which for a
+//!   MuJoCo state of 17 is no loss, but squeezed our 2304-number encodings of 36 objects so hard
+//!   that one epoch learned nothing: validation top-1 0.8 %, the majority class's). The goal token is the
 //!   paper's adaptation d. Attention is causal; the current state's output feeds the APN's four
 //!   heads (adaptation a), trained with the per-block cross-entropy.
 //!
@@ -239,7 +241,6 @@ pub struct MetaDt {
     encoder: StateEncoder,
     d_model: usize,
     goal_token: Linear,
-    state_in: Linear,
     state_token: Linear,
     return_token: Linear,
     action_token: Linear,
@@ -278,8 +279,7 @@ impl MetaDt {
             encoder: StateEncoder::new(config, device),
             d_model: d,
             goal_token: linear(width, d),
-            state_in: linear(width, c),
-            state_token: linear(2 * c, d),
+            state_token: linear(width + c, d),
             return_token: linear(1, d),
             action_token: linear(PARTS_LEN, d),
             position: EmbeddingConfig::new(TOKENS, d).init(device),
@@ -325,10 +325,9 @@ impl MetaDt {
         let [batch, _, _] = states.dims();
         let d = self.d_model;
         let goal = self.goal_token.forward(goal).reshape([batch, 1, d]);
-        let states = self.state_token.forward(Tensor::cat(
-            vec![self.state_in.forward(states), contexts.detach()],
-            2,
-        ));
+        let states = self
+            .state_token
+            .forward(Tensor::cat(vec![states, contexts.detach()], 2));
         let tokens = self.embed_norm.forward(window_tokens(
             goal,
             vec![self.return_token.forward(returns), states],

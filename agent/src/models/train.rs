@@ -1176,6 +1176,9 @@ pub enum Which {
     Tdmpc2,
     /// The Meta-DT baseline: its context model, then its decision transformer (not part of `all`).
     Metadt,
+    /// Meta-DT's decision transformer alone, over the context model already in the folder (to
+    /// change the transformer without training the world model again).
+    MetadtTransformer,
 }
 
 /// The training device: burn's CPU backend with autodiff, seeded.
@@ -1345,7 +1348,7 @@ pub fn train(
         };
         out.push(("tdmpc2".to_string(), run.fit(model, fit, &mut progress)?));
     }
-    if which == Which::Metadt {
+    if matches!(which, Which::Metadt | Which::MetadtTransformer) {
         let train = histories(
             training_set(
                 config.every_goal,
@@ -1355,15 +1358,22 @@ pub fn train(
             metadt::STEPS_BEFORE,
         );
         let val = histories(&samples.transitions.1, metadt::STEPS_BEFORE);
-        device.seed(config.seed ^ 0xD7_C0);
-        let context = ContextModel::new(&config.model, &device);
-        let loss = |m: &ContextModel, b: &[History]| objective.metadt_context(m, b);
-        let correct = |o: &[f32], b: &[History]| objective.reward_correct(o, b);
-        let fit = Fit::by_top1(config.metadt_context_epochs, &train, &val, &loss, &correct);
-        out.push((
-            ContextModel::NAME.to_string(),
-            run.fit(context, fit, &mut progress)?,
-        ));
+        if which == Which::Metadt {
+            device.seed(config.seed ^ 0xD7_C0);
+            let context = ContextModel::new(&config.model, &device);
+            let loss = |m: &ContextModel, b: &[History]| objective.metadt_context(m, b);
+            let correct = |o: &[f32], b: &[History]| objective.reward_correct(o, b);
+            let fit = Fit::by_top1(config.metadt_context_epochs, &train, &val, &loss, &correct);
+            out.push((
+                ContextModel::NAME.to_string(),
+                run.fit(context, fit, &mut progress)?,
+            ));
+        }
+        anyhow::ensure!(
+            checkpoint::exists::<ContextModel>(dir),
+            "{}: no Meta-DT context model to train the transformer over; train both with `--model metadt`",
+            dir.display()
+        );
         // The kept epoch's context model, frozen under the transformer.
         let (context, _) = checkpoint::load::<ContextModel>(dir, &device)?;
         device.seed(config.seed ^ 0xD7_D7);

@@ -85,7 +85,7 @@ impl Default for TrainConfig {
             pt_epochs: 2,
             tdmpc2_epochs: 1,
             metadt_context_epochs: 1,
-            metadt_epochs: 2,
+            metadt_epochs: 1,
         }
     }
 }
