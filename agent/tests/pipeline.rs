@@ -309,6 +309,10 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     );
 
     // Bad flags are refused by name and write nothing.
+    let every_method = format!(
+        "[possible values: {}]",
+        tal_agent::methods::names().join(", ")
+    );
     for (args, says) in [
         (vec!["--seeds", "0,0"], "twice"),
         (
@@ -326,7 +330,8 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         ),
         (
             vec!["--method", "dqn"],
-            "[possible values: tal, bc, tal-plus, cql, pt, tdmpc2, tdmpc2-nompc]",
+            // Every registered method, so that a new one needs no edit here.
+            &every_method,
         ),
         (
             vec!["--method", "tal", "--beam", "3"],
