@@ -551,6 +551,50 @@ mod tests {
     }
 
     #[test]
+    fn a_tiny_meta_dt_learns_an_action_that_only_the_current_state_tells() {
+        // The same goal, R̂ and context; the current states differ in one object only.
+        let device = Device::flex().autodiff();
+        device.seed(33);
+        let space = ActionSpace::new();
+        let (base, changed) = one_object_changed();
+        let stats = crate::models::encoder::test_support::change_stats(&base, &changed);
+        let g = GraphBatch::tensors([&base, &changed[0].1, &changed[1].1], &stats, &device);
+        let config = small();
+        let context = ContextModel::new(&config, &device);
+        let mut dt = MetaDt::new(&config, context, 1.05, &device);
+        let want = [space.executable()[2], space.executable()[300]];
+        let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();
+        let targets = Tensor::<1>::from_data(TensorData::new(targets, [2 * PARTS_LEN]), &device)
+            .reshape([2, PARTS_LEN]);
+        let (width, c) = (StateEncoder::width(&config), config.metadt.context_dim);
+        let mut optim = AdamConfig::new().init();
+        let forward = |dt: &MetaDt| {
+            let enc = dt.encode(&g);
+            let goal = enc.clone().narrow(0, 0, 1);
+            let now = |k: usize| Tensor::cat(vec![enc.clone().narrow(0, k, 1); WINDOW], 0);
+            let states = Tensor::cat(vec![now(1), now(2)], 0).reshape([2, WINDOW, width]);
+            dt.logits(
+                Tensor::cat(vec![goal.clone(), goal], 0),
+                states,
+                Tensor::ones([2, WINDOW, c], &device),
+                Tensor::ones([2, WINDOW, 1], &device),
+                Tensor::zeros([2, WINDOW - 1, PARTS_LEN], &device),
+                &[1, 1],
+            )
+        };
+        for _ in 0..150 {
+            let loss = block_cross_entropy(forward(&dt), targets.clone());
+            let grads = GradientsParams::from_grads(loss.backward(), &dt);
+            dt = optim.step(3e-3, dt, grads);
+        }
+        let p = values(forward(&dt));
+        for (k, &a) in want.iter().enumerate() {
+            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
+            assert!(right_in_every_block(row, parts(&space, a)), "row {k}");
+        }
+    }
+
+    #[test]
     fn a_tiny_meta_dt_learns_an_action_that_only_the_return_to_go_tells() {
         // The same goal, state and history in both rows; only R̂ differs, and so does the action.
         let device = Device::flex().autodiff();
