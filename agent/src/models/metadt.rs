@@ -550,6 +550,32 @@ mod tests {
         }
     }
 
+    /// Trains `dt` for 150 steps towards `want` (one action per row of `forward`'s output) and
+    /// checks that each row names its action in every block; returns the trained model.
+    fn learn_two_actions(
+        mut dt: MetaDt,
+        want: [u32; 2],
+        forward: impl Fn(&MetaDt) -> Tensor<2>,
+    ) -> MetaDt {
+        let space = ActionSpace::new();
+        let device = dt.devices()[0].clone();
+        let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();
+        let targets = Tensor::<1>::from_data(TensorData::new(targets, [2 * PARTS_LEN]), &device)
+            .reshape([2, PARTS_LEN]);
+        let mut optim = AdamConfig::new().init();
+        for _ in 0..150 {
+            let loss = block_cross_entropy(forward(&dt), targets.clone());
+            let grads = GradientsParams::from_grads(loss.backward(), &dt);
+            dt = optim.step(3e-3, dt, grads);
+        }
+        let p = values(forward(&dt));
+        for (k, &a) in want.iter().enumerate() {
+            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
+            assert!(right_in_every_block(row, parts(&space, a)), "row {k}");
+        }
+        dt
+    }
+
     #[test]
     fn a_tiny_meta_dt_learns_an_action_that_only_the_current_state_tells() {
         // The same goal, R̂ and context; the current states differ in one object only.
@@ -561,13 +587,9 @@ mod tests {
         let g = GraphBatch::tensors([&base, &changed[0].1, &changed[1].1], &stats, &device);
         let config = small();
         let context = ContextModel::new(&config, &device);
-        let mut dt = MetaDt::new(&config, context, 1.05, &device);
+        let dt = MetaDt::new(&config, context, 1.05, &device);
         let want = [space.executable()[2], space.executable()[300]];
-        let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();
-        let targets = Tensor::<1>::from_data(TensorData::new(targets, [2 * PARTS_LEN]), &device)
-            .reshape([2, PARTS_LEN]);
         let (width, c) = (StateEncoder::width(&config), config.metadt.context_dim);
-        let mut optim = AdamConfig::new().init();
         let forward = |dt: &MetaDt| {
             let enc = dt.encode(&g);
             let goal = enc.clone().narrow(0, 0, 1);
@@ -582,16 +604,7 @@ mod tests {
                 &[1, 1],
             )
         };
-        for _ in 0..150 {
-            let loss = block_cross_entropy(forward(&dt), targets.clone());
-            let grads = GradientsParams::from_grads(loss.backward(), &dt);
-            dt = optim.step(3e-3, dt, grads);
-        }
-        let p = values(forward(&dt));
-        for (k, &a) in want.iter().enumerate() {
-            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            assert!(right_in_every_block(row, parts(&space, a)), "row {k}");
-        }
+        learn_two_actions(dt, want, forward);
     }
 
     #[test]
@@ -605,17 +618,13 @@ mod tests {
         let g = GraphBatch::tensors([&base, &changed[0].1], &stats, &device);
         let config = small();
         let context = ContextModel::new(&config, &device);
-        let mut dt = MetaDt::new(&config, context, 1.05, &device);
+        let dt = MetaDt::new(&config, context, 1.05, &device);
         let want = [space.executable()[2], space.executable()[300]];
-        let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();
-        let targets = Tensor::<1>::from_data(TensorData::new(targets, [2 * PARTS_LEN]), &device)
-            .reshape([2, PARTS_LEN]);
         let (width, c) = (StateEncoder::width(&config), config.metadt.context_dim);
         // Row 0 expects completion (R̂ 1), row 1 nothing (R̂ 0); only the first slot is read.
         let mut r = [0.0f32; 2 * WINDOW];
         r[..WINDOW].fill(1.0);
         let returns = Tensor::<1>::from_floats(r, &device).reshape([2, WINDOW, 1]);
-        let mut optim = AdamConfig::new().init();
         let forward = |dt: &MetaDt| {
             let enc = dt.encode(&g);
             let (goal, now) = (enc.clone().narrow(0, 0, 1), enc.narrow(0, 1, 1));
@@ -630,16 +639,7 @@ mod tests {
             )
         };
         let frozen = values(dt.context.decoder[0].weight.val());
-        for _ in 0..150 {
-            let loss = block_cross_entropy(forward(&dt), targets.clone());
-            let grads = GradientsParams::from_grads(loss.backward(), &dt);
-            dt = optim.step(3e-3, dt, grads);
-        }
-        let p = values(forward(&dt));
-        for (k, &a) in want.iter().enumerate() {
-            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            assert!(right_in_every_block(row, parts(&space, a)), "row {k}");
-        }
+        let dt = learn_two_actions(dt, want, forward);
         assert_eq!(
             values(dt.context.decoder[0].weight.val()),
             frozen,
