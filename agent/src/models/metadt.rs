@@ -16,10 +16,16 @@
 //!   action after it. R̂ is the return to go (Eq. 16's rewards still to come on the path, over
 //!   [`COMPLETION_REWARD`]); the state token is a linear map of [the state's encoding ‖ z of
 //!   that step] (the official one first maps the state to `context_dim` numbers, which for a
-//!   MuJoCo state of 17 is no loss, but squeezed our 2304-number encodings of 36 objects so hard
-//!   that one epoch learned nothing: validation top-1 0.8 %, the majority class's). The goal token is the
-//!   paper's adaptation d. Attention is causal; the current state's output feeds the APN's four
-//!   heads (adaptation a), trained with the per-block cross-entropy.
+//!   MuJoCo state of 17 is no loss, but would squeeze our 2304-number encodings of 36 objects
+//!   into 16). The goal token is the paper's adaptation d. Attention is causal; the current
+//!   state's output feeds the APN's four heads (adaptation a), trained with the per-block
+//!   cross-entropy.
+//! - **No layer norm on the token embeddings** (the official `embed_ln`). With it the transformer
+//!   learned nothing here: one epoch on Dataset-I ended at validation top-1 0.9 %, the majority
+//!   class's, and on the same 300 real batches its loss stayed at 7.32 where without it the loss
+//!   fell to 6.01, as PT's (6.03). Leaving out z or the R̂ tokens instead did not help (7.34,
+//!   7.32). A state token differs from the next in a few objects' numbers among 2304; normalising
+//!   each embedding kept that difference from growing.
 //!
 //! Departures, each because of this setting: states are the APN's state encoding ([`StateEncoder`],
 //! the GNN every baseline shares) where the paper's Meta-DT has a ResNet-18 over its inputs; the
@@ -245,7 +251,6 @@ pub struct MetaDt {
     return_token: Linear,
     action_token: Linear,
     position: Embedding,
-    embed_norm: LayerNorm,
     transformer: TransformerEncoder,
     norm: LayerNorm,
     name: Vec<Linear>,
@@ -283,7 +288,6 @@ impl MetaDt {
             return_token: linear(1, d),
             action_token: linear(PARTS_LEN, d),
             position: EmbeddingConfig::new(TOKENS, d).init(device),
-            embed_norm: LayerNormConfig::new(d).init(device),
             transformer: transformer(shape, device),
             norm: LayerNormConfig::new(d).init(device),
             name,
@@ -328,12 +332,12 @@ impl MetaDt {
         let states = self
             .state_token
             .forward(Tensor::cat(vec![states, contexts.detach()], 2));
-        let tokens = self.embed_norm.forward(window_tokens(
+        let tokens = window_tokens(
             goal,
             vec![self.return_token.forward(returns), states],
             self.action_token.forward(actions),
             &self.position,
-        ));
+        );
         let current: Vec<usize> = lengths.iter().map(|&n| current_token(n)).collect();
         part_logits(
             causal_outputs(&self.transformer, &self.norm, tokens, &current),
@@ -550,8 +554,10 @@ mod tests {
         }
     }
 
-    /// Trains `dt` for 150 steps towards `want` (one action per row of `forward`'s output) and
-    /// checks that each row names its action in every block; returns the trained model.
+    /// Trains `dt` for 300 steps towards `want` (one action per row of `forward`'s output) and
+    /// checks that each row names its action in every block; returns the trained model. Two rows
+    /// that differ in one object only sit on a plateau (the mean of the two targets) for 130 to
+    /// 270 steps at these shapes, whatever the seed; 300 steps are past it.
     fn learn_two_actions(
         mut dt: MetaDt,
         want: [u32; 2],
@@ -563,7 +569,7 @@ mod tests {
         let targets = Tensor::<1>::from_data(TensorData::new(targets, [2 * PARTS_LEN]), &device)
             .reshape([2, PARTS_LEN]);
         let mut optim = AdamConfig::new().init();
-        for _ in 0..150 {
+        for _ in 0..300 {
             let loss = block_cross_entropy(forward(&dt), targets.clone());
             let grads = GradientsParams::from_grads(loss.backward(), &dt);
             dt = optim.step(3e-3, dt, grads);
