@@ -107,11 +107,11 @@ pub fn part_logits(h: Tensor<2>, [name, object, second, state]: [&[Linear]; 4]) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::encoder::test_support::{house, one_object_changed, small, tensors};
+    use crate::models::encoder::test_support::{
+        house, learn_actions, one_object_changed, small, tensors,
+    };
     use crate::models::featurize::GraphBatch;
-    use crate::models::loss::block_cross_entropy;
-    use crate::models::parts::{PARTS_LEN, one_hot, parts, right_in_every_block};
-    use burn::optim::{AdamConfig, GradientsParams};
+    use crate::models::parts::PARTS_LEN;
     use tal_vocab::{Action, ActionSpace};
 
     #[test]
@@ -148,28 +148,9 @@ mod tests {
             GraphBatch::tensors(current, &stats, &device),
             GraphBatch::tensors(goal, &stats, &device),
         );
-        let targets: Vec<f32> = actions.iter().flat_map(|&a| one_hot(&space, a)).collect();
-        let targets = Tensor::<2>::from_data(
-            TensorData::new(targets, [actions.len(), PARTS_LEN]),
-            &device,
-        );
-        let mut apn = Apn::new(&small(), &device);
-        let mut optim = AdamConfig::new().init();
-        for _ in 0..300 {
-            let loss =
-                block_cross_entropy(apn.logits(apn.encode(&c), apn.encode(&g)), targets.clone());
-            let grads = GradientsParams::from_grads(loss.backward(), &apn);
-            apn = optim.step(3e-3, apn, grads);
-        }
-        let p = apn.forward(&c, &g).into_data().try_to_vec::<f32>().unwrap();
-        for (k, &a) in actions.iter().enumerate() {
-            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            assert!(
-                right_in_every_block(row, parts(&space, a)),
-                "sample {k}: {} {:?}",
-                space.get(a).unwrap().text(),
-                crate::models::parts::right_per_block(row, parts(&space, a))
-            );
-        }
+        let apn = Apn::new(&small(), &device);
+        learn_actions(apn, &actions, |apn: &Apn| {
+            apn.logits(apn.encode(&c), apn.encode(&g))
+        });
     }
 }

@@ -232,6 +232,49 @@ pub mod test_support {
         GraphBatch::tensors(graphs, &stats, device)
     }
 
+    /// Adam steps [`learn_actions`] trains for. Rows that differ in one object only sit on a
+    /// plateau (the loss at the mean of their targets) for 130 to 270 steps at the transformers'
+    /// [`small`] shapes, whatever the seed; 300 steps are past it.
+    pub const LEARN_STEPS: usize = 300;
+
+    /// Trains `model` for [`LEARN_STEPS`] Adam steps (learning rate 3e-3) on the per-block
+    /// cross-entropy of `forward`'s logits [rows, PARTS_LEN] towards `want` (one action per row)
+    /// and checks that each row then names its action in every block; returns the trained model.
+    pub fn learn_actions<M: Module>(
+        mut model: M,
+        want: &[u32],
+        forward: impl Fn(&M) -> Tensor<2>,
+    ) -> M {
+        use crate::models::loss::block_cross_entropy;
+        use crate::models::parts::{PARTS_LEN, one_hot, parts, right_in_every_block};
+        use burn::optim::{AdamConfig, GradientsParams};
+        let space = tal_vocab::ActionSpace::new();
+        let rows = want.len();
+        let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();
+        let targets = Tensor::<1>::from_data(
+            TensorData::new(targets, [rows * PARTS_LEN]),
+            &forward(&model).device(),
+        )
+        .reshape([rows, PARTS_LEN]);
+        let mut optim = AdamConfig::new().init();
+        for _ in 0..LEARN_STEPS {
+            let loss = block_cross_entropy(forward(&model), targets.clone());
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(3e-3, model, grads);
+        }
+        let p = forward(&model).into_data().try_to_vec::<f32>().unwrap();
+        for (k, &a) in want.iter().enumerate() {
+            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
+            assert!(
+                right_in_every_block(row, parts(&space, a)),
+                "row {k}: {} {:?}",
+                space.get(a).unwrap().text(),
+                crate::models::parts::right_per_block(row, parts(&space, a))
+            );
+        }
+        model
+    }
+
     /// Statistics of the one-object changes: the states and each change from the base.
     pub fn change_stats(base: &pb::SceneGraph, changed: &[(usize, pb::SceneGraph)]) -> NodeStats {
         let steps: Vec<_> = changed.iter().map(|c| (base, &c.1)).collect();

@@ -458,10 +458,11 @@ pub fn current_token(states: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::encoder::test_support::{house, one_object_changed, small, tensors};
+    use crate::models::encoder::test_support::{
+        house, learn_actions, one_object_changed, small, tensors,
+    };
     use crate::models::featurize::GraphBatch;
-    use crate::models::loss::block_cross_entropy;
-    use crate::models::parts::{one_hot, parts, right_in_every_block};
+    use crate::models::parts::one_hot;
     use burn::optim::{AdamConfig, GradientsParams};
     use burn::tensor::loss::cross_entropy_with_logits;
     use tal_vocab::ActionSpace;
@@ -554,34 +555,6 @@ mod tests {
         }
     }
 
-    /// Trains `dt` for 300 steps towards `want` (one action per row of `forward`'s output) and
-    /// checks that each row names its action in every block; returns the trained model. Two rows
-    /// that differ in one object only sit on a plateau (the mean of the two targets) for 130 to
-    /// 270 steps at these shapes, whatever the seed; 300 steps are past it.
-    fn learn_two_actions(
-        mut dt: MetaDt,
-        want: [u32; 2],
-        forward: impl Fn(&MetaDt) -> Tensor<2>,
-    ) -> MetaDt {
-        let space = ActionSpace::new();
-        let device = dt.devices()[0].clone();
-        let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();
-        let targets = Tensor::<1>::from_data(TensorData::new(targets, [2 * PARTS_LEN]), &device)
-            .reshape([2, PARTS_LEN]);
-        let mut optim = AdamConfig::new().init();
-        for _ in 0..300 {
-            let loss = block_cross_entropy(forward(&dt), targets.clone());
-            let grads = GradientsParams::from_grads(loss.backward(), &dt);
-            dt = optim.step(3e-3, dt, grads);
-        }
-        let p = values(forward(&dt));
-        for (k, &a) in want.iter().enumerate() {
-            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            assert!(right_in_every_block(row, parts(&space, a)), "row {k}");
-        }
-        dt
-    }
-
     #[test]
     fn a_tiny_meta_dt_learns_an_action_that_only_the_current_state_tells() {
         // The same goal, R̂ and context; the current states differ in one object only.
@@ -610,7 +583,7 @@ mod tests {
                 &[1, 1],
             )
         };
-        learn_two_actions(dt, want, forward);
+        learn_actions(dt, &want, forward);
     }
 
     #[test]
@@ -645,7 +618,7 @@ mod tests {
             )
         };
         let frozen = values(dt.context.decoder[0].weight.val());
-        let dt = learn_two_actions(dt, want, forward);
+        let dt = learn_actions(dt, &want, forward);
         assert_eq!(
             values(dt.context.decoder[0].weight.val()),
             frozen,

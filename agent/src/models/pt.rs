@@ -199,11 +199,10 @@ pub fn current_token(states: usize) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::encoder::test_support::{house, one_object_changed, small, tensors};
+    use crate::models::encoder::test_support::{
+        house, learn_actions, one_object_changed, small, tensors,
+    };
     use crate::models::featurize::GraphBatch;
-    use crate::models::loss::block_cross_entropy;
-    use crate::models::parts::{parts, right_in_every_block};
-    use burn::optim::{AdamConfig, GradientsParams};
 
     fn values(t: Tensor<2>) -> Vec<f32> {
         t.into_data().try_to_vec::<f32>().unwrap()
@@ -258,11 +257,7 @@ mod tests {
         let g = GraphBatch::tensors([&base, &changed[0].1], &stats, &device);
         let want = [space.executable()[0], space.executable()[400]];
         let actions = action_slots(&space, &[&want[..1], &want[1..]], &device);
-        let targets: Vec<f32> = want.iter().flat_map(|&a| one_hot(&space, a)).collect();
-        let targets = Tensor::<1>::from_data(TensorData::new(targets, [2 * PARTS_LEN]), &device)
-            .reshape([2, PARTS_LEN]);
-        let mut pt = PlanTransformer::new(&small(), &device);
-        let mut optim = AdamConfig::new().init();
+        let pt = PlanTransformer::new(&small(), &device);
         let width = StateEncoder::width(&small());
         let forward = |pt: &PlanTransformer| {
             let enc = pt.encode(&g);
@@ -271,15 +266,6 @@ mod tests {
             let goals = Tensor::cat(vec![goal.clone(), goal], 0);
             pt.logits(goals, states, actions.clone(), &[2, 2])
         };
-        for _ in 0..150 {
-            let loss = block_cross_entropy(forward(&pt), targets.clone());
-            let grads = GradientsParams::from_grads(loss.backward(), &pt);
-            pt = optim.step(3e-3, pt, grads);
-        }
-        let p = values(forward(&pt));
-        for (k, &a) in want.iter().enumerate() {
-            let row = &p[k * PARTS_LEN..(k + 1) * PARTS_LEN];
-            assert!(right_in_every_block(row, parts(&space, a)), "row {k}");
-        }
+        learn_actions(pt, &want, forward);
     }
 }
