@@ -2,21 +2,30 @@
 //! thread as the baseline beside the default two shards) and evaluation throughput (tasks per
 //! minute and simulated actions per second of TAL with MCAS, beside replaying the same tasks'
 //! dataset plans, which is the physics alone; optionally several seeds side by side against one
-//! alone). Medians of per-step figures; noisy machines should compare the ratios.
+//! alone). Medians of per-step figures; noisy machines should compare the ratios. And Meta-DT's
+//! token variants trained side by side from the same weights on the same batches, which is how
+//! the embedding layer norm was found to stop the transformer learning (`models/metadt.rs`).
 
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use burn::optim::AdamWConfig;
 use clap::Subcommand;
 use tal_agent::harness::evaluate::{EvalConfig, evaluate};
 use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::replay::replay;
 use tal_agent::harness::run_dir::RunDir;
+use tal_agent::harness::samples::histories;
 use tal_agent::models::afe::AfeModel;
 use tal_agent::models::apn::Apn;
+use tal_agent::models::checkpoint::{self, Checkpointed};
+use tal_agent::models::encoder::ModelConfig;
 use tal_agent::models::flops;
-use tal_agent::models::train::{Loss, Objective, Samples, gradients, training_device};
+use tal_agent::models::metadt::{self, ContextModel, MetaDt, MetaDtShape};
+use tal_agent::models::pt::PlanTransformer;
+use tal_agent::models::train::{
+    Loss, Objective, Samples, gradients, training_device, training_set,
+};
 use tal_agent::models::train_config::TrainConfig;
 use tal_vocab::rng::SceneRng;
 
@@ -55,38 +64,169 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Meta-DT's token variants (the official embedding layer norm, without z, without R̂)
+    /// and PT, each trained from the same initial weights on the same training batches at the
+    /// default batch size and learning rate: their losses side by side, averaged over every
+    /// --every steps, each row printed as its variant finishes. Needs the seed's Meta-DT
+    /// context model (`train --model metadt`). A Meta-DT variant takes about 9 minutes here.
+    MetadtVariants {
+        #[command(flatten)]
+        data: ModelData,
+        /// The variants, comma-separated: `pt` (PT on its own samples), `metadt` (as trained:
+        /// no embedding norm), `no-z`, `no-r`, `bare` (neither z nor R̂), `norm` (the official
+        /// embedding norm), `norm-no-z`, `norm-no-r`.
+        #[arg(long, value_delimiter = ',', default_value = "pt,metadt,no-z,no-r,bare,norm,norm-no-z,norm-no-r",
+              value_parser = clap::builder::PossibleValuesParser::new(["pt", "metadt", "no-z", "no-r", "bare", "norm", "norm-no-z", "norm-no-r"]))]
+        variants: Vec<String>,
+        /// Training steps per variant.
+        #[arg(long, default_value_t = 300)]
+        steps: usize,
+        /// Steps averaged per printed loss.
+        #[arg(long, default_value_t = 25)]
+        every: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
 }
+
+/// The Meta-DT variants `bench metadt-variants` can train beside PT: a name, and the switches
+/// of [`MetaDtShape`] (embedding layer norm, z in the state tokens, R̂ in the return tokens).
+const METADT_VARIANTS: [(&str, [bool; 3]); 7] = [
+    ("metadt", [false, true, true]),
+    ("no-z", [false, false, true]),
+    ("no-r", [false, true, false]),
+    ("bare", [false, false, false]),
+    ("norm", [true, true, true]),
+    ("norm-no-z", [true, false, true]),
+    ("norm-no-r", [true, true, false]),
+];
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     if v.is_empty() { 0.0 } else { v[v.len() / 2] }
 }
 
-/// Median samples/s of `steps` training steps of `model` on random batches of `samples`.
-fn samples_per_second<M: tal_agent::models::checkpoint::Checkpointed + Sync, S: Copy + Sync>(
+/// Trains `model` for `steps` AdamW steps on random batches of `samples` (the same batches
+/// for the same `samples`, whatever the model); each step's loss and seconds.
+fn train_steps<M: Checkpointed + Sync, S: Clone + Sync>(
     mut model: M,
     samples: &[S],
     config: &TrainConfig,
     steps: usize,
     loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
-) -> f64 {
+) -> Vec<(f32, f64)> {
     let mut optim = AdamWConfig::new()
         .with_weight_decay(config.weight_decay)
         .init();
     let mut rng = SceneRng::new(1);
-    let mut rates = Vec::new();
-    for step in 0..=steps {
+    let mut curve = Vec::with_capacity(steps);
+    for _ in 0..steps {
         let batch: Vec<S> = (0..config.batch)
-            .map(|_| samples[rng.below(samples.len())])
+            .map(|_| samples[rng.below(samples.len())].clone())
             .collect();
         let started = Instant::now();
-        let (_, _, grads) = gradients(&model, &batch, config.shards, loss);
+        let (value, _, grads) = gradients(&model, &batch, config.shards, loss);
         model = optim.step(config.lr, model, grads);
-        if step > 0 {
-            rates.push(config.batch as f64 / started.elapsed().as_secs_f64());
-        }
+        curve.push((value, started.elapsed().as_secs_f64()));
     }
-    median(rates)
+    curve
+}
+
+/// Median samples/s of `steps` training steps of `model` on random batches of `samples`
+/// (after one untimed step).
+fn samples_per_second<M: Checkpointed + Sync, S: Clone + Sync>(
+    model: M,
+    samples: &[S],
+    config: &TrainConfig,
+    steps: usize,
+    loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
+) -> f64 {
+    let timed = train_steps(model, samples, config, steps + 1, loss);
+    median(
+        timed[1..]
+            .iter()
+            .map(|&(_, secs)| config.batch as f64 / secs)
+            .collect(),
+    )
+}
+
+/// The mean loss of each `every` steps of `curve` (and of the steps left at its end).
+fn block_means(curve: &[(f32, f64)], every: usize) -> Vec<f32> {
+    curve
+        .chunks(every.max(1))
+        .map(|c| c.iter().map(|&(l, _)| l).sum::<f32>() / c.len() as f32)
+        .collect()
+}
+
+/// `bench metadt-variants`: each of `variants` (`pt` or a name of [`METADT_VARIANTS`]) trained
+/// alike; `done` is given each one's name and its losses averaged over each `every` steps as
+/// it finishes.
+fn metadt_variants(
+    data: &ModelData,
+    variants: &[String],
+    steps: usize,
+    every: usize,
+    mut done: impl FnMut(&str, Vec<f32>),
+) -> Result<()> {
+    let loaded = data.load()?;
+    let samples = &loaded.samples;
+    let config = TrainConfig {
+        seed: data.seed,
+        ..TrainConfig::default()
+    };
+    let objective = Objective::new(&samples.graphs, &samples.stats, &config);
+    let device = training_device(config.seed);
+    let (context, _) = checkpoint::load::<ContextModel>(&loaded.models, &device).with_context(
+        || {
+            format!(
+                "bench metadt-variants trains over the saved Meta-DT context model of --seed {}: train it with `tal-agent train --model metadt`",
+                data.seed
+            )
+        },
+    )?;
+    let every_goal = config.every_goal;
+    let plan_steps = training_set(
+        every_goal,
+        &samples.plan_steps_to_every_state,
+        &samples.plan_steps.0,
+    );
+    let train = histories(
+        training_set(
+            every_goal,
+            &samples.transitions_to_every_state,
+            &samples.transitions.0,
+        ),
+        metadt::STEPS_BEFORE,
+    );
+    for name in variants {
+        // Every variant starts from the same generator state, so equal shapes get equal weights.
+        device.seed(config.seed);
+        if name == "pt" {
+            let pt = PlanTransformer::new(&config.model, &device);
+            let curve = train_steps(pt, plan_steps, &config, steps, &|m, b| objective.pt(m, b).0);
+            done(name, block_means(&curve, every));
+            continue;
+        }
+        let Some(&(_, [embed_norm, context_tokens, return_tokens])) =
+            METADT_VARIANTS.iter().find(|(n, _)| n == name)
+        else {
+            anyhow::bail!("--variants: no variant `{name}`");
+        };
+        let model = ModelConfig {
+            metadt: MetaDtShape {
+                embed_norm,
+                context_tokens,
+                return_tokens,
+                ..config.model.metadt.clone()
+            },
+            ..config.model.clone()
+        };
+        let dt = MetaDt::new(&model, context.clone(), 1.0, &device);
+        let curve = train_steps(dt, &train, &config, steps, &|m, b| objective.metadt(m, b).0);
+        done(name, block_means(&curve, every));
+    }
+    Ok(())
 }
 
 /// Mean edges per scene graph of the first 1000 training triplets' states, rounded.
@@ -218,6 +358,38 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     peak / 1e9,
                     peak / work[0],
                     peak / work[1],
+                );
+            }
+            Ok(())
+        }
+        BenchCommand::MetadtVariants {
+            data,
+            variants,
+            steps,
+            every,
+            json,
+        } => {
+            anyhow::ensure!(steps > 0, "--steps must be at least 1");
+            anyhow::ensure!(every > 0, "--every must be at least 1");
+            if !json {
+                println!(
+                    "training loss, mean of each {every} steps ({} samples per batch; the Meta-DT variants all see the same batches, PT its own):",
+                    TrainConfig::default().batch
+                );
+            }
+            let mut rows = Vec::new();
+            metadt_variants(&data, &variants, steps, every, |name, losses| {
+                if json {
+                    rows.push(serde_json::json!({"variant": name, "mean_loss": losses}));
+                } else {
+                    let cells: Vec<String> = losses.iter().map(|l| format!("{l:5.2}")).collect();
+                    println!("  {name:<10} {}", cells.join(" "));
+                }
+            })?;
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({"steps": steps, "every": every, "variants": rows})
                 );
             }
             Ok(())

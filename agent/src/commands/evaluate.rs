@@ -81,6 +81,11 @@ pub struct EvalArgs {
     /// (`tal-product`).
     #[arg(long, value_enum, default_value = "sum")]
     pub score: CandidateScore,
+    /// Meta-DT: the return to go at a plan's first step, in Eq. 16's rewards (completion 100,
+    /// each step of progress 1); default: the training split's highest (the Decision
+    /// Transformer's convention). Written as its own variant (`metadt-return-R`).
+    #[arg(long)]
+    pub initial_return: Option<u32>,
     /// TAL+: states kept per level of its search in clones.
     #[arg(long, default_value_t = SearchBudget::default().beam)]
     pub beam: usize,
@@ -159,6 +164,7 @@ impl EvalArgs {
                     branch: self.branch,
                     simulated: self.budget,
                 },
+                initial_return: self.initial_return,
             },
             rules: PlanRules {
                 max_steps: self.max_steps,

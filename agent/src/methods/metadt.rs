@@ -9,7 +9,7 @@
 //! is Eq. 16's, as in training: progress when the state reached is closer to the goal (L1 over
 //! the change-scaled features) than every state before it on the plan; a plan that reached its
 //! goal has ended, so completion is never seen. The return to go starts at the training split's
-//! highest and falls by each reward.
+//! highest (or at `eval --initial-return`) and falls by each reward.
 
 use std::collections::{HashMap, VecDeque};
 
@@ -19,7 +19,10 @@ use tal_proto::v1 as pb;
 use tal_vocab::ActionSpace;
 
 use super::bc::{ALL_ACTIONS, part_by_part, rows};
-use super::{LoadContext, Method, MethodEntry, PlanView, load_network, takes_no_options};
+use super::{
+    LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant, load_network,
+    takes_no_options,
+};
 use crate::harness::samples::{COMPLETION_REWARD, PROGRESS_REWARD};
 use crate::models::featurize::{GraphBatch, NodeStats, change_scaled, l1_distance};
 use crate::models::metadt::{MetaDt, PlanStep, STEPS_BEFORE};
@@ -29,13 +32,31 @@ use crate::models::parts::{PARTS_LEN, block_softmax, executable_parts, one_hot};
 pub const ENTRY: MethodEntry = MethodEntry {
     name: "metadt",
     about: "Meta-DT (offline meta-RL, zero-shot): a decision transformer fed the context its world model infers",
-    variant: |options| takes_no_options("metadt", options),
+    variant,
     load,
 };
 
+fn variant(options: &MethodOptions) -> Result<Variant> {
+    let mut variant = takes_no_options(
+        "metadt",
+        &MethodOptions {
+            initial_return: None,
+            ..options.clone()
+        },
+    )?;
+    if let Some(r) = options.initial_return {
+        variant.name = format!("metadt-return-{r}");
+    }
+    Ok(variant)
+}
+
 fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
     let (model, meta) = load_network::<MetaDt>(cx)?;
-    Ok(Box::new(MetaDtPolicy::new(model, meta.inputs)))
+    let mut policy = MetaDtPolicy::new(model, meta.inputs);
+    if let Some(r) = cx.options.initial_return {
+        policy.initial_return = r as f32;
+    }
+    Ok(Box::new(policy))
 }
 
 /// A step a plan has taken.
@@ -71,13 +92,17 @@ pub struct MetaDtPolicy {
     /// The wave's goals encoded by both encoders, and their change-scaled features.
     goals: Option<(Tensor<2>, Tensor<2>, Vec<Vec<f32>>)>,
     memory: HashMap<usize, PlanMemory>,
+    /// R̂ at a plan's first step, in Eq. 16's rewards.
+    initial_return: f32,
 }
 
 impl MetaDtPolicy {
-    /// The method with this network, whose inputs are standardised with `inputs`.
+    /// The method with this network, whose inputs are standardised with `inputs`; R̂ starts at
+    /// the network's [`MetaDt::target_return`].
     pub fn new(model: MetaDt, inputs: NodeStats) -> MetaDtPolicy {
         let space = ActionSpace::new();
         MetaDtPolicy {
+            initial_return: model.target_return() * COMPLETION_REWARD,
             device: model.devices()[0].clone(),
             executable: executable_parts(&space),
             model,
@@ -91,7 +116,6 @@ impl MetaDtPolicy {
     /// Brings each plan's memory to its current state: the reward of its last action, and the
     /// return to go now.
     fn observe(&mut self, plans: &[PlanView], goal_features: &[Vec<f32>]) {
-        let target = self.model.target_return() * COMPLETION_REWARD;
         for p in plans {
             let distance = l1_distance(
                 &change_scaled(p.current, &self.inputs),
@@ -110,7 +134,7 @@ impl MetaDtPolicy {
                 }
                 _ => {
                     memory.closest = Some(distance);
-                    memory.to_go = target;
+                    memory.to_go = self.initial_return;
                 }
             }
         }
@@ -267,5 +291,23 @@ mod tests {
         assert_eq!(policy.memory[&0].steps.len(), STEPS_BEFORE);
         policy.begin_wave(&[&goal]).unwrap();
         assert!(policy.memory.is_empty());
+    }
+
+    #[test]
+    fn the_initial_return_is_its_own_variant_and_only_meta_dts() {
+        let plain = variant(&MethodOptions::default()).unwrap();
+        assert_eq!(plain.name, "metadt");
+        let r100 = MethodOptions {
+            initial_return: Some(100),
+            ..MethodOptions::default()
+        };
+        assert_eq!(variant(&r100).unwrap().name, "metadt-return-100");
+        let tal = (super::super::find("tal").unwrap().variant)(&r100).unwrap_err();
+        assert!(tal.to_string().contains("--initial-return"), "{tal}");
+        let bc = (super::super::find("bc").unwrap().variant)(&r100).unwrap_err();
+        assert!(bc.to_string().contains("--initial-return"), "{bc}");
+        let mut with_tal_option = r100;
+        with_tal_option.ablations.no_apn = true;
+        assert!(variant(&with_tal_option).is_err());
     }
 }

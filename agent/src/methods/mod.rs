@@ -154,6 +154,9 @@ pub struct MethodOptions {
     pub score: tal::CandidateScore,
     /// TAL+'s search limits.
     pub search: SearchBudget,
+    /// Meta-DT's return to go at a plan's first step, in Eq. 16's rewards (`None`: the
+    /// training split's highest).
+    pub initial_return: Option<u32>,
 }
 
 /// What the results of a method with some options are called, and how they are summarized.
@@ -170,7 +173,7 @@ pub struct Variant {
 pub fn takes_no_options(method: &str, options: &MethodOptions) -> Result<Variant> {
     ensure!(
         *options == MethodOptions::default(),
-        "--method {method} takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all, --cls-only, --mlp) nor TAL+'s (--beam, --branch, --budget)"
+        "--method {method} takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all, --cls-only, --mlp), TAL+'s (--beam, --branch, --budget) nor Meta-DT's (--initial-return)"
     );
     Ok(Variant {
         name: method.into(),

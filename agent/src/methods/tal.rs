@@ -88,6 +88,10 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         options.search == crate::harness::search::SearchBudget::default(),
         "--beam, --branch and --budget are TAL+'s (--method tal-plus), not TAL's"
     );
+    anyhow::ensure!(
+        options.initial_return.is_none(),
+        "--initial-return is Meta-DT's (--method metadt), not TAL's"
+    );
     let a = &options.ablations;
     let mut name = "tal".to_string();
     for (on, tag) in [

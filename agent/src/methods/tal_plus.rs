@@ -32,9 +32,10 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     if options.ablations != tal::Ablations::default()
         || options.mcas.is_some()
         || options.score != tal::CandidateScore::Sum
+        || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch and --budget, not TAL's ablations, --mcas or --score"
+            "--method tal-plus takes --beam, --branch and --budget, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let b = options.search;

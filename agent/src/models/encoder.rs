@@ -194,6 +194,7 @@ pub mod test_support {
             metadt: MetaDtShape {
                 context_dim: 8,
                 context_hidden: 16,
+                ..MetaDtShape::default()
             },
         }
     }

@@ -61,13 +61,23 @@ pub const TOKENS: usize = 3 * WINDOW;
 /// Eq. 16's reward values, one class each.
 pub const REWARD_CLASSES: usize = 3;
 
-/// Meta-DT's shape beyond the transformer's (which is PT's).
+/// Meta-DT's shape beyond the transformer's (which is PT's). The three switches are Meta-DT's
+/// as we train it by default; `tal-agent bench metadt-variants` turns them to measure what each
+/// brings (the table in the module comment).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct MetaDtShape {
     /// Size of the context z and of each embedded part of a transition (official: 16).
     pub context_dim: usize,
     /// The GRU's and the reward decoder's hidden size (official: 128).
     pub context_hidden: usize,
+    /// The official layer norm on every token embedding (`embed_ln`; off: see the module
+    /// comment).
+    pub embed_norm: bool,
+    /// Whether the state tokens carry each step's z (off: zeros in its place).
+    pub context_tokens: bool,
+    /// Whether the R̂ tokens carry the return to go (off: zeros in its place).
+    pub return_tokens: bool,
 }
 
 impl Default for MetaDtShape {
@@ -75,6 +85,9 @@ impl Default for MetaDtShape {
         MetaDtShape {
             context_dim: 16,
             context_hidden: 128,
+            embed_norm: false,
+            context_tokens: true,
+            return_tokens: true,
         }
     }
 }
@@ -251,8 +264,13 @@ pub struct MetaDt {
     return_token: Linear,
     action_token: Linear,
     position: Embedding,
+    /// The official `embed_ln`, when [`MetaDtShape::embed_norm`] asks for it.
+    embed_norm: Option<LayerNorm>,
     transformer: TransformerEncoder,
     norm: LayerNorm,
+    /// [`MetaDtShape::context_tokens`] and [`MetaDtShape::return_tokens`].
+    context_tokens: bool,
+    return_tokens: bool,
     name: Vec<Linear>,
     object: Vec<Linear>,
     second: Vec<Linear>,
@@ -288,8 +306,14 @@ impl MetaDt {
             return_token: linear(1, d),
             action_token: linear(PARTS_LEN, d),
             position: EmbeddingConfig::new(TOKENS, d).init(device),
+            embed_norm: config
+                .metadt
+                .embed_norm
+                .then(|| LayerNormConfig::new(d).init(device)),
             transformer: transformer(shape, device),
             norm: LayerNormConfig::new(d).init(device),
+            context_tokens: config.metadt.context_tokens,
+            return_tokens: config.metadt.return_tokens,
             name,
             object,
             second,
@@ -329,15 +353,28 @@ impl MetaDt {
         let [batch, _, _] = states.dims();
         let d = self.d_model;
         let goal = self.goal_token.forward(goal).reshape([batch, 1, d]);
+        let contexts = if self.context_tokens {
+            contexts.detach()
+        } else {
+            contexts.zeros_like()
+        };
+        let returns = if self.return_tokens {
+            returns
+        } else {
+            returns.zeros_like()
+        };
         let states = self
             .state_token
-            .forward(Tensor::cat(vec![states, contexts.detach()], 2));
-        let tokens = window_tokens(
+            .forward(Tensor::cat(vec![states, contexts], 2));
+        let mut tokens = window_tokens(
             goal,
             vec![self.return_token.forward(returns), states],
             self.action_token.forward(actions),
             &self.position,
         );
+        if let Some(norm) = &self.embed_norm {
+            tokens = norm.forward(tokens);
+        }
         let current: Vec<usize> = lengths.iter().map(|&n| current_token(n)).collect();
         part_logits(
             causal_outputs(&self.transformer, &self.norm, tokens, &current),
@@ -478,6 +515,70 @@ mod tests {
         assert_eq!(reward_class(COMPLETION_REWARD), 2);
         assert_eq!(current_token(1), 2);
         assert_eq!(current_token(WINDOW), TOKENS - 1);
+    }
+
+    #[test]
+    fn a_shape_saved_before_the_switches_reads_as_meta_dt_as_trained() {
+        let old: MetaDtShape =
+            serde_json::from_str(r#"{"context_dim": 16, "context_hidden": 128}"#).unwrap();
+        assert_eq!(old, MetaDtShape::default());
+        assert!(!old.embed_norm && old.context_tokens && old.return_tokens);
+    }
+
+    #[test]
+    fn switched_off_tokens_carry_nothing() {
+        // Without z (or R̂) the logits are the same whatever z (or R̂) is.
+        let device = Device::flex();
+        device.seed(34);
+        let config = small();
+        let (width, c) = (StateEncoder::width(&config), config.metadt.context_dim);
+        let logits = |shape: MetaDtShape, z: f32, r: f32| {
+            device.seed(35);
+            let config = ModelConfig {
+                metadt: shape,
+                ..small()
+            };
+            let dt = MetaDt::new(&config, ContextModel::new(&config, &device), 1.0, &device);
+            let g = tensors([&house(0), &house(1)], &device);
+            let enc = dt.encode(&g);
+            let states = Tensor::cat(vec![enc.clone().narrow(0, 1, 1); WINDOW], 0)
+                .reshape([1, WINDOW, width]);
+            values(dt.logits(
+                enc.narrow(0, 0, 1),
+                states,
+                Tensor::ones([1, WINDOW, c], &device) * z,
+                Tensor::ones([1, WINDOW, 1], &device) * r,
+                Tensor::zeros([1, WINDOW - 1, PARTS_LEN], &device),
+                &[2],
+            ))
+        };
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
+        let on = small().metadt;
+        assert!(!close(
+            &logits(on.clone(), 0.0, 1.0),
+            &logits(on.clone(), 3.0, 1.0)
+        ));
+        assert!(!close(
+            &logits(on.clone(), 0.0, 1.0),
+            &logits(on.clone(), 0.0, 0.0)
+        ));
+        let no_z = MetaDtShape {
+            context_tokens: false,
+            ..on.clone()
+        };
+        assert!(close(
+            &logits(no_z.clone(), 0.0, 1.0),
+            &logits(no_z, 3.0, 1.0)
+        ));
+        let no_r = MetaDtShape {
+            return_tokens: false,
+            embed_norm: true,
+            ..on
+        };
+        assert!(close(
+            &logits(no_r.clone(), 0.0, 1.0),
+            &logits(no_r, 0.0, 0.0)
+        ));
     }
 
     #[test]
