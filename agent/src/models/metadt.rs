@@ -20,12 +20,13 @@
 //!   into 16). The goal token is the paper's adaptation d. Attention is causal; the current
 //!   state's output feeds the APN's four heads (adaptation a), trained with the per-block
 //!   cross-entropy.
-//! - **No layer norm on the token embeddings** (the official `embed_ln`). With it the transformer
-//!   learned nothing here: one epoch on Dataset-I ended at validation top-1 0.9 %, the majority
-//!   class's, and on the same 300 real batches its loss stayed at 7.32 where without it the loss
-//!   fell to 6.01, as PT's (6.03). Leaving out z or the R̂ tokens instead did not help (7.34,
-//!   7.32). A state token differs from the next in a few objects' numbers among 2304; normalising
-//!   each embedding kept that difference from growing.
+//! - **No layer norm on the token embeddings** (the official `embed_ln`, still here behind
+//!   [`MetaDtShape::embed_norm`]). With it the transformer learned nothing: one epoch on
+//!   Dataset-I ended at validation top-1 0.9 %, the majority class's, and over the same 300 real
+//!   batches (`tal-agent bench metadt-variants`) its loss stayed at 7.37 where without it the
+//!   loss fell to 5.95, as PT's did to 6.05. A state token differs from the next in a few
+//!   objects' numbers among 2304; normalising each embedding seems to keep that difference from
+//!   growing.
 //!
 //! Departures, each because of this setting: states are the APN's state encoding ([`StateEncoder`],
 //! the GNN every baseline shares) where the paper's Meta-DT has a ResNet-18 over its inputs; the
