@@ -3,7 +3,7 @@
 //! *any* action still ahead on the sample's path (a_i, ..., a_last) is among the top k (a plan
 //! may take the path's actions in another order):
 //! `cargo run --release -p tal-agent --example cag_recall_by_distance -- RUN DATASET SEED`.
-//! The ranking is planning's (`Cag::new` with the paper's 500 components, the saved bank).
+//! The ranking is planning's (`Cag::new` with the default reading of the saved bank).
 
 use anyhow::{Result, anyhow};
 use burn::prelude::*;
@@ -11,7 +11,7 @@ use tal_agent::harness::dataset;
 use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::run_dir::RunDir;
 use tal_agent::methods::tal::bank::Bank;
-use tal_agent::methods::tal::cag::{Cag, PAPER_COMPONENTS};
+use tal_agent::methods::tal::cag::{BankReading, Cag};
 use tal_agent::models::afe::AfeModel;
 use tal_agent::models::checkpoint;
 use tal_agent::models::train::Graphs;
@@ -27,7 +27,7 @@ fn main() -> Result<()> {
     let dir = run.require_models(name, seed.parse()?)?;
     let device = Device::flex();
     let (afe, meta) = checkpoint::load::<AfeModel>(&dir, &device)?;
-    let cag = Cag::new(&Bank::load(&dir)?, Some(PAPER_COMPONENTS))?;
+    let cag = Cag::new(&Bank::load(&dir)?, BankReading::default(), true)?;
     let val = dataset::load(&run, name, "val")?;
     let kg = KnowledgeGraph::open(&run.require_kg()?)?;
     let graphs = Graphs::load(&kg, val.iter().flat_map(|t| t.nodes.iter().copied()))?;

@@ -81,6 +81,10 @@ enum Command {
     Validate {
         #[command(flatten)]
         data: ModelData,
+        /// First build the action-feature bank (bank.bin) again from the saved AFE: what a
+        /// checkpoint from before a change of the bank's format needs, without training again.
+        #[arg(long)]
+        rebuild_bank: bool,
         /// Print the figures as one JSON object on stdout.
         #[arg(long)]
         json: bool,
@@ -154,7 +158,11 @@ fn dispatch(command: Command) -> Result<()> {
             split,
         } => run_episodes(run, dataset, split),
         Command::Train(args) => run_train(args),
-        Command::Validate { data, json } => run_validate(data, json),
+        Command::Validate {
+            data,
+            rebuild_bank,
+            json,
+        } => run_validate(data, rebuild_bank, json),
         Command::Eval(args) => run_eval(args).map(|_| ()),
         Command::Solve(args) => run_solve(args),
         Command::Report { run } => run_report(run),

@@ -117,6 +117,47 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     };
     let fresh = validate();
     assert_eq!(fresh, trained);
+    assert!(
+        fresh["cag_means_recall_at_10"].as_f64().is_some(),
+        "the paper's bank is measured beside ours: {fresh}"
+    );
+
+    // A bank of an older format is refused with the way to rebuild it, which gives the bank
+    // that training wrote, byte for byte.
+    let bank = std::fs::read(models.join("bank.bin")).unwrap();
+    let mut old = bank.clone();
+    old[0] = 2; // the format version, bincode's first varint
+    std::fs::write(models.join("bank.bin"), &old).unwrap();
+    let refused = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args([
+            "eval",
+            "--run",
+            run,
+            "--dataset",
+            "I",
+            "--seeds",
+            "3",
+            "--limit",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        !refused.status.success() && stderr.contains("validate --rebuild-bank"),
+        "{stderr}"
+    );
+    agent(&[
+        "validate",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--seed",
+        "3",
+        "--rebuild-bank",
+    ]);
+    assert_eq!(std::fs::read(models.join("bank.bin")).unwrap(), bank);
     for key in [
         "afe_val_accuracy",
         "afe_val_name",

@@ -9,6 +9,7 @@ use tal_agent::harness::lockstep::PlanRules;
 use tal_agent::harness::metrics::{Summary, Timing};
 use tal_agent::harness::run_dir::RunDir;
 use tal_agent::harness::search::SearchBudget;
+use tal_agent::methods::tal::cag::BankReading;
 use tal_agent::methods::tal::{Ablations, CandidateScore};
 use tal_agent::methods::{self, MethodOptions};
 use tal_agent::models::train_config::Retrained;
@@ -81,6 +82,11 @@ pub struct EvalArgs {
     /// (`tal-product`).
     #[arg(long, value_enum, default_value = "sum")]
     pub score: CandidateScore,
+    /// TAL: how CAG reads the action-feature bank: `edges`, every training edge its own row
+    /// (ours, the default), or `means`, one mean feature per action (the paper's; its own
+    /// variant, `tal-bank-means`).
+    #[arg(long, value_enum, default_value = "edges")]
+    pub bank: BankReading,
     /// Meta-DT: the return to go at a plan's first step, in Eq. 16's rewards (completion 100,
     /// each step of progress 1); default: the training split's highest (the Decision
     /// Transformer's convention). Written as its own variant (`metadt-return-R`).
@@ -159,6 +165,7 @@ impl EvalArgs {
                     Some(self.mcas.clone())
                 },
                 score: self.score,
+                bank: self.bank,
                 search: SearchBudget {
                     beam: self.beam,
                     branch: self.branch,

@@ -162,6 +162,21 @@ impl ModelData {
 }
 
 impl ModelRun {
+    /// F_A from the saved AFE, for planning, into `bank.bin`.
+    pub fn build_bank(&self, shards: usize) -> Result<()> {
+        let (afe, meta) = checkpoint::load::<AfeModel>(&self.models, &Device::flex())?;
+        let s = &self.samples;
+        Bank::build(
+            &afe.afe,
+            &s.graphs,
+            &meta.inputs,
+            &s.train_tasks,
+            64,
+            shards,
+        )
+        .save(&self.models)
+    }
+
     pub fn validate(&self) -> Result<Validation> {
         let v = validate(&self.models, &self.samples)?;
         write_atomic(
@@ -203,6 +218,13 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
             pct(v.cag_recall_at_5),
             pct(v.cag_recall_at_10),
             pct(v.cag_recall_at_30)
+        );
+        println!(
+            "    the paper's bank, one mean per action  {} / {} / {} / {}",
+            pct(v.cag_means_recall_at_1),
+            pct(v.cag_means_recall_at_5),
+            pct(v.cag_means_recall_at_10),
+            pct(v.cag_means_recall_at_30)
         );
         println!(
             "  additivity cos(F12 + F23, F13)         {:>7}   another F13    {:>7}   (untrained AFE: {})",
@@ -384,18 +406,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
     )?;
     bar.finish_and_clear();
     if matches!(args.model, Which::Afe | Which::All) {
-        // F_A, from the kept AFE, for planning.
-        let (afe, meta) = checkpoint::load::<AfeModel>(&data.models, &Device::flex())?;
-        let s = &data.samples;
-        Bank::build(
-            &afe.afe,
-            &s.graphs,
-            &meta.inputs,
-            &s.train_tasks,
-            config.batch.max(64),
-            config.shards,
-        )
-        .save(&data.models)?;
+        data.build_bank(config.shards)?;
     }
     let validation = data.validate()?;
     if !args.json {
@@ -446,6 +457,10 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
     print_validation(&validation, args.json)
 }
 
-pub fn run_validate(data: ModelData, json: bool) -> Result<()> {
-    print_validation(&data.load()?.validate()?, json)
+pub fn run_validate(data: ModelData, rebuild_bank: bool, json: bool) -> Result<()> {
+    let data = data.load()?;
+    if rebuild_bank {
+        data.build_bank(TrainConfig::default().shards)?;
+    }
+    print_validation(&data.validate()?, json)
 }

@@ -152,6 +152,8 @@ pub struct MethodOptions {
     pub mcas: Option<Vec<(usize, usize)>>,
     /// How TAL ranks candidates by the APN's part probabilities.
     pub score: tal::CandidateScore,
+    /// How TAL's CAG reads the action-feature bank.
+    pub bank: tal::cag::BankReading,
     /// TAL+'s search limits.
     pub search: SearchBudget,
     /// Meta-DT's return to go at a plan's first step, in Eq. 16's rewards (`None`: the
@@ -173,7 +175,7 @@ pub struct Variant {
 pub fn takes_no_options(method: &str, options: &MethodOptions) -> Result<Variant> {
     ensure!(
         *options == MethodOptions::default(),
-        "--method {method} takes none of TAL's options (--mcas, --score, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all, --cls-only, --mlp), TAL+'s (--beam, --branch, --budget) nor Meta-DT's (--initial-return)"
+        "--method {method} takes none of TAL's options (--mcas, --score, --bank, --no-apn, --no-mcas, --no-early-stop, --no-pca, --no-all, --cls-only, --mlp), TAL+'s (--beam, --branch, --budget) nor Meta-DT's (--initial-return)"
     );
     Ok(Variant {
         name: method.into(),

@@ -29,7 +29,7 @@ use crate::models::featurize::{GraphBatch, NodeStats};
 use crate::models::parts::{log_product_score, score};
 use crate::models::train_config::Retrained;
 use bank::Bank;
-use cag::{Cag, PAPER_COMPONENTS};
+use cag::{BankReading, Cag};
 
 pub mod bank;
 pub mod cag;
@@ -113,6 +113,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     if options.score == CandidateScore::Product {
         name.push_str("-product");
     }
+    if options.bank == BankReading::Means {
+        name.push_str("-bank-means");
+    }
     Ok(Variant {
         name,
         best_single_plan: a.no_mcas,
@@ -137,12 +140,11 @@ pub fn load_tal(cx: &LoadContext) -> Result<Tal> {
     } else {
         cx.run.require_models(cx.dataset, cx.seed)?
     };
-    let components = if cx.options.ablations.no_pca {
-        None
-    } else {
-        Some(PAPER_COMPONENTS)
-    };
-    let cag = Cag::new(&Bank::load(&dir)?, components)?;
+    let cag = Cag::new(
+        &Bank::load(&dir)?,
+        cx.options.bank,
+        !cx.options.ablations.no_pca,
+    )?;
     Ok(Tal::new(
         (afe.afe, afe_meta.inputs),
         ApnPolicy::load_from(&apn_dir, cx.seed)?,
@@ -484,6 +486,11 @@ mod tests {
             ..MethodOptions::default()
         };
         assert_eq!(variant(&mine).unwrap().name, "tal-no-early-stop-product");
+        let paper_bank = MethodOptions {
+            bank: BankReading::Means,
+            ..MethodOptions::default()
+        };
+        assert_eq!(variant(&paper_bank).unwrap().name, "tal-bank-means");
         let labels: Vec<String> = choosers(&mine).iter().map(Chooser::label).collect();
         assert_eq!(labels, ["3/-", "all"]);
     }

@@ -35,13 +35,16 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch and --budget, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
+            "--method tal-plus takes --beam, --branch, --budget and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let b = options.search;
     let mut name = "tal-plus".to_string();
     if b != SearchBudget::default() {
         name.push_str(&format!("-{}x{}-{}", b.beam, b.branch, b.simulated));
+    }
+    if options.bank == tal::cag::BankReading::Means {
+        name.push_str("-bank-means");
     }
     Ok(Variant {
         name,

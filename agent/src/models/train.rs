@@ -66,6 +66,7 @@ use crate::harness::samples::{
     COMPLETION_REWARD, History, Labelled, PlanStep, ProposalSample, Segment, Transition, Triplet,
     histories, plan_steps, segments, stitched_proposals, transitions,
 };
+use crate::methods::tal::cag::BankReading;
 
 /// The scene graphs training needs, by knowledge-graph node.
 pub struct Graphs(HashMap<i64, pb::SceneGraph>);
@@ -1235,9 +1236,10 @@ pub fn train(
                 &samples.stats,
                 &recall_samples,
                 &[10],
+                &[BankReading::default()],
                 config,
             )?;
-            Ok(recall[0])
+            Ok(recall[0][0])
         };
         let fit = Fit {
             epochs: config.afe_epochs,

@@ -8,7 +8,8 @@
 //!   summed probabilities, when they were trained;
 //! - CAG recall@k, k = 1, 5, 10, 30: for each validation sample (s_i, s_g, a_i), whether a_i
 //!   is among the top k candidates CAG reads off AFE(s_i, s_g) with the bank of the training
-//!   split's actions (what planning takes from the AFE);
+//!   split's edges (what planning takes from the AFE), and the same with the paper's bank of
+//!   one mean feature per action;
 //! - the additivity fit, the mean cosine of F12 + F23 with F13, against the cosine of F12 + F23
 //!   with the F13 of another triplet (random pairs: features that all point the same way score
 //!   high on both, so only the difference says the fit is the triplet's own), and beside the
@@ -36,7 +37,7 @@ use super::train::{Graphs, Loss, Objective, Samples, Tally, in_shards, measure};
 use super::train_config::TrainConfig;
 use crate::harness::samples::{Labelled, ProposalSample, Transition, Triplet, histories, segments};
 use crate::methods::tal::bank::Bank;
-use crate::methods::tal::cag::{Cag, PAPER_COMPONENTS};
+use crate::methods::tal::cag::{BankReading, Cag};
 
 /// The k of CAG recall@k.
 pub const RECALL_AT: [usize; 4] = [1, 5, 10, 30];
@@ -64,6 +65,18 @@ pub struct Validation {
     pub cag_recall_at_10: Option<f32>,
     /// CAG recall@30.
     pub cag_recall_at_30: Option<f32>,
+    /// CAG recall@1 with the paper's bank, one mean feature per action (`eval --bank means`).
+    #[serde(default)]
+    pub cag_means_recall_at_1: Option<f32>,
+    /// Its recall@5.
+    #[serde(default)]
+    pub cag_means_recall_at_5: Option<f32>,
+    /// Its recall@10.
+    #[serde(default)]
+    pub cag_means_recall_at_10: Option<f32>,
+    /// Its recall@30.
+    #[serde(default)]
+    pub cag_means_recall_at_30: Option<f32>,
     /// Mean cosine of F12 + F23 with F13 over the validation triplets.
     pub additivity_cos: Option<f32>,
     /// Mean cosine of F12 + F23 with another validation triplet's F13.
@@ -138,17 +151,18 @@ pub fn majority_baseline(train: impl Iterator<Item = u32>, val: &[u32]) -> f32 {
     val.iter().filter(|&&a| a == top).count() as f32 / val.len().max(1) as f32
 }
 
-/// CAG recall@k for each of `ks` over `val` samples: the AFE's bank is built from the training
-/// split's edges, and each sample's task feature AFE(s_i, s_g) is ranked against it (states
-/// standardised with `stats`).
+/// CAG recall@k for each of `ks` over `val` samples, for each of `readings` (one row of
+/// recalls each): the AFE's bank is built from the training split's edges, and each sample's
+/// task feature AFE(s_i, s_g) is ranked against it (states standardised with `stats`).
 pub fn cag_recall(
     afe: &Afe,
     samples: &Samples,
     stats: &NodeStats,
     val: &[ProposalSample],
     ks: &[usize],
+    readings: &[BankReading],
     config: &TrainConfig,
-) -> Result<Vec<f32>> {
+) -> Result<Vec<Vec<f32>>> {
     let batch = config.batch.max(64);
     let bank = Bank::build(
         afe,
@@ -158,38 +172,43 @@ pub fn cag_recall(
         batch,
         config.shards,
     );
-    let cag = Cag::new(&bank, Some(PAPER_COMPONENTS))?;
+    let cags = readings
+        .iter()
+        .map(|&r| Cag::new(&bank, r, true))
+        .collect::<Result<Vec<_>>>()?;
     let device = afe.devices()[0].clone();
     let most = ks.iter().copied().max().unwrap_or(1);
-    let mut hits = vec![0usize; ks.len()];
+    let mut hits = vec![vec![0usize; ks.len()]; cags.len()];
     let mut k = 0;
     for chunk in val.chunks(batch * config.shards.max(1)) {
-        let ranked: Vec<Vec<u32>> =
-            in_shards(chunk, config.shards, |part| -> Result<Vec<Vec<u32>>> {
-                let from = samples
-                    .graphs
-                    .batch(part.iter().map(|s| s.current), stats, &device);
-                let to = samples
-                    .graphs
-                    .batch(part.iter().map(|s| s.goal), stats, &device);
-                let f_t = afe
-                    .forward(&from, &to)
-                    .into_data()
-                    .try_to_vec::<f32>()
-                    .map_err(|e| anyhow!("{e:?}"))?;
-                Ok(cag.candidates_many(&f_t, most))
-            })
-            .into_iter()
-            .collect::<Result<Vec<_>>>()?
-            .concat();
-        for (candidates, s) in ranked.iter().zip(chunk) {
-            for (h, &at) in hits.iter_mut().zip(ks) {
-                *h += candidates.iter().take(at).any(|&a| a == s.action) as usize;
+        let f_t: Vec<f32> = in_shards(chunk, config.shards, |part| -> Result<Vec<f32>> {
+            let from = samples
+                .graphs
+                .batch(part.iter().map(|s| s.current), stats, &device);
+            let to = samples
+                .graphs
+                .batch(part.iter().map(|s| s.goal), stats, &device);
+            afe.forward(&from, &to)
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| anyhow!("{e:?}"))
+        })
+        .into_iter()
+        .collect::<Result<Vec<_>>>()?
+        .concat();
+        for (cag, hits) in cags.iter().zip(&mut hits) {
+            for (candidates, s) in cag.candidates_many(&f_t, most).iter().zip(chunk) {
+                for (h, &at) in hits.iter_mut().zip(ks) {
+                    *h += candidates.iter().take(at).any(|&a| a == s.action) as usize;
+                }
             }
-            k += 1;
         }
+        k += chunk.len();
     }
-    Ok(hits.iter().map(|&h| h as f32 / k.max(1) as f32).collect())
+    Ok(hits
+        .iter()
+        .map(|hits| hits.iter().map(|&h| h as f32 / k.max(1) as f32).collect())
+        .collect())
 }
 
 /// Mean cosine of F12 + F23 with F13 over `triplets`, and with the F13 of the triplet half a
@@ -272,19 +291,22 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
             &meta.inputs,
             &proposals.1,
             &RECALL_AT,
+            &[BankReading::Edges, BankReading::Means],
             &meta.config,
         )?;
+        let at = |r: usize, k: usize| Some(recall[r][k]);
         (
             v.cag_recall_at_1,
             v.cag_recall_at_5,
             v.cag_recall_at_10,
             v.cag_recall_at_30,
-        ) = (
-            Some(recall[0]),
-            Some(recall[1]),
-            Some(recall[2]),
-            Some(recall[3]),
-        );
+        ) = (at(0, 0), at(0, 1), at(0, 2), at(0, 3));
+        (
+            v.cag_means_recall_at_1,
+            v.cag_means_recall_at_5,
+            v.cag_means_recall_at_10,
+            v.cag_means_recall_at_30,
+        ) = (at(1, 0), at(1, 1), at(1, 2), at(1, 3));
         let (own, other) = additivity_cos(
             &model.afe,
             &samples.graphs,

@@ -1,9 +1,10 @@
-//! The action-feature bank F_A: one action feature per known action, the mean AFE feature of
-//! the training split's edges that executed it (paper §III-C). Built once after the AFE is
-//! trained and saved beside its checkpoint (`bank.bin`, with a format version), so that every
+//! The action-feature bank F_A: the AFE feature of every distinct edge of the training split's
+//! paths, with the action it executed (paper §III-C takes one row per action, their mean:
+//! [`Bank::means`]; `cag.rs` says why we keep the edges). Built once after the AFE is trained
+//! and saved beside its checkpoint (`bank.bin`, with a format version), so that every
 //! evaluation of that model uses the same bank.
 
-use std::collections::BTreeMap;
+use std::collections::BTreeSet;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
@@ -16,25 +17,23 @@ use crate::models::afe::Afe;
 use crate::models::featurize::NodeStats;
 use crate::models::train::{Graphs, in_shards};
 
-/// Bumped whenever the bank's layout changes.
-pub const BANK_VERSION: u32 = 2;
+/// Bumped whenever the bank's layout changes (3: one row per edge, no longer per action).
+pub const BANK_VERSION: u32 = 3;
 
 /// The bank's file in a seed's model folder.
 const BANK_FILE: &str = "bank.bin";
 
-/// F_A, one row per known action.
+/// F_A, one row per distinct training edge.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Bank {
     /// [`BANK_VERSION`] of the code that wrote it.
     pub format_version: u32,
-    /// The known actions, ascending; row k of `features` is `actions[k]`'s.
+    /// Each row's action, ascending: an action's rows are side by side.
     pub actions: Vec<u32>,
     /// Numbers per feature.
     pub dim: usize,
     /// Row-major, `actions.len() * dim`.
     pub features: Vec<f32>,
-    /// Training edges averaged into each row.
-    pub edges: Vec<u32>,
 }
 
 impl Bank {
@@ -43,7 +42,8 @@ impl Bank {
         &self.features[k * self.dim..(k + 1) * self.dim]
     }
 
-    /// The bank of `afe` over the distinct edges of `tasks`' paths.
+    /// The bank of `afe` over the distinct edges of `tasks`' paths, ordered by (action, from,
+    /// to).
     pub fn build(
         afe: &Afe,
         graphs: &Graphs,
@@ -52,25 +52,13 @@ impl Bank {
         batch: usize,
         shards: usize,
     ) -> Bank {
-        let mut by_action: BTreeMap<u32, Vec<(i64, i64)>> = BTreeMap::new();
-        for t in tasks {
-            for i in 0..t.length {
-                by_action
-                    .entry(t.action_ids[i])
-                    .or_default()
-                    .push((t.nodes[i], t.nodes[i + 1]));
-            }
-        }
-        for edges in by_action.values_mut() {
-            edges.sort_unstable();
-            edges.dedup();
-        }
-        let edges: Vec<(u32, i64, i64)> = by_action
+        let edges: BTreeSet<(u32, i64, i64)> = tasks
             .iter()
-            .flat_map(|(&a, e)| e.iter().map(move |&(f, t)| (a, f, t)))
+            .flat_map(|t| (0..t.length).map(|i| (t.action_ids[i], t.nodes[i], t.nodes[i + 1])))
             .collect();
+        let edges: Vec<(u32, i64, i64)> = edges.into_iter().collect();
         let device = afe.devices()[0].clone();
-        let mut rows: Vec<f32> = Vec::new();
+        let mut features: Vec<f32> = Vec::new();
         for chunk in edges.chunks(batch * shards.max(1)) {
             for part in in_shards(chunk, shards, |part| {
                 let from = graphs.batch(part.iter().map(|e| e.1), stats, &device);
@@ -80,39 +68,47 @@ impl Bank {
                     .try_to_vec::<f32>()
                     .expect("f32 features")
             }) {
-                rows.extend(part);
+                features.extend(part);
             }
         }
         let dim = if edges.is_empty() {
             0
         } else {
-            rows.len() / edges.len()
+            features.len() / edges.len()
         };
-        let mut features = vec![0f32; by_action.len() * dim];
-        let mut counts = vec![0u32; by_action.len()];
-        let index: BTreeMap<u32, usize> =
-            by_action.keys().enumerate().map(|(k, &a)| (a, k)).collect();
-        for (e, &(a, _, _)) in edges.iter().enumerate() {
-            let k = index[&a];
-            counts[k] += 1;
-            for (acc, x) in features[k * dim..(k + 1) * dim]
-                .iter_mut()
-                .zip(&rows[e * dim..(e + 1) * dim])
-            {
+        Bank {
+            format_version: BANK_VERSION,
+            actions: edges.iter().map(|e| e.0).collect(),
+            dim,
+            features,
+        }
+    }
+
+    /// The paper's F_A: one row per action, the mean of its rows.
+    pub fn means(&self) -> Bank {
+        let mut actions: Vec<u32> = Vec::new();
+        let mut features: Vec<f32> = Vec::new();
+        let mut counts: Vec<u32> = Vec::new();
+        for (k, &a) in self.actions.iter().enumerate() {
+            if actions.last() != Some(&a) {
+                actions.push(a);
+                counts.push(0);
+                features.extend(std::iter::repeat_n(0.0, self.dim));
+            }
+            *counts.last_mut().expect("pushed above") += 1;
+            let start = features.len() - self.dim;
+            for (acc, x) in features[start..].iter_mut().zip(self.row(k)) {
                 *acc += x;
             }
         }
-        for (k, &n) in counts.iter().enumerate() {
-            features[k * dim..(k + 1) * dim]
-                .iter_mut()
-                .for_each(|x| *x /= n as f32);
+        for (row, &n) in features.chunks_mut(self.dim.max(1)).zip(&counts) {
+            row.iter_mut().for_each(|x| *x /= n as f32);
         }
         Bank {
-            format_version: BANK_VERSION,
-            actions: by_action.into_keys().collect(),
-            dim,
+            format_version: self.format_version,
+            actions,
+            dim: self.dim,
             features,
-            edges: counts,
         }
     }
 
@@ -145,7 +141,7 @@ impl Bank {
             || bank.features.len() != bank.actions.len() * bank.dim
         {
             bail!(
-                "{}: bank format {} but this build reads {BANK_VERSION}; retrain with `tal-agent train`",
+                "{}: bank format {} but this build reads {BANK_VERSION}; build it again from the saved AFE with `tal-agent validate --rebuild-bank` (the same --run, --dataset and --seed)",
                 path.display(),
                 bank.format_version
             );
