@@ -34,11 +34,11 @@ pub const EDGE_COMPONENTS: usize = 1000;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum BankReading {
-    /// Every distinct training edge its own row, PCA to [`EDGE_COMPONENTS`]; an action's weight
-    /// is the largest of its edges' (beyond the paper).
+    /// Every distinct training edge its own row, PCA to 1000 components; an action's weight is
+    /// the largest of its edges' (beyond the paper).
     #[default]
     Edges,
-    /// The paper's: one row per action, the mean of its edges, PCA to [`PAPER_COMPONENTS`].
+    /// The paper's: one row per action, the mean of its edges, PCA to 500 components.
     Means,
 }
 
