@@ -13,7 +13,7 @@ use commands::evaluate::{EvalArgs, run_eval, run_report};
 use commands::explore::{
     DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_episodes, run_explore, run_kg,
 };
-use commands::learn::{ModelData, TrainArgs, run_train, run_validate};
+use commands::learn::{TrainArgs, ValidateArgs, run_train, run_validate};
 use commands::pipeline::{Methods, Scale, run_all};
 use commands::solve::{SolveArgs, run_solve};
 
@@ -77,18 +77,10 @@ enum Command {
     /// RUN_DIR/models/DATASET.
     Train(TrainArgs),
     /// Measures a dataset's saved checkpoints on its validation split, beside majority-class
-    /// and untrained baselines (what `train` prints at its end).
-    Validate {
-        #[command(flatten)]
-        data: ModelData,
-        /// First build the action-feature bank (bank.bin) again from the saved AFE: what a
-        /// checkpoint from before a change of the bank's format needs, without training again.
-        #[arg(long)]
-        rebuild_bank: bool,
-        /// Print the figures as one JSON object on stdout.
-        #[arg(long)]
-        json: bool,
-    },
+    /// and untrained baselines (what `train` prints at its end), and writes the AFE's
+    /// action-feature bank (bank.bin) again from the saved AFE: the same bytes for the same
+    /// checkpoint, and what a checkpoint from before a change of the bank's format needs.
+    Validate(ValidateArgs),
     /// Plans every task of a dataset split with a method (TAL, BC), for the models of each seed,
     /// into RUN_DIR/eval/DATASET/VARIANT.jsonl, VARIANT.summary.json and VARIANT.timing.json
     /// (another split than test into RUN_DIR/eval/DATASET/SPLIT/, so it never replaces them).
@@ -158,11 +150,7 @@ fn dispatch(command: Command) -> Result<()> {
             split,
         } => run_episodes(run, dataset, split),
         Command::Train(args) => run_train(args),
-        Command::Validate {
-            data,
-            rebuild_bank,
-            json,
-        } => run_validate(data, rebuild_bank, json),
+        Command::Validate(args) => run_validate(args),
         Command::Eval(args) => run_eval(args).map(|_| ()),
         Command::Solve(args) => run_solve(args),
         Command::Report { run } => run_report(run),

@@ -4,6 +4,8 @@
 
 use std::process::Command;
 
+use tal_agent::methods::tal::bank::BANK_VERSION;
+
 fn agent(args: &[&str]) -> std::process::Output {
     let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
         .args(args)
@@ -290,7 +292,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         of_seed(&before, 0),
         "the same models plan the same on either thread"
     );
-    let out = agent(&[
+    let plan_1_keep_0 = [
         "eval",
         "--run",
         run,
@@ -299,8 +301,8 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         "--seeds",
         "1",
         "--keep-seeds",
-        "--json",
-    ]);
+    ];
+    let out = agent(&[&plan_1_keep_0[..], &["--json"]].concat());
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["seeds"], serde_json::json!([0, 1]), "{summary}");
     assert!(
@@ -357,6 +359,35 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     assert!(
         std::fs::read(dir.join("eval/I/tal.jsonl")).unwrap() == both,
         "refused evaluations leave the results as they were"
+    );
+
+    // TAL lines from before the bank recorded its format read another bank: never kept.
+    let old_bank: String = of_seed(&both, 0)
+        .into_iter()
+        .map(|mut l| {
+            assert_eq!(
+                l["bank_version"], BANK_VERSION,
+                "TAL lines record their bank: {l}"
+            );
+            l.as_object_mut().unwrap().remove("bank_version");
+            l["seed"] = 0.into();
+            format!("{l}\n")
+        })
+        .collect();
+    std::fs::write(dir.join("eval/I/tal.jsonl"), &old_bank).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args(plan_1_keep_0)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("action-feature bank"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("eval/I/tal.jsonl")).unwrap(),
+        old_bank,
+        "the refused evaluation left the old lines as they were"
     );
     std::fs::remove_dir_all(dir).unwrap();
 }

@@ -102,8 +102,8 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     let trained: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
             .unwrap();
-    let validate = || -> serde_json::Value {
-        let out = agent(&[
+    let validate_models = |extra: &[&str]| -> serde_json::Value {
+        let head = [
             "validate",
             "--run",
             run,
@@ -112,11 +112,18 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
             "--seed",
             "3",
             "--json",
-        ]);
+        ];
+        let out = agent(&[&head[..], extra].concat());
         serde_json::from_slice(&out.stdout).unwrap()
     };
+    let validate = || validate_models(&[]);
+    let bank = std::fs::read(models.join("bank.bin")).unwrap();
     let fresh = validate();
     assert_eq!(fresh, trained);
+    assert!(
+        std::fs::read(models.join("bank.bin")).unwrap() == bank,
+        "validate writes again the bank that training wrote, byte for byte"
+    );
     assert!(
         fresh["cag_means_recall_at_10"].as_f64().is_some(),
         "the paper's bank is measured beside ours: {fresh}"
@@ -124,7 +131,6 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
 
     // A bank of an older format is refused with the way to rebuild it, which gives the bank
     // that training wrote, byte for byte.
-    let bank = std::fs::read(models.join("bank.bin")).unwrap();
     let mut old = bank.clone();
     old[0] = 2; // the format version, bincode's first varint
     std::fs::write(models.join("bank.bin"), &old).unwrap();
@@ -144,19 +150,10 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         .unwrap();
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(
-        !refused.status.success() && stderr.contains("validate --rebuild-bank"),
+        !refused.status.success() && stderr.contains("`tal-agent validate`"),
         "{stderr}"
     );
-    agent(&[
-        "validate",
-        "--run",
-        run,
-        "--dataset",
-        "I",
-        "--seed",
-        "3",
-        "--rebuild-bank",
-    ]);
+    validate();
     assert_eq!(std::fs::read(models.join("bank.bin")).unwrap(), bank);
     for key in [
         "afe_val_accuracy",
@@ -391,6 +388,14 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         "the main APN serves it"
     );
     assert_eq!(std::fs::read(models.join("afe.bpk")).unwrap(), main_afe);
+    // `validate --cls-only` measures the ablation's own models, and writes its bank again.
+    let ablation_bank = std::fs::read(ablation.join("bank.bin")).unwrap();
+    let ablation_figures = std::fs::read_to_string(ablation.join("validation.json")).unwrap();
+    assert_eq!(
+        validate_models(&["--cls-only"]),
+        serde_json::from_str::<serde_json::Value>(&ablation_figures).unwrap()
+    );
+    assert!(std::fs::read(ablation.join("bank.bin")).unwrap() == ablation_bank);
     let out = agent(&[
         "eval",
         "--run",

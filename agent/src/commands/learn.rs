@@ -4,15 +4,11 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use burn::prelude::Device;
 use clap::Args;
 use tal_agent::harness::dataset;
 use tal_agent::harness::files::write_atomic;
 use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::run_dir::RunDir;
-use tal_agent::methods::tal::bank::Bank;
-use tal_agent::models::afe::AfeModel;
-use tal_agent::models::checkpoint;
 use tal_agent::models::encoder::ModelConfig;
 use tal_agent::models::gnn::EncoderConfig;
 use tal_agent::models::train::{Samples, Which, train, training_set};
@@ -121,6 +117,22 @@ pub struct TrainArgs {
     pub json: bool,
 }
 
+/// `tal-agent validate`'s flags.
+#[derive(Args)]
+pub struct ValidateArgs {
+    #[command(flatten)]
+    pub data: ModelData,
+    /// The AFE ablation trained with `train --cls-only` (its own models folder).
+    #[arg(long)]
+    pub cls_only: bool,
+    /// The ablation trained with `train --mlp` (its own models folder).
+    #[arg(long)]
+    pub mlp: bool,
+    /// Print the figures as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// Where a dataset's samples and models live.
 #[derive(Args)]
 pub struct ModelData {
@@ -162,21 +174,8 @@ impl ModelData {
 }
 
 impl ModelRun {
-    /// F_A from the saved AFE, for planning, into `bank.bin`.
-    pub fn build_bank(&self, shards: usize) -> Result<()> {
-        let (afe, meta) = checkpoint::load::<AfeModel>(&self.models, &Device::flex())?;
-        let s = &self.samples;
-        Bank::build(
-            &afe.afe,
-            &s.graphs,
-            &meta.inputs,
-            &s.train_tasks,
-            64,
-            shards,
-        )
-        .save(&self.models)
-    }
-
+    /// Measures the saved checkpoints on the validation split into `validation.json`, and
+    /// writes the AFE's bank (`bank.bin`) that planning reads.
     pub fn validate(&self) -> Result<Validation> {
         let v = validate(&self.models, &self.samples)?;
         write_atomic(
@@ -405,9 +404,6 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         },
     )?;
     bar.finish_and_clear();
-    if matches!(args.model, Which::Afe | Which::All) {
-        data.build_bank(config.shards)?;
-    }
     let validation = data.validate()?;
     if !args.json {
         for (name, history) in &results {
@@ -457,10 +453,10 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
     print_validation(&validation, args.json)
 }
 
-pub fn run_validate(data: ModelData, rebuild_bank: bool, json: bool) -> Result<()> {
-    let data = data.load()?;
-    if rebuild_bank {
-        data.build_bank(TrainConfig::default().shards)?;
-    }
-    print_validation(&data.validate()?, json)
+pub fn run_validate(args: ValidateArgs) -> Result<()> {
+    let retrained = Retrained {
+        cls_only: args.cls_only,
+        mlp: args.mlp,
+    };
+    print_validation(&args.data.load_retrained(retrained)?.validate()?, args.json)
 }

@@ -109,6 +109,11 @@ pub struct TaskLine {
     /// The step limit its plans ran under (absent in lines written before it was recorded).
     #[serde(default)]
     pub max_steps: Option<usize>,
+    /// The format of the action-feature bank the plans read (TAL's family only; absent for
+    /// other methods, and in TAL lines written before it was recorded, which read the paper's
+    /// bank of one mean per action).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bank_version: Option<u32>,
     /// Every plan: its chooser, outcome and length.
     pub plans: Vec<PlanLine>,
 }
@@ -208,8 +213,9 @@ pub fn evaluate(
         })
         .collect::<Result<_>>()?;
     let labels = lanes[0][0].method.plan_labels();
+    let bank_version = lanes[0][0].method.bank_version();
     let kept = if config.keep_seeds {
-        earlier_lines(run, config, &variant.name, &tasks, &labels)?
+        earlier_lines(run, config, &variant.name, &tasks, &labels, bank_version)?
     } else {
         Vec::new()
     };
@@ -295,6 +301,7 @@ pub fn evaluate(
                     &variant.name,
                     *seed,
                     config.rules.max_steps,
+                    bank_version,
                     &result,
                     &space,
                 ));
@@ -431,6 +438,7 @@ fn task_line(
     variant: &str,
     seed: u64,
     max_steps: usize,
+    bank_version: Option<u32>,
     result: &TaskPlans,
     space: &ActionSpace,
 ) -> TaskLine {
@@ -453,6 +461,7 @@ fn task_line(
         executed_steps: shown.actions.len(),
         simulated_actions: result.simulated,
         max_steps: Some(max_steps),
+        bank_version,
         plans: result
             .plans
             .iter()
@@ -467,13 +476,15 @@ fn task_line(
 }
 
 /// For `keep_seeds`: the lines of the seeds not planned now, from the variant's earlier results,
-/// refused unless they were planned from the same tasks with the same plans and step limit.
+/// refused unless they were planned from the same tasks with the same plans, step limit and
+/// action-feature bank.
 fn earlier_lines(
     run: &RunDir,
     config: &EvalConfig,
     variant: &str,
     tasks: &[Task],
     labels: &[String],
+    bank_version: Option<u32>,
 ) -> Result<Vec<TaskLine>> {
     let path = run.eval_lines(&config.dataset, &config.split, variant);
     if !path.exists() {
@@ -511,6 +522,10 @@ fn earlier_lines(
                 .iter()
                 .all(|l| l.max_steps.is_none_or(|m| m == config.rules.max_steps)),
             differs("--max-steps")
+        );
+        anyhow::ensure!(
+            lines.iter().all(|l| l.bank_version == bank_version),
+            differs("action-feature bank (a format from before the bank of every training edge)")
         );
     }
     if by_seed.values().flatten().any(|l| l.max_steps.is_none()) {
@@ -601,6 +616,7 @@ mod tests {
             executed_steps: 0,
             simulated_actions: 0,
             max_steps: Some(60),
+            bank_version: None,
             plans: Vec::new(),
         }
     }

@@ -141,6 +141,13 @@ pub trait Method: Send {
     fn search(&mut self) -> Option<(&mut dyn Guide, SearchBudget)> {
         None
     }
+
+    /// The format of the action-feature bank its plans read ([`tal::bank::BANK_VERSION`]),
+    /// `None` for a method without one. Each result line records it, so that `eval
+    /// --keep-seeds` never mixes plans read off different banks under one variant's name.
+    fn bank_version(&self) -> Option<u32> {
+        None
+    }
 }
 
 /// Options of `tal-agent eval` that a method may take; a method refuses those it does not.

@@ -314,6 +314,10 @@ impl Method for Tal {
         self.choosers.iter().map(Chooser::label).collect()
     }
 
+    fn bank_version(&self) -> Option<u32> {
+        Some(bank::BANK_VERSION)
+    }
+
     fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()> {
         self.apn.begin_wave(goals);
         let device = self.afe.devices()[0].clone();

@@ -82,6 +82,10 @@ impl Method for TalPlus {
         let budget = self.budget;
         Some((self, budget))
     }
+
+    fn bank_version(&self) -> Option<u32> {
+        self.tal.bank_version()
+    }
 }
 
 impl Guide for TalPlus {

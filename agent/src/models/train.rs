@@ -58,7 +58,7 @@ use super::parts::{
 use super::pt::{self, PlanTransformer, action_slots};
 use super::tdmpc2::{HORIZON as TDMPC2_HORIZON, SegmentInputs, TdMpc2};
 use super::train_config::{Epoch, TrainConfig};
-use super::validate::cag_recall;
+use super::validate::{cag_recall, cags, training_bank};
 use crate::harness::dataset::Task;
 use crate::harness::files::write_atomic;
 use crate::harness::kg::KnowledgeGraph;
@@ -1230,13 +1230,14 @@ pub fn train(
             config.seed,
         );
         let selection = |m: &AfeModel, _: f32| -> Result<f32> {
+            let bank = training_bank(&m.afe, samples, &samples.stats, config);
             let recall = cag_recall(
                 &m.afe,
+                &cags(&bank, &[BankReading::default()])?,
                 samples,
                 &samples.stats,
                 &recall_samples,
                 &[10],
-                &[BankReading::default()],
                 config,
             )?;
             Ok(recall[0][0])

@@ -16,7 +16,9 @@
 //!   same figure for the untrained AFE.
 //!
 //! The checkpoints are read from disk, so `tal-agent validate` in a fresh process reproduces
-//! the figures `tal-agent train` printed.
+//! the figures `tal-agent train` printed. The AFE's bank (`bank.bin`) is derived here too and
+//! saved beside it: it is a function of the checkpoint and the training split, so writing it
+//! again gives the same bytes, and planning reads the very bank CAG recall was measured with.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -151,31 +153,42 @@ pub fn majority_baseline(train: impl Iterator<Item = u32>, val: &[u32]) -> f32 {
     val.iter().filter(|&&a| a == top).count() as f32 / val.len().max(1) as f32
 }
 
-/// CAG recall@k for each of `ks` over `val` samples, for each of `readings` (one row of
-/// recalls each): the AFE's bank is built from the training split's edges, and each sample's
-/// task feature AFE(s_i, s_g) is ranked against it (states standardised with `stats`).
-pub fn cag_recall(
+/// The bank F_A of `afe` over the training split's edges (states standardised with `stats`):
+/// what planning reads, and what CAG recall is measured with.
+pub fn training_bank(
     afe: &Afe,
     samples: &Samples,
     stats: &NodeStats,
-    val: &[ProposalSample],
-    ks: &[usize],
-    readings: &[BankReading],
     config: &TrainConfig,
-) -> Result<Vec<Vec<f32>>> {
-    let batch = config.batch.max(64);
-    let bank = Bank::build(
+) -> Bank {
+    Bank::build(
         afe,
         &samples.graphs,
         stats,
         &samples.train_tasks,
-        batch,
+        config.batch.max(64),
         config.shards,
-    );
-    let cags = readings
-        .iter()
-        .map(|&r| Cag::new(&bank, r, true))
-        .collect::<Result<Vec<_>>>()?;
+    )
+}
+
+/// CAG over `bank` read each of these ways (with PCA, as planning reads it).
+pub fn cags(bank: &Bank, readings: &[BankReading]) -> Result<Vec<Cag>> {
+    readings.iter().map(|&r| Cag::new(bank, r, true)).collect()
+}
+
+/// CAG recall@k for each of `ks` over `val` samples, for each of `cags` (one row of recalls
+/// each, [`cags`] of the AFE's [`training_bank`]): each sample's task feature AFE(s_i, s_g)
+/// is ranked by it (states standardised with `stats`).
+pub fn cag_recall(
+    afe: &Afe,
+    cags: &[Cag],
+    samples: &Samples,
+    stats: &NodeStats,
+    val: &[ProposalSample],
+    ks: &[usize],
+    config: &TrainConfig,
+) -> Result<Vec<Vec<f32>>> {
+    let batch = config.batch.max(64);
     let device = afe.devices()[0].clone();
     let most = ks.iter().copied().max().unwrap_or(1);
     let mut hits = vec![vec![0usize; ks.len()]; cags.len()];
@@ -285,13 +298,17 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         );
         let val: Vec<u32> = triplets.1.iter().map(|t| t.a12).collect();
         v.afe_val_baseline = Some(majority_baseline(triplets.0.iter().map(|t| t.a12), &val));
+        // The bank is saved as it is measured, so that planning reads the bank these figures
+        // describe (and a bank of an older format is replaced by running `validate` again).
+        let bank = training_bank(&model.afe, samples, &meta.inputs, &meta.config);
+        bank.save(dir)?;
         let recall = cag_recall(
             &model.afe,
+            &cags(&bank, &[BankReading::Edges, BankReading::Means])?,
             samples,
             &meta.inputs,
             &proposals.1,
             &RECALL_AT,
-            &[BankReading::Edges, BankReading::Means],
             &meta.config,
         )?;
         let at = |r: usize, k: usize| Some(recall[r][k]);

@@ -133,7 +133,7 @@ impl Bank {
         )
         .with_context(|| {
             format!(
-                "{}: not an action-feature bank of this format; retrain with `tal-agent train`",
+                "{}: not an action-feature bank of this format; build it again from the saved AFE with `tal-agent validate` (the same --run, --dataset and --seed, and --cls-only or --mlp for those models)",
                 path.display()
             )
         })?;
@@ -141,7 +141,7 @@ impl Bank {
             || bank.features.len() != bank.actions.len() * bank.dim
         {
             bail!(
-                "{}: bank format {} but this build reads {BANK_VERSION}; build it again from the saved AFE with `tal-agent validate --rebuild-bank` (the same --run, --dataset and --seed)",
+                "{}: bank format {} but this build reads {BANK_VERSION}; build it again from the saved AFE with `tal-agent validate` (the same --run, --dataset and --seed, and --cls-only or --mlp for those models)",
                 path.display(),
                 bank.format_version
             );
