@@ -112,6 +112,11 @@ pub struct TrainArgs {
     /// add up exactly along a path; see the README).
     #[arg(long)]
     pub relu_up: bool,
+    /// Beyond the paper: object pointers in the APN, a per-object term of the object logits
+    /// from a shared MLP of this hidden size over each object's own change (0: none; see the
+    /// README)
+    #[arg(long, default_value_t = 0, value_name = "HIDDEN")]
+    pub apn_pointer: usize,
     /// Print the validation figures as one JSON object on stdout (no progress bar).
     #[arg(long)]
     pub json: bool,
@@ -294,6 +299,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         },
         feature: args.feature,
         relu_up: args.relu_up,
+        pointer_hidden: args.apn_pointer,
         ..ModelConfig::default()
     };
     let config = TrainConfig {

@@ -8,6 +8,15 @@
 //! state itself stands beside it, since what can be done next (is the robot near the milk, is
 //! the fridge open) is a property of where one is, not of what is left to change.
 //!
+//! Beyond the paper, off unless [`ModelConfig::pointer_hidden`] is above 0 (`train
+//! --apn-pointer`): *object pointers*, a term added to each object's logit in the object-1 and
+//! object-2 blocks, from one small MLP shared by all objects over that object's own numbers
+//! alone (its difference to the goal, its current encoding, and the name block's
+//! probabilities). MLP_h reads all 36 nodes at once, so a goal with more changed objects than
+//! any training goal had is an input unlike any it saw (on Dataset-II, whose training goals
+//! are one to three actions away, top-1 falls from 82 % one action from the goal to 27 % four
+//! away); a pointer scores an object the same way whichever others changed beside it.
+//!
 //! An action's score is the sum of its four probabilities (the paper's rule).
 
 use burn::nn::Linear;
@@ -15,8 +24,8 @@ use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
 use super::encoder::{ModelConfig, StateEncoder, mlp, run};
-use super::featurize::GraphTensors;
-use super::parts::{PART_SIZES, block_softmax};
+use super::featurize::{GraphTensors, NAMES};
+use super::parts::{PART_SIZES, PARTS_LEN, block_softmax};
 
 /// The Action Proposal Network.
 #[derive(Module, Debug)]
@@ -29,6 +38,67 @@ pub struct Apn {
     object: Vec<Linear>,
     second: Vec<Linear>,
     state: Vec<Linear>,
+    /// The object pointers, when [`ModelConfig::pointer_hidden`] asks for them.
+    pointer: Option<Pointer>,
+}
+
+/// Per-object logit terms of the object-1 and object-2 blocks (module comment).
+#[derive(Module, Debug)]
+pub struct Pointer {
+    /// Numbers per node of each part of the state encoding.
+    node_dim: usize,
+    object: Vec<Linear>,
+    second: Vec<Linear>,
+}
+
+impl Pointer {
+    fn new(config: &ModelConfig, device: &Device) -> Pointer {
+        let input = 3 * config.node_dim + PART_SIZES[0];
+        let sizes = [input, config.pointer_hidden, 1];
+        Pointer {
+            node_dim: config.node_dim,
+            object: mlp(&sizes, device),
+            second: mlp(&sizes, device),
+        }
+    }
+
+    /// [batch, PARTS_LEN] terms to add to the logits: zero outside the object-1 and object-2
+    /// blocks and at object 2's "none".
+    fn forward(&self, current: Tensor<2>, goal: Tensor<2>, name: Tensor<2>) -> Tensor<2> {
+        let [batch, _] = current.dims();
+        let (objects, dim) = (PART_SIZES[1], self.node_dim);
+        // Each object node's numbers: its graph-part and change-part differences to the goal,
+        // and its current graph part, [batch, 2, nodes, dim] before the objects are taken.
+        let nodes = |t: Tensor<2>| t.reshape([batch, 2, NAMES, dim]).narrow(2, 0, objects);
+        let diff = nodes(goal - current.clone());
+        let now = nodes(current).narrow(1, 0, 1);
+        let name =
+            name.reshape([batch, 1, 1, PART_SIZES[0]])
+                .expand([batch, 1, objects, PART_SIZES[0]]);
+        let x = Tensor::cat(
+            vec![
+                diff.clone().narrow(1, 0, 1),
+                diff.narrow(1, 1, 1),
+                now,
+                name,
+            ],
+            3,
+        )
+        .reshape([batch * objects, 3 * dim + PART_SIZES[0]]);
+        let term = |layers: &[Linear]| run(layers, x.clone()).reshape([batch, objects]);
+        let device = x.device();
+        let zeros = |n: usize| Tensor::<2>::zeros([batch, n], &device);
+        let after = PARTS_LEN - PART_SIZES[0] - PART_SIZES[1] - objects;
+        Tensor::cat(
+            vec![
+                zeros(PART_SIZES[0]),
+                term(&self.object),
+                term(&self.second),
+                zeros(after),
+            ],
+            1,
+        )
+    }
 }
 
 impl Apn {
@@ -47,6 +117,7 @@ impl Apn {
         let encoder = StateEncoder::new(config, device);
         let h = mlp(&sizes, device);
         let [name, object, second, state] = part_heads(h1, config.head_hidden, device);
+        let pointer = (config.pointer_hidden > 0).then(|| Pointer::new(config, device));
         Apn {
             encoder,
             context: StateEncoder::part(config),
@@ -55,6 +126,7 @@ impl Apn {
             object,
             second,
             state,
+            pointer,
         }
     }
 
@@ -73,8 +145,18 @@ impl Apn {
     /// parameters' heads see the name block's probabilities).
     pub fn logits(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
         let context = current.clone().narrow(1, 0, self.context);
-        let h1 = relu(run(&self.h, Tensor::cat(vec![goal - current, context], 1)));
-        part_logits(h1, [&self.name, &self.object, &self.second, &self.state])
+        let h1 = relu(run(
+            &self.h,
+            Tensor::cat(vec![goal.clone() - current.clone(), context], 1),
+        ));
+        let logits = part_logits(h1, [&self.name, &self.object, &self.second, &self.state]);
+        match &self.pointer {
+            Some(pointer) => {
+                let name = softmax(logits.clone().narrow(1, 0, PART_SIZES[0]), 1);
+                logits + pointer.forward(current, goal, name)
+            }
+            None => logits,
+        }
     }
 
     /// The four blocks' probabilities from encoded current and goal states.
@@ -111,7 +193,7 @@ mod tests {
         house, learn_actions, one_object_changed, small, tensors,
     };
     use crate::models::featurize::GraphBatch;
-    use crate::models::parts::PARTS_LEN;
+    use burn::tensor::Distribution;
     use tal_vocab::{Action, ActionSpace};
 
     #[test]
@@ -127,13 +209,67 @@ mod tests {
     }
 
     #[test]
-    fn a_tiny_apn_proposes_an_action_on_the_one_object_that_differs_from_the_goal() {
+    fn an_object_pointer_reads_its_own_object_only_and_touches_only_the_object_blocks() {
+        let device = Device::flex();
+        device.seed(6);
+        let config = ModelConfig {
+            pointer_hidden: 16,
+            ..small()
+        };
+        let pointer = Pointer::new(&config, &device);
+        let width = StateEncoder::width(&config);
+        let random = || Tensor::<2>::random([2, width], Distribution::Default, &device);
+        let (current, goal) = (random(), random());
+        let name = softmax(
+            Tensor::<2>::random([2, PART_SIZES[0]], Distribution::Default, &device),
+            1,
+        );
+        let terms = |current: Tensor<2>| {
+            pointer
+                .forward(current, goal.clone(), name.clone())
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap()
+        };
+        let before = terms(current.clone());
+        // Object 3's numbers in the graph part and in the change part.
+        let dim = config.node_dim;
+        let mut bumped = current.clone().into_data().try_to_vec::<f32>().unwrap();
+        for row in 0..2 {
+            for part in 0..2 {
+                for j in 0..dim {
+                    bumped[row * width + part * NAMES * dim + 3 * dim + j] += 1.0;
+                }
+            }
+        }
+        let after = terms(Tensor::from_data(
+            TensorData::new(bumped, [2, width]),
+            &device,
+        ));
+        let (o1, o2) = (PART_SIZES[0], PART_SIZES[0] + PART_SIZES[1]);
+        for row in 0..2 {
+            let at = |k: usize| row * PARTS_LEN + k;
+            for k in 0..PARTS_LEN {
+                let in_objects = (o1..o2 + PART_SIZES[1]).contains(&k);
+                if !in_objects {
+                    assert_eq!(before[at(k)], 0.0, "block outside the objects, column {k}");
+                    continue;
+                }
+                let object = if k < o2 { k - o1 } else { k - o2 };
+                let moved = before[at(k)] != after[at(k)];
+                assert_eq!(moved, object == 3, "column {k} (object {object})");
+            }
+        }
+    }
+
+    /// Trains a tiny APN of `config` on the one-object changes: from each changed house, the
+    /// goal is the base house, and the action to learn names the changed object (`pick` it, an
+    /// arbitrary label); `learn_actions` checks every block of every row.
+    fn learns_the_one_object_changes(config: &ModelConfig, seed: u64) -> Apn {
         let device = Device::flex().autodiff();
-        device.seed(5);
+        device.seed(seed);
         let space = ActionSpace::new();
         let (base, changed) = one_object_changed();
-        // From each changed house, the goal is the base house; the action to learn names the
-        // changed object (pushTo it onto the floor, an arbitrary label).
         let names = tal_vocab::catalog::OBJECTS;
         let actions: Vec<u32> = changed
             .iter()
@@ -148,9 +284,24 @@ mod tests {
             GraphBatch::tensors(current, &stats, &device),
             GraphBatch::tensors(goal, &stats, &device),
         );
-        let apn = Apn::new(&small(), &device);
-        learn_actions(apn, &actions, |apn: &Apn| {
+        learn_actions(Apn::new(config, &device), &actions, |apn: &Apn| {
             apn.logits(apn.encode(&c), apn.encode(&g))
-        });
+        })
+    }
+
+    #[test]
+    fn a_tiny_apn_proposes_an_action_on_the_one_object_that_differs_from_the_goal() {
+        let apn = learns_the_one_object_changes(&small(), 5);
+        assert!(apn.pointer.is_none());
+    }
+
+    #[test]
+    fn a_tiny_apn_with_pointers_proposes_an_action_on_the_one_object_that_differs() {
+        let config = ModelConfig {
+            pointer_hidden: 16,
+            ..small()
+        };
+        let apn = learns_the_one_object_changes(&config, 7);
+        assert!(apn.pointer.is_some());
     }
 }

@@ -39,6 +39,10 @@ pub struct ModelConfig {
     pub proposal: Vec<usize>,
     /// Hidden size of each of the APN's four heads (each a two-layer MLP).
     pub head_hidden: usize,
+    /// Hidden size of the APN's object pointers (beyond the paper, `apn.rs`); 0: none, as in
+    /// checkpoints older than them.
+    #[serde(default)]
+    pub pointer_hidden: usize,
     /// The Plan Transformer baseline's shape (absent from checkpoints older than it).
     #[serde(default)]
     pub transformer: TransformerShape,
@@ -85,6 +89,7 @@ impl Default for ModelConfig {
             down: vec![1024, 256],
             proposal: vec![512, 256],
             head_hidden: 128,
+            pointer_hidden: 0,
             transformer: TransformerShape::default(),
             tdmpc2: TdMpcShape::default(),
             metadt: MetaDtShape::default(),
@@ -178,6 +183,7 @@ pub mod test_support {
             down: vec![32],
             proposal: vec![64, 32],
             head_hidden: 32,
+            pointer_hidden: 0,
             transformer: TransformerShape {
                 d_model: 32,
                 heads: 2,
