@@ -4,27 +4,31 @@
 //! dataset plans, which is the physics alone; optionally several seeds side by side against one
 //! alone). Medians of per-step figures; noisy machines should compare the ratios. And Meta-DT's
 //! token variants trained side by side from the same weights on the same batches, which is how
-//! the embedding layer norm was found to stop the transformer learning (`models/metadt.rs`).
+//! the embedding layer norm was found to stop the transformer learning (`models/metadt.rs`); and
+//! its transformer's training steps with the frozen context model's contexts inferred in the
+//! step against inferred once before, which showed that the context model is not where a step's
+//! time goes.
 
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use burn::module::Module;
 use burn::optim::AdamWConfig;
 use clap::Subcommand;
 use tal_agent::harness::evaluate::{EvalConfig, evaluate};
 use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::replay::replay;
 use tal_agent::harness::run_dir::RunDir;
-use tal_agent::harness::samples::histories;
 use tal_agent::models::afe::AfeModel;
 use tal_agent::models::apn::Apn;
 use tal_agent::models::checkpoint::{self, Checkpointed};
 use tal_agent::models::encoder::ModelConfig;
 use tal_agent::models::flops;
-use tal_agent::models::metadt::{self, ContextModel, MetaDt, MetaDtShape};
+use tal_agent::models::metadt::{ContextModel, MetaDt, MetaDtShape};
 use tal_agent::models::pt::PlanTransformer;
 use tal_agent::models::train::{
-    Loss, Objective, Samples, gradients, training_device, training_set,
+    Loss, Objective, Samples, gradients, infer_contexts, metadt_training, training_device,
+    training_set,
 };
 use tal_agent::models::train_config::TrainConfig;
 use tal_vocab::rng::SceneRng;
@@ -60,6 +64,22 @@ pub enum BenchCommand {
         /// connection each, as `eval --seeds` does), against the one seed of --seed alone.
         #[arg(long, value_delimiter = ',')]
         side_by_side: Vec<u64>,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Meta-DT's decision transformer: training samples per second with the frozen context
+    /// model's contexts inferred in every step against inferred once before the epochs (what
+    /// `train` does), what inferring them costs, and the epoch each gives on the seed's training
+    /// split. A freshly initialised context model stands in for a trained one (the time does not
+    /// depend on the weights), so none needs to be saved.
+    MetadtContexts {
+        #[command(flatten)]
+        data: ModelData,
+        /// Timed steps each way (after one untimed step), on the first (steps + 1) batches'
+        /// histories.
+        #[arg(long, default_value_t = 12)]
+        steps: usize,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -191,14 +211,7 @@ fn metadt_variants(
         &samples.plan_steps_to_every_state,
         &samples.plan_steps.0,
     );
-    let train = histories(
-        training_set(
-            every_goal,
-            &samples.transitions_to_every_state,
-            &samples.transitions.0,
-        ),
-        metadt::STEPS_BEFORE,
-    );
+    let train = metadt_training(samples, every_goal);
     for name in variants {
         // Every variant starts from the same generator state, so equal shapes get equal weights.
         device.seed(config.seed);
@@ -358,6 +371,61 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     peak / 1e9,
                     peak / work[0],
                     peak / work[1],
+                );
+            }
+            Ok(())
+        }
+        BenchCommand::MetadtContexts { data, steps, json } => {
+            anyhow::ensure!(steps > 0, "--steps must be at least 1");
+            let samples = data.load()?.samples;
+            let config = TrainConfig {
+                seed: data.seed,
+                ..TrainConfig::default()
+            };
+            let objective = Objective::new(&samples.graphs, &samples.stats, &config);
+            let device = training_device(config.seed);
+            let train = metadt_training(&samples, config.every_goal);
+            let timed = &train[..train.len().min((steps + 1) * config.batch)];
+            let context = ContextModel::new(&config.model, &device);
+            let transformer = || MetaDt::new(&config.model, context.clone(), 1.0, &device);
+            let in_step = samples_per_second(transformer(), timed, &config, steps, &|m, b| {
+                objective.metadt(m, b).0
+            });
+            let started = Instant::now();
+            let contexted = infer_contexts(&objective, &context.valid(), timed, &config);
+            let inferred = timed.len() as f64 / started.elapsed().as_secs_f64();
+            let given = samples_per_second(transformer(), &contexted, &config, steps, &|m, b| {
+                objective.metadt_given(m, b).0
+            });
+            let n = train.len() as f64;
+            let out = serde_json::json!({
+                "training_histories": train.len(),
+                "samples_per_sec_contexts_in_step": in_step,
+                "samples_per_sec_contexts_given": given,
+                "speedup": given / in_step,
+                "contexts_inferred_per_sec": inferred,
+                "epoch_secs_contexts_in_step": n / in_step,
+                "epoch_secs_contexts_given": n / given,
+                "inferring_secs": n / inferred,
+            });
+            if json {
+                println!("{out}");
+            } else {
+                println!(
+                    "Meta-DT's decision transformer, {} training histories of {} (batch {}; median of {steps} steps):",
+                    train.len(),
+                    data.dataset,
+                    config.batch
+                );
+                println!(
+                    "  contexts inferred in every step: {in_step:6.1} samples/s, an epoch {:.0} s",
+                    n / in_step
+                );
+                println!(
+                    "  contexts inferred once:          {given:6.1} samples/s ({:.2}x), an epoch {:.0} s, after {:.0} s inferring them ({inferred:.0}/s)",
+                    given / in_step,
+                    n / given,
+                    n / inferred
                 );
             }
             Ok(())

@@ -388,7 +388,8 @@ impl MetaDt {
 pub struct PlanStep<'a> {
     /// The row of its state among the states encoded by the transformer's encoder.
     pub state_row: usize,
-    /// Its row among those encoded by the context model's encoder.
+    /// Its row among those encoded by the context model's encoder (unread where the window's
+    /// contexts were inferred before: [`MetaDt::windowed_logits`]).
     pub context_row: usize,
     /// The action taken there, one-hot (empty for the current step, which has none yet).
     pub action: &'a [f32],
@@ -401,6 +402,65 @@ pub struct PlanStep<'a> {
 /// Steps a plan's rows need before the current one: the window's and, before each of them,
 /// its context's.
 pub const STEPS_BEFORE: usize = WINDOW - 1 + HISTORY;
+
+/// Where each plan's window starts among its steps, and how many states it holds. Slot j of a
+/// plan's window is its step `first + j`; slots after the current step repeat it (they are
+/// never attended to).
+fn window(steps: &[PlanStep]) -> (usize, usize) {
+    assert!(
+        !steps.is_empty() && steps.len() <= STEPS_BEFORE + 1,
+        "a plan's rows hold its current step and at most {STEPS_BEFORE} before it"
+    );
+    let first = steps.len().saturating_sub(WINDOW);
+    (first, steps.len() - first)
+}
+
+/// The step of slot `j` of a window that starts at `first` and holds `n` states.
+fn slot(first: usize, n: usize, j: usize) -> usize {
+    first + j.min(n - 1)
+}
+
+/// The context z of every slot of each plan's window [plans, WINDOW, context_dim], from the up
+/// to [`HISTORY`] transitions before the slot's step. `context_states` are encoded by the
+/// context model's encoder; a plan's goal is row `p` of `context_goals`. The context model is
+/// frozen under the transformer, so a sample's contexts can also be inferred once, before the
+/// steps that read them.
+pub fn window_contexts(
+    context: &ContextModel,
+    context_states: Tensor<2>,
+    context_goals: Tensor<2>,
+    plans: &[Vec<PlanStep>],
+) -> Tensor<3> {
+    let device = context_states.device();
+    let mut contexts: Vec<Vec<ContextStep>> = Vec::with_capacity(plans.len() * WINDOW);
+    let mut goal_rows = Vec::with_capacity(plans.len() * WINDOW);
+    for (p, steps) in plans.iter().enumerate() {
+        let (first, n) = window(steps);
+        for j in 0..WINDOW {
+            let at = slot(first, n, j);
+            goal_rows.push(p as i64);
+            contexts.push(
+                steps[at.saturating_sub(HISTORY)..at]
+                    .iter()
+                    .map(|s| ContextStep {
+                        state_row: s.context_row,
+                        action: s.action,
+                        reward: s.reward,
+                    })
+                    .collect(),
+            );
+        }
+    }
+    let goal_rows =
+        Tensor::<1, Int>::from_data(TensorData::new(goal_rows, [plans.len() * WINDOW]), &device);
+    let z = context.context(ContextInputs::new(
+        context_states,
+        &contexts,
+        context_goals.select(0, goal_rows),
+    ));
+    let context_dim = z.dims()[1];
+    z.reshape([plans.len(), WINDOW, context_dim])
+}
 
 impl MetaDt {
     /// The four blocks' logits [plans, PARTS_LEN] of each plan's current action, from its steps
@@ -415,62 +475,43 @@ impl MetaDt {
         context_goals: Tensor<2>,
         plans: &[Vec<PlanStep>],
     ) -> Tensor<2> {
+        let contexts = window_contexts(&self.context, context_states, context_goals, plans);
+        self.windowed_logits(states, goals, contexts, plans)
+    }
+
+    /// [`MetaDt::plan_logits`] with the windows' contexts given ([`window_contexts`]' shape).
+    pub fn windowed_logits(
+        &self,
+        states: Tensor<2>,
+        goals: Tensor<2>,
+        contexts: Tensor<3>,
+        plans: &[Vec<PlanStep>],
+    ) -> Tensor<2> {
         let device = states.device();
         let (batch, width) = (plans.len(), states.dims()[1]);
-        // Slot j of a plan's window is its step `first + j`; slots after the current step repeat
-        // it (they are never attended to).
         let mut state_rows = Vec::with_capacity(batch * WINDOW);
-        let mut contexts: Vec<Vec<ContextStep>> = Vec::with_capacity(batch * WINDOW);
         let mut returns = Vec::with_capacity(batch * WINDOW);
         let mut actions = vec![0.0f32; batch * (WINDOW - 1) * PARTS_LEN];
-        let mut goal_rows = Vec::with_capacity(batch * WINDOW);
         let mut lengths = Vec::with_capacity(batch);
         for (p, steps) in plans.iter().enumerate() {
-            assert!(
-                !steps.is_empty() && steps.len() <= STEPS_BEFORE + 1,
-                "a plan's rows hold its current step and at most {STEPS_BEFORE} before it"
-            );
-            let first = steps.len().saturating_sub(WINDOW);
-            let n = steps.len() - first;
+            let (first, n) = window(steps);
             lengths.push(n);
             for j in 0..WINDOW {
-                let at = first + j.min(n - 1);
+                let at = slot(first, n, j);
                 state_rows.push(steps[at].state_row as i64);
                 returns.push(steps[at].to_go / COMPLETION_REWARD);
-                goal_rows.push(p as i64);
-                contexts.push(
-                    steps[at.saturating_sub(HISTORY)..at]
-                        .iter()
-                        .map(|s| ContextStep {
-                            state_row: s.context_row,
-                            action: s.action,
-                            reward: s.reward,
-                        })
-                        .collect(),
-                );
                 if j + 1 < n {
                     let o = (p * (WINDOW - 1) + j) * PARTS_LEN;
                     actions[o..o + PARTS_LEN].copy_from_slice(steps[at].action);
                 }
             }
         }
-        let rows = |v: Vec<i64>| {
-            let n = v.len();
-            Tensor::<1, Int>::from_data(TensorData::new(v, [n]), &device)
-        };
-        let goal_rows = rows(goal_rows);
-        let c = self.context.context(ContextInputs::new(
-            context_states,
-            &contexts,
-            context_goals.select(0, goal_rows),
-        ));
-        let context_dim = c.dims()[1];
+        let state_rows =
+            Tensor::<1, Int>::from_data(TensorData::new(state_rows, [batch * WINDOW]), &device);
         self.logits(
             goals,
-            states
-                .select(0, rows(state_rows))
-                .reshape([batch, WINDOW, width]),
-            c.reshape([batch, WINDOW, context_dim]),
+            states.select(0, state_rows).reshape([batch, WINDOW, width]),
+            contexts,
             Tensor::<1>::from_data(TensorData::new(returns, [batch * WINDOW]), &device)
                 .reshape([batch, WINDOW, 1]),
             Tensor::<1>::from_data(

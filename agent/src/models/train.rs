@@ -273,6 +273,19 @@ pub fn training_set<'s, S>(every_goal: bool, to_every_state: &'s [S], to_goal: &
     if every_goal { to_every_state } else { to_goal }
 }
 
+/// Meta-DT's training histories ([`training_set`]'s transitions, each with up to
+/// [`metadt::STEPS_BEFORE`] before it).
+pub fn metadt_training(samples: &Samples, every_goal: bool) -> Vec<History> {
+    histories(
+        training_set(
+            every_goal,
+            &samples.transitions_to_every_state,
+            &samples.transitions.0,
+        ),
+        metadt::STEPS_BEFORE,
+    )
+}
+
 /// The concatenated one-hots of `actions`, one row each.
 pub fn one_hots(
     space: &ActionSpace,
@@ -745,63 +758,77 @@ impl<'a> Objective<'a> {
 
     /// Meta-DT's decision transformer's loss on `batch` (the per-block cross-entropy of each
     /// sample's own action given the goal, the window's returns to go, states, contexts and
-    /// actions) and the four blocks' probabilities. Its context model is frozen.
+    /// actions) and the four blocks' probabilities, its frozen context model inferring the
+    /// contexts in the step.
     pub fn metadt(&self, model: &MetaDt, batch: &[History]) -> (Loss, Tensor<2>) {
-        let d = &model.devices()[0];
-        let window = |h: &History| h.steps.len().saturating_sub(metadt::WINDOW)..h.steps.len();
-        let goals: Vec<i64> = batch.iter().map(|h| h.current().goal).collect();
-        let [states, goal] = self.encoded(
-            &[
-                batch
-                    .iter()
-                    .flat_map(|h| h.steps[window(h)].iter().map(|t| t.current))
-                    .collect(),
-                goals.clone(),
-            ],
-            d,
-            |g| model.encode(g),
-        );
+        self.metadt_given(model, &self.metadt_contexts(&model.context, batch))
+    }
+
+    /// Each of `batch`'s histories with the context z of every slot of its window, from the
+    /// frozen `context` model. A sample's contexts do not depend on the batch it is inferred in,
+    /// so they can be inferred once for a whole split (`tal-agent bench metadt-contexts` times
+    /// training that way against inferring them in every step).
+    pub fn metadt_contexts(&self, context: &ContextModel, batch: &[History]) -> Vec<Contexted> {
+        let d = &context.devices()[0];
         let [context_states, context_goal] = self.encoded(
             &[
                 batch
                     .iter()
                     .flat_map(|h| h.steps.iter().map(|t| t.current))
                     .collect(),
-                goals,
+                batch.iter().map(|h| h.current().goal).collect(),
             ],
             d,
-            |g| model.context.encode(g),
+            |g| context.encode(g),
         );
         let hots = self.history_one_hots(batch);
-        let (mut row, mut context_row) = (0, 0);
-        let plans: Vec<Vec<metadt::PlanStep>> = batch
+        let z = metadt::window_contexts(
+            context,
+            context_states,
+            context_goal,
+            &metadt_plans(batch, &hots),
+        );
+        let per_sample = z.dims()[1] * z.dims()[2];
+        let z = z.into_data().try_to_vec::<f32>().expect("f32 contexts");
+        batch
             .iter()
-            .zip(&hots)
-            .map(|(h, hots)| {
-                let in_window = window(h);
-                (0..h.steps.len())
-                    .map(|k| {
-                        context_row += 1;
-                        // Steps before the window are read as context only.
-                        let state_row = if in_window.contains(&k) {
-                            row += 1;
-                            row - 1
-                        } else {
-                            0
-                        };
-                        metadt::PlanStep {
-                            state_row,
-                            context_row: context_row - 1,
-                            action: &hots[k],
-                            reward: h.steps[k].reward,
-                            to_go: h.returns[k],
-                        }
-                    })
-                    .collect()
+            .zip(z.chunks(per_sample))
+            .map(|(h, z)| Contexted {
+                history: h.clone(),
+                contexts: z.to_vec(),
             })
+            .collect()
+    }
+
+    /// [`Objective::metadt`] over histories whose contexts were inferred before.
+    pub fn metadt_given(&self, model: &MetaDt, batch: &[Contexted]) -> (Loss, Tensor<2>) {
+        let d = &model.devices()[0];
+        let histories: Vec<History> = batch.iter().map(|c| c.history.clone()).collect();
+        let [states, goal] = self.encoded(
+            &[
+                histories
+                    .iter()
+                    .flat_map(|h| h.steps[metadt_window(h)].iter().map(|t| t.current))
+                    .collect(),
+                histories.iter().map(|h| h.current().goal).collect(),
+            ],
+            d,
+            |g| model.encode(g),
+        );
+        let hots = self.history_one_hots(&histories);
+        let contexts: Vec<f32> = batch
+            .iter()
+            .flat_map(|c| c.contexts.iter().copied())
             .collect();
-        let logits = model.plan_logits(states, goal, context_states, context_goal, &plans);
-        self.imitation(logits, batch.iter().map(|h| h.action()), d)
+        let n = contexts.len();
+        let contexts = Tensor::<1>::from_data(TensorData::new(contexts, [n]), d).reshape([
+            batch.len(),
+            metadt::WINDOW,
+            n / (batch.len() * metadt::WINDOW),
+        ]);
+        let logits =
+            model.windowed_logits(states, goal, contexts, &metadt_plans(&histories, &hots));
+        self.imitation(logits, histories.iter().map(|h| h.action()), d)
     }
 
     /// An imitation loss (the APN's, PT's): the per-block cross-entropy of `logits` against the
@@ -859,6 +886,83 @@ impl<'a> Objective<'a> {
         scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
         scored.into_iter().map(|x| x.1).collect()
     }
+}
+
+/// A Meta-DT history with the frozen context model's z for each slot of its window
+/// ([`metadt::WINDOW`] × context_dim numbers, slot by slot), inferred before the step that
+/// reads it ([`Objective::metadt_given`]).
+#[derive(Clone, Debug)]
+pub struct Contexted {
+    /// The history.
+    pub history: History,
+    /// The contexts of its window's slots.
+    pub contexts: Vec<f32>,
+}
+
+impl Labelled for Contexted {
+    fn action(&self) -> u32 {
+        self.history.action()
+    }
+}
+
+/// Each of `histories` with its window's contexts from the frozen `context` model, a training
+/// batch at a time in `config.shards` threads.
+pub fn infer_contexts(
+    objective: &Objective,
+    context: &ContextModel,
+    histories: &[History],
+    config: &TrainConfig,
+) -> Vec<Contexted> {
+    histories
+        .chunks(config.batch)
+        .flat_map(|b| {
+            in_shards(b, config.shards, |part| {
+                objective.metadt_contexts(context, part)
+            })
+        })
+        .flatten()
+        .collect()
+}
+
+/// The steps of a history that its decision-transformer window holds.
+fn metadt_window(h: &History) -> std::ops::Range<usize> {
+    h.steps.len().saturating_sub(metadt::WINDOW)..h.steps.len()
+}
+
+/// Meta-DT's plan rows of `batch`, every step of each history: `state_row` counts the window's
+/// steps in batch order (steps before the window are read as context only, row 0) and
+/// `context_row` every step in batch order, as [`Objective::metadt_given`] and
+/// [`Objective::metadt_contexts`] encode them.
+fn metadt_plans<'a>(
+    batch: &[History],
+    hots: &'a [Vec<Vec<f32>>],
+) -> Vec<Vec<metadt::PlanStep<'a>>> {
+    let (mut row, mut context_row) = (0, 0);
+    batch
+        .iter()
+        .zip(hots)
+        .map(|(h, hots)| {
+            let in_window = metadt_window(h);
+            (0..h.steps.len())
+                .map(|k| {
+                    context_row += 1;
+                    let state_row = if in_window.contains(&k) {
+                        row += 1;
+                        row - 1
+                    } else {
+                        0
+                    };
+                    metadt::PlanStep {
+                        state_row,
+                        context_row: context_row - 1,
+                        action: &hots[k],
+                        reward: h.steps[k].reward,
+                        to_go: h.returns[k],
+                    }
+                })
+                .collect()
+        })
+        .collect()
 }
 
 /// The loss, its named terms' values, and the gradients of `model` on `batch`, computed in
@@ -1352,14 +1456,7 @@ pub fn train(
         out.push(("tdmpc2".to_string(), run.fit(model, fit, &mut progress)?));
     }
     if matches!(which, Which::Metadt | Which::MetadtTransformer) {
-        let train = histories(
-            training_set(
-                config.every_goal,
-                &samples.transitions_to_every_state,
-                &samples.transitions.0,
-            ),
-            metadt::STEPS_BEFORE,
-        );
+        let train = metadt_training(samples, config.every_goal);
         let val = histories(&samples.transitions.1, metadt::STEPS_BEFORE);
         if which == Which::Metadt {
             device.seed(config.seed ^ 0xD7_C0);
@@ -1385,6 +1482,9 @@ pub fn train(
             .flat_map(|h| &h.returns)
             .fold(0.0f32, |a, &r| a.max(r));
         let model = MetaDt::new(&config.model, context, highest / COMPLETION_REWARD, &device);
+        // The frozen context model infers each step's contexts in the step: inferring them once
+        // for the whole split before the epochs measured no faster per step (`tal-agent bench
+        // metadt-contexts`), and the inference itself costs about a tenth of an epoch.
         let loss = |m: &MetaDt, b: &[History]| objective.metadt(m, b);
         let correct = |o: &[f32], b: &[History]| objective.action_correct(o, b);
         let fit = Fit::by_top1(config.metadt_epochs, &train, &val, &loss, &correct);
@@ -1419,6 +1519,57 @@ mod tests {
             assert_eq!(rows.dims(), own.dims());
             assert!((rows - own).abs().max().into_scalar::<f32>() < 1e-5);
         }
+    }
+
+    #[test]
+    fn meta_dt_contexts_inferred_once_give_the_loss_of_contexts_inferred_in_the_step() {
+        use crate::harness::samples::{PROGRESS_REWARD, histories};
+        use crate::models::encoder::test_support::{house, small};
+        let device = Device::flex();
+        device.seed(8);
+        // One path of eight actions through nine houses, so that windows start after the path's
+        // start and contexts reach before the window.
+        let graphs = Graphs::from_map((0..9).map(|n| (n, house(n as u64))).collect());
+        let stats = NodeStats::fit((0..9).map(|n| graphs.get(n)), &[]);
+        let objective = Objective::new(&graphs, &stats, &TrainConfig::default());
+        let executable = ActionSpace::new().executable().to_vec();
+        let path: Vec<Transition> = (0..8)
+            .map(|k| Transition {
+                current: k,
+                action: executable[7 * k as usize + 3],
+                next: k + 1,
+                goal: 8,
+                reward: if k == 7 {
+                    COMPLETION_REWARD
+                } else {
+                    PROGRESS_REWARD * (k % 2) as f32
+                },
+                done: k == 7,
+            })
+            .collect();
+        let samples = histories(&path, metadt::STEPS_BEFORE);
+        let dt = MetaDt::new(&small(), ContextModel::new(&small(), &device), 1.0, &device);
+        let together = objective.metadt_contexts(&dt.context, &samples);
+        let alone: Vec<Contexted> = samples
+            .iter()
+            .flat_map(|h| objective.metadt_contexts(&dt.context, std::slice::from_ref(h)))
+            .collect();
+        let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
+        for (t, a) in together.iter().zip(&alone) {
+            assert_eq!(t.history, a.history);
+            assert!(
+                close(&t.contexts, &a.contexts),
+                "a sample's contexts are its own"
+            );
+        }
+        // The last sample's window slots have different pasts, so different contexts.
+        let last = &together[7].contexts;
+        let c = last.len() / metadt::WINDOW;
+        assert!(!close(&last[..c], &last[c * (metadt::WINDOW - 1)..]));
+        let loss = |l: Loss| l.total.into_scalar::<f32>();
+        let live = loss(objective.metadt(&dt, &samples[2..]).0);
+        let given = loss(objective.metadt_given(&dt, &alone[2..]).0);
+        assert!((live - given).abs() < 1e-5, "{live} against {given}");
     }
 
     #[test]
