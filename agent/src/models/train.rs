@@ -761,7 +761,10 @@ impl<'a> Objective<'a> {
     /// actions) and the four blocks' probabilities, its frozen context model inferring the
     /// contexts in the step.
     pub fn metadt(&self, model: &MetaDt, batch: &[History]) -> (Loss, Tensor<2>) {
-        self.metadt_given(model, &self.metadt_contexts(&model.context, batch))
+        let hots = self.history_one_hots(batch);
+        let plans = metadt_plans(batch, &hots);
+        let contexts = self.metadt_window_contexts(&model.context, batch, &plans);
+        self.metadt_logits(model, batch, &plans, contexts)
     }
 
     /// Each of `batch`'s histories with the context z of every slot of its window, from the
@@ -769,25 +772,8 @@ impl<'a> Objective<'a> {
     /// so they can be inferred once for a whole split (`tal-agent bench metadt-contexts` times
     /// training that way against inferring them in every step).
     pub fn metadt_contexts(&self, context: &ContextModel, batch: &[History]) -> Vec<Contexted> {
-        let d = &context.devices()[0];
-        let [context_states, context_goal] = self.encoded(
-            &[
-                batch
-                    .iter()
-                    .flat_map(|h| h.steps.iter().map(|t| t.current))
-                    .collect(),
-                batch.iter().map(|h| h.current().goal).collect(),
-            ],
-            d,
-            |g| context.encode(g),
-        );
         let hots = self.history_one_hots(batch);
-        let z = metadt::window_contexts(
-            context,
-            context_states,
-            context_goal,
-            &metadt_plans(batch, &hots),
-        );
+        let z = self.metadt_window_contexts(context, batch, &metadt_plans(batch, &hots));
         let per_sample = z.dims()[1] * z.dims()[2];
         let z = z.into_data().try_to_vec::<f32>().expect("f32 contexts");
         batch
@@ -804,17 +790,6 @@ impl<'a> Objective<'a> {
     pub fn metadt_given(&self, model: &MetaDt, batch: &[Contexted]) -> (Loss, Tensor<2>) {
         let d = &model.devices()[0];
         let histories: Vec<History> = batch.iter().map(|c| c.history.clone()).collect();
-        let [states, goal] = self.encoded(
-            &[
-                histories
-                    .iter()
-                    .flat_map(|h| h.steps[metadt_window(h)].iter().map(|t| t.current))
-                    .collect(),
-                histories.iter().map(|h| h.current().goal).collect(),
-            ],
-            d,
-            |g| model.encode(g),
-        );
         let hots = self.history_one_hots(&histories);
         let contexts: Vec<f32> = batch
             .iter()
@@ -826,9 +801,59 @@ impl<'a> Objective<'a> {
             metadt::WINDOW,
             n / (batch.len() * metadt::WINDOW),
         ]);
-        let logits =
-            model.windowed_logits(states, goal, contexts, &metadt_plans(&histories, &hots));
-        self.imitation(logits, histories.iter().map(|h| h.action()), d)
+        self.metadt_logits(
+            model,
+            &histories,
+            &metadt_plans(&histories, &hots),
+            contexts,
+        )
+    }
+
+    /// The contexts [batch, WINDOW, context_dim] of `batch`'s windows ([`metadt_plans`]' rows),
+    /// every step's state and the goals encoded by the context model's own encoder.
+    fn metadt_window_contexts(
+        &self,
+        context: &ContextModel,
+        batch: &[History],
+        plans: &[Vec<metadt::PlanStep>],
+    ) -> Tensor<3> {
+        let [context_states, context_goal] = self.encoded(
+            &[
+                batch
+                    .iter()
+                    .flat_map(|h| h.steps.iter().map(|t| t.current))
+                    .collect(),
+                batch.iter().map(|h| h.current().goal).collect(),
+            ],
+            &context.devices()[0],
+            |g| context.encode(g),
+        );
+        metadt::window_contexts(context, context_states, context_goal, plans)
+    }
+
+    /// The decision transformer's loss and probabilities on `batch` ([`metadt_plans`]' rows)
+    /// with its windows' `contexts`.
+    fn metadt_logits(
+        &self,
+        model: &MetaDt,
+        batch: &[History],
+        plans: &[Vec<metadt::PlanStep>],
+        contexts: Tensor<3>,
+    ) -> (Loss, Tensor<2>) {
+        let d = &model.devices()[0];
+        let [states, goal] = self.encoded(
+            &[
+                batch
+                    .iter()
+                    .flat_map(|h| h.steps[metadt_window(h)].iter().map(|t| t.current))
+                    .collect(),
+                batch.iter().map(|h| h.current().goal).collect(),
+            ],
+            d,
+            |g| model.encode(g),
+        );
+        let logits = model.windowed_logits(states, goal, contexts, plans);
+        self.imitation(logits, batch.iter().map(|h| h.action()), d)
     }
 
     /// An imitation loss (the APN's, PT's): the per-block cross-entropy of `logits` against the
