@@ -381,7 +381,10 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        !out.status.success() && err.contains("action-feature bank"),
+        !out.status.success()
+            && err.contains(&format!(
+                "action-feature bank format (none recorded, where these models' bank has {BANK_VERSION})"
+            )),
         "{err}"
     );
     assert_eq!(

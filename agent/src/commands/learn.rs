@@ -117,6 +117,10 @@ pub struct TrainArgs {
     /// README)
     #[arg(long, default_value_t = 0, value_name = "HIDDEN")]
     pub apn_pointer: usize,
+    /// Beyond the paper: dropout with this probability on the APN's MLP_h hidden layers and h1
+    /// while training (in [0, 1); 0: none). Its masks are seeded, so a run is reproducible.
+    #[arg(long, default_value_t = TrainConfig::default().apn_dropout, value_name = "P")]
+    pub apn_dropout: f32,
     /// Print the validation figures as one JSON object on stdout (no progress bar).
     #[arg(long)]
     pub json: bool,
@@ -316,6 +320,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         val_subsample: args.val_subsample,
         every_goal: !args.final_goal_only,
         stitch: args.stitch,
+        apn_dropout: args.apn_dropout,
         cql_epochs: args.epochs.unwrap_or(args.cql_epochs),
         cql_alpha: args.cql_alpha,
         gamma: args.gamma,
@@ -328,6 +333,11 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
     anyhow::ensure!(
         config.val_subsample > 0,
         "--val-subsample must be at least 1"
+    );
+    anyhow::ensure!(
+        (0.0..1.0).contains(&config.apn_dropout),
+        "--apn-dropout must be in [0, 1), not {}",
+        config.apn_dropout
     );
     anyhow::ensure!(
         config.afe_epochs > 0

@@ -523,10 +523,14 @@ fn earlier_lines(
                 .all(|l| l.max_steps.is_none_or(|m| m == config.rules.max_steps)),
             differs("--max-steps")
         );
-        anyhow::ensure!(
-            lines.iter().all(|l| l.bank_version == bank_version),
-            differs("action-feature bank (a format from before the bank of every training edge)")
-        );
+        let version = |v: Option<u32>| v.map_or("none recorded".to_string(), |v| v.to_string());
+        if let Some(other) = lines.iter().find(|l| l.bank_version != bank_version) {
+            return Err(differs(&format!(
+                "action-feature bank format ({}, where these models' bank has {})",
+                version(other.bank_version),
+                version(bank_version)
+            )));
+        }
     }
     if by_seed.values().flatten().any(|l| l.max_steps.is_none()) {
         tracing::warn!(path = %path.display(), "kept lines written before the step limit was recorded: taken to have used --max-steps {}", config.rules.max_steps);

@@ -17,13 +17,17 @@
 //! are one to three actions away, top-1 falls from 82 % one action from the goal to 27 % four
 //! away); a pointer scores an object the same way whichever others changed beside it.
 //!
+//! Beyond the paper, off by default (`train --apn-dropout P`): dropout on MLP_h's hidden
+//! layers and h1 while training, against the overfitting of Dataset-II's short paths.
+//!
 //! An action's score is the sum of its four probabilities (the paper's rule).
 
 use burn::nn::Linear;
 use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
-use super::encoder::{ModelConfig, StateEncoder, mlp, run};
+use super::dropout::Dropout;
+use super::encoder::{ModelConfig, StateEncoder, mlp, run, run_dropped};
 use super::featurize::{GraphTensors, NAMES};
 use super::parts::{PART_SIZES, PARTS_LEN, block_softmax};
 
@@ -144,17 +148,26 @@ impl Apn {
     /// The four blocks' logits [batch, PARTS_LEN] from encoded current and goal states (the
     /// parameters' heads see the name block's probabilities).
     pub fn logits(&self, current: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
+        self.logits_dropped(current, goal, &Dropout::off())
+    }
+
+    /// [`Apn::logits`] with `dropout` on MLP_h's hidden layers and on h1 (training only).
+    pub fn logits_dropped(
+        &self,
+        current: Tensor<2>,
+        goal: Tensor<2>,
+        dropout: &Dropout,
+    ) -> Tensor<2> {
         let context = current.clone().narrow(1, 0, self.context);
-        let h1 = relu(run(
+        let h1 = dropout.apply(relu(run_dropped(
             &self.h,
             Tensor::cat(vec![goal.clone() - current.clone(), context], 1),
-        ));
-        let logits = part_logits(h1, [&self.name, &self.object, &self.second, &self.state]);
+            dropout,
+        )));
+        let (logits, name) =
+            conditioned_logits(h1, [&self.name, &self.object, &self.second, &self.state]);
         match &self.pointer {
-            Some(pointer) => {
-                let name = softmax(logits.clone().narrow(1, 0, PART_SIZES[0]), 1);
-                logits + pointer.forward(current, goal, name)
-            }
+            Some(pointer) => logits + pointer.forward(current, goal, name),
             None => logits,
         }
     }
@@ -179,11 +192,23 @@ pub fn part_heads(input: usize, hidden: usize, device: &Device) -> [Vec<Linear>;
 
 /// The four blocks' logits [batch, PARTS_LEN] of [`part_heads`] over `h`: the parameters' heads
 /// see the name block's probabilities beside `h`.
-pub fn part_logits(h: Tensor<2>, [name, object, second, state]: [&[Linear]; 4]) -> Tensor<2> {
+pub fn part_logits(h: Tensor<2>, heads: [&[Linear]; 4]) -> Tensor<2> {
+    conditioned_logits(h, heads).0
+}
+
+/// [`part_logits`] and the name block's probabilities the parameters' heads saw.
+fn conditioned_logits(
+    h: Tensor<2>,
+    [name, object, second, state]: [&[Linear]; 4],
+) -> (Tensor<2>, Tensor<2>) {
     let name = run(name, h.clone());
-    let conditioned = Tensor::cat(vec![softmax(name.clone(), 1), h], 1);
+    let name_probabilities = softmax(name.clone(), 1);
+    let conditioned = Tensor::cat(vec![name_probabilities.clone(), h], 1);
     let head = |layers: &[Linear]| run(layers, conditioned.clone());
-    Tensor::cat(vec![name, head(object), head(second), head(state)], 1)
+    (
+        Tensor::cat(vec![name, head(object), head(second), head(state)], 1),
+        name_probabilities,
+    )
 }
 
 #[cfg(test)]

@@ -15,6 +15,7 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::relu;
 
+use super::dropout::Dropout;
 use super::featurize::{GraphTensors, NAMES, NODE_FEATURES};
 use super::gnn::{EncoderConfig, GraphEncoder};
 use super::metadt::MetaDtShape;
@@ -106,11 +107,16 @@ pub fn mlp(sizes: &[usize], device: &Device) -> Vec<Linear> {
 }
 
 /// ReLU between layers, none after the last.
-pub fn run(layers: &[Linear], mut x: Tensor<2>) -> Tensor<2> {
+pub fn run(layers: &[Linear], x: Tensor<2>) -> Tensor<2> {
+    run_dropped(layers, x, &Dropout::off())
+}
+
+/// [`run`] with `dropout` after each ReLU between layers.
+pub fn run_dropped(layers: &[Linear], mut x: Tensor<2>, dropout: &Dropout) -> Tensor<2> {
     for (i, layer) in layers.iter().enumerate() {
         x = layer.forward(x);
         if i + 1 < layers.len() {
-            x = relu(x);
+            x = dropout.apply(relu(x));
         }
     }
     x

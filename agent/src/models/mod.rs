@@ -14,6 +14,8 @@
 //!   (the model-based baseline).
 //! - `pt.rs`: the Plan Transformer; `metadt.rs`: Meta-DT's context-aware world model and its
 //!   decision transformer (the offline meta-RL baseline).
+//! - `dropout.rs`: dropout with seeded host masks, so sharded steps stay reproducible (the
+//!   APN's, beyond the paper).
 //! - `parts.rs`: actions as four one-hot parts (name, object 1, object 2, state).
 //! - `loss.rs`: the per-block cross-entropy, the cosine feature loss and the relative
 //!   additivity loss, each tested on its formula.
@@ -31,6 +33,7 @@ pub mod afe;
 pub mod apn;
 pub mod checkpoint;
 pub mod cql;
+pub mod dropout;
 pub mod encoder;
 pub mod featurize;
 pub mod flops;

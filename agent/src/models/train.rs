@@ -49,6 +49,7 @@ use super::afe::{Afe, AfeModel};
 use super::apn::Apn;
 use super::checkpoint::{self, Checkpointed};
 use super::cql::{QNetwork, conservative_penalty, taken_values, td_loss, td_targets};
+use super::dropout::Dropout;
 use super::featurize::{GraphBatch, GraphTensors, NodeStats, change_scaled, l1_distance};
 use super::loss::{additivity, block_cross_entropy, feature_cosine, mean_norm};
 use super::metadt::{self, ContextInputs, ContextModel, ContextStep, MetaDt, reward_class};
@@ -390,6 +391,8 @@ pub struct Objective<'a> {
     cls_only: bool,
     gamma: f32,
     cql_alpha: f32,
+    apn_dropout: f32,
+    seed: u64,
 }
 
 impl<'a> Objective<'a> {
@@ -406,6 +409,8 @@ impl<'a> Objective<'a> {
             cls_only: config.cls_only,
             gamma: config.gamma,
             cql_alpha: config.cql_alpha,
+            apn_dropout: config.apn_dropout,
+            seed: config.seed,
         }
     }
 
@@ -496,8 +501,15 @@ impl<'a> Objective<'a> {
             d,
             |g| model.encode(g),
         );
+        let dropout = Dropout::new(
+            self.apn_dropout,
+            self.seed,
+            batch
+                .iter()
+                .flat_map(|s| [s.current, s.goal, s.action as i64]),
+        );
         self.imitation(
-            model.logits(current, goal),
+            model.logits_dropped(current, goal, &dropout),
             batch.iter().map(|s| s.action),
             d,
         )

@@ -42,6 +42,9 @@ pub struct TrainConfig {
     /// the training split's transitions linked where paths share a state
     /// ([`stitched_proposals`](crate::harness::samples::stitched_proposals)); 0: off.
     pub stitch: usize,
+    /// Beyond the paper: dropout probability on the APN's MLP_h hidden layers and h1 while
+    /// training (0: none, as the paper and checkpoints older than it).
+    pub apn_dropout: f32,
     /// Passes of CQL's Q-network over its transitions (the same paths as the APN's samples).
     pub cql_epochs: usize,
     /// CQL's weight α of the conservative term (100: Eq. 16's rewards are 100 times the unit
@@ -78,6 +81,7 @@ impl Default for TrainConfig {
             val_subsample: 2000,
             every_goal: true,
             stitch: 0,
+            apn_dropout: 0.0,
             cql_epochs: 2,
             cql_alpha: 100.0,
             gamma: 0.99,

@@ -20,7 +20,6 @@
 
 use anyhow::{Result, anyhow};
 use faer::Mat;
-use serde::{Deserialize, Serialize};
 
 use super::bank::Bank;
 
@@ -31,8 +30,7 @@ pub const PAPER_COMPONENTS: usize = 500;
 pub const EDGE_COMPONENTS: usize = 1000;
 
 /// How CAG reads the action-feature bank (`eval --bank`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum BankReading {
     /// Every distinct training edge its own row, PCA to 1000 components; an action's weight is
     /// the largest of its edges' (beyond the paper).
