@@ -42,8 +42,12 @@ impl Dropout {
 
     /// `x` with this layer's dropout applied.
     pub fn apply(&self, x: Tensor<2>) -> Tensor<2> {
+        // p first: `run` passes every forward pass (planning's too) through a dropout that is off.
+        if self.p <= 0.0 {
+            return x;
+        }
         let device = x.device();
-        if self.p <= 0.0 || !device.is_autodiff() {
+        if !device.is_autodiff() {
             return x;
         }
         let [rows, cols] = x.dims();
