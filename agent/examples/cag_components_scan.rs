@@ -58,10 +58,7 @@ fn main() -> Result<()> {
         ("every edge, an action's best edge", &edges),
         ("one mean per action (the paper's)", &means),
     ] {
-        let cags = counts
-            .iter()
-            .map(|&c| Cag::with_components(bank, c))
-            .collect::<Result<Vec<_>>>()?;
+        let cags = Cag::with_each_count(bank, &counts)?;
         let recall = cag_recall(
             &afe.afe,
             &cags,

@@ -71,14 +71,20 @@ impl Cag {
     /// CAG over the rows of `bank` as they are, with PCA to `components` (at most the rank F_A
     /// has), or none when `components` is `None` (then the index is F_T F_A^+).
     pub fn with_components(bank: &Bank, components: Option<usize>) -> Result<Cag> {
+        Ok(Cag::with_each_count(bank, &[components])?.remove(0))
+    }
+
+    /// [`Cag::with_components`] for each of `counts` over one bank: the eigendecomposition of
+    /// F_A's Gram matrix, the costly part, is computed once for all of them.
+    pub fn with_each_count(bank: &Bank, counts: &[Option<usize>]) -> Result<Vec<Cag>> {
         let (n, d) = (bank.actions.len(), bank.dim);
         anyhow::ensure!(n > 0 && d > 0, "the action-feature bank is empty");
         let f_a = Mat::<f64>::from_fn(n, d, |i, j| bank.features[i * d + j] as f64);
-        let (project, solve) = truncated_svd(&f_a, components.unwrap_or(n.min(d)).max(1))?;
+        let gram = GramEigen::of(&f_a)?;
         let mut actions = bank.actions.clone();
         actions.sort_unstable();
         actions.dedup();
-        let row_action = bank
+        let row_action: Vec<usize> = bank
             .actions
             .iter()
             .map(|a| {
@@ -87,12 +93,18 @@ impl Cag {
                     .expect("every row's action is listed")
             })
             .collect();
-        Ok(Cag {
-            actions,
-            row_action,
-            project,
-            solve,
-        })
+        counts
+            .iter()
+            .map(|count| {
+                let (project, solve) = gram.truncated(&f_a, count.unwrap_or(n.min(d)).max(1))?;
+                Ok(Cag {
+                    actions: actions.clone(),
+                    row_action: row_action.clone(),
+                    project,
+                    solve,
+                })
+            })
+            .collect()
     }
 
     /// The index for task features (`features` row-major, `rows` of them): per task, one weight
@@ -165,46 +177,68 @@ impl Cag {
     }
 }
 
-/// F_A's top `k` singular directions (fewer where F_A has fewer above the tolerance), as V
-/// (d × k) and S⁻¹ Uᵀ (k × n): V (F_A V)^+ = V S⁻¹ Uᵀ is F_A's pseudo-inverse truncated to
-/// them. Read off the eigenvectors of the smaller Gram matrix (F_A F_Aᵀ, or F_Aᵀ F_A), whose
-/// eigenvalues are the squared singular values: for the bank of every edge (2630 × 4096 on
+/// The eigendecomposition of F_A's smaller Gram matrix (F_A F_Aᵀ, or F_Aᵀ F_A), whose
+/// eigenvalues are F_A's squared singular values: for the bank of every edge (2630 × 4096 on
 /// Dataset-I) that is seconds, where the SVD took most of a minute.
-fn truncated_svd(f_a: &Mat<f64>, k: usize) -> Result<(Mat<f64>, Mat<f64>)> {
-    let (n, d) = (f_a.nrows(), f_a.ncols());
-    let rows_side = n <= d;
-    let gram = if rows_side {
-        f_a * f_a.transpose()
-    } else {
-        f_a.transpose() * f_a
-    };
-    let eig = gram
-        .self_adjoint_eigen(faer::Side::Lower)
-        .map_err(|e| anyhow!("the eigenvectors of F_A's Gram matrix: {e:?}"))?;
-    let (vectors, values) = (eig.U(), eig.S().column_vector());
-    // Eigenvalues ascend: the largest singular values are the last columns.
-    let m = values.nrows();
-    let largest = values[m - 1].max(0.0).sqrt();
-    let kept: Vec<(usize, f64)> = (0..m)
-        .rev()
-        .map(|c| (c, values[c].max(0.0).sqrt()))
-        .take_while(|&(_, s)| s > RELATIVE_TOLERANCE * largest && s > 0.0)
-        .take(k)
-        .collect();
-    anyhow::ensure!(!kept.is_empty(), "the action-feature bank is all zeros");
-    let kept_vectors = Mat::<f64>::from_fn(vectors.nrows(), kept.len(), |i, j| {
-        vectors[(i, kept[j].0)] / kept[j].1
-    });
-    if rows_side {
-        // The eigenvectors are U; V = F_Aᵀ U S⁻¹, and S⁻¹ Uᵀ is the scaled vectors' transpose.
-        let v = f_a.transpose() * &kept_vectors;
-        Ok((v, kept_vectors.transpose().to_owned()))
-    } else {
-        // The eigenvectors are V; S⁻¹ Uᵀ = S⁻² Vᵀ F_Aᵀ.
-        let v = Mat::<f64>::from_fn(d, kept.len(), |i, j| kept_vectors[(i, j)] * kept[j].1);
-        let solve = Mat::<f64>::from_fn(kept.len(), d, |i, j| kept_vectors[(j, i)] / kept[i].1)
-            * f_a.transpose();
-        Ok((v, solve))
+struct GramEigen {
+    /// Whether the Gram matrix is F_A F_Aᵀ (the eigenvectors are U) or F_Aᵀ F_A (they are V).
+    rows_side: bool,
+    /// The eigenvectors, one per column, eigenvalues ascending.
+    vectors: Mat<f64>,
+    /// The singular values (the eigenvalues' roots, negatives from rounding as 0), ascending.
+    singular: Vec<f64>,
+}
+
+impl GramEigen {
+    fn of(f_a: &Mat<f64>) -> Result<GramEigen> {
+        let rows_side = f_a.nrows() <= f_a.ncols();
+        let gram = if rows_side {
+            f_a * f_a.transpose()
+        } else {
+            f_a.transpose() * f_a
+        };
+        let eig = gram
+            .self_adjoint_eigen(faer::Side::Lower)
+            .map_err(|e| anyhow!("the eigenvectors of F_A's Gram matrix: {e:?}"))?;
+        let values = eig.S().column_vector();
+        Ok(GramEigen {
+            rows_side,
+            vectors: eig.U().to_owned(),
+            singular: (0..values.nrows())
+                .map(|c| values[c].max(0.0).sqrt())
+                .collect(),
+        })
+    }
+
+    /// F_A's top `k` singular directions (fewer where F_A has fewer above the tolerance), as V
+    /// (d × k) and S⁻¹ Uᵀ (k × n): V (F_A V)^+ = V S⁻¹ Uᵀ is F_A's pseudo-inverse truncated to
+    /// them.
+    fn truncated(&self, f_a: &Mat<f64>, k: usize) -> Result<(Mat<f64>, Mat<f64>)> {
+        let d = f_a.ncols();
+        // Eigenvalues ascend: the largest singular values are the last columns.
+        let largest = self.singular.last().copied().unwrap_or(0.0);
+        let kept: Vec<(usize, f64)> = (0..self.singular.len())
+            .rev()
+            .map(|c| (c, self.singular[c]))
+            .take_while(|&(_, s)| s > RELATIVE_TOLERANCE * largest && s > 0.0)
+            .take(k)
+            .collect();
+        anyhow::ensure!(!kept.is_empty(), "the action-feature bank is all zeros");
+        let vectors = &self.vectors;
+        let kept_vectors = Mat::<f64>::from_fn(vectors.nrows(), kept.len(), |i, j| {
+            vectors[(i, kept[j].0)] / kept[j].1
+        });
+        if self.rows_side {
+            // The eigenvectors are U; V = F_Aᵀ U S⁻¹, and S⁻¹ Uᵀ is the scaled vectors' transpose.
+            let v = f_a.transpose() * &kept_vectors;
+            Ok((v, kept_vectors.transpose().to_owned()))
+        } else {
+            // The eigenvectors are V; S⁻¹ Uᵀ = S⁻² Vᵀ F_Aᵀ.
+            let v = Mat::<f64>::from_fn(d, kept.len(), |i, j| kept_vectors[(i, j)] * kept[j].1);
+            let solve = Mat::<f64>::from_fn(kept.len(), d, |i, j| kept_vectors[(j, i)] / kept[i].1)
+                * f_a.transpose();
+            Ok((v, solve))
+        }
     }
 }
 
@@ -329,7 +363,8 @@ mod tests {
             let b = bank(n, d);
             let f_a = Mat::<f64>::from_fn(n, d, |i, j| b.features[i * d + j] as f64);
             let pinv = f_a.thin_svd().unwrap().pseudoinverse();
-            let (v, solve) = truncated_svd(&f_a, n.min(d)).unwrap();
+            let gram = GramEigen::of(&f_a).unwrap();
+            let (v, solve) = gram.truncated(&f_a, n.min(d)).unwrap();
             let ours = &v * &solve;
             for i in 0..d {
                 for j in 0..n {
@@ -342,8 +377,23 @@ mod tests {
                 }
             }
             // Truncated: V keeps the leading directions only.
-            let (v, solve) = truncated_svd(&f_a, 5).unwrap();
+            let (v, solve) = gram.truncated(&f_a, 5).unwrap();
             assert_eq!((v.ncols(), solve.nrows()), (5, 5));
         }
+    }
+
+    #[test]
+    fn each_count_from_one_decomposition_is_the_generator_built_alone() {
+        let b = bank(40, 24);
+        let counts = [Some(3), Some(10), None];
+        let together = Cag::with_each_count(&b, &counts).unwrap();
+        let f_t: Vec<f32> = (0..24).map(|j| (j as f32 * 0.37).sin()).collect();
+        for (count, cag) in counts.iter().zip(&together) {
+            let alone = Cag::with_components(&b, *count).unwrap();
+            assert_eq!(cag.index(&f_t), alone.index(&f_t), "{count:?}");
+            assert_eq!(cag.project.ncols(), alone.project.ncols());
+        }
+        assert_eq!(together[0].project.ncols(), 3);
+        assert_ne!(together[0].index(&f_t), together[2].index(&f_t));
     }
 }
