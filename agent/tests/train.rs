@@ -190,7 +190,7 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
             .collect()
     };
     let first = losses();
-    let train_only = |model: &str| {
+    let train_with = |model: &str, more: &[&str]| {
         agent(
             &[
                 &[
@@ -205,10 +205,12 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
                     model,
                 ][..],
                 &small,
+                more,
             ]
             .concat(),
         )
     };
+    let train_only = |model: &str| train_with(model, &[]);
     train_only("apn");
     assert_eq!(losses(), first, "same seed, same training");
     let again: serde_json::Value =
@@ -292,8 +294,9 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     assert_eq!(validate(), with_tdmpc2);
 
     // Meta-DT: its context model first (the reward decoder's accuracy beside the majority
-    // class), then its decision transformer over it, validated and planning like the others.
-    let out = train_only("metadt");
+    // class), then its decision transformer over it, validated and planning like the others;
+    // its batches drawn path by path, the option recorded with the weights.
+    let out = train_with("metadt", &["--metadt-paths-per-batch", "2"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(
         text.contains("metadt_context:     2")
@@ -312,6 +315,10 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         csv.starts_with("epoch,train_loss,cls,val_loss") && csv.lines().count() == 3,
         "{csv}"
     );
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(models.join("metadt.json")).unwrap())
+            .unwrap();
+    assert_eq!(saved["config"]["metadt_paths_per_batch"], 2, "{saved}");
     let with_metadt: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
             .unwrap();

@@ -7,8 +7,10 @@
 //! the embedding layer norm was found to stop the transformer learning (`models/metadt.rs`); and
 //! its transformer's training steps with the frozen context model's contexts inferred in the
 //! step against inferred once before, which showed that the context model is not where a step's
-//! time goes.
+//! time goes; and both of its stages' steps on batches drawn path by path against shuffled
+//! samples, since a step encodes each distinct state once.
 
+use std::collections::HashSet;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -19,6 +21,7 @@ use tal_agent::harness::evaluate::{EvalConfig, evaluate};
 use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::replay::replay;
 use tal_agent::harness::run_dir::RunDir;
+use tal_agent::harness::samples::History;
 use tal_agent::models::afe::AfeModel;
 use tal_agent::models::apn::Apn;
 use tal_agent::models::checkpoint::{self, Checkpointed};
@@ -27,8 +30,8 @@ use tal_agent::models::flops;
 use tal_agent::models::metadt::{ContextModel, MetaDt, MetaDtShape};
 use tal_agent::models::pt::PlanTransformer;
 use tal_agent::models::train::{
-    Loss, Objective, Samples, gradients, infer_contexts, metadt_training, training_device,
-    training_set,
+    Loss, Objective, Samples, by_path, gradients, infer_contexts, metadt_training,
+    metadt_training_paths, training_device, training_set,
 };
 use tal_agent::models::train_config::TrainConfig;
 use tal_vocab::rng::SceneRng;
@@ -84,6 +87,26 @@ pub enum BenchCommand {
         #[arg(long)]
         json: bool,
     },
+    /// Meta-DT's training steps, its context model's and its transformer's, on batches drawn
+    /// path by path (`train --metadt-paths-per-batch`) against shuffled samples, each pair from
+    /// the same initial weights: samples per second, the distinct states a batch reads, and the
+    /// epoch each gives on the seed's training split. Freshly initialised models stand in for
+    /// trained ones (the time does not depend on the weights).
+    MetadtBatches {
+        #[command(flatten)]
+        data: ModelData,
+        /// Counts of training paths a path-drawn batch takes its samples from, comma-separated:
+        /// each is measured beside the shuffled samples.
+        #[arg(long, value_delimiter = ',', default_value = "4")]
+        paths_per_batch: Vec<usize>,
+        /// Timed steps each way and stage (after one untimed step); their training losses are
+        /// printed by quarter, so a few hundred show whether batches by path learn as fast.
+        #[arg(long, default_value_t = 12)]
+        steps: usize,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
     /// Meta-DT's token variants (the official embedding layer norm, without z, without R̂)
     /// and PT, each trained from the same initial weights on the same training batches at the
     /// default batch size and learning rate: their losses side by side, averaged over every
@@ -127,46 +150,75 @@ fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() { 0.0 } else { v[v.len() / 2] }
 }
 
-/// Trains `model` for `steps` AdamW steps on random batches of `samples` (the same batches
-/// for the same `samples`, whatever the model); each step's loss and seconds.
-fn train_steps<M: Checkpointed + Sync, S: Clone + Sync>(
+/// `steps` random batches of `samples`, drawn with replacement (the same batches for the same
+/// `samples` and batch size).
+fn random_batches<S: Clone>(samples: &[S], steps: usize, batch: usize) -> Vec<Vec<S>> {
+    let mut rng = SceneRng::new(1);
+    (0..steps)
+        .map(|_| {
+            (0..batch)
+                .map(|_| samples[rng.below(samples.len())].clone())
+                .collect()
+        })
+        .collect()
+}
+
+/// Trains `model` for one AdamW step on each of `batches`; each step's loss and seconds.
+fn train_on<M: Checkpointed + Sync, S: Clone + Sync>(
     mut model: M,
-    samples: &[S],
+    batches: &[Vec<S>],
     config: &TrainConfig,
-    steps: usize,
     loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
 ) -> Vec<(f32, f64)> {
     let mut optim = AdamWConfig::new()
         .with_weight_decay(config.weight_decay)
         .init();
-    let mut rng = SceneRng::new(1);
-    let mut curve = Vec::with_capacity(steps);
-    for _ in 0..steps {
-        let batch: Vec<S> = (0..config.batch)
-            .map(|_| samples[rng.below(samples.len())].clone())
-            .collect();
+    let mut curve = Vec::with_capacity(batches.len());
+    for batch in batches {
         let started = Instant::now();
-        let (value, _, grads) = gradients(&model, &batch, config.shards, loss);
+        let (value, _, grads) = gradients(&model, batch, config.shards, loss);
         model = optim.step(config.lr, model, grads);
         curve.push((value, started.elapsed().as_secs_f64()));
     }
     curve
 }
 
-/// Median samples/s of `steps` training steps of `model` on random batches of `samples`
-/// (after one untimed step).
-fn samples_per_second<M: Checkpointed + Sync, S: Clone + Sync>(
+/// Trains `model` for `steps` AdamW steps on [`random_batches`] of `samples`; each step's loss
+/// and seconds.
+fn train_steps<M: Checkpointed + Sync, S: Clone + Sync>(
     model: M,
     samples: &[S],
     config: &TrainConfig,
     steps: usize,
     loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
+) -> Vec<(f32, f64)> {
+    train_on(
+        model,
+        &random_batches(samples, steps, config.batch),
+        config,
+        loss,
+    )
+}
+
+/// Median samples/s of training steps of `model` on `batches` (the first untimed).
+fn samples_per_second<M: Checkpointed + Sync, S: Clone + Sync>(
+    model: M,
+    batches: &[Vec<S>],
+    config: &TrainConfig,
+    loss: &(impl Fn(&M, &[S]) -> Loss + Sync),
 ) -> f64 {
-    let timed = train_steps(model, samples, config, steps + 1, loss);
+    median_rate(&train_on(model, batches, config, loss), batches)
+}
+
+/// The median samples/s of `timed` steps (a loss and the seconds of each) on `batches`, the
+/// first step left out.
+fn median_rate<S>(timed: &[(f32, f64)], batches: &[Vec<S>]) -> f64 {
     median(
-        timed[1..]
+        timed
             .iter()
-            .map(|&(_, secs)| config.batch as f64 / secs)
+            .zip(batches)
+            .skip(1)
+            .map(|(&(_, secs), batch)| batch.len() as f64 / secs)
             .collect(),
     )
 }
@@ -242,6 +294,25 @@ fn metadt_variants(
     Ok(())
 }
 
+/// The samples of `data` and the default training configuration with its seed.
+fn seeded_samples(data: &ModelData) -> Result<(Samples, TrainConfig)> {
+    let config = TrainConfig {
+        seed: data.seed,
+        ..TrainConfig::default()
+    };
+    Ok((data.load()?.samples, config))
+}
+
+/// The states `batch`'s histories read: each step's and the goal, each counted once.
+fn distinct_states(batch: &[History]) -> usize {
+    let mut states: HashSet<i64> = HashSet::new();
+    for h in batch {
+        states.extend(h.steps.iter().map(|t| t.current));
+        states.insert(h.current().goal);
+    }
+    states.len()
+}
+
 /// Mean edges per scene graph of the first 1000 training triplets' states, rounded.
 fn mean_edges(samples: &Samples) -> usize {
     let states: Vec<i64> = samples
@@ -305,16 +376,14 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 let device = training_device(0);
                 rates[k][0] = samples_per_second(
                     AfeModel::new(&config.model, &device),
-                    &samples.triplets.0,
+                    &random_batches(&samples.triplets.0, steps + 1, config.batch),
                     &config,
-                    steps,
                     &|m, b| objective.afe(m, b).0,
                 );
                 rates[k][1] = samples_per_second(
                     Apn::new(&config.model, &device),
-                    &samples.proposals.0,
+                    &random_batches(&samples.proposals.0, steps + 1, config.batch),
                     &config,
-                    steps,
                     &|m, b| objective.apn(m, b).0,
                 );
             }
@@ -377,26 +446,28 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
         }
         BenchCommand::MetadtContexts { data, steps, json } => {
             anyhow::ensure!(steps > 0, "--steps must be at least 1");
-            let samples = data.load()?.samples;
-            let config = TrainConfig {
-                seed: data.seed,
-                ..TrainConfig::default()
-            };
+            let (samples, config) = seeded_samples(&data)?;
             let objective = Objective::new(&samples.graphs, &samples.stats, &config);
             let device = training_device(config.seed);
             let train = metadt_training(&samples, config.every_goal);
             let timed = &train[..train.len().min((steps + 1) * config.batch)];
             let context = ContextModel::new(&config.model, &device);
             let transformer = || MetaDt::new(&config.model, context.clone(), 1.0, &device);
-            let in_step = samples_per_second(transformer(), timed, &config, steps, &|m, b| {
-                objective.metadt(m, b).0
-            });
+            let in_step = samples_per_second(
+                transformer(),
+                &random_batches(timed, steps + 1, config.batch),
+                &config,
+                &|m, b| objective.metadt(m, b).0,
+            );
             let started = Instant::now();
             let contexted = infer_contexts(&objective, &context.valid(), timed, &config);
             let inferred = timed.len() as f64 / started.elapsed().as_secs_f64();
-            let given = samples_per_second(transformer(), &contexted, &config, steps, &|m, b| {
-                objective.metadt_given(m, b).0
-            });
+            let given = samples_per_second(
+                transformer(),
+                &random_batches(&contexted, steps + 1, config.batch),
+                &config,
+                &|m, b| objective.metadt_given(m, b).0,
+            );
             let n = train.len() as f64;
             let out = serde_json::json!({
                 "training_histories": train.len(),
@@ -426,6 +497,102 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     given / in_step,
                     n / given,
                     n / inferred
+                );
+            }
+            Ok(())
+        }
+        BenchCommand::MetadtBatches {
+            data,
+            paths_per_batch,
+            steps,
+            json,
+        } => {
+            anyhow::ensure!(steps > 0, "--steps must be at least 1");
+            anyhow::ensure!(
+                paths_per_batch.iter().all(|&k| k > 0),
+                "--paths-per-batch: each count must be at least 1"
+            );
+            let (samples, config) = seeded_samples(&data)?;
+            let objective = Objective::new(&samples.graphs, &samples.stats, &config);
+            let device = training_device(config.seed);
+            let train = metadt_training(&samples, config.every_goal);
+            let paths = metadt_training_paths(&samples, config.every_goal);
+            // Shuffled samples first (the baseline), then each count of paths.
+            let mut orders = vec![(
+                "shuffled".to_string(),
+                random_batches(&train, steps + 1, config.batch),
+            )];
+            for &k in &paths_per_batch {
+                let order = by_path(paths, k, &mut SceneRng::new(config.seed ^ 0x7EA1));
+                let batches = order
+                    .chunks(config.batch)
+                    .take(steps + 1)
+                    .map(|chunk| chunk.iter().map(|&i| train[i].clone()).collect())
+                    .collect();
+                orders.push((format!("by {k} paths"), batches));
+            }
+            let fresh = || {
+                device.seed(config.seed);
+                ContextModel::new(&config.model, &device)
+            };
+            let context = fresh();
+            let quarter = (steps + 1).div_ceil(4);
+            let n = train.len() as f64;
+            let mut rows = Vec::new();
+            if !json {
+                println!(
+                    "Meta-DT's training steps on {} training histories of {} (batch {}), each order from the same weights: median samples/s of {steps} steps, and the training loss by quarter of the steps",
+                    train.len(),
+                    data.dataset,
+                    config.batch
+                );
+            }
+            for (name, batches) in &orders {
+                let states = batches
+                    .iter()
+                    .map(|b| distinct_states(b) as f64)
+                    .sum::<f64>()
+                    / batches.len() as f64;
+                let context_steps = train_on(fresh(), batches, &config, &|m, b| {
+                    objective.metadt_context(m, b).0
+                });
+                device.seed(config.seed ^ 0xD7_D7);
+                let transformer = MetaDt::new(&config.model, context.clone(), 1.0, &device);
+                let transformer_steps = train_on(transformer, batches, &config, &|m, b| {
+                    objective.metadt(m, b).0
+                });
+                let mut stages = Vec::new();
+                for (stage, timed) in [
+                    ("context model", context_steps),
+                    ("transformer", transformer_steps),
+                ] {
+                    let rate = median_rate(&timed, batches);
+                    let loss = block_means(&timed, quarter);
+                    if !json {
+                        let cells: Vec<String> = loss.iter().map(|l| format!("{l:.2}")).collect();
+                        println!(
+                            "  {name:<12} {stage:<13} {rate:6.1} samples/s (an epoch {:5.0} s), {states:5.1} distinct states a batch; loss {}",
+                            n / rate,
+                            cells.join(" ")
+                        );
+                    }
+                    stages.push(serde_json::json!({
+                        "stage": stage,
+                        "samples_per_sec": rate,
+                        "epoch_secs": n / rate,
+                        "mean_loss_by_quarter": loss,
+                    }));
+                }
+                rows.push(serde_json::json!({
+                    "order": name,
+                    "distinct_states_per_batch": states,
+                    "stages": stages,
+                }));
+            }
+            if json {
+                println!(
+                    "{}",
+                    serde_json::json!({"training_histories": train.len(), "steps": steps, "orders": rows})
                 );
             }
             Ok(())

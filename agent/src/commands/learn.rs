@@ -64,6 +64,11 @@ pub struct TrainArgs {
     /// Passes of Meta-DT's decision transformer over the same samples, its context model frozen.
     #[arg(long, default_value_t = TrainConfig::default().metadt_epochs)]
     pub metadt_epochs: usize,
+    /// Meta-DT's batches (both stages) drawn from this many training paths each, their samples
+    /// shuffled within: the states a batch reads are then shared, and a step encodes fewer of
+    /// them (beyond the official Meta-DT; 0: samples shuffled one by one).
+    #[arg(long, default_value_t = TrainConfig::default().metadt_paths_per_batch)]
+    pub metadt_paths_per_batch: usize,
     /// Samples per step (the graphs of a step are batched into one disjoint graph).
     #[arg(long, default_value_t = TrainConfig::default().batch)]
     pub batch: usize,
@@ -329,6 +334,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         tdmpc2_epochs: args.epochs.unwrap_or(args.tdmpc2_epochs),
         metadt_context_epochs: args.epochs.unwrap_or(args.metadt_context_epochs),
         metadt_epochs: args.epochs.unwrap_or(args.metadt_epochs),
+        metadt_paths_per_batch: args.metadt_paths_per_batch,
     };
     anyhow::ensure!(
         config.val_subsample > 0,

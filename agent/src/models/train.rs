@@ -32,7 +32,7 @@
 //! part of the configuration, not of the machine, so the same seed gives the same weights
 //! anywhere (L_f compares the pairs within a part).
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::RwLock;
@@ -208,6 +208,9 @@ pub struct Samples {
     pub transitions: (Vec<Transition>, Vec<Transition>),
     /// CQL's transitions of the training split towards every later state of each path.
     pub transitions_to_every_state: Vec<Transition>,
+    /// The training path (an index into `train_tasks`) of each of `transitions.0` and of each
+    /// of `transitions_to_every_state`, for batches drawn path by path ([`by_path`]).
+    pub transition_paths: (Vec<usize>, Vec<usize>),
     /// The Plan Transformer's samples of the training and validation splits (towards each
     /// path's goal).
     pub plan_steps: (Vec<PlanStep>, Vec<PlanStep>),
@@ -230,14 +233,20 @@ impl Samples {
                 .flat_map(|t| t.nodes.iter().copied()),
         )?;
         let stats = graphs.training_stats(&train);
-        let rewarded = |tasks: &[Task], every_goal: bool| -> Vec<Transition> {
+        // Each transition with the index of the task it comes from.
+        let rewarded = |tasks: &[Task], every_goal: bool| -> (Vec<Transition>, Vec<usize>) {
             tasks
                 .iter()
-                .flat_map(|t| graphs.rewarded(t, every_goal, &stats))
-                .collect()
+                .enumerate()
+                .flat_map(|(k, t)| {
+                    let path = graphs.rewarded(t, every_goal, &stats);
+                    path.into_iter().map(move |transition| (transition, k))
+                })
+                .unzip()
         };
-        let transitions = (rewarded(&train, false), rewarded(val, false));
-        let transitions_to_every_state = rewarded(&train, true);
+        let (train_to_goal, paths_to_goal) = rewarded(&train, false);
+        let (transitions_to_every_state, paths_to_every_state) = rewarded(&train, true);
+        let transitions = (train_to_goal, rewarded(val, false).0);
         let steps = |tasks: &[Task], every_goal: bool| -> Vec<PlanStep> {
             tasks
                 .iter()
@@ -247,6 +256,7 @@ impl Samples {
         Ok(Samples {
             transitions,
             transitions_to_every_state,
+            transition_paths: (paths_to_goal, paths_to_every_state),
             plan_steps: (steps(&train, false), steps(val, false)),
             plan_steps_to_every_state: steps(&train, true),
             triplets: (
@@ -287,6 +297,12 @@ pub fn metadt_training(samples: &Samples, every_goal: bool) -> Vec<History> {
     )
 }
 
+/// The training path of each of [`metadt_training`]'s histories (one per transition).
+pub fn metadt_training_paths(samples: &Samples, every_goal: bool) -> &[usize] {
+    let (to_goal, to_every_state) = &samples.transition_paths;
+    training_set(every_goal, to_every_state, to_goal)
+}
+
 /// The concatenated one-hots of `actions`, one row each.
 pub fn one_hots(
     space: &ActionSpace,
@@ -302,6 +318,32 @@ fn shuffled(n: usize, rng: &mut SceneRng) -> Vec<usize> {
     let mut order: Vec<usize> = (0..n).collect();
     for i in (1..n).rev() {
         order.swap(i, rng.below(i + 1));
+    }
+    order
+}
+
+/// An epoch's order of samples whose training paths are `paths` (one per sample): the paths
+/// shuffled and taken `per_batch` at a time, and each such bundle's samples shuffled together,
+/// so that a batch holds the samples of about `per_batch` paths (a batch cut across two bundles,
+/// of up to twice as many).
+///
+/// Meta-DT's samples read up to ten states each (its window, its contexts and its goal), all on
+/// its own path, and a step encodes each distinct state once ([`Graphs::encoded`]): a batch of 32
+/// shuffled samples holds a few hundred distinct states, a batch from a few paths a few dozen.
+/// It is the price of less varied batches, which is what `--metadt-paths-per-batch` measures.
+pub fn by_path(paths: &[usize], per_batch: usize, rng: &mut SceneRng) -> Vec<usize> {
+    let mut of_path: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for (i, &path) in paths.iter().enumerate() {
+        of_path.entry(path).or_default().push(i);
+    }
+    let groups: Vec<Vec<usize>> = of_path.into_values().collect();
+    let mut order = Vec::with_capacity(paths.len());
+    for bundle in shuffled(groups.len(), rng).chunks(per_batch.max(1)) {
+        let members: Vec<usize> = bundle
+            .iter()
+            .flat_map(|&g| groups[g].iter().copied())
+            .collect();
+        order.extend(shuffled(members.len(), rng).into_iter().map(|k| members[k]));
     }
     order
 }
@@ -1100,10 +1142,24 @@ struct Fit<'f, M, S> {
     loss: &'f LossFn<'f, M, S>,
     correct: &'f (dyn Fn(&[f32], &[S]) -> Tally + Sync),
     selection: &'f dyn Fn(&M, f32) -> Result<f32>,
-    /// When set, an epoch's order puts samples with the same label side by side (see [`paired`]).
-    pair_by: Option<&'f dyn Fn(&S) -> u32>,
+    /// How an epoch's samples are ordered into batches.
+    order: Order<'f, S>,
     /// Called with the model and the number of steps taken after each step (CQL's target copy).
     after_step: Option<&'f StepHook<'f, M>>,
+}
+
+/// How [`Run::fit`] orders an epoch's samples before cutting them into batches.
+enum Order<'f, S> {
+    /// A seeded shuffle.
+    Shuffled,
+    /// Shuffled, then samples with the same label side by side (see [`paired`]).
+    Paired(&'f dyn Fn(&S) -> u32),
+    /// Each sample's training path given, the samples of `per_batch` paths at a time together
+    /// (see [`by_path`]).
+    ByPath {
+        paths: &'f [usize],
+        per_batch: usize,
+    },
 }
 
 impl<'f, M, S> Fit<'f, M, S> {
@@ -1122,7 +1178,7 @@ impl<'f, M, S> Fit<'f, M, S> {
             loss,
             correct,
             selection: &|_, top1| Ok(top1),
-            pair_by: None,
+            order: Order::Shuffled,
             after_step: None,
         }
     }
@@ -1153,11 +1209,12 @@ impl Run<'_> {
         let loss_only = |m: &M, b: &[S]| (fit.loss)(m, b).0;
         for epoch in 1..=fit.epochs {
             let started = Instant::now();
-            let order = match fit.pair_by {
-                Some(label) => paired(&shuffled(fit.train.len(), &mut rng), |i| {
+            let order = match fit.order {
+                Order::Shuffled => shuffled(fit.train.len(), &mut rng),
+                Order::Paired(label) => paired(&shuffled(fit.train.len(), &mut rng), |i| {
                     label(&fit.train[i])
                 }),
-                None => shuffled(fit.train.len(), &mut rng),
+                Order::ByPath { paths, per_batch } => by_path(paths, per_batch, &mut rng),
             };
             let (mut total, mut terms, mut steps, mut done) = (0.0, Vec::new(), 0, 0);
             for chunk in order.chunks(self.config.batch) {
@@ -1390,10 +1447,10 @@ pub fn train(
             loss: &|m, b| objective.afe(m, b),
             correct: &|o, b| objective.afe_correct(o, b),
             selection: &selection,
-            pair_by: if config.cls_only {
-                None
+            order: if config.cls_only {
+                Order::Shuffled
             } else {
-                Some(&|t: &Triplet| t.a12)
+                Order::Paired(&|t: &Triplet| t.a12)
             },
             after_step: None,
         };
@@ -1495,12 +1552,22 @@ pub fn train(
     if matches!(which, Which::Metadt | Which::MetadtTransformer) {
         let train = metadt_training(samples, config.every_goal);
         let val = histories(&samples.transitions.1, metadt::STEPS_BEFORE);
+        let order = || match config.metadt_paths_per_batch {
+            0 => Order::Shuffled,
+            per_batch => Order::ByPath {
+                paths: metadt_training_paths(samples, config.every_goal),
+                per_batch,
+            },
+        };
         if which == Which::Metadt {
             device.seed(config.seed ^ 0xD7_C0);
             let context = ContextModel::new(&config.model, &device);
             let loss = |m: &ContextModel, b: &[History]| objective.metadt_context(m, b);
             let correct = |o: &[f32], b: &[History]| objective.reward_correct(o, b);
-            let fit = Fit::by_top1(config.metadt_context_epochs, &train, &val, &loss, &correct);
+            let fit = Fit {
+                order: order(),
+                ..Fit::by_top1(config.metadt_context_epochs, &train, &val, &loss, &correct)
+            };
             out.push((
                 ContextModel::NAME.to_string(),
                 run.fit(context, fit, &mut progress)?,
@@ -1524,7 +1591,10 @@ pub fn train(
         // metadt-contexts`), and the inference itself costs about a tenth of an epoch.
         let loss = |m: &MetaDt, b: &[History]| objective.metadt(m, b);
         let correct = |o: &[f32], b: &[History]| objective.action_correct(o, b);
-        let fit = Fit::by_top1(config.metadt_epochs, &train, &val, &loss, &correct);
+        let fit = Fit {
+            order: order(),
+            ..Fit::by_top1(config.metadt_epochs, &train, &val, &loss, &correct)
+        };
         out.push(("metadt".to_string(), run.fit(model, fit, &mut progress)?));
     }
     Ok(out)
@@ -1642,6 +1712,42 @@ mod tests {
         for pair in p[..6].chunks(2) {
             assert_eq!(labels[pair[0]], labels[pair[1]]);
         }
+    }
+
+    #[test]
+    fn orders_by_path_keep_each_bundles_samples_together_and_every_sample_once() {
+        // Paths of sizes 3, 2, 4, 1 and 5, interleaved as no dataset lays them out.
+        let paths = [0, 1, 2, 0, 3, 2, 4, 1, 2, 4, 4, 0, 2, 4, 4];
+        for per_batch in [1, 2, 3] {
+            let order = by_path(&paths, per_batch, &mut SceneRng::new(7));
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert_eq!(sorted, (0..paths.len()).collect::<Vec<_>>());
+            // The paths in the order they first appear, taken per_batch at a time: each such
+            // bundle's samples fill one block of consecutive positions.
+            let mut appearing: Vec<usize> = Vec::new();
+            for &i in &order {
+                if !appearing.contains(&paths[i]) {
+                    appearing.push(paths[i]);
+                }
+            }
+            for bundle in appearing.chunks(per_batch) {
+                let at: Vec<usize> = (0..order.len())
+                    .filter(|&k| bundle.contains(&paths[order[k]]))
+                    .collect();
+                assert_eq!(
+                    at.last().unwrap() - at[0] + 1,
+                    at.len(),
+                    "paths {bundle:?} in one block with {per_batch} per batch: {order:?}"
+                );
+            }
+            assert_eq!(order, by_path(&paths, per_batch, &mut SceneRng::new(7)));
+        }
+        assert_ne!(
+            by_path(&paths, 2, &mut SceneRng::new(7)),
+            by_path(&paths, 2, &mut SceneRng::new(8)),
+            "the seed shuffles the paths and the samples within"
+        );
     }
 
     #[test]

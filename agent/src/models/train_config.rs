@@ -63,6 +63,11 @@ pub struct TrainConfig {
     pub metadt_context_epochs: usize,
     /// Passes of Meta-DT's decision transformer over the same samples.
     pub metadt_epochs: usize,
+    /// Beyond the official Meta-DT: the training paths each of Meta-DT's batches (both stages')
+    /// draws its samples from, so that a step encodes fewer distinct states
+    /// ([`by_path`](super::train::by_path)); 0: samples shuffled one by one (as checkpoints
+    /// older than it were trained).
+    pub metadt_paths_per_batch: usize,
 }
 
 impl Default for TrainConfig {
@@ -90,6 +95,7 @@ impl Default for TrainConfig {
             tdmpc2_epochs: 1,
             metadt_context_epochs: 1,
             metadt_epochs: 1,
+            metadt_paths_per_batch: 0,
         }
     }
 }
