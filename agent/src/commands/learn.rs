@@ -66,7 +66,8 @@ pub struct TrainArgs {
     pub metadt_epochs: usize,
     /// Meta-DT's batches (both stages) drawn from this many training paths each, their samples
     /// shuffled within: the states a batch reads are then shared, and a step encodes fewer of
-    /// them (beyond the official Meta-DT; 0: samples shuffled one by one).
+    /// them (beyond the official Meta-DT; 0: samples shuffled one by one). Measured: 4 paths
+    /// make a step 2.6x as fast, but the transformer's epoch then learns almost nothing.
     #[arg(long, default_value_t = TrainConfig::default().metadt_paths_per_batch)]
     pub metadt_paths_per_batch: usize,
     /// Samples per step (the graphs of a step are batched into one disjoint graph).

@@ -328,9 +328,11 @@ fn shuffled(n: usize, rng: &mut SceneRng) -> Vec<usize> {
 /// of up to twice as many).
 ///
 /// Meta-DT's samples read up to ten states each (its window, its contexts and its goal), all on
-/// its own path, and a step encodes each distinct state once ([`Graphs::encoded`]): a batch of 32
-/// shuffled samples holds a few hundred distinct states, a batch from a few paths a few dozen.
-/// It is the price of less varied batches, which is what `--metadt-paths-per-batch` measures.
+/// its own path, and a step encodes each distinct state once ([`Graphs::encoded`]): on
+/// Dataset-I a batch of 32 shuffled samples reads about 115 distinct states, one from four paths
+/// about 30, and its step is 2.6 times as fast. But the transformer learns far slower on such
+/// batches (one epoch ended at 3 % validation top-1 against 46.6 %; README, Meta-DT), so
+/// `--metadt-paths-per-batch` is off by default.
 pub fn by_path(paths: &[usize], per_batch: usize, rng: &mut SceneRng) -> Vec<usize> {
     let mut of_path: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
     for (i, &path) in paths.iter().enumerate() {
