@@ -30,7 +30,7 @@ use tal_agent::models::flops;
 use tal_agent::models::metadt::{ContextModel, MetaDt, MetaDtShape};
 use tal_agent::models::pt::PlanTransformer;
 use tal_agent::models::train::{
-    Loss, Objective, Samples, by_path, gradients, infer_contexts, metadt_training,
+    Loss, Objective, Samples, by_path, epoch_order_rng, gradients, infer_contexts, metadt_training,
     metadt_training_paths, training_device, training_set,
 };
 use tal_agent::models::train_config::TrainConfig;
@@ -88,9 +88,9 @@ pub enum BenchCommand {
         json: bool,
     },
     /// Meta-DT's training steps, its context model's and its transformer's, on batches drawn
-    /// path by path (`train --metadt-paths-per-batch`) against shuffled samples, each pair from
-    /// the same initial weights: samples per second, the distinct states a batch reads, and the
-    /// epoch each gives on the seed's training split. Freshly initialised models stand in for
+    /// path by path (`train --metadt-paths-per-batch`) against shuffled samples, every order
+    /// from the same initial weights: samples per second, the distinct states a batch reads, the
+    /// epoch each gives on the seed's training split, and the training loss by quarter. Freshly initialised models stand in for
     /// trained ones (the time does not depend on the weights).
     MetadtBatches {
         #[command(flatten)]
@@ -523,7 +523,8 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 random_batches(&train, steps + 1, config.batch),
             )];
             for &k in &paths_per_batch {
-                let order = by_path(paths, k, &mut SceneRng::new(config.seed ^ 0x7EA1));
+                // The first epoch's batches of `train --metadt-paths-per-batch k`.
+                let order = by_path(paths, k, &mut epoch_order_rng(config.seed));
                 let batches = order
                     .chunks(config.batch)
                     .take(steps + 1)

@@ -322,6 +322,12 @@ fn shuffled(n: usize, rng: &mut SceneRng) -> Vec<usize> {
     order
 }
 
+/// The generator a training run of `seed` orders its epochs' samples with, its first draws
+/// the first epoch's order (so a bench that starts from it sees that epoch's batches).
+pub fn epoch_order_rng(seed: u64) -> SceneRng {
+    SceneRng::new(seed ^ 0x7EA1)
+}
+
 /// An epoch's order of samples whose training paths are `paths` (one per sample): the paths
 /// shuffled and taken `per_batch` at a time, and each such bundle's samples shuffled together,
 /// so that a batch holds the samples of about `per_batch` paths (a batch cut across two bundles,
@@ -1203,7 +1209,7 @@ impl Run<'_> {
         let mut optim = AdamWConfig::new()
             .with_weight_decay(self.config.weight_decay)
             .init();
-        let mut rng = SceneRng::new(self.config.seed ^ 0x7EA1);
+        let mut rng = epoch_order_rng(self.config.seed);
         let steps_per_epoch = fit.train.len().div_ceil(self.config.batch);
         let total_steps = (steps_per_epoch * fit.epochs).max(1);
         let mut step = 0usize;
