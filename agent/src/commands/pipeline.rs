@@ -92,7 +92,9 @@ pub fn stages(
         .join(",");
     // Training lengths per dataset: Dataset-II's training split is a quarter of Dataset-I's
     // (2400 short paths), so at the paper's scale its networks take more passes over it in
-    // about the same time.
+    // about the same time. Its APN takes ten: on validation its top-1 rose from 36.0 and 35.2 %
+    // with five to 38.6 and 38.2 % (seeds 0 and 1), and the whole training still took 1133 and
+    // 1067 s of issue 14's 1200 here (README, *Learning*).
     let flags = match scale {
         Scale::Smoke => StageFlags {
             explore: &["--rounds", "60"],
@@ -155,7 +157,7 @@ pub fn stages(
                         "--afe-epochs",
                         "7",
                         "--apn-epochs",
-                        "5",
+                        "10",
                         "--cql-epochs",
                         "5",
                         "--pt-epochs",
