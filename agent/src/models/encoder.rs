@@ -211,6 +211,14 @@ pub mod test_support {
         }
     }
 
+    /// The houses of seeds 0..n as the knowledge graph's states 0..n, with their own statistics.
+    pub fn houses(n: i64) -> (crate::models::train::Graphs, NodeStats) {
+        let graphs =
+            crate::models::train::Graphs::from_map((0..n).map(|k| (k, house(k as u64))).collect());
+        let stats = NodeStats::fit((0..n).map(|k| graphs.get(k)), &[]);
+        (graphs, stats)
+    }
+
     /// The house after `Scene::new(seed)`.
     pub fn house(seed: u64) -> pb::SceneGraph {
         tal_server::service::convert::graph_to_proto(&tal_server::scene::Scene::new(seed).observe())

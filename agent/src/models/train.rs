@@ -1098,6 +1098,12 @@ fn add_terms(sum: &mut Vec<(&'static str, f32)>, more: &[(&'static str, f32)]) {
     sum.iter_mut().zip(more).for_each(|(a, x)| a.1 += x.1);
 }
 
+/// Adds `more` to `sum` entry by entry (an empty `sum` takes `more`'s length).
+pub fn add_tally(sum: &mut Tally, more: Tally) {
+    sum.resize(more.len(), 0);
+    sum.iter_mut().zip(more).for_each(|(a, x)| *a += x);
+}
+
 /// The mean loss and the tally of a model without autodiff over `samples`.
 pub fn measure<M: Module + Sync, S: Sync>(
     model: &M,
@@ -1122,8 +1128,7 @@ pub fn measure<M: Module + Sync, S: Sync>(
         }) {
             let (l, t) = r?;
             total += l;
-            tally.resize(t.len(), 0);
-            tally.iter_mut().zip(t).for_each(|(a, x)| *a += x);
+            add_tally(&mut tally, t);
         }
     }
     Ok((total / samples.len().max(1) as f32, tally))
@@ -1614,11 +1619,10 @@ mod tests {
 
     #[test]
     fn states_encoded_once_for_several_lists_are_each_lists_own_encodings() {
-        use crate::models::encoder::test_support::{house, small};
+        use crate::models::encoder::test_support::{houses, small};
         let device = Device::flex();
         device.seed(6);
-        let graphs = Graphs::from_map((0..4).map(|n| (n, house(n as u64))).collect());
-        let stats = NodeStats::fit((0..4).map(|n| graphs.get(n)), &[]);
+        let (graphs, stats) = houses(4);
         let encoder = crate::models::encoder::StateEncoder::new(&small(), &device);
         // Lists that share states and repeat one.
         let lists = [vec![0, 1, 1], vec![2, 0], vec![3]];
@@ -1639,13 +1643,12 @@ mod tests {
     #[test]
     fn meta_dt_contexts_inferred_once_give_the_loss_of_contexts_inferred_in_the_step() {
         use crate::harness::samples::{PROGRESS_REWARD, histories};
-        use crate::models::encoder::test_support::{house, small};
+        use crate::models::encoder::test_support::{houses, small};
         let device = Device::flex();
         device.seed(8);
         // One path of eight actions through nine houses, so that windows start after the path's
         // start and contexts reach before the window.
-        let graphs = Graphs::from_map((0..9).map(|n| (n, house(n as u64))).collect());
-        let stats = NodeStats::fit((0..9).map(|n| graphs.get(n)), &[]);
+        let (graphs, stats) = houses(9);
         let objective = Objective::new(&graphs, &stats, &TrainConfig::default());
         let executable = ActionSpace::new().executable().to_vec();
         let path: Vec<Transition> = (0..8)

@@ -35,7 +35,7 @@ use super::featurize::NodeStats;
 use super::metadt::{self, ContextModel, MetaDt, reward_class};
 use super::pt::PlanTransformer;
 use super::tdmpc2::{HORIZON as TDMPC2_HORIZON, TdMpc2};
-use super::train::{Graphs, Loss, Objective, Samples, Tally, in_shards, measure};
+use super::train::{Graphs, Loss, Objective, Samples, Tally, add_tally, in_shards, measure};
 use super::train_config::TrainConfig;
 use crate::harness::samples::{Labelled, ProposalSample, Transition, Triplet, histories, segments};
 use crate::methods::tal::bank::Bank;
@@ -233,25 +233,93 @@ pub fn additivity_cos(
     triplets: &[Triplet],
     config: &TrainConfig,
 ) -> (f32, f32) {
-    let device = afe.devices()[0].clone();
-    let (mut own, mut other) = (0.0, 0.0);
-    for batch in triplets.chunks(config.batch.max(64) * config.shards.max(1)) {
-        for (a, b) in in_shards(batch, config.shards, |part| {
-            let (f12, f23, f13) = graphs.triplet_features(afe, part, stats, &device);
-            let sum12 = f12 + f23;
-            let n = part.len();
-            let shifted: Vec<i64> = (0..n).map(|k| ((k + n / 2) % n) as i64).collect();
-            let f13_other = f13.clone().select(
-                0,
-                Tensor::<1, Int>::from_data(TensorData::new(shifted, [n]), &device),
-            );
-            (cosine_sum(sum12.clone(), f13), cosine_sum(sum12, f13_other))
-        }) {
-            own += a;
-            other += b;
-        }
+    let sums = each_part_features(afe, graphs, stats, triplets, config, |_, f12, f23, f13| {
+        additivity_sums(f12, f23, f13)
+    });
+    mean_cosines(sums.into_iter(), triplets.len())
+}
+
+/// The classifier's tally of the triplets' a12 ([`Objective::afe_correct`]) and
+/// [`additivity_cos`], from one pass of the AFE over `triplets`: on the whole validation split
+/// that pass is most of the AFE's final validation, and the loss (which the figures do not use)
+/// is not computed.
+fn classifier_and_additivity(
+    model: &AfeModel,
+    objective: &Objective,
+    graphs: &Graphs,
+    stats: &NodeStats,
+    triplets: &[Triplet],
+    config: &TrainConfig,
+) -> Result<(Tally, (f32, f32))> {
+    let parts = each_part_features(
+        &model.afe,
+        graphs,
+        stats,
+        triplets,
+        config,
+        |part, f12, f23, f13| -> Result<(Tally, (f32, f32))> {
+            let logits = model
+                .classifier
+                .forward(f12.clone())
+                .into_data()
+                .try_to_vec::<f32>()
+                .map_err(|e| anyhow!("{e:?}"))?;
+            Ok((
+                objective.afe_correct(&logits, part),
+                additivity_sums(f12, f23, f13),
+            ))
+        },
+    );
+    let mut tally: Tally = Vec::new();
+    let mut sums = Vec::with_capacity(parts.len());
+    for part in parts {
+        let (t, s) = part?;
+        add_tally(&mut tally, t);
+        sums.push(s);
     }
-    let n = triplets.len().max(1) as f32;
+    Ok((tally, mean_cosines(sums.into_iter(), triplets.len())))
+}
+
+/// `each` of every part of `triplets` with its F12, F23 and F13 by `afe`, the triplets cut into
+/// batches and shards as training cuts them (so the figures do not depend on who asks).
+fn each_part_features<R: Send>(
+    afe: &Afe,
+    graphs: &Graphs,
+    stats: &NodeStats,
+    triplets: &[Triplet],
+    config: &TrainConfig,
+    each: impl Fn(&[Triplet], Tensor<2>, Tensor<2>, Tensor<2>) -> R + Sync,
+) -> Vec<R> {
+    let device = afe.devices()[0].clone();
+    triplets
+        .chunks(config.batch.max(64) * config.shards.max(1))
+        .flat_map(|batch| {
+            in_shards(batch, config.shards, |part| {
+                let (f12, f23, f13) = graphs.triplet_features(afe, part, stats, &device);
+                each(part, f12, f23, f13)
+            })
+        })
+        .collect()
+}
+
+/// The sums over a part's rows of the cosine of F12 + F23 with its own F13 and with the F13 of
+/// the row half the part further on.
+fn additivity_sums(f12: Tensor<2>, f23: Tensor<2>, f13: Tensor<2>) -> (f32, f32) {
+    let device = f12.device();
+    let sum12 = f12 + f23;
+    let n = sum12.dims()[0];
+    let shifted: Vec<i64> = (0..n).map(|k| ((k + n / 2) % n) as i64).collect();
+    let f13_other = f13.clone().select(
+        0,
+        Tensor::<1, Int>::from_data(TensorData::new(shifted, [n]), &device),
+    );
+    (cosine_sum(sum12.clone(), f13), cosine_sum(sum12, f13_other))
+}
+
+/// The means of [`additivity_sums`]' two sums over `n` triplets.
+fn mean_cosines(sums: impl Iterator<Item = (f32, f32)>, n: usize) -> (f32, f32) {
+    let (own, other) = sums.fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    let n = n.max(1) as f32;
     (own / n, other / n)
 }
 
@@ -275,13 +343,15 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
     if checkpoint::exists::<AfeModel>(dir) {
         let (model, meta) = checkpoint::load::<AfeModel>(dir, &device)?;
         let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
-        let (_, tally) = measure(
+        let (tally, (own, other)) = classifier_and_additivity(
             &model,
+            &objective,
+            &samples.graphs,
+            &meta.inputs,
             &triplets.1,
             &meta.config,
-            &|m, b| objective.afe(m, b),
-            &|o, b| objective.afe_correct(o, b),
         )?;
+        (v.additivity_cos, v.additivity_baseline) = (Some(own), Some(other));
         let n = triplets.1.len();
         (
             v.afe_val_accuracy,
@@ -324,14 +394,6 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
             v.cag_means_recall_at_10,
             v.cag_means_recall_at_30,
         ) = (at(1, 0), at(1, 1), at(1, 2), at(1, 3));
-        let (own, other) = additivity_cos(
-            &model.afe,
-            &samples.graphs,
-            &meta.inputs,
-            &triplets.1,
-            &meta.config,
-        );
-        (v.additivity_cos, v.additivity_baseline) = (Some(own), Some(other));
         // The untrained reference on the fixed subsample only: it is a reference, not a result.
         device.seed(meta.config.seed);
         let untrained = Afe::new(&meta.config.model, &device);
@@ -462,6 +524,55 @@ fn action_tally<M: Checkpointed + Sync, S: Labelled + Sync>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn one_pass_gives_the_classifier_tally_and_additivity_of_the_separate_passes() {
+        use crate::models::encoder::test_support::{houses, small};
+        let device = Device::flex();
+        device.seed(4);
+        let (graphs, stats) = houses(9);
+        let config = TrainConfig {
+            model: small(),
+            batch: 2,
+            shards: 2,
+            ..TrainConfig::default()
+        };
+        let executable = tal_vocab::ActionSpace::new().executable().to_vec();
+        // More triplets than one batch of the 64 rows × 2 shards, with a short last batch.
+        let triplets: Vec<Triplet> = (0..150)
+            .map(|k| Triplet {
+                s1: (k % 9) as i64,
+                a12: executable[(5 * k) % executable.len()],
+                s2: ((k + 2) % 9) as i64,
+                a23: executable[(11 * k + 1) % executable.len()],
+                s3: ((k + 5) % 9) as i64,
+            })
+            .collect();
+        let model = AfeModel::new(&config.model, &device);
+        let objective = Objective::new(&graphs, &stats, &config);
+        let (_, tally) = measure(
+            &model,
+            &triplets,
+            &config,
+            &|m, b| objective.afe(m, b),
+            &|o, b| objective.afe_correct(o, b),
+        )
+        .unwrap();
+        let separate = additivity_cos(&model.afe, &graphs, &stats, &triplets, &config);
+        let (one_tally, together) =
+            classifier_and_additivity(&model, &objective, &graphs, &stats, &triplets, &config)
+                .unwrap();
+        assert!(
+            tally.iter().any(|&t| t > 0),
+            "some part right, so that the tallies are worth comparing: {tally:?}"
+        );
+        assert_eq!(one_tally, tally);
+        assert_eq!(together, separate);
+        assert!(
+            separate.0 > separate.1 && separate.0 <= 1.0 + 1e-6,
+            "{separate:?}"
+        );
+    }
 
     #[test]
     fn the_majority_baseline_counts_the_most_common_training_label() {
