@@ -211,12 +211,22 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         )
     };
     let train_only = |model: &str| train_with(model, &[]);
-    train_only("apn");
+    let out = train_only("apn");
     assert_eq!(losses(), first, "same seed, same training");
     let again: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(models.join("validation.json")).unwrap())
             .unwrap();
     assert_eq!(again["apn_val_top1"], trained["apn_val_top1"]);
+    // The AFE was not trained again: its figures are kept, not measured a second time, and a
+    // fresh process measuring everything gives them again.
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("figures of afe kept"), "{text}");
+    assert_eq!(again["measured"]["afe"], trained["measured"]["afe"]);
+    assert_ne!(
+        again["measured"]["apn"], trained["measured"]["apn"],
+        "a retrained APN has new weights bytes, so it is measured again"
+    );
+    assert_eq!(validate(), again);
 
     // The CQL baseline trains into the same folder, beside TAL's networks, and is validated
     // with them.

@@ -190,14 +190,27 @@ impl ModelData {
 
 impl ModelRun {
     /// Measures the saved checkpoints on the validation split into `validation.json`, and
-    /// writes the AFE's bank (`bank.bin`) that planning reads.
-    pub fn validate(&self) -> Result<Validation> {
-        let v = validate(&self.models, &self.samples)?;
-        write_atomic(
-            &self.models.join("validation.json"),
-            serde_json::to_string_pretty(&v)?.as_bytes(),
-        )?;
-        Ok(v)
+    /// writes the AFE's bank (`bank.bin`) that planning reads. With `keep_unchanged`, the
+    /// figures of checkpoints that the last `validation.json` measured from the same checkpoint
+    /// and samples are kept (what `train` does for the models it did not train).
+    pub fn validate(&self, keep_unchanged: bool) -> Result<Validation> {
+        self.validate_keeping(keep_unchanged).map(|(v, _)| v)
+    }
+
+    /// [`ModelRun::validate`], with the names of the checkpoints whose figures were kept.
+    pub fn validate_keeping(
+        &self,
+        keep_unchanged: bool,
+    ) -> Result<(Validation, Vec<&'static str>)> {
+        let path = self.models.join("validation.json");
+        // An unreadable or older file only means that everything is measured.
+        let earlier: Option<Validation> = keep_unchanged
+            .then(|| std::fs::read_to_string(&path).ok())
+            .flatten()
+            .and_then(|text| serde_json::from_str(&text).ok());
+        let (v, kept) = validate(&self.models, &self.samples, earlier.as_ref())?;
+        write_atomic(&path, serde_json::to_string_pretty(&v)?.as_bytes())?;
+        Ok((v, kept))
     }
 }
 
@@ -427,7 +440,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         },
     )?;
     bar.finish_and_clear();
-    let validation = data.validate()?;
+    let (validation, kept) = data.validate_keeping(true)?;
     if !args.json {
         for (name, history) in &results {
             let selection = match name.as_str() {
@@ -472,6 +485,12 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
             started.elapsed().as_secs_f64(),
             data.models.display()
         );
+        if !kept.is_empty() {
+            println!(
+                "figures of {} kept from the last validation.json (checkpoint and samples unchanged; `tal-agent validate` measures everything)",
+                kept.join(", ")
+            );
+        }
     }
     print_validation(&validation, args.json)
 }
@@ -481,5 +500,8 @@ pub fn run_validate(args: ValidateArgs) -> Result<()> {
         cls_only: args.cls_only,
         mlp: args.mlp,
     };
-    print_validation(&args.data.load_retrained(retrained)?.validate()?, args.json)
+    print_validation(
+        &args.data.load_retrained(retrained)?.validate(false)?,
+        args.json,
+    )
 }

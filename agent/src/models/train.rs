@@ -172,6 +172,23 @@ impl Graphs {
         })
     }
 
+    /// SHA-256 of the `train` and `val` tasks and of these graphs, in node order.
+    fn digest(&self, train: &[Task], val: &[Task]) -> Result<String> {
+        use prost::Message;
+        let tasks = serde_json::to_vec(&(train, val))?;
+        let mut nodes: Vec<&i64> = self.0.keys().collect();
+        nodes.sort();
+        let graphs: Vec<u8> = nodes
+            .into_iter()
+            .flat_map(|n| {
+                let mut bytes = n.to_le_bytes().to_vec();
+                bytes.extend(self.0[n].encode_length_delimited_to_vec());
+                bytes
+            })
+            .collect();
+        Ok(checkpoint::sha256_hex(&[&tasks, &graphs]))
+    }
+
     /// A batch of triplets' F12, F23 and F13 by `afe`, their states encoded once.
     pub fn triplet_features(
         &self,
@@ -220,6 +237,9 @@ pub struct Samples {
     pub graphs: Graphs,
     /// Node-feature statistics of the training split's states.
     pub stats: NodeStats,
+    /// SHA-256 of what every sample derives from (both splits' tasks and their states'
+    /// graphs): validation figures measured from other samples are not these samples' figures.
+    pub digest: String,
 }
 
 impl Samples {
@@ -233,6 +253,7 @@ impl Samples {
                 .flat_map(|t| t.nodes.iter().copied()),
         )?;
         let stats = graphs.training_stats(&train);
+        let digest = graphs.digest(&train, val)?;
         // Each transition with the index of the task it comes from.
         let rewarded = |tasks: &[Task], every_goal: bool| -> (Vec<Transition>, Vec<usize>) {
             tasks
@@ -274,6 +295,7 @@ impl Samples {
             train_tasks: train,
             graphs,
             stats,
+            digest,
         })
     }
 }

@@ -20,10 +20,10 @@
 //! saved beside it: it is a function of the checkpoint and the training split, so writing it
 //! again gives the same bytes, and planning reads the very bank CAG recall was measured with.
 
-use std::collections::HashMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use anyhow::{Result, anyhow};
+use anyhow::{Context, Result, anyhow};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -134,6 +134,93 @@ pub struct Validation {
     pub afe_val_samples: usize,
     /// Validation APN samples.
     pub apn_val_samples: usize,
+    /// Per checkpoint measured (`afe`, `apn`, ...), what its figures were measured from: the
+    /// checkpoint, the samples and the measuring code ([`figures_key`]). `train` keeps the
+    /// figures of a checkpoint whose key is unchanged instead of measuring them again.
+    #[serde(default)]
+    pub measured: BTreeMap<String, String>,
+}
+
+/// Bumped whenever a figure of [`validate`] is measured differently, so that figures kept from
+/// an earlier validation are always this code's.
+pub const MEASURE_VERSION: u32 = 1;
+
+/// The figures of each checkpoint, by the start of their names in `validation.json`.
+const FIGURES_OF: [(&str, &[&str]); 7] = [
+    ("afe", &["afe_val_", "cag_", "additivity_"]),
+    ("apn", &["apn_val_"]),
+    ("cql", &["cql_val_"]),
+    ("pt", &["pt_val_"]),
+    ("tdmpc2", &["tdmpc2_val_"]),
+    ("metadt_context", &["metadt_reward_"]),
+    ("metadt", &["metadt_val_"]),
+];
+
+/// What `dir`'s checkpoint of `M` measured on `samples` by this code gives figures of: `None` for a
+/// checkpoint whose description does not bind its weights (written before the digest was kept).
+pub fn figures_key<M: Checkpointed>(dir: &Path, samples: &Samples) -> Result<Option<String>> {
+    let path = checkpoint::meta_path::<M>(dir);
+    let text = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+    if checkpoint::meta::<M>(dir)?.weights_sha256.is_none() {
+        return Ok(None);
+    }
+    Ok(Some(checkpoint::sha256_hex(&[
+        &MEASURE_VERSION.to_le_bytes(),
+        samples.digest.as_bytes(),
+        &text,
+    ])))
+}
+
+/// Figures an earlier validation of the same folder measured, kept for the checkpoints that
+/// have not changed since (by [`figures_key`]).
+struct Earlier<'a> {
+    earlier: Option<serde_json::Value>,
+    samples: &'a Samples,
+    dir: &'a Path,
+    /// The checkpoints whose figures were kept.
+    kept: Vec<&'static str>,
+}
+
+impl Earlier<'_> {
+    /// Records the key of `M`'s checkpoint in `v`, and, when the earlier validation measured
+    /// it with the same key, copies its figures into `v` and says so.
+    fn keep<M: Checkpointed>(&mut self, v: &mut Validation) -> Result<bool> {
+        let Some(key) = figures_key::<M>(self.dir, self.samples)? else {
+            return Ok(false);
+        };
+        v.measured.insert(M::NAME.to_string(), key.clone());
+        let Some(earlier) = &self.earlier else {
+            return Ok(false);
+        };
+        if earlier["measured"][M::NAME].as_str() != Some(&key)
+            // The bank is written as the AFE is measured; without it there is nothing to keep.
+            || (M::NAME == "afe" && Bank::load(self.dir).is_err())
+        {
+            return Ok(false);
+        }
+        let prefixes = FIGURES_OF
+            .iter()
+            .find(|(name, _)| *name == M::NAME)
+            .map_or(&[][..], |(_, p)| p);
+        let mut now = serde_json::to_value(&*v)?;
+        for (name, value) in earlier.as_object().into_iter().flatten() {
+            if prefixes.iter().any(|p| name.starts_with(p)) {
+                now[name] = value.clone();
+            }
+        }
+        *v = serde_json::from_value(now)?;
+        tracing::info!(
+            model = M::NAME,
+            "figures kept from the earlier validation.json: checkpoint and samples unchanged"
+        );
+        self.kept.push(M::NAME);
+        Ok(true)
+    }
+
+    /// Whether `M`'s checkpoint is in the folder and its figures are still to be measured.
+    fn still_to_measure<M: Checkpointed>(&mut self, v: &mut Validation) -> Result<bool> {
+        Ok(checkpoint::exists::<M>(self.dir) && !self.keep::<M>(v)?)
+    }
 }
 
 /// How often the most common training label occurs among the validation labels.
@@ -331,7 +418,14 @@ fn cosine_sum(a: Tensor<2>, b: Tensor<2>) -> f32 {
 }
 
 /// The figures of the checkpoints in `dir` (those that exist) on the whole validation split.
-pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
+/// With `earlier` (the folder's last `validation.json`), the figures of a checkpoint it measured
+/// from the same checkpoint and samples are kept rather than measured again; the names of those
+/// checkpoints come beside the figures.
+pub fn validate(
+    dir: &Path,
+    samples: &Samples,
+    earlier: Option<&Validation>,
+) -> Result<(Validation, Vec<&'static str>)> {
     let device = Device::flex();
     let (triplets, proposals) = (&samples.triplets, &samples.proposals);
     let mut v = Validation {
@@ -339,8 +433,14 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         apn_val_samples: proposals.1.len(),
         ..Validation::default()
     };
+    let mut earlier = Earlier {
+        earlier: earlier.map(serde_json::to_value).transpose()?,
+        samples,
+        dir,
+        kept: Vec::new(),
+    };
     let fraction = |n: usize, of: usize| Some(n as f32 / of.max(1) as f32);
-    if checkpoint::exists::<AfeModel>(dir) {
+    if earlier.still_to_measure::<AfeModel>(&mut v)? {
         let (model, meta) = checkpoint::load::<AfeModel>(dir, &device)?;
         let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
         let (tally, (own, other)) = classifier_and_additivity(
@@ -414,7 +514,9 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         );
     }
     if let Some(tally) =
-        action_tally::<Apn, _>(dir, samples, &device, &proposals.1, &|o, m, b| o.apn(m, b))?
+        action_tally::<Apn, _>(&mut earlier, &mut v, &device, &proposals.1, &|o, m, b| {
+            o.apn(m, b)
+        })?
     {
         let n = proposals.1.len();
         (v.apn_val_top1, v.apn_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
@@ -438,7 +540,7 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
     let transitions = &samples.transitions.1;
     // The loss needs a target network; the figures do not, so the model serves as its own.
     if let Some(tally) =
-        action_tally::<QNetwork, _>(dir, samples, &device, transitions, &|o, m, b| {
+        action_tally::<QNetwork, _>(&mut earlier, &mut v, &device, transitions, &|o, m, b| {
             o.cql(m, m, b)
         })?
     {
@@ -447,20 +549,24 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
     }
     let steps = &samples.plan_steps.1;
     if let Some(tally) =
-        action_tally::<PlanTransformer, _>(dir, samples, &device, steps, &|o, m, b| o.pt(m, b))?
+        action_tally::<PlanTransformer, _>(&mut earlier, &mut v, &device, steps, &|o, m, b| {
+            o.pt(m, b)
+        })?
     {
         let n = steps.len();
         (v.pt_val_top1, v.pt_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
     }
     let segments = segments(&samples.transitions.1, TDMPC2_HORIZON);
-    if let Some(tally) = action_tally::<TdMpc2, _>(dir, samples, &device, &segments, &|o, m, b| {
-        o.tdmpc2(m, m, b)
-    })? {
+    if let Some(tally) =
+        action_tally::<TdMpc2, _>(&mut earlier, &mut v, &device, &segments, &|o, m, b| {
+            o.tdmpc2(m, m, b)
+        })?
+    {
         let n = segments.len();
         (v.tdmpc2_val_top1, v.tdmpc2_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
     }
     let histories = histories(&samples.transitions.1, metadt::STEPS_BEFORE);
-    if checkpoint::exists::<ContextModel>(dir) {
+    if earlier.still_to_measure::<ContextModel>(&mut v)? {
         let (model, meta) = checkpoint::load::<ContextModel>(dir, &device)?;
         let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
         let (_, tally) = measure(
@@ -479,7 +585,9 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         ));
     }
     if let Some(tally) =
-        action_tally::<MetaDt, _>(dir, samples, &device, &histories, &|o, m, b| o.metadt(m, b))?
+        action_tally::<MetaDt, _>(&mut earlier, &mut v, &device, &histories, &|o, m, b| {
+            o.metadt(m, b)
+        })?
     {
         let n = histories.len();
         (v.metadt_val_top1, v.metadt_val_top5) = (fraction(tally[0], n), fraction(tally[1], n));
@@ -494,21 +602,23 @@ pub fn validate(dir: &Path, samples: &Samples) -> Result<Validation> {
         "{}: no checkpoints; run `tal-agent train` first",
         dir.display()
     );
-    Ok(v)
+    Ok((v, earlier.kept))
 }
 
-/// The action choices ([`APN_TALLY`](super::train::APN_TALLY)) of `dir`'s checkpoint of an
-/// action-scoring network `M` on `rows`, scored by `outputs`; `None` when it was not trained.
+/// The action choices ([`APN_TALLY`](super::train::APN_TALLY)) of the folder's checkpoint of an
+/// action-scoring network `M` on `rows`, scored by `outputs`; `None` when it was not trained or
+/// its figures were kept from the earlier validation.
 fn action_tally<M: Checkpointed + Sync, S: Labelled + Sync>(
-    dir: &Path,
-    samples: &Samples,
+    earlier: &mut Earlier,
+    v: &mut Validation,
     device: &Device,
     rows: &[S],
     outputs: &(impl Fn(&Objective, &M, &[S]) -> (Loss, Tensor<2>) + Sync),
 ) -> Result<Option<Tally>> {
-    if !checkpoint::exists::<M>(dir) {
+    if !earlier.still_to_measure::<M>(v)? {
         return Ok(None);
     }
+    let (dir, samples) = (earlier.dir, earlier.samples);
     let (model, meta) = checkpoint::load::<M>(dir, device)?;
     let objective = Objective::new(&samples.graphs, &meta.inputs, &meta.config);
     let (_, tally) = measure(
@@ -572,6 +682,33 @@ mod tests {
             separate.0 > separate.1 && separate.0 <= 1.0 + 1e-6,
             "{separate:?}"
         );
+    }
+
+    #[test]
+    fn every_figure_belongs_to_exactly_one_checkpoint() {
+        let figures = serde_json::to_value(Validation::default()).unwrap();
+        for name in figures.as_object().unwrap().keys() {
+            if name == "measured" {
+                continue;
+            }
+            let owners: Vec<&str> = FIGURES_OF
+                .iter()
+                .filter(|(_, prefixes)| prefixes.iter().any(|p| name.starts_with(p)))
+                .map(|(model, _)| *model)
+                .collect();
+            assert_eq!(owners.len(), 1, "{name}: {owners:?}");
+        }
+        let names = [
+            AfeModel::NAME,
+            Apn::NAME,
+            QNetwork::NAME,
+            PlanTransformer::NAME,
+            TdMpc2::NAME,
+            ContextModel::NAME,
+            MetaDt::NAME,
+        ];
+        let grouped: Vec<&str> = FIGURES_OF.iter().map(|(model, _)| *model).collect();
+        assert_eq!(grouped, names, "one group per checkpoint");
     }
 
     #[test]
