@@ -319,7 +319,8 @@ pub fn evaluate(
     lines.extend(kept);
     lines.sort_by_key(|l| l.seed);
     let (overall, by_length, best_set) = if variant.best_single_plan {
-        best_single_plan(&lines, &labels)
+        let (o, b, k) = best_single_plan(&lines, &labels);
+        (o, b, Some(k))
     } else {
         let (o, b) = summarize(lines.iter().map(|l| (l.seed, l.length, l.outcome)));
         (o, b, None)
@@ -336,8 +337,8 @@ pub fn evaluate(
         R_E: overall.R_E,
         overall,
         by_length,
-        best_set,
-        failure_reasons: failure_reasons(&lines),
+        best_set: best_set.map(|k| labels[k].clone()),
+        failure_reasons: failure_reasons(&lines, best_set),
         tasks: lines.len(),
     };
     let timing = Timing {
@@ -538,13 +539,27 @@ fn earlier_lines(
     Ok(by_seed.into_values().flatten().collect())
 }
 
-/// Over the lines of unsolved tasks, how many plans ended with each failure reason.
-pub fn failure_reasons(lines: &[TaskLine]) -> BTreeMap<String, usize> {
+/// How many failed plans ended with each failure reason: over the lines of unsolved tasks, or,
+/// where a variant is scored by one plan alone (`only_plan`, the best set without MCAS), over
+/// that plan where it failed, since a task another set solved still counts as failed there.
+pub fn failure_reasons(lines: &[TaskLine], only_plan: Option<usize>) -> BTreeMap<String, usize> {
     let mut counts = BTreeMap::new();
-    for l in lines.iter().filter(|l| l.outcome != Outcome::Success) {
-        for reason in l.plans.iter().filter_map(|p| p.failure.as_ref()) {
+    let mut count = |plan: &PlanLine| {
+        if let Some(reason) = &plan.failure {
             *counts.entry(reason.clone()).or_default() += 1;
         }
+    };
+    match only_plan {
+        None => lines
+            .iter()
+            .filter(|l| l.outcome != Outcome::Success)
+            .flat_map(|l| &l.plans)
+            .for_each(&mut count),
+        Some(k) => lines
+            .iter()
+            .filter_map(|l| l.plans.get(k))
+            .filter(|p| p.outcome != Outcome::Success)
+            .for_each(&mut count),
     }
     counts
 }
@@ -576,20 +591,20 @@ pub fn save_results(
     )
 }
 
-/// Each plan alone (TAL without MCAS: each candidate set), and the one with the best mean R_S.
+/// Each plan alone (TAL without MCAS: each candidate set), and the one with the best mean R_S,
+/// with its index among the labels.
 fn best_single_plan(
     lines: &[TaskLine],
     labels: &[String],
-) -> (OverSeeds, BTreeMap<usize, OverSeeds>, Option<String>) {
-    let mut best: Option<(OverSeeds, BTreeMap<usize, OverSeeds>, String)> = None;
-    for (k, label) in labels.iter().enumerate() {
+) -> (OverSeeds, BTreeMap<usize, OverSeeds>, usize) {
+    let mut best: Option<(OverSeeds, BTreeMap<usize, OverSeeds>, usize)> = None;
+    for k in 0..labels.len() {
         let (o, b) = summarize(lines.iter().map(|l| (l.seed, l.length, l.plans[k].outcome)));
         if best.as_ref().is_none_or(|x| o.R_S > x.0.R_S) {
-            best = Some((o, b, label.clone()));
+            best = Some((o, b, k));
         }
     }
-    let (o, b, label) = best.unwrap_or_default();
-    (o, b, Some(label))
+    best.unwrap_or_default()
 }
 
 /// Reads a variant's summary on a dataset's test split, if it was evaluated.
@@ -644,10 +659,16 @@ mod tests {
             plan(Outcome::Error, Some("hand_full")),
             plan(Outcome::Incorrect, None),
         ];
-        let counts = failure_reasons(&[solved, failed.clone(), failed]);
+        let lines = [solved, failed.clone(), failed];
         assert_eq!(
-            counts,
+            failure_reasons(&lines, None),
             BTreeMap::from([("blocked".to_string(), 2), ("hand_full".to_string(), 2)])
+        );
+        // Scored by the first plan alone, the solved task's first plan failed too; the second
+        // plan's failures are not that variant's.
+        assert_eq!(
+            failure_reasons(&lines, Some(0)),
+            BTreeMap::from([("blocked".to_string(), 3)])
         );
     }
 
@@ -685,6 +706,6 @@ mod tests {
         let mut b = line(0, 2, Outcome::Success);
         b.plans = vec![plan(Outcome::Success), plan(Outcome::Success)];
         let (overall, _, best) = best_single_plan(&[a, b], &["5/2".into(), "10/5".into()]);
-        assert_eq!((overall.R_S, best.as_deref()), (100.0, Some("10/5")));
+        assert_eq!((overall.R_S, best), (100.0, 1));
     }
 }

@@ -246,6 +246,15 @@ pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
     Ok(meta)
 }
 
+/// Whether `dir`'s weights of `M` are the ones `meta` was written with (taken as true for a
+/// description written before the digest was kept).
+pub fn weights_match<M: Checkpointed>(dir: &Path, meta: &CheckpointMeta) -> Result<bool> {
+    Ok(match &meta.weights_sha256 {
+        Some(expected) => sha256_of(&dir.join(format!("{}.bpk", M::NAME)))? == *expected,
+        None => true,
+    })
+}
+
 /// Loads `dir`'s checkpoint of `M` onto `device`: the model rebuilt from its saved
 /// configuration, with the saved weights.
 pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, CheckpointMeta)> {
@@ -256,9 +265,7 @@ pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, Checkpoi
         "{}: missing; run `tal-agent train` again",
         weights.display()
     );
-    if let Some(expected) = &meta.weights_sha256
-        && sha256_of(&weights)? != *expected
-    {
+    if !weights_match::<M>(dir, &meta)? {
         bail!(
             "{}: not the weights its description {} was written with (a save was cut off, or the file was changed); run `tal-agent train` again",
             weights.display(),
@@ -422,9 +429,12 @@ mod tests {
             &stats,
         )
         .unwrap();
+        assert!(weights_match::<Apn>(&d, &meta::<Apn>(&d).unwrap()).unwrap());
         // The next epoch's save renamed its weights, then was killed before its description.
         let later = Apn::new(&config().model, &device);
         later.save_file(d.join("apn.bpk")).unwrap();
+        // So validation measures again rather than keep the description's earlier figures.
+        assert!(!weights_match::<Apn>(&d, &meta::<Apn>(&d).unwrap()).unwrap());
         let err = load::<Apn>(&d, &device).unwrap_err().to_string();
         assert!(
             err.contains("not the weights its description") && err.contains("tal-agent train"),

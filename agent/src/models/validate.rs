@@ -157,13 +157,16 @@ const FIGURES_OF: [(&str, &[&str]); 7] = [
 ];
 
 /// What `dir`'s checkpoint of `M` measured on `samples` by this code gives figures of: `None` for a
-/// checkpoint whose description does not bind its weights (written before the digest was kept).
+/// checkpoint whose description does not bind its weights (written before the digest was kept)
+/// or whose weights are not the described ones (a save cut off between the two files).
 pub fn figures_key<M: Checkpointed>(dir: &Path, samples: &Samples) -> Result<Option<String>> {
-    let path = checkpoint::meta_path::<M>(dir);
-    let text = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-    if checkpoint::meta::<M>(dir)?.weights_sha256.is_none() {
+    let meta = checkpoint::meta::<M>(dir)?;
+    if meta.weights_sha256.is_none() || !checkpoint::weights_match::<M>(dir, &meta)? {
         return Ok(None);
     }
+    // The description's bytes as saved, which bind the weights by their digest.
+    let path = checkpoint::meta_path::<M>(dir);
+    let text = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
     Ok(Some(checkpoint::sha256_hex(&[
         &MEASURE_VERSION.to_le_bytes(),
         samples.digest.as_bytes(),
