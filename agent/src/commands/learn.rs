@@ -192,16 +192,9 @@ impl ModelRun {
     /// Measures the saved checkpoints on the validation split into `validation.json`, and
     /// writes the AFE's bank (`bank.bin`) that planning reads. With `keep_unchanged`, the
     /// figures of checkpoints that the last `validation.json` measured from the same checkpoint
-    /// and samples are kept (what `train` does for the models it did not train).
-    pub fn validate(&self, keep_unchanged: bool) -> Result<Validation> {
-        self.validate_keeping(keep_unchanged).map(|(v, _)| v)
-    }
-
-    /// [`ModelRun::validate`], with the names of the checkpoints whose figures were kept.
-    pub fn validate_keeping(
-        &self,
-        keep_unchanged: bool,
-    ) -> Result<(Validation, Vec<&'static str>)> {
+    /// and samples are kept (what `train` does for the models it did not train); their names
+    /// come back beside the figures.
+    pub fn validate(&self, keep_unchanged: bool) -> Result<(Validation, Vec<&'static str>)> {
         let path = self.models.join("validation.json");
         // An unreadable or older file only means that everything is measured.
         let earlier: Option<Validation> = keep_unchanged
@@ -440,7 +433,7 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
         },
     )?;
     bar.finish_and_clear();
-    let (validation, kept) = data.validate_keeping(true)?;
+    let (validation, kept) = data.validate(true)?;
     if !args.json {
         for (name, history) in &results {
             let selection = match name.as_str() {
@@ -501,7 +494,7 @@ pub fn run_validate(args: ValidateArgs) -> Result<()> {
         mlp: args.mlp,
     };
     print_validation(
-        &args.data.load_retrained(retrained)?.validate(false)?,
+        &args.data.load_retrained(retrained)?.validate(false)?.0,
         args.json,
     )
 }
