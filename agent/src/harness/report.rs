@@ -189,10 +189,15 @@ impl PaperAblation {
     }
 }
 
-/// Variants of ours with no counterpart in the paper: candidates ranked by the product of the
-/// APN's part probabilities (the paper sums them), and plans that go on after a failed action
-/// (the paper's end at the first).
-const BEYOND_PAPER: [&str; 3] = ["tal-product", "tal-skip-failed", "bc-skip-failed"];
+/// Variants of ours with no counterpart in the paper: TAL+ (a search in clones guided by TAL's
+/// networks), candidates ranked by the product of the APN's part probabilities (the paper sums
+/// them), and plans that go on after a failed action (the paper's end at the first).
+const BEYOND_PAPER: [&str; 4] = [
+    "tal-plus",
+    "tal-product",
+    "tal-skip-failed",
+    "bc-skip-failed",
+];
 
 fn seed_list(seeds: &[u64]) -> String {
     seeds
@@ -341,16 +346,17 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
         if !others.is_empty() {
             writeln!(
                 md,
-                "\nOther variants (beyond the paper; `product` ranks candidates by the product of the APN's part probabilities, `skip-failed` plans go on after a failed action):\n"
+                "\nOther variants (beyond the paper; `tal-plus` searches in clones guided by TAL's networks, `product` ranks candidates by the product of the APN's part probabilities, `skip-failed` plans go on after a failed action; a variant may have planned a subset of the test tasks, `eval --per-length`):\n"
             )?;
-            writeln!(md, "| Variant | Seeds | R_S | R_I | R_E |")?;
-            writeln!(md, "|---|---|---|---|---|")?;
+            writeln!(md, "| Variant | Seeds | Tasks | R_S | R_I | R_E |")?;
+            writeln!(md, "|---|---|---|---|---|---|")?;
             for s in &others {
                 writeln!(
                     md,
-                    "| {} | {} | {} | {} | {} |",
+                    "| {} | {} | {} | {} | {} | {} |",
                     s.method,
                     seed_list(&s.seeds),
+                    s.tasks / s.seeds.len().max(1),
                     ours(&s.overall),
                     cell(s.R_I),
                     cell(s.R_E)
@@ -495,4 +501,38 @@ fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Resul
         root.present().map_err(|e| anyhow!("{e}"))?;
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::harness::evaluate::save_results;
+    use crate::harness::metrics::Timing;
+
+    #[test]
+    fn variants_beyond_the_paper_are_listed_with_their_task_counts() {
+        let root = std::env::temp_dir().join(format!("tal-report-{}", std::process::id()));
+        let run = RunDir::new(&root);
+        for (method, tasks, rate) in [("tal", 600, 70.0), ("tal-plus", 140, 71.43)] {
+            let summary = Summary {
+                method: method.into(),
+                dataset: "I".into(),
+                split: "test".into(),
+                seeds: vec![0],
+                R_S: rate,
+                R_E: 100.0 - rate,
+                overall: OverSeeds {
+                    R_S: rate,
+                    ..OverSeeds::default()
+                },
+                tasks,
+                ..Summary::default()
+            };
+            save_results(&run, &summary, &Timing::default(), &[]).unwrap();
+        }
+        write_report(&run, &["I"]).unwrap();
+        let md = std::fs::read_to_string(run.report()).unwrap();
+        assert!(md.contains("| tal-plus | 0 | 140 | 71.43 |"), "{md}");
+        std::fs::remove_dir_all(root).unwrap();
+    }
 }
