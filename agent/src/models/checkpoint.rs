@@ -165,7 +165,7 @@ pub fn save<M: Checkpointed>(
     config: &TrainConfig,
     inputs: &NodeStats,
 ) -> Result<()> {
-    let weights = dir.join(format!("{}.bpk", M::NAME));
+    let weights = weights_path::<M>(dir);
     write_atomic_with(&weights, |tmp| {
         model
             .clone()
@@ -192,6 +192,11 @@ pub fn save<M: Checkpointed>(
 /// Where `dir`'s checkpoint of `M` keeps its description (`NAME.json`).
 pub fn meta_path<M: Checkpointed>(dir: &Path) -> std::path::PathBuf {
     dir.join(format!("{}.json", M::NAME))
+}
+
+/// Where `dir`'s checkpoint of `M` keeps its weights (`NAME.bpk`).
+fn weights_path<M: Checkpointed>(dir: &Path) -> std::path::PathBuf {
+    dir.join(format!("{}.bpk", M::NAME))
 }
 
 /// Whether `dir` holds a checkpoint of `M`.
@@ -250,7 +255,7 @@ pub fn meta<M: Checkpointed>(dir: &Path) -> Result<CheckpointMeta> {
 /// description written before the digest was kept).
 pub fn weights_match<M: Checkpointed>(dir: &Path, meta: &CheckpointMeta) -> Result<bool> {
     Ok(match &meta.weights_sha256 {
-        Some(expected) => sha256_of(&dir.join(format!("{}.bpk", M::NAME)))? == *expected,
+        Some(expected) => sha256_of(&weights_path::<M>(dir))? == *expected,
         None => true,
     })
 }
@@ -259,7 +264,7 @@ pub fn weights_match<M: Checkpointed>(dir: &Path, meta: &CheckpointMeta) -> Resu
 /// configuration, with the saved weights.
 pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, CheckpointMeta)> {
     let meta = meta::<M>(dir)?;
-    let weights = dir.join(format!("{}.bpk", M::NAME));
+    let weights = weights_path::<M>(dir);
     anyhow::ensure!(
         weights.is_file(),
         "{}: missing; run `tal-agent train` again",
