@@ -102,6 +102,17 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
                 .sum();
             assert!((sum - 100.0).abs() < 1e-6, "{summary}");
             assert!(!summary["by_length"].as_object().unwrap().is_empty());
+            let simulated: u64 = lines
+                .iter()
+                .map(|l| l["simulated_actions"].as_u64().unwrap())
+                .sum();
+            assert!(
+                (summary["simulated_actions_per_task"].as_f64().unwrap()
+                    - simulated as f64 / lines.len() as f64)
+                    .abs()
+                    < 1e-9,
+                "the summary's simulated actions per task are the lines' mean: {summary}"
+            );
         }
     }
 

@@ -213,6 +213,9 @@ pub fn print_summary(s: &Summary, timing: &Timing, json: bool) -> Result<()> {
             o.R_S, o.R_I, o.R_E
         );
     }
+    if let Some(per_task) = s.simulated_actions_per_task {
+        println!("  {per_task:.1} simulated actions per task, over all of its plans");
+    }
     println!(
         "  {:.1} tasks/min, {:.0} simulated actions/s ({:.0} server steps/s: plans in one state choosing one action share a step)",
         timing.tasks_per_minute,

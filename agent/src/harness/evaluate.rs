@@ -340,6 +340,10 @@ pub fn evaluate(
         best_set: best_set.map(|k| labels[k].clone()),
         failure_reasons: failure_reasons(&lines, best_set),
         tasks: lines.len(),
+        simulated_actions_per_task: Some(
+            lines.iter().map(|l| l.simulated_actions).sum::<usize>() as f64
+                / lines.len().max(1) as f64,
+        ),
     };
     let timing = Timing {
         secs,

@@ -113,6 +113,12 @@ pub struct Summary {
     pub failure_reasons: BTreeMap<String, usize>,
     /// Lines summarized: tasks times seeds.
     pub tasks: usize,
+    /// Actions simulated per task (over all of a task's plans, failed ones included; for TAL+
+    /// every action tried in a clone; for `--no-mcas` every set's, though one set is reported),
+    /// mean over the lines: what planning cost, beside what it solved. Absent in summaries
+    /// written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simulated_actions_per_task: Option<f64>,
 }
 
 /// How long an evaluation took: beside its [`Summary`], which holds only what the seeds decide.

@@ -211,6 +211,12 @@ fn cell(x: f64) -> String {
     format!("{x:.2}")
 }
 
+/// A summary's simulated actions per task, `-` where it was written before they were recorded.
+fn simulated(s: &Summary) -> String {
+    s.simulated_actions_per_task
+        .map_or("-".to_string(), |x| format!("{x:.1}"))
+}
+
 fn ours(o: &OverSeeds) -> String {
     if o.per_seed.len() > 1 {
         format!("{:.2} ± {:.2}", o.R_S, o.R_S_std)
@@ -244,15 +250,15 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
         writeln!(md, "## Dataset-{dataset}\n")?;
         writeln!(
             md,
-            "| Method | Seeds | Tasks | R_S (ours) | R_S (paper) | R_I (ours) | R_I (paper) | R_E (ours) | R_E (paper) |"
+            "| Method | Seeds | Tasks | R_S (ours) | R_S (paper) | R_I (ours) | R_I (paper) | R_E (ours) | R_E (paper) | Simulated actions per task |"
         )?;
-        writeln!(md, "|---|---|---|---|---|---|---|---|---|")?;
+        writeln!(md, "|---|---|---|---|---|---|---|---|---|---|")?;
         for s in &summaries {
             let p = paper_overall(dataset, &s.method);
             let paper = |f: fn(PaperRates) -> f64| p.map_or("-".to_string(), |p| cell(f(p)));
             writeln!(
                 md,
-                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 s.method.to_uppercase(),
                 seed_list(&s.seeds),
                 s.tasks,
@@ -261,7 +267,8 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
                 cell(s.R_I),
                 paper(|p| p.1),
                 cell(s.R_E),
-                paper(|p| p.2)
+                paper(|p| p.2),
+                simulated(s)
             )?;
         }
         let lengths: Vec<usize> = summaries
@@ -348,18 +355,22 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
                 md,
                 "\nOther variants (beyond the paper; `tal-plus` searches in clones guided by TAL's networks, `product` ranks candidates by the product of the APN's part probabilities, `skip-failed` plans go on after a failed action; a variant may have planned a subset of the test tasks, `eval --per-length`):\n"
             )?;
-            writeln!(md, "| Variant | Seeds | Tasks | R_S | R_I | R_E |")?;
-            writeln!(md, "|---|---|---|---|---|---|")?;
+            writeln!(
+                md,
+                "| Variant | Seeds | Tasks | R_S | R_I | R_E | Simulated actions per task |"
+            )?;
+            writeln!(md, "|---|---|---|---|---|---|---|")?;
             for s in &others {
                 writeln!(
                     md,
-                    "| {} | {} | {} | {} | {} | {} |",
+                    "| {} | {} | {} | {} | {} | {} | {} |",
                     s.method,
                     seed_list(&s.seeds),
                     s.tasks / s.seeds.len().max(1),
                     ours(&s.overall),
                     cell(s.R_I),
-                    cell(s.R_E)
+                    cell(s.R_E),
+                    simulated(s)
                 )?;
             }
         }
@@ -510,10 +521,13 @@ mod tests {
     use crate::harness::metrics::Timing;
 
     #[test]
-    fn variants_beyond_the_paper_are_listed_with_their_task_counts() {
+    fn variants_beyond_the_paper_are_listed_with_their_task_counts_and_budgets() {
         let root = std::env::temp_dir().join(format!("tal-report-{}", std::process::id()));
         let run = RunDir::new(&root);
-        for (method, tasks, rate) in [("tal", 600, 70.0), ("tal-plus", 140, 71.43)] {
+        for (method, tasks, rate, simulated) in [
+            ("tal", 600, 70.0, None),
+            ("tal-plus", 140, 71.43, Some(861.04)),
+        ] {
             let summary = Summary {
                 method: method.into(),
                 dataset: "I".into(),
@@ -526,13 +540,21 @@ mod tests {
                     ..OverSeeds::default()
                 },
                 tasks,
+                simulated_actions_per_task: simulated,
                 ..Summary::default()
             };
             save_results(&run, &summary, &Timing::default(), &[]).unwrap();
         }
         write_report(&run, &["I"]).unwrap();
         let md = std::fs::read_to_string(run.report()).unwrap();
-        assert!(md.contains("| tal-plus | 0 | 140 | 71.43 |"), "{md}");
+        assert!(
+            md.contains("| tal-plus | 0 | 140 | 71.43 | 0.00 | 28.57 | 861.0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| 30.00 | 38.50 | - |"),
+            "a summary from before simulated actions were recorded shows none: {md}"
+        );
         std::fs::remove_dir_all(root).unwrap();
     }
 }
