@@ -492,15 +492,8 @@ fn earlier_lines(
     bank_version: Option<u32>,
 ) -> Result<Vec<TaskLine>> {
     let path = run.eval_lines(&config.dataset, &config.split, variant);
-    if !path.exists() {
-        return Ok(Vec::new());
-    }
-    let text =
-        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
     let mut by_seed: BTreeMap<u64, Vec<TaskLine>> = BTreeMap::new();
-    for (n, line) in text.lines().enumerate() {
-        let l: TaskLine = serde_json::from_str(line)
-            .with_context(|| format!("{}:{}: not an evaluation line", path.display(), n + 1))?;
+    for l in load_lines(run, &config.dataset, &config.split, variant)?.unwrap_or_default() {
         if !config.seeds.contains(&l.seed) {
             by_seed.entry(l.seed).or_default().push(l);
         }
@@ -541,6 +534,48 @@ fn earlier_lines(
         tracing::warn!(path = %path.display(), "kept lines written before the step limit was recorded: taken to have used --max-steps {}", config.rules.max_steps);
     }
     Ok(by_seed.into_values().flatten().collect())
+}
+
+/// A variant's result lines on a split, `None` when it was not evaluated there.
+pub fn load_lines(
+    run: &RunDir,
+    dataset: &str,
+    split: &str,
+    variant: &str,
+) -> Result<Option<Vec<TaskLine>>> {
+    let path = run.eval_lines(dataset, split, variant);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines()
+        .enumerate()
+        .map(|(n, line)| {
+            serde_json::from_str(line)
+                .with_context(|| format!("{}:{}: not an evaluation line", path.display(), n + 1))
+        })
+        .collect::<Result<Vec<TaskLine>>>()
+        .map(Some)
+}
+
+/// Whether each (seed, task) of `lines` was solved: by the task's outcome, or, for a variant
+/// scored by one plan alone (the best set without MCAS, labelled `only_plan`), by that plan's.
+pub fn solved(lines: &[TaskLine], only_plan: Option<&str>) -> BTreeMap<(u64, String), bool> {
+    lines
+        .iter()
+        .map(|l| {
+            let outcome = match only_plan {
+                None => Some(l.outcome),
+                Some(label) => l
+                    .plans
+                    .iter()
+                    .find(|p| p.chooser == label)
+                    .map(|p| p.outcome),
+            };
+            ((l.seed, l.task.clone()), outcome == Some(Outcome::Success))
+        })
+        .collect()
 }
 
 /// How many failed plans ended with each failure reason: over the lines of unsolved tasks, or,
@@ -625,10 +660,11 @@ pub fn load_summary(run: &RunDir, dataset: &str, variant: &str) -> Result<Option
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    fn line(seed: u64, length: usize, outcome: Outcome) -> TaskLine {
+    /// A line of task `t{seed}{length}` with no plans.
+    pub(crate) fn line(seed: u64, length: usize, outcome: Outcome) -> TaskLine {
         TaskLine {
             task: format!("t{seed}{length}"),
             method: "tal".into(),
@@ -642,6 +678,22 @@ mod tests {
             bank_version: None,
             plans: Vec::new(),
         }
+    }
+
+    #[test]
+    fn a_task_is_solved_by_its_outcome_or_by_the_one_plan_that_scores_it() {
+        let plan = |chooser: &str, outcome| PlanLine {
+            chooser: chooser.into(),
+            outcome,
+            steps: 1,
+            failure: None,
+        };
+        let mut l = line(0, 1, Outcome::Success);
+        l.plans = vec![plan("5/2", Outcome::Error), plan("10/5", Outcome::Success)];
+        let key = (0, "t01".to_string());
+        assert!(solved(std::slice::from_ref(&l), None)[&key]);
+        assert!(solved(std::slice::from_ref(&l), Some("10/5"))[&key]);
+        assert!(!solved(std::slice::from_ref(&l), Some("5/2"))[&key]);
     }
 
     #[test]

@@ -167,9 +167,66 @@ pub fn summarize(
     )
 }
 
+/// How many points of R_S one variant loses against another on the same tasks, with the
+/// standard error of that paired difference: over every (seed, task) pair both planned, each
+/// pair's difference is 1, 0 or −1 (solved by the first only, by both or neither, by the second
+/// only). Pairing removes the tasks' own spread, so the error is smaller than two separate
+/// rates' would suggest.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PairedLoss {
+    /// Mean difference, in points of R_S (positive: the second solves fewer).
+    pub points: f64,
+    /// Its standard error, in points.
+    pub standard_error: f64,
+    /// The pairs compared.
+    pub pairs: usize,
+}
+
+/// [`PairedLoss`] of `other` against `reference`, each a map from (seed, task) to whether it
+/// was solved; `None` when they share no pair.
+pub fn paired_loss<K: Ord>(
+    reference: &BTreeMap<K, bool>,
+    other: &BTreeMap<K, bool>,
+) -> Option<PairedLoss> {
+    let d: Vec<f64> = reference
+        .iter()
+        .filter_map(|(k, &r)| other.get(k).map(|&o| r as i32 as f64 - o as i32 as f64))
+        .collect();
+    let n = d.len();
+    if n == 0 {
+        return None;
+    }
+    let mean = d.iter().sum::<f64>() / n as f64;
+    let variance = if n > 1 {
+        d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
+    } else {
+        0.0
+    };
+    Some(PairedLoss {
+        points: 100.0 * mean,
+        standard_error: 100.0 * (variance / n as f64).sqrt(),
+        pairs: n,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_paired_loss_is_the_mean_difference_with_its_standard_error() {
+        // Four shared tasks: solved by both, by the reference only (twice), by neither; a fifth
+        // only the reference planned is left out.
+        let reference: BTreeMap<u32, bool> =
+            [(1, true), (2, true), (3, true), (4, false), (5, true)].into();
+        let other: BTreeMap<u32, bool> = [(1, true), (2, false), (3, false), (4, false)].into();
+        let loss = paired_loss(&reference, &other).unwrap();
+        assert_eq!(loss.pairs, 4);
+        assert!((loss.points - 50.0).abs() < 1e-12);
+        // d = 0, 1, 1, 0: sample variance 1/3, standard error sqrt(1/3 / 4).
+        assert!((loss.standard_error - 100.0 * (1.0f64 / 12.0).sqrt()).abs() < 1e-12);
+        assert_eq!(paired_loss(&reference, &BTreeMap::new()), None);
+    }
 
     #[test]
     fn rates_are_percentages_per_seed_then_averaged() {

@@ -10,9 +10,9 @@ use std::path::Path;
 use anyhow::{Result, anyhow};
 use plotters::prelude::*;
 
-use crate::harness::evaluate::load_summary;
+use crate::harness::evaluate::{load_lines, load_summary, solved};
 use crate::harness::files::{write_atomic, write_atomic_with};
-use crate::harness::metrics::{OverSeeds, Summary};
+use crate::harness::metrics::{OverSeeds, Summary, paired_loss};
 use crate::harness::run_dir::RunDir;
 
 /// The paper's R_S, R_I and R_E of one row of its tables, in percent.
@@ -423,6 +423,7 @@ fn ablation_table(md: &mut String, run: &RunDir, dataset: &str) -> Result<()> {
                 "Seeds",
                 "R_S (ours)",
                 "R_S (paper)",
+                "R_S lost (ours ± paired s.e. / paper)",
                 "R_I (ours / paper)",
                 "R_E (ours / paper)",
             ]
@@ -432,8 +433,29 @@ fn ablation_table(md: &mut String, run: &RunDir, dataset: &str) -> Result<()> {
         .collect();
     writeln!(md, "| {} |", head.join(" | "))?;
     writeln!(md, "|{}", "---|".repeat(head.len()))?;
+    // Each row's loss against full TAL on the same (seed, task) pairs, and the paper's.
+    let full = load_lines(run, dataset, "test", "tal")?.map(|l| solved(&l, None));
+    let paper_full = PAPER_ABLATIONS
+        .iter()
+        .find(|a| a.variant == "tal")
+        .and_then(|a| a.on(dataset))
+        .map(|p| p.0.0);
     for (a, s) in &rows {
         let paper = a.on(dataset);
+        let lost = match (&full, a.variant == "tal") {
+            (Some(full), false) => load_lines(run, dataset, "test", a.variant)?
+                .and_then(|l| paired_loss(full, &solved(&l, s.best_set.as_deref()))),
+            _ => None,
+        };
+        let lost = match (lost, paper_full.zip(paper.as_ref().map(|p| p.0.0))) {
+            (None, _) => String::new(),
+            (Some(l), theirs) => format!(
+                "{:.1} ± {:.1}{}",
+                l.points,
+                l.standard_error,
+                theirs.map_or(String::new(), |(f, p)| format!(" / {:.1}", f - p))
+            ),
+        };
         let pair = |ours: f64, theirs: Option<f64>| {
             theirs.map_or(cell(ours), |p| format!("{} / {}", cell(ours), cell(p)))
         };
@@ -445,6 +467,7 @@ fn ablation_table(md: &mut String, run: &RunDir, dataset: &str) -> Result<()> {
                 seed_list(&s.seeds),
                 ours(&s.overall),
                 paper.as_ref().map_or("-".into(), |p| cell(p.0.0)),
+                lost,
                 pair(s.R_I, paper.as_ref().map(|p| p.0.1)),
                 pair(s.R_E, paper.as_ref().map(|p| p.0.2)),
             ])
@@ -548,6 +571,10 @@ mod tests {
         write_report(&run, &["I"]).unwrap();
         let md = std::fs::read_to_string(run.report()).unwrap();
         assert!(
+            !md.contains("Ablations, in the layout"),
+            "no ablation was evaluated: {md}"
+        );
+        assert!(
             md.contains("| tal-plus | 0 | 140 | 71.43 | 0.00 | 28.57 | 861.0 |"),
             "{md}"
         );
@@ -555,6 +582,39 @@ mod tests {
             md.contains("| 30.00 | 38.50 | - |"),
             "a summary from before simulated actions were recorded shows none: {md}"
         );
+        std::fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn the_ablation_table_gives_each_rows_paired_loss_against_full_tal() {
+        use crate::harness::evaluate::tests::line;
+        use crate::harness::lockstep::Outcome::{Error, Success};
+        let root = std::env::temp_dir().join(format!("tal-report-ablation-{}", std::process::id()));
+        let run = RunDir::new(&root);
+        // Full TAL solves tasks 1-3 of four, without the APN only task 1; a fifth task only
+        // full TAL planned is not a pair.
+        for (method, outcomes) in [
+            ("tal", vec![Success, Success, Success, Error, Success]),
+            ("tal-no-apn", vec![Success, Error, Error, Error]),
+        ] {
+            let lines: Vec<_> = outcomes
+                .iter()
+                .enumerate()
+                .map(|(k, &o)| line(0, k + 1, o))
+                .collect();
+            let summary = Summary {
+                method: method.into(),
+                dataset: "I".into(),
+                split: "test".into(),
+                seeds: vec![0],
+                tasks: lines.len(),
+                ..Summary::default()
+            };
+            save_results(&run, &summary, &Timing::default(), &lines).unwrap();
+        }
+        let md = write_report(&run, &["I"]).unwrap();
+        // d = 0, 1, 1, 0: 50 points, standard error sqrt(1/12); the paper's 45.78 − 32.17.
+        assert!(md.contains("| 50.0 ± 28.9 / 13.6 |"), "{md}");
         std::fs::remove_dir_all(root).unwrap();
     }
 }
