@@ -184,10 +184,14 @@ pub fn search_wave(
         }
         let results = env.batch_step(&steps)?;
         let mut children: Vec<(usize, Node)> = Vec::new();
+        // This level's failed tries and repeated states, per task (for the debug log).
+        let (mut failed, mut repeated) = (vec![0; tasks.len()], vec![0; tasks.len()]);
         for (&(k, n, a), ((instance, _), r)) in tries.iter().zip(steps.iter().zip(results)) {
             let s = &mut searches[k];
             s.simulated += 1;
             let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
+            failed[k] += usize::from(!r.ok);
+            repeated[k] += usize::from(r.ok && !fresh);
             if r.ok && r.goal_reached == Some(true) && s.found.is_none() {
                 let mut plan = s.beam[n].actions.clone();
                 plan.push(a);
@@ -225,7 +229,7 @@ pub fn search_wave(
             child.assessment = assessment;
             next[k].push(child);
         }
-        for (s, mut level) in searches.iter_mut().zip(next) {
+        for (k, (s, mut level)) in searches.iter_mut().zip(next).enumerate() {
             if s.done {
                 continue;
             }
@@ -241,6 +245,20 @@ pub fn search_wave(
             {
                 s.closest = (best.rank(), best.actions.clone());
             }
+            // Where a search stalls (`RUST_LOG=tal_agent::harness::search=debug`): the best
+            // state's mismatches level by level, and the tries that failed or led back.
+            tracing::debug!(
+                task = k,
+                depth,
+                failed = failed[k],
+                repeated = repeated[k],
+                simulated = s.simulated,
+                beam = level.len(),
+                best_mismatches = level.first().map(|n| n.mismatches),
+                best_distance = level.first().map(|n| n.assessment.distance),
+                found = s.found.is_some(),
+                "search level"
+            );
             s.beam = level;
             s.done = s.found.is_some()
                 || s.beam.is_empty()
