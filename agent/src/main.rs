@@ -7,9 +7,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use commands::bench::{BenchCommand, run_bench};
-use commands::evaluate::{EvalArgs, run_eval, run_report};
+use commands::evaluate::{EvalArgs, run_eval, run_report, run_summarize};
 use commands::explore::{
     DatasetArgs, ExploreArgs, KgCommand, run_check, run_dataset, run_episodes, run_explore, run_kg,
 };
@@ -44,15 +44,8 @@ enum Command {
     Dataset(DatasetArgs),
     /// Replays every task of a dataset split in the environment and checks that it reaches its goal.
     CheckDataset {
-        /// The run folder.
-        #[arg(long)]
-        run: PathBuf,
-        /// The dataset's name (`I`, `II`, or the --name it was sampled with).
-        #[arg(long)]
-        dataset: String,
-        /// The split.
-        #[arg(long, default_value = "test", value_parser = ["train", "val", "test"])]
-        split: String,
+        #[command(flatten)]
+        of: SplitOf,
         /// Use the tal-server at this URL instead of an embedded one.
         #[arg(long)]
         server: Option<String>,
@@ -89,6 +82,16 @@ enum Command {
     /// or each task of a suite file, with trained models, and executes the plan found, printing
     /// every step's outcome and the facts still unmet.
     Solve(SolveArgs),
+    /// Writes evaluation summaries again from their saved result lines, without planning: what a
+    /// summary written by an older version lacks (simulated actions per task) is filled in, and
+    /// each variant's R_S and what changed are printed.
+    Summarize {
+        #[command(flatten)]
+        of: SplitOf,
+        /// The variants (`tal`, `bc`, `tal-no-apn`, ...: the names of the summaries in
+        /// RUN_DIR/eval/DATASET, or its SPLIT folder); every one there when left out.
+        variants: Vec<String>,
+    },
     /// Writes RUN_DIR/report.md (tables shaped like the paper's, ours beside theirs) and a plot
     /// of R_S by plan length, from the evaluation summaries.
     Report {
@@ -134,14 +137,31 @@ enum Command {
     },
 }
 
+/// A dataset split of a run folder, for the commands that read one (test unless named).
+#[derive(Args)]
+struct SplitOf {
+    /// The run folder.
+    #[arg(long)]
+    run: PathBuf,
+    /// The dataset's name (`I`, `II`, or the --name it was sampled with).
+    #[arg(long)]
+    dataset: String,
+    /// The split.
+    #[arg(long, default_value = "test", value_parser = ["train", "val", "test"])]
+    split: String,
+}
+
 fn dispatch(command: Command) -> Result<()> {
     match command {
         Command::Explore(args) => run_explore(args),
         Command::Dataset(args) => run_dataset(args),
         Command::CheckDataset {
-            run,
-            dataset,
-            split,
+            of:
+                SplitOf {
+                    run,
+                    dataset,
+                    split,
+                },
             server,
         } => run_check(run, dataset, split, server),
         Command::Episodes {
@@ -153,6 +173,15 @@ fn dispatch(command: Command) -> Result<()> {
         Command::Validate(args) => run_validate(args),
         Command::Eval(args) => run_eval(args).map(|_| ()),
         Command::Solve(args) => run_solve(args),
+        Command::Summarize {
+            of:
+                SplitOf {
+                    run,
+                    dataset,
+                    split,
+                },
+            variants,
+        } => run_summarize(run, &dataset, &split, variants),
         Command::Report { run } => run_report(run),
         Command::Run {
             out,

@@ -137,6 +137,15 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         "same seed, same plans"
     );
 
+    // Every summary eval wrote is what its lines give: written again from them, unchanged.
+    let refreshed = agent(&["summarize", "--run", run, "--dataset", "I"]);
+    let refreshed = String::from_utf8(refreshed.stdout).unwrap();
+    assert_eq!(refreshed.lines().count(), 4, "{refreshed}");
+    assert!(
+        refreshed.lines().all(|l| l.ends_with(": unchanged")),
+        "{refreshed}"
+    );
+
     // The validation split's results go beside the test split's, never over them.
     agent(&[
         "eval",

@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use tal_agent::harness::evaluate::{EvalConfig, evaluate, save_results};
+use tal_agent::harness::evaluate::{
+    EvalConfig, evaluate, resummarize, save_results, summarized_variants,
+};
 use tal_agent::harness::lockstep::PlanRules;
 use tal_agent::harness::metrics::{Summary, Timing};
 use tal_agent::harness::run_dir::RunDir;
@@ -251,6 +253,61 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
         );
     }
     Ok(summary)
+}
+
+pub fn run_summarize(
+    run: PathBuf,
+    dataset: &str,
+    split: &str,
+    variants: Vec<String>,
+) -> Result<()> {
+    let run = RunDir::new(run);
+    let variants = if variants.is_empty() {
+        summarized_variants(&run, dataset, split)?
+    } else {
+        variants
+    };
+    anyhow::ensure!(
+        !variants.is_empty(),
+        "no summaries in {}: `tal-agent eval` writes them",
+        run.eval(dataset, split).display()
+    );
+    for variant in &variants {
+        let (earlier, now) = resummarize(&run, dataset, split, variant)?;
+        println!(
+            "{variant}: R_S {:.2}, seeds {:?}, {} lines: {}",
+            now.R_S,
+            now.seeds,
+            now.tasks,
+            what_changed(&earlier, &now)
+        );
+    }
+    Ok(())
+}
+
+/// The changes a summary written again from its lines made, in words.
+fn what_changed(earlier: &Summary, now: &Summary) -> String {
+    if earlier == now {
+        return "unchanged".into();
+    }
+    let mut changes = Vec::new();
+    if earlier.R_S != now.R_S {
+        changes.push(format!("R_S was {:.2}", earlier.R_S));
+    }
+    match (
+        earlier.simulated_actions_per_task,
+        now.simulated_actions_per_task,
+    ) {
+        (None, Some(n)) => changes.push(format!("{n:.1} simulated actions per task added")),
+        (Some(e), Some(n)) if e != n => {
+            changes.push(format!("simulated actions per task {e:.1} → {n:.1}"))
+        }
+        _ => {}
+    }
+    if changes.is_empty() {
+        changes.push("other figures written again from the lines".into());
+    }
+    changes.join("; ")
 }
 
 pub fn run_report(run: PathBuf) -> Result<()> {

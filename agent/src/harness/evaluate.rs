@@ -318,33 +318,13 @@ pub fn evaluate(
     let planned = lines.len();
     lines.extend(kept);
     lines.sort_by_key(|l| l.seed);
-    let (overall, by_length, best_set) = if variant.best_single_plan {
-        let (o, b, k) = best_single_plan(&lines, &labels);
-        (o, b, Some(k))
-    } else {
-        let (o, b) = summarize(lines.iter().map(|l| (l.seed, l.length, l.outcome)));
-        (o, b, None)
-    };
-    let mut seeds: Vec<u64> = lines.iter().map(|l| l.seed).collect();
-    seeds.dedup();
-    let summary = Summary {
-        method: variant.name,
-        dataset: config.dataset.clone(),
-        split: config.split.clone(),
-        seeds,
-        R_S: overall.R_S,
-        R_I: overall.R_I,
-        R_E: overall.R_E,
-        overall,
-        by_length,
-        best_set: best_set.map(|k| labels[k].clone()),
-        failure_reasons: failure_reasons(&lines, best_set),
-        tasks: lines.len(),
-        simulated_actions_per_task: Some(
-            lines.iter().map(|l| l.simulated_actions).sum::<usize>() as f64
-                / lines.len().max(1) as f64,
-        ),
-    };
+    let summary = summary_of(
+        &lines,
+        &config.dataset,
+        &config.split,
+        &variant.name,
+        variant.best_single_plan,
+    );
     let timing = Timing {
         secs,
         tasks_planned: planned,
@@ -646,9 +626,137 @@ fn best_single_plan(
     best.unwrap_or_default()
 }
 
+/// A variant's summary from its result lines, sorted by seed, each with the same plans: the
+/// rates overall and by plan length, per seed and over seeds, or with `best_single_plan` (TAL
+/// without MCAS) those of the one plan that alone solves the most.
+pub fn summary_of(
+    lines: &[TaskLine],
+    dataset: &str,
+    split: &str,
+    variant: &str,
+    best_single_plan: bool,
+) -> Summary {
+    let labels: Vec<String> = lines
+        .first()
+        .map(|l| l.plans.iter().map(|p| p.chooser.clone()).collect())
+        .unwrap_or_default();
+    let (overall, by_length, best_set) = if best_single_plan {
+        let (o, b, k) = self::best_single_plan(lines, &labels);
+        (o, b, Some(k))
+    } else {
+        let (o, b) = summarize(lines.iter().map(|l| (l.seed, l.length, l.outcome)));
+        (o, b, None)
+    };
+    let mut seeds: Vec<u64> = lines.iter().map(|l| l.seed).collect();
+    seeds.dedup();
+    Summary {
+        method: variant.into(),
+        dataset: dataset.into(),
+        split: split.into(),
+        seeds,
+        R_S: overall.R_S,
+        R_I: overall.R_I,
+        R_E: overall.R_E,
+        overall,
+        by_length,
+        best_set: best_set.and_then(|k| labels.get(k).cloned()),
+        failure_reasons: failure_reasons(lines, best_set),
+        tasks: lines.len(),
+        simulated_actions_per_task: Some(
+            lines.iter().map(|l| l.simulated_actions).sum::<usize>() as f64
+                / lines.len().max(1) as f64,
+        ),
+    }
+}
+
+/// The variants with a summary on a dataset's split, by name.
+pub fn summarized_variants(run: &RunDir, dataset: &str, split: &str) -> Result<Vec<String>> {
+    let dir = run.eval(dataset, split);
+    let entries = std::fs::read_dir(&dir).with_context(|| format!("reading {}", dir.display()))?;
+    let mut variants = Vec::new();
+    for entry in entries {
+        let name = entry?.file_name();
+        if let Some(v) = name.to_str().and_then(|n| n.strip_suffix(".summary.json")) {
+            variants.push(v.to_string());
+        }
+    }
+    variants.sort();
+    Ok(variants)
+}
+
+/// Writes a variant's summary again from its saved lines, without planning: a summary written
+/// before a figure was recorded (simulated actions per task) gets it, and one that disagrees
+/// with its lines is corrected. Whether the variant is scored by its best single plan is kept
+/// from the earlier summary, which must exist. Returns the earlier summary and the new one.
+pub fn resummarize(
+    run: &RunDir,
+    dataset: &str,
+    split: &str,
+    variant: &str,
+) -> Result<(Summary, Summary)> {
+    let summary_path = run.eval_summary(dataset, split, variant);
+    let earlier = load_summary_of(run, dataset, split, variant)?.with_context(|| {
+        format!(
+            "{}: no such summary; `tal-agent eval` writes one beside its lines",
+            summary_path.display()
+        )
+    })?;
+    let lines_path = run.eval_lines(dataset, split, variant);
+    let mut lines = load_lines(run, dataset, split, variant)?.with_context(|| {
+        format!(
+            "{}: no such file: no lines to summarize",
+            lines_path.display()
+        )
+    })?;
+    anyhow::ensure!(
+        !lines.is_empty(),
+        "{}: no lines to summarize",
+        lines_path.display()
+    );
+    let choosers = |l: &TaskLine| {
+        l.plans
+            .iter()
+            .map(|p| p.chooser.clone())
+            .collect::<Vec<_>>()
+    };
+    let first = choosers(&lines[0]);
+    if let Some((n, l)) = lines
+        .iter()
+        .enumerate()
+        .find(|(_, l)| l.method != variant || choosers(l) != first)
+    {
+        anyhow::bail!(
+            "{}:{}: task {} seed {} is not planned like the first line (variant {}, plans {:?}); the file mixes evaluations",
+            lines_path.display(),
+            n + 1,
+            l.task,
+            l.seed,
+            l.method,
+            choosers(l)
+        );
+    }
+    lines.sort_by_key(|l| l.seed);
+    let summary = summary_of(&lines, dataset, split, variant, earlier.best_set.is_some());
+    write_atomic(
+        &summary_path,
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    Ok((earlier, summary))
+}
+
 /// Reads a variant's summary on a dataset's test split, if it was evaluated.
 pub fn load_summary(run: &RunDir, dataset: &str, variant: &str) -> Result<Option<Summary>> {
-    let path = run.eval_summary(dataset, "test", variant);
+    load_summary_of(run, dataset, "test", variant)
+}
+
+/// Reads a variant's summary on a dataset's split, if it was evaluated there.
+pub fn load_summary_of(
+    run: &RunDir,
+    dataset: &str,
+    split: &str,
+    variant: &str,
+) -> Result<Option<Summary>> {
+    let path = run.eval_summary(dataset, split, variant);
     if !path.exists() {
         return Ok(None);
     }
@@ -680,14 +788,18 @@ pub(crate) mod tests {
         }
     }
 
-    #[test]
-    fn a_task_is_solved_by_its_outcome_or_by_the_one_plan_that_scores_it() {
-        let plan = |chooser: &str, outcome| PlanLine {
+    /// A plan of one successful step that ended with `outcome`.
+    fn plan(chooser: &str, outcome: Outcome) -> PlanLine {
+        PlanLine {
             chooser: chooser.into(),
             outcome,
             steps: 1,
             failure: None,
-        };
+        }
+    }
+
+    #[test]
+    fn a_task_is_solved_by_its_outcome_or_by_the_one_plan_that_scores_it() {
         let mut l = line(0, 1, Outcome::Success);
         l.plans = vec![plan("5/2", Outcome::Error), plan("10/5", Outcome::Success)];
         let key = (0, "t01".to_string());
@@ -750,17 +862,72 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn a_summary_is_written_again_from_its_lines_and_scored_as_before() {
+        let root = std::env::temp_dir().join(format!("tal-resummarize-{}", std::process::id()));
+        let run = RunDir::new(&root);
+        let mut a = line(0, 4, Outcome::Success);
+        a.plans = vec![plan("5/2", Outcome::Error), plan("10/5", Outcome::Success)];
+        a.simulated_actions = 30;
+        let mut b = line(1, 4, Outcome::Success);
+        b.plans = vec![
+            plan("5/2", Outcome::Success),
+            plan("10/5", Outcome::Success),
+        ];
+        b.simulated_actions = 10;
+        let lines = [a, b];
+        let fresh = summary_of(&lines, "II", "val", "tal", true);
+        assert_eq!(fresh.best_set.as_deref(), Some("10/5"));
+        assert_eq!((fresh.R_S, fresh.seeds.clone()), (100.0, vec![0, 1]));
+        assert_eq!(fresh.simulated_actions_per_task, Some(20.0));
+
+        // A summary from before the simulated figure was recorded gets it, and keeps being
+        // scored by its best set.
+        let mut old = fresh.clone();
+        old.simulated_actions_per_task = None;
+        save_results(&run, &old, &Timing::default(), &lines).unwrap();
+        let (earlier, now) = resummarize(&run, "II", "val", "tal").unwrap();
+        assert_eq!((earlier, &now), (old, &fresh));
+        assert_eq!(
+            load_summary_of(&run, "II", "val", "tal").unwrap(),
+            Some(fresh)
+        );
+        assert_eq!(summarized_variants(&run, "II", "val").unwrap(), ["tal"]);
+
+        // No summary to refresh, or lines of two evaluations in one file: refused, nothing
+        // written.
+        let missing = resummarize(&run, "II", "val", "bc")
+            .unwrap_err()
+            .to_string();
+        assert!(missing.contains("bc.summary.json") && missing.contains("tal-agent eval"));
+        let mut other = lines[1].clone();
+        other.plans.pop();
+        let mixed = [lines[0].clone(), other];
+        let mut jsonl = String::new();
+        for l in &mixed {
+            jsonl += &serde_json::to_string(l).unwrap();
+            jsonl.push('\n');
+        }
+        std::fs::write(run.eval_lines("II", "val", "tal"), jsonl).unwrap();
+        let refused = resummarize(&run, "II", "val", "tal")
+            .unwrap_err()
+            .to_string();
+        assert!(refused.contains("tal.jsonl:2:"), "{refused}");
+        assert_eq!(
+            load_summary_of(&run, "II", "val", "tal").unwrap(),
+            Some(now)
+        );
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
     fn without_mcas_the_best_single_plan_is_reported() {
         let mut a = line(0, 1, Outcome::Error);
-        let plan = |outcome| PlanLine {
-            chooser: String::new(),
-            outcome,
-            steps: 0,
-            failure: None,
-        };
-        a.plans = vec![plan(Outcome::Error), plan(Outcome::Success)];
+        a.plans = vec![plan("5/2", Outcome::Error), plan("10/5", Outcome::Success)];
         let mut b = line(0, 2, Outcome::Success);
-        b.plans = vec![plan(Outcome::Success), plan(Outcome::Success)];
+        b.plans = vec![
+            plan("5/2", Outcome::Success),
+            plan("10/5", Outcome::Success),
+        ];
         let (overall, _, best) = best_single_plan(&[a, b], &["5/2".into(), "10/5".into()]);
         assert_eq!((overall.R_S, best), (100.0, 1));
     }

@@ -442,20 +442,20 @@ fn ablation_table(md: &mut String, run: &RunDir, dataset: &str) -> Result<()> {
         .map(|p| p.0.0);
     for (a, s) in &rows {
         let paper = a.on(dataset);
-        let lost = match (&full, a.variant == "tal") {
-            (Some(full), false) => load_lines(run, dataset, "test", a.variant)?
+        let loss = match &full {
+            Some(full) if a.variant != "tal" => load_lines(run, dataset, "test", a.variant)?
                 .and_then(|l| paired_loss(full, &solved(&l, s.best_set.as_deref()))),
             _ => None,
         };
-        let lost = match (lost, paper_full.zip(paper.as_ref().map(|p| p.0.0))) {
-            (None, _) => String::new(),
-            (Some(l), theirs) => format!(
+        let lost = loss.map_or(String::new(), |l| {
+            let theirs = paper_full.zip(paper.as_ref().map(|p| p.0.0));
+            format!(
                 "{:.1} ± {:.1}{}",
                 l.points,
                 l.standard_error,
                 theirs.map_or(String::new(), |(f, p)| format!(" / {:.1}", f - p))
-            ),
-        };
+            )
+        });
         let pair = |ours: f64, theirs: Option<f64>| {
             theirs.map_or(cell(ours), |p| format!("{} / {}", cell(ours), cell(p)))
         };
@@ -540,34 +540,46 @@ fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::harness::evaluate::save_results;
+    use crate::harness::evaluate::tests::line;
+    use crate::harness::evaluate::{TaskLine, save_results, summary_of};
+    use crate::harness::lockstep::Outcome::{Error, Success};
     use crate::harness::metrics::Timing;
+
+    /// Saves a variant's lines on Dataset-I's test split with the summary `eval` writes of
+    /// them, and returns that summary.
+    fn save_variant(run: &RunDir, method: &str, lines: &mut [TaskLine]) -> Summary {
+        for l in lines.iter_mut() {
+            l.method = method.into();
+        }
+        let summary = summary_of(lines, "I", "test", method, false);
+        save_results(run, &summary, &Timing::default(), lines).unwrap();
+        summary
+    }
+
+    /// `n` lines of seed 0, the first `solved` of them solved, the others ended by an error.
+    fn lines(n: usize, solved: usize) -> Vec<TaskLine> {
+        (0..n)
+            .map(|k| {
+                let outcome = if k < solved { Success } else { Error };
+                line(0, k + 1, outcome)
+            })
+            .collect()
+    }
 
     #[test]
     fn variants_beyond_the_paper_are_listed_with_their_task_counts_and_budgets() {
         let root = std::env::temp_dir().join(format!("tal-report-{}", std::process::id()));
         let run = RunDir::new(&root);
-        for (method, tasks, rate, simulated) in [
-            ("tal", 600, 70.0, None),
-            ("tal-plus", 140, 71.43, Some(861.04)),
-        ] {
-            let summary = Summary {
-                method: method.into(),
-                dataset: "I".into(),
-                split: "test".into(),
-                seeds: vec![0],
-                R_S: rate,
-                R_E: 100.0 - rate,
-                overall: OverSeeds {
-                    R_S: rate,
-                    ..OverSeeds::default()
-                },
-                tasks,
-                simulated_actions_per_task: simulated,
-                ..Summary::default()
-            };
-            save_results(&run, &summary, &Timing::default(), &[]).unwrap();
+        // A summary written before simulated actions were recorded.
+        let mut tal = lines(600, 420);
+        let mut old = save_variant(&run, "tal", &mut tal);
+        old.simulated_actions_per_task = None;
+        save_results(&run, &old, &Timing::default(), &tal).unwrap();
+        let mut plus = lines(140, 100);
+        for (k, l) in plus.iter_mut().enumerate() {
+            l.simulated_actions = 861 + usize::from(k < 6);
         }
+        save_variant(&run, "tal-plus", &mut plus);
         write_report(&run, &["I"]).unwrap();
         let md = std::fs::read_to_string(run.report()).unwrap();
         assert!(
@@ -587,31 +599,14 @@ mod tests {
 
     #[test]
     fn the_ablation_table_gives_each_rows_paired_loss_against_full_tal() {
-        use crate::harness::evaluate::tests::line;
-        use crate::harness::lockstep::Outcome::{Error, Success};
         let root = std::env::temp_dir().join(format!("tal-report-ablation-{}", std::process::id()));
         let run = RunDir::new(&root);
         // Full TAL solves tasks 1-3 of four, without the APN only task 1; a fifth task only
         // full TAL planned is not a pair.
-        for (method, outcomes) in [
-            ("tal", vec![Success, Success, Success, Error, Success]),
-            ("tal-no-apn", vec![Success, Error, Error, Error]),
-        ] {
-            let lines: Vec<_> = outcomes
-                .iter()
-                .enumerate()
-                .map(|(k, &o)| line(0, k + 1, o))
-                .collect();
-            let summary = Summary {
-                method: method.into(),
-                dataset: "I".into(),
-                split: "test".into(),
-                seeds: vec![0],
-                tasks: lines.len(),
-                ..Summary::default()
-            };
-            save_results(&run, &summary, &Timing::default(), &lines).unwrap();
-        }
+        let mut full = lines(5, 3);
+        full[4].outcome = Success;
+        save_variant(&run, "tal", &mut full);
+        save_variant(&run, "tal-no-apn", &mut lines(4, 1));
         let md = write_report(&run, &["I"]).unwrap();
         // d = 0, 1, 1, 0: 50 points, standard error sqrt(1/12); the paper's 45.78 − 32.17.
         assert!(md.contains("| 50.0 ± 28.9 / 13.6 |"), "{md}");
