@@ -103,6 +103,10 @@ pub struct EvalArgs {
     /// TAL+: simulated actions per task, failed ones included.
     #[arg(long, default_value_t = SearchBudget::default().simulated)]
     pub budget: usize,
+    /// TAL+: of the --branch actions tried from a state, how many go to the APN's best actions
+    /// on the objects the server's goal check found wrong there (beyond TAL's candidates).
+    #[arg(long, default_value_t = SearchBudget::default().fixes)]
+    pub fixes: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -155,6 +159,12 @@ impl EvalArgs {
             "--beam, --branch and --budget must be at least 1"
         );
         anyhow::ensure!(
+            self.fixes <= self.branch,
+            "--fixes {} is more than the --branch {} of tries it is part of",
+            self.fixes,
+            self.branch
+        );
+        anyhow::ensure!(
             !self.seeds.is_empty(),
             "--seeds must name at least one seed"
         );
@@ -172,6 +182,7 @@ impl EvalArgs {
                     beam: self.beam,
                     branch: self.branch,
                     simulated: self.budget,
+                    fixes: self.fixes,
                 },
                 initial_return: self.initial_return,
             },

@@ -91,6 +91,8 @@ pub struct StepResult {
     pub unmet_facts: Vec<String>,
     /// How many things the goal check found not matching (0 without a goal).
     pub mismatches: usize,
+    /// The objects those mismatches are of, each once, in the check's order.
+    pub mismatched_objects: Vec<String>,
 }
 
 /// What a task must reach, as the server checks it.
@@ -421,6 +423,15 @@ fn step_result(r: pb::StepResponse) -> Result<StepResult, String> {
         observation,
         goal_reached: r.goal.as_ref().map(|g| g.reached),
         mismatches: r.goal.as_ref().map_or(0, |g| g.mismatches.len()),
+        mismatched_objects: r.goal.as_ref().map_or(Vec::new(), |g| {
+            let mut objects: Vec<String> = Vec::new();
+            for m in &g.mismatches {
+                if !objects.contains(&m.object) {
+                    objects.push(m.object.clone());
+                }
+            }
+            objects
+        }),
         unmet_facts: r.goal.map(|g| g.unmet_facts).unwrap_or_default(),
     })
 }

@@ -391,6 +391,7 @@ mod tests {
                         goal_reached: Some(goal),
                         unmet_facts: Vec::new(),
                         mismatches: (!goal) as usize,
+                        mismatched_objects: Vec::new(),
                     }
                 })
                 .collect())

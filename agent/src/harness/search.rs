@@ -31,6 +31,11 @@ pub struct SearchBudget {
     pub branch: usize,
     /// Simulated actions per task, failed ones included.
     pub simulated: usize,
+    /// Of the `branch` actions tried from a state, how many the guide gives to the objects the
+    /// server's goal check found wrong there (its best actions on them that its own ranking
+    /// left out), so that the last facts get tried even when the guide ranks their actions low.
+    #[serde(default)]
+    pub fixes: usize,
 }
 
 impl Default for SearchBudget {
@@ -39,6 +44,7 @@ impl Default for SearchBudget {
             beam: 8,
             branch: 6,
             simulated: 2000,
+            fixes: 0,
         }
     }
 }
@@ -52,17 +58,24 @@ pub struct Assessment {
     pub actions: Vec<u32>,
 }
 
+/// A state the search asks its guide about.
+#[derive(Clone, Copy, Debug)]
+pub struct Probe<'a> {
+    /// The state's task, its index in the wave.
+    pub task: usize,
+    /// The state.
+    pub graph: &'a pb::SceneGraph,
+    /// The objects the server's goal check found not matching the goal there (none known at
+    /// a task's start).
+    pub wrong: &'a [String],
+}
+
 /// What the search asks of a method's networks.
 pub trait Guide {
     /// A new wave of tasks, given their goal states in task order.
     fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()>;
-    /// Each state's assessment (the state's task index and graph), with at most `actions`
-    /// actions each.
-    fn assess(
-        &mut self,
-        states: &[(usize, &pb::SceneGraph)],
-        actions: usize,
-    ) -> Result<Vec<Assessment>>;
+    /// Each state's assessment, with at most `actions` actions each.
+    fn assess(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Assessment>>;
 }
 
 /// One state of a beam.
@@ -72,6 +85,8 @@ struct Node {
     actions: Vec<u32>,
     /// What the server's goal check found not matching.
     mismatches: usize,
+    /// The objects of those mismatches.
+    wrong: Vec<String>,
     assessment: Assessment,
 }
 
@@ -134,10 +149,14 @@ pub fn search_wave(
         "the search's beam, branch, budget and step limit must be at least 1"
     );
     guide.begin_wave(&tasks.iter().map(|t| t.goal_graph).collect::<Vec<_>>())?;
-    let roots: Vec<(usize, &pb::SceneGraph)> = tasks
+    let roots: Vec<Probe> = tasks
         .iter()
         .enumerate()
-        .map(|(k, t)| (k, t.start_graph))
+        .map(|(task, t)| Probe {
+            task,
+            graph: t.start_graph,
+            wrong: &[],
+        })
         .collect();
     let assessed = guide.assess(&roots, budget.branch)?;
     let mut searches: Vec<TaskSearch> = Vec::with_capacity(tasks.len());
@@ -149,6 +168,7 @@ pub fn search_wave(
             graph: task.start_graph.clone(),
             actions: Vec::new(),
             mismatches: usize::MAX,
+            wrong: Vec::new(),
             assessment,
         };
         searches.push(TaskSearch {
@@ -207,6 +227,7 @@ pub fn search_wave(
                         graph: r.observation,
                         actions,
                         mismatches: r.mismatches,
+                        wrong: r.mismatched_objects,
                         assessment: Assessment {
                             distance: f32::INFINITY,
                             actions: Vec::new(),
@@ -217,8 +238,14 @@ pub fn search_wave(
                 env.destroy(*instance)?;
             }
         }
-        let views: Vec<(usize, &pb::SceneGraph)> =
-            children.iter().map(|(k, c)| (*k, &c.graph)).collect();
+        let views: Vec<Probe> = children
+            .iter()
+            .map(|(task, c)| Probe {
+                task: *task,
+                graph: &c.graph,
+                wrong: &c.wrong,
+            })
+            .collect();
         let assessed = if views.is_empty() {
             Vec::new()
         } else {
@@ -363,6 +390,7 @@ mod tests {
                         goal_reached: Some(x == self.goal),
                         unmet_facts: Vec::new(),
                         mismatches: 0,
+                        mismatched_objects: Vec::new(),
                     }
                 })
                 .collect())
@@ -412,18 +440,14 @@ mod tests {
         fn begin_wave(&mut self, _goals: &[&pb::SceneGraph]) -> Result<()> {
             Ok(())
         }
-        fn assess(
-            &mut self,
-            states: &[(usize, &pb::SceneGraph)],
-            actions: usize,
-        ) -> Result<Vec<Assessment>> {
+        fn assess(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Assessment>> {
             Ok(states
                 .iter()
-                .map(|(_, g)| Assessment {
+                .map(|p| Assessment {
                     distance: if self.blind {
                         1.0
                     } else {
-                        (self.goal - g.positions[0]).abs()
+                        (self.goal - p.graph.positions[0]).abs()
                     },
                     actions: (0..actions as u32).collect(),
                 })
@@ -473,6 +497,7 @@ mod tests {
                 beam: 4,
                 branch: 3,
                 simulated: budget,
+                fixes: 0,
             };
             // Unreachable goal, no guidance: the search spends all it may.
             let (plans, env) = search(-1.0, true, limits);

@@ -154,6 +154,26 @@ impl ApnPolicy {
         highest_sum(&self.executable, row, excluded)
     }
 
+    /// Up to `n` executable actions that `wanted` accepts, not in `excluded`, by the sum of
+    /// their four parts' scores, highest first (ties: the lower id).
+    pub fn best_where(
+        &self,
+        row: &[f32],
+        n: usize,
+        excluded: &[u32],
+        wanted: impl Fn(&tal_vocab::Action) -> bool,
+    ) -> Vec<u32> {
+        let mut scored: Vec<(f32, u32)> = self
+            .executable
+            .iter()
+            .filter(|(a, _)| !excluded.contains(a))
+            .filter(|(a, _)| self.space.get(*a).is_some_and(|x| wanted(&x)))
+            .map(|&(a, parts)| (score(row, parts), a))
+            .collect();
+        scored.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+        scored.into_iter().take(n).map(|(_, a)| a).collect()
+    }
+
     /// Plan `k`'s row of `scores`.
     pub fn row(scores: &[f32], k: usize) -> &[f32] {
         &scores[k * PARTS_LEN..(k + 1) * PARTS_LEN]

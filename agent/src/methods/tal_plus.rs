@@ -4,17 +4,21 @@
 //! choice, ranked by the APN's score (the sum of the four part probabilities, as TAL ranks).
 //! A state's distance to the goal is the norm of its task feature ||AFE(s, s_g)||: the AFE's
 //! features add up along a path (cos 0.996 on validation), so the feature of what is left to
-//! do shrinks as the plan gets there.
+//! do shrinks as the plan gets there. With `fixes` (`eval --fixes N`), N of a state's tries
+//! are the APN's best actions on the objects the server's goal check found wrong there: a
+//! search one fact short of the goal otherwise keeps trying what the networks rank first,
+//! which is often not an action on that fact's object.
 
 use std::collections::HashSet;
 
 use anyhow::{Result, bail};
 use tal_proto::v1 as pb;
+use tal_vocab::{Action, ActionKind, ROBOT_NAME};
 
 use super::bc::ApnPolicy;
 use super::tal::{self, Tal};
 use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant};
-use crate::harness::search::{Assessment, Guide, SearchBudget};
+use crate::harness::search::{Assessment, Guide, Probe, SearchBudget};
 use crate::models::parts::score;
 
 /// TAL+ in the registry.
@@ -38,10 +42,13 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
             "--method tal-plus takes --beam, --branch, --budget and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
-    let b = options.search;
+    let (b, default) = (options.search, SearchBudget::default());
     let mut name = "tal-plus".to_string();
-    if b != SearchBudget::default() {
+    if (b.beam, b.branch, b.simulated) != (default.beam, default.branch, default.simulated) {
         name.push_str(&format!("-{}x{}-{}", b.beam, b.branch, b.simulated));
+    }
+    if b.fixes != default.fixes {
+        name.push_str(&format!("-fixes{}", b.fixes));
     }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
@@ -93,22 +100,19 @@ impl Guide for TalPlus {
         Method::begin_wave(&mut self.tal, goals)
     }
 
-    fn assess(
-        &mut self,
-        states: &[(usize, &pb::SceneGraph)],
-        actions: usize,
-    ) -> Result<Vec<Assessment>> {
+    fn assess(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Assessment>> {
         let none = HashSet::new();
         let views: Vec<PlanView> = states
             .iter()
             .enumerate()
-            .map(|(plan, &(task, current))| PlanView {
+            .map(|(plan, p)| PlanView {
                 plan,
-                task,
-                current,
+                task: p.task,
+                current: p.graph,
                 failed_here: &none,
             })
             .collect();
+        let fixes = self.budget.fixes;
         let (features, scores) = self.tal.features_and_scores(&views);
         let dim = features.len() / states.len().max(1);
         let pools = self.tal.cag().candidates_many(&features, POOL);
@@ -125,13 +129,161 @@ impl Guide for TalPlus {
                 }
                 let rank = |a: u32| score(row, apn.parts_of(a));
                 pool.sort_by(|&x, &y| rank(y).total_cmp(&rank(x)).then(x.cmp(&y)));
-                pool.truncate(actions);
+                let wrong = states[k].wrong;
+                let fixes = if wrong.is_empty() { 0 } else { fixes };
+                let actions = tries(pool, actions, fixes, |head| {
+                    apn.best_where(row, fixes, head, |a| acts_on(a, wrong))
+                });
                 let f = &features[k * dim..(k + 1) * dim];
                 Assessment {
                     distance: f.iter().map(|x| x * x).sum::<f32>().sqrt(),
-                    actions: pool,
+                    actions,
                 }
             })
             .collect())
+    }
+}
+
+/// A state's `actions` tries: the first `actions − fixes` of the ranked `pool`, then what
+/// `fixing` offers beside those (at most `fixes`), then the rest of the pool, each action once.
+fn tries(
+    pool: Vec<u32>,
+    actions: usize,
+    fixes: usize,
+    fixing: impl FnOnce(&[u32]) -> Vec<u32>,
+) -> Vec<u32> {
+    let fixes = fixes.min(actions);
+    let mut chosen: Vec<u32> = pool.iter().take(actions - fixes).copied().collect();
+    if fixes > 0 {
+        let offered = fixing(&chosen);
+        chosen.extend(offered.into_iter().take(fixes));
+    }
+    for a in pool {
+        if chosen.len() >= actions {
+            break;
+        }
+        if !chosen.contains(&a) {
+            chosen.push(a);
+        }
+    }
+    chosen
+}
+
+/// Whether an action is on one of the `wrong` objects: one whose first parameter it is (what
+/// moves or changes, or, for `moveTo`, where the robot goes first, since `pick` needs the object
+/// within reach), or, for the robot, one that takes the robot somewhere (`moveTo`, climbing).
+fn acts_on(action: &Action, wrong: &[String]) -> bool {
+    wrong.iter().any(|name| {
+        if name == ROBOT_NAME {
+            matches!(
+                action.kind,
+                ActionKind::MoveTo | ActionKind::ClimbUp | ActionKind::ClimbDown
+            )
+        } else {
+            action.object.name() == name
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_variant_is_named_by_the_budget_and_the_fixes_it_departs_from_the_default_by() {
+        let name = |search: SearchBudget| {
+            let options = MethodOptions {
+                search,
+                ..MethodOptions::default()
+            };
+            variant(&options).unwrap().name
+        };
+        let default = SearchBudget::default();
+        assert_eq!(name(default), "tal-plus");
+        let fixes = SearchBudget {
+            fixes: default.fixes + 2,
+            ..default
+        };
+        assert_eq!(name(fixes), format!("tal-plus-fixes{}", default.fixes + 2));
+        let smaller = SearchBudget {
+            simulated: 150,
+            ..fixes
+        };
+        assert_eq!(
+            name(smaller),
+            format!("tal-plus-8x6-150-fixes{}", default.fixes + 2)
+        );
+    }
+
+    #[test]
+    fn fixes_take_the_last_tries_and_the_pool_fills_the_rest() {
+        let pool = vec![10, 11, 12, 13, 14];
+        // Without fixes: the pool's first, as TAL+ tried before fixes.
+        assert_eq!(tries(pool.clone(), 3, 0, |_| unreachable!()), [10, 11, 12]);
+        // Two fixes: the pool's first one, then the fixes beside it.
+        assert_eq!(
+            tries(pool.clone(), 3, 2, |head| {
+                assert_eq!(head, [10]);
+                vec![40, 41, 42]
+            }),
+            [10, 40, 41]
+        );
+        // Fewer fixes than asked for: the pool fills in, never an action twice.
+        assert_eq!(tries(pool.clone(), 4, 2, |_| vec![12]), [10, 11, 12, 13]);
+        // More fixes than tries: all of them fixes.
+        assert_eq!(tries(pool, 2, 5, |_| vec![7, 8, 9]), [7, 8]);
+    }
+
+    #[test]
+    fn an_action_acts_on_a_wrong_object_it_moves_or_on_the_robot_by_going_somewhere() {
+        let act = |text: &str| Action::parse(text).unwrap();
+        let wrong = ["apple".to_string()];
+        assert!(acts_on(&act("pushTo(apple, table)"), &wrong));
+        assert!(acts_on(&act("pick(apple)"), &wrong));
+        assert!(
+            !acts_on(&act("pushTo(book, apple)"), &wrong),
+            "apple is not what moves"
+        );
+        assert!(
+            acts_on(&act("moveTo(apple)"), &wrong),
+            "going to it first: pick needs it within reach"
+        );
+        let robot = [ROBOT_NAME.to_string()];
+        assert!(acts_on(&act("moveTo(orange)"), &robot));
+        assert!(acts_on(&act("climbUp(stool)"), &robot));
+        assert!(!acts_on(&act("pushTo(apple, table)"), &robot));
+    }
+
+    #[test]
+    fn best_where_ranks_the_wanted_actions_by_the_apn_and_leaves_out_the_excluded() {
+        let policy = ApnPolicy::untrained();
+        let space = tal_vocab::ActionSpace::new();
+        let id = |text: &str| space.id_of(&Action::parse(text).unwrap());
+        // A row that favours pushTo, then apple as the first object, then table as the second.
+        let mut row = vec![0.0f32; crate::models::parts::PARTS_LEN];
+        for (b, &class) in policy
+            .parts_of(id("pushTo(apple, table)"))
+            .iter()
+            .enumerate()
+        {
+            row[crate::models::parts::PART_OFFSETS[b] + class] = 1.0;
+        }
+        let wrong = ["apple".to_string()];
+        let best = policy.best_where(&row, 3, &[], |a| acts_on(a, &wrong));
+        assert_eq!(best[0], id("pushTo(apple, table)"));
+        assert!(
+            best.iter()
+                .all(|&a| acts_on(&space.get(a).unwrap(), &wrong))
+        );
+        let without = policy.best_where(&row, 3, &[best[0]], |a| acts_on(a, &wrong));
+        assert_eq!(
+            without,
+            best[1..]
+                .iter()
+                .copied()
+                .chain([without[2]])
+                .collect::<Vec<_>>()
+        );
+        assert!(!without.contains(&best[0]));
     }
 }
