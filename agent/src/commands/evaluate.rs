@@ -107,6 +107,11 @@ pub struct EvalArgs {
     /// on the objects the server's goal check found wrong there (beyond TAL's candidates).
     #[arg(long, default_value_t = SearchBudget::default().fixes)]
     pub fixes: usize,
+    /// TAL+: when a level's closest state has at most K objects wrong by the server's goal
+    /// check, it also tries every executable action on them, the APN's best first (within
+    /// --budget); 0: never. Written as its own variant (`tal-plus-endgameK`).
+    #[arg(long, default_value_t = SearchBudget::default().endgame, value_name = "K")]
+    pub endgame: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -183,6 +188,7 @@ impl EvalArgs {
                     branch: self.branch,
                     simulated: self.budget,
                     fixes: self.fixes,
+                    endgame: self.endgame,
                 },
                 initial_return: self.initial_return,
             },

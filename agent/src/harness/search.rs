@@ -1,7 +1,8 @@
 //! Search in clones (TAL+, issue 19): instead of committing to a few fixed plans, each task of a
 //! wave keeps a beam of states, each in its own server instance. Every level, each state of the
 //! beam tries its most promising actions in clones of itself (all of the wave's in one
-//! BatchStep); the states reached are judged by the server's goal check (how many things do not
+//! BatchStep), and with an endgame ([`SearchBudget::endgame`]) the closest state also tries
+//! every action its guide has on the objects still wrong; the states reached are judged by the server's goal check (how many things do not
 //! match yet, which every step reports) and then by a [`Guide`] (how far from the goal it thinks
 //! they are, and which actions it would try from them), repeated states are dropped, and the
 //! closest `beam` become the next beam. A task ends when a step reaches the goal (the server's check),
@@ -36,6 +37,13 @@ pub struct SearchBudget {
     /// left out), so that the last facts get tried even when the guide ranks their actions low.
     #[serde(default)]
     pub fixes: usize,
+    /// When the closest state of a level has at most this many objects wrong by the server's
+    /// goal check (and at least one), it also tries every action its guide has on them
+    /// ([`Assessment::on_wrong`]), within the budget: the goal check is exact, so a state one
+    /// or two facts short is finished by trying them all rather than the few the guide ranks
+    /// first. 0: never.
+    #[serde(default)]
+    pub endgame: usize,
 }
 
 impl Default for SearchBudget {
@@ -45,6 +53,7 @@ impl Default for SearchBudget {
             branch: 6,
             simulated: 2000,
             fixes: 0,
+            endgame: 0,
         }
     }
 }
@@ -56,6 +65,10 @@ pub struct Assessment {
     pub distance: f32,
     /// The actions to try from it, best first.
     pub actions: Vec<u32>,
+    /// Every action the guide has on the objects the goal check found wrong there, best
+    /// first, for a state with at most [`SearchBudget::endgame`] of them; else empty. The
+    /// search tries them from the closest state of a level only.
+    pub on_wrong: Vec<u32>,
 }
 
 /// A state the search asks its guide about.
@@ -186,10 +199,22 @@ pub fn search_wave(
         for (k, s) in searches.iter_mut().enumerate().filter(|(_, s)| !s.done) {
             let mut left = budget.simulated - s.simulated;
             for (n, node) in s.beam.iter().enumerate() {
-                for &a in node.assessment.actions.iter().take(budget.branch) {
-                    if left == 0 {
-                        break;
+                let mut mine: Vec<u32> = node
+                    .assessment
+                    .actions
+                    .iter()
+                    .take(budget.branch)
+                    .copied()
+                    .collect();
+                // The beam is closest first, so node 0 is the level's closest state.
+                if n == 0 && !node.wrong.is_empty() && node.wrong.len() <= budget.endgame {
+                    for &a in &node.assessment.on_wrong {
+                        if !mine.contains(&a) {
+                            mine.push(a);
+                        }
                     }
+                }
+                for a in mine.into_iter().take(left) {
                     tries.push((k, n, a));
                     left -= 1;
                 }
@@ -231,6 +256,7 @@ pub fn search_wave(
                         assessment: Assessment {
                             distance: f32::INFINITY,
                             actions: Vec::new(),
+                            on_wrong: Vec::new(),
                         },
                     },
                 ));
@@ -389,8 +415,12 @@ mod tests {
                         observation: graph(x),
                         goal_reached: Some(x == self.goal),
                         unmet_facts: Vec::new(),
-                        mismatches: 0,
-                        mismatched_objects: Vec::new(),
+                        mismatches: usize::from(x != self.goal),
+                        mismatched_objects: if x == self.goal {
+                            Vec::new()
+                        } else {
+                            vec!["x".into()]
+                        },
                     }
                 })
                 .collect())
@@ -430,7 +460,8 @@ mod tests {
     }
 
     /// Tries actions 0, 1, 2, ...; the distance is how far the number is from `goal` (or, when
-    /// `blind`, always the same, so the search learns nothing).
+    /// `blind`, always the same, so the search learns nothing). On a state found wrong it has
+    /// the one action that lands on the goal, for the endgame.
     struct NumberGuide {
         goal: f32,
         blind: bool,
@@ -450,6 +481,14 @@ mod tests {
                         (self.goal - p.graph.positions[0]).abs()
                     },
                     actions: (0..actions as u32).collect(),
+                    on_wrong: {
+                        let jump = self.goal - p.graph.positions[0] - 1.0;
+                        if p.wrong.is_empty() || jump < 0.0 {
+                            Vec::new()
+                        } else {
+                            vec![jump as u32]
+                        }
+                    },
                 })
                 .collect())
         }
@@ -498,6 +537,7 @@ mod tests {
                 branch: 3,
                 simulated: budget,
                 fixes: 0,
+                endgame: 1,
             };
             // Unreachable goal, no guidance: the search spends all it may.
             let (plans, env) = search(-1.0, true, limits);
@@ -507,5 +547,26 @@ mod tests {
             assert_eq!(env.steps, plans.simulated + executed, "budget {budget}");
             assert_eq!(env.live.len(), 1, "every clone destroyed");
         }
+    }
+
+    #[test]
+    fn the_endgame_tries_every_action_on_what_is_wrong_from_the_closest_state_only() {
+        let limits = |endgame| SearchBudget {
+            beam: 2,
+            branch: 2,
+            simulated: 40,
+            fixes: 0,
+            endgame,
+        };
+        // Steps of 1 or 2 cannot reach 500 in 40 tries.
+        let (plans, _) = search(500.0, false, limits(0));
+        assert_eq!(plans.outcome, Outcome::Incorrect);
+        // Level 1 reaches 1 and 2, both wrong; the closest (2) also tries the guide's jump.
+        let (plans, env) = search(500.0, false, limits(1));
+        assert_eq!(plans.outcome, Outcome::Success);
+        assert_eq!(plans.plans[0].actions, vec![1, 497]);
+        // Level 1: the root's 2 tries; level 2: 2 + 1 from the closest, 2 from the other.
+        assert_eq!(plans.simulated, 7);
+        assert_eq!(env.live.len(), 1, "every clone destroyed");
     }
 }

@@ -86,7 +86,7 @@ pub struct Ablations {
 fn variant(options: &MethodOptions) -> Result<Variant> {
     anyhow::ensure!(
         options.search == crate::harness::search::SearchBudget::default(),
-        "--beam, --branch and --budget are TAL+'s (--method tal-plus), not TAL's"
+        "--beam, --branch, --budget, --fixes and --endgame are TAL+'s (--method tal-plus), not TAL's"
     );
     anyhow::ensure!(
         options.initial_return.is_none(),

@@ -7,7 +7,9 @@
 //! do shrinks as the plan gets there. With `fixes` (`eval --fixes N`), N of a state's tries
 //! are the APN's best actions on the objects the server's goal check found wrong there: a
 //! search one fact short of the goal otherwise keeps trying what the networks rank first,
-//! which is often not an action on that fact's object.
+//! which is often not an action on that fact's object. With an endgame (`eval --endgame K`),
+//! a level's closest state with at most K objects wrong also tries every executable action on
+//! them, the APN's best first (`harness/search.rs`).
 
 use std::collections::HashSet;
 
@@ -39,7 +41,7 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch, --budget and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
+            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let (b, default) = (options.search, SearchBudget::default());
@@ -49,6 +51,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     }
     if b.fixes != default.fixes {
         name.push_str(&format!("-fixes{}", b.fixes));
+    }
+    if b.endgame != default.endgame {
+        name.push_str(&format!("-endgame{}", b.endgame));
     }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
@@ -112,7 +117,7 @@ impl Guide for TalPlus {
                 failed_here: &none,
             })
             .collect();
-        let fixes = self.budget.fixes;
+        let (fixes, endgame) = (self.budget.fixes, self.budget.endgame);
         let (features, scores) = self.tal.features_and_scores(&views);
         let dim = features.len() / states.len().max(1);
         let pools = self.tal.cag().candidates_many(&features, POOL);
@@ -135,9 +140,15 @@ impl Guide for TalPlus {
                     apn.best_where(row, fixes, head, |a| acts_on(a, wrong))
                 });
                 let f = &features[k * dim..(k + 1) * dim];
+                let on_wrong = if wrong.is_empty() || wrong.len() > endgame {
+                    Vec::new()
+                } else {
+                    apn.best_where(row, usize::MAX, &[], |a| acts_on(a, wrong))
+                };
                 Assessment {
                     distance: f.iter().map(|x| x * x).sum::<f32>().sqrt(),
                     actions,
+                    on_wrong,
                 }
             })
             .collect())
@@ -212,6 +223,14 @@ mod tests {
         assert_eq!(
             name(smaller),
             format!("tal-plus-8x6-150-fixes{}", default.fixes + 2)
+        );
+        let endgame = SearchBudget {
+            endgame: default.endgame + 2,
+            ..default
+        };
+        assert_eq!(
+            name(endgame),
+            format!("tal-plus-endgame{}", default.endgame + 2)
         );
     }
 
