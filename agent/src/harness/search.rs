@@ -2,11 +2,12 @@
 //! wave keeps a beam of states, each in its own server instance. Every level, each state of the
 //! beam tries its most promising actions in clones of itself (all of the wave's in one
 //! BatchStep), and with an endgame ([`SearchBudget::endgame`]) the closest state also tries
-//! every action its guide has on the objects still wrong; the states reached are judged by the server's goal check (how many things do not
-//! match yet, which every step reports) and then by a [`Guide`] (how far from the goal it thinks
-//! they are, and which actions it would try from them), repeated states are dropped, and the
-//! closest `beam` become the next beam. A task ends when a step reaches the goal (the server's check),
-//! when its simulation budget or the step limit is spent, or when nothing is left to try.
+//! every action its guide has on the objects still wrong. The states reached are judged by the
+//! server's goal check (how many things do not match yet, which every step reports) and then by
+//! a [`Guide`] (how far from the goal it thinks they are, and which actions it would try from
+//! them), repeated states are dropped, and the closest `beam` become the next beam. A task ends
+//! when a step reaches the goal (the server's check), when its simulation budget or the step
+//! limit is spent, or when nothing is left to try.
 //!
 //! The plan found is then executed once more from the start in a fresh clone, as one sequence
 //! like the paper's plans, and what that execution does is the task's outcome. The budget counts
