@@ -131,6 +131,9 @@ pub trait Environment {
     /// The house's fingerprint as the server reports it (`GetServerInfo`), as 8 hex digits:
     /// artifacts made with one house are refused by another.
     fn scene_fingerprint(&self) -> String;
+    /// The most instances the server hosts at once (`GetServerInfo`'s limits), shared by
+    /// every connection to it.
+    fn max_instances(&self) -> usize;
     /// Another connection to the same server, for driving it from another thread (instances
     /// are shared: an id made through one connection is valid through the other).
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>>;
@@ -145,6 +148,7 @@ pub struct RemoteEnv {
     token: Option<String>,
     ca_pem: Option<Vec<u8>>,
     fingerprint: String,
+    max_instances: usize,
 }
 
 impl RemoteEnv {
@@ -171,11 +175,14 @@ impl RemoteEnv {
             token: token.map(str::to_string),
             ca_pem: ca_pem.map(<[u8]>::to_vec),
             fingerprint: String::new(),
+            max_instances: usize::MAX,
         };
         let info = env.call("GetServerInfo", async |c| {
             c.get_server_info(pb::GetServerInfoRequest {}).await
         })?;
         env.fingerprint = format!("{:08x}", info.scene_fingerprint);
+        // A server that reports no limits is taken to have none.
+        env.max_instances = info.limits.map_or(usize::MAX, |l| l.max_instances as usize);
         let space = env.call("GetActionSpace", async |c| {
             c.get_action_space(pb::GetActionSpaceRequest { include_all: false })
                 .await
@@ -364,6 +371,10 @@ impl Environment for RemoteEnv {
         self.fingerprint.clone()
     }
 
+    fn max_instances(&self) -> usize {
+        self.max_instances
+    }
+
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
         Ok(Box::new(RemoteEnv::connect(
             &self.url,
@@ -528,6 +539,12 @@ impl Environment for EmbeddedEnv {
             .as_ref()
             .expect("connected until dropped")
             .scene_fingerprint()
+    }
+    fn max_instances(&self) -> usize {
+        self.remote
+            .as_ref()
+            .expect("connected until dropped")
+            .max_instances()
     }
     fn connect_another(&self) -> Result<Box<dyn Environment + Send>> {
         self.remote

@@ -225,6 +225,8 @@ pub fn evaluate(
             planner.bases.push(base);
         }
     }
+    // Every planner's searches share the server's instances.
+    let most_live = server.max_instances() / (lanes.len() * config.seeds.len());
     let started = Instant::now();
     let total = tasks.len() * config.seeds.len();
     let waves: Vec<&[Task]> = tasks.chunks(config.wave).collect();
@@ -260,6 +262,7 @@ pub fn evaluate(
                                 &planner.bases,
                                 &states.starts(),
                                 rules,
+                                most_live,
                             )?;
                             planned.push((w, results));
                             let _ = done.send(wave.len());

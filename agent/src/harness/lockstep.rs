@@ -171,18 +171,26 @@ struct Plan {
 }
 
 /// Plans a wave of tasks with `method`: by a search in clones if the method searches (TAL+,
-/// `search.rs`), else in lockstep ([`plan_wave`]).
+/// `search.rs`, which keeps to `most_live` instances at once, its share of the server's),
+/// else in lockstep ([`plan_wave`]).
 pub fn plan_tasks(
     env: &mut dyn Environment,
     method: &mut dyn Method,
     bases: &[u64],
     tasks: &[TaskStart],
     rules: &PlanRules,
+    most_live: usize,
 ) -> Result<Vec<TaskPlans>> {
     match method.search() {
-        Some((guide, budget)) => {
-            super::search::search_wave(env, guide, bases, tasks, &budget, rules.max_steps)
-        }
+        Some((guide, budget)) => super::search::search_wave(
+            env,
+            guide,
+            bases,
+            tasks,
+            &budget,
+            rules.max_steps,
+            most_live,
+        ),
         None => plan_wave(env, method, bases, tasks, rules),
     }
 }
@@ -418,6 +426,9 @@ mod tests {
         }
         fn scene_fingerprint(&self) -> String {
             "00000000".into()
+        }
+        fn max_instances(&self) -> usize {
+            usize::MAX
         }
         fn describe(&self) -> String {
             "a scripted environment".into()

@@ -142,8 +142,9 @@ fn state_key(g: &pb::SceneGraph) -> u64 {
 }
 
 /// Searches every task of `tasks` with `guide` under `budget` (see the module comment), plans
-/// at most `max_steps` long, on `bases`, one instance per task; destroys the clones it makes.
-/// Each task's record has one plan, labelled `search`: the executed one.
+/// at most `max_steps` long, on `bases`, one instance per task; destroys the clones it makes
+/// and never holds more than `most_live` instances at once, `bases` included (its share of
+/// the server's limit). Each task's record has one plan, labelled `search`: the executed one.
 pub fn search_wave(
     env: &mut dyn Environment,
     guide: &mut dyn Guide,
@@ -151,6 +152,7 @@ pub fn search_wave(
     tasks: &[TaskStart],
     budget: &SearchBudget,
     max_steps: usize,
+    most_live: usize,
 ) -> Result<Vec<TaskPlans>> {
     anyhow::ensure!(
         bases.len() >= tasks.len(),
@@ -224,75 +226,98 @@ pub fn search_wave(
         if tries.is_empty() {
             break;
         }
-        let mut steps = Vec::with_capacity(tries.len());
-        for &(k, n, a) in &tries {
-            steps.push((env.clone_instance(searches[k].beam[n].instance)?, a));
-        }
-        let results = env.batch_step(&steps)?;
-        let mut children: Vec<(usize, Node)> = Vec::new();
+        // The tries are cloned and stepped in chunks that fit `most_live`; after each chunk
+        // a task keeps only the `beam` closest of its children so far. The closest `beam` of
+        // all children are the closest `beam` of the survivors of each chunk (the sort is
+        // stable), so the level's beam is the same whatever the chunks.
+        let mut next: Vec<Vec<Node>> = (0..tasks.len()).map(|_| Vec::new()).collect();
         // This level's failed tries and repeated states, per task (for the debug log).
         let (mut failed, mut repeated) = (vec![0; tasks.len()], vec![0; tasks.len()]);
-        for (&(k, n, a), ((instance, _), r)) in tries.iter().zip(steps.iter().zip(results)) {
-            let s = &mut searches[k];
-            s.simulated += 1;
-            let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
-            failed[k] += usize::from(!r.ok);
-            repeated[k] += usize::from(r.ok && !fresh);
-            if r.ok && r.goal_reached == Some(true) && s.found.is_none() {
-                let mut plan = s.beam[n].actions.clone();
-                plan.push(a);
-                s.found = Some(plan);
+        let mut tried = 0;
+        while tried < tries.len() {
+            let live = bases.len()
+                + searches.iter().map(|s| s.beam.len()).sum::<usize>()
+                + next.iter().map(Vec::len).sum::<usize>();
+            let room = most_live.saturating_sub(live);
+            anyhow::ensure!(
+                room > 0,
+                "the search holds {live} instances and may hold {most_live} (the server's \
+                 --max-instances shared by its planners): plan fewer tasks at once (--wave, \
+                 --lanes) or with a smaller --beam, or raise tal-server's --max-instances"
+            );
+            let chunk = &tries[tried..tries.len().min(tried + room)];
+            tried += chunk.len();
+            let mut steps = Vec::with_capacity(chunk.len());
+            for &(k, n, a) in chunk {
+                steps.push((env.clone_instance(searches[k].beam[n].instance)?, a));
             }
-            if fresh && s.found.is_none() {
-                let mut actions = s.beam[n].actions.clone();
-                actions.push(a);
-                children.push((
-                    k,
-                    Node {
-                        instance: *instance,
-                        graph: r.observation,
-                        actions,
-                        mismatches: r.mismatches,
-                        wrong: r.mismatched_objects,
-                        assessment: Assessment {
-                            distance: f32::INFINITY,
-                            actions: Vec::new(),
-                            on_wrong: Vec::new(),
+            let results = env.batch_step(&steps)?;
+            let mut children: Vec<(usize, Node)> = Vec::new();
+            for (&(k, n, a), ((instance, _), r)) in chunk.iter().zip(steps.iter().zip(results)) {
+                let s = &mut searches[k];
+                s.simulated += 1;
+                let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
+                failed[k] += usize::from(!r.ok);
+                repeated[k] += usize::from(r.ok && !fresh);
+                if r.ok && r.goal_reached == Some(true) && s.found.is_none() {
+                    let mut plan = s.beam[n].actions.clone();
+                    plan.push(a);
+                    s.found = Some(plan);
+                }
+                if fresh && s.found.is_none() {
+                    let mut actions = s.beam[n].actions.clone();
+                    actions.push(a);
+                    children.push((
+                        k,
+                        Node {
+                            instance: *instance,
+                            graph: r.observation,
+                            actions,
+                            mismatches: r.mismatches,
+                            wrong: r.mismatched_objects,
+                            assessment: Assessment {
+                                distance: f32::INFINITY,
+                                actions: Vec::new(),
+                                on_wrong: Vec::new(),
+                            },
                         },
-                    },
-                ));
+                    ));
+                } else {
+                    env.destroy(*instance)?;
+                }
+            }
+            let views: Vec<Probe> = children
+                .iter()
+                .map(|(task, c)| Probe {
+                    task: *task,
+                    graph: &c.graph,
+                    wrong: &c.wrong,
+                })
+                .collect();
+            let assessed = if views.is_empty() {
+                Vec::new()
             } else {
-                env.destroy(*instance)?;
+                guide.assess(&views, budget.branch)?
+            };
+            let mut grown = vec![false; tasks.len()];
+            for ((k, mut child), assessment) in children.into_iter().zip(assessed) {
+                child.assessment = assessment;
+                next[k].push(child);
+                grown[k] = true;
+            }
+            for (level, _) in next.iter_mut().zip(grown).filter(|(_, grown)| *grown) {
+                level.sort_by(|a, b| closer(a.rank(), b.rank()));
+                for extra in level.drain(budget.beam.min(level.len())..) {
+                    env.destroy(extra.instance)?;
+                }
             }
         }
-        let views: Vec<Probe> = children
-            .iter()
-            .map(|(task, c)| Probe {
-                task: *task,
-                graph: &c.graph,
-                wrong: &c.wrong,
-            })
-            .collect();
-        let assessed = if views.is_empty() {
-            Vec::new()
-        } else {
-            guide.assess(&views, budget.branch)?
-        };
-        let mut next: Vec<Vec<Node>> = (0..tasks.len()).map(|_| Vec::new()).collect();
-        for ((k, mut child), assessment) in children.into_iter().zip(assessed) {
-            child.assessment = assessment;
-            next[k].push(child);
-        }
-        for (k, (s, mut level)) in searches.iter_mut().zip(next).enumerate() {
+        for (k, (s, level)) in searches.iter_mut().zip(next).enumerate() {
             if s.done {
                 continue;
             }
             for old in s.beam.drain(..) {
                 env.destroy(old.instance)?;
-            }
-            level.sort_by(|a, b| closer(a.rank(), b.rank()));
-            for extra in level.drain(budget.beam.min(level.len())..) {
-                env.destroy(extra.instance)?;
             }
             if let Some(best) = level.first()
                 && closer(best.rank(), s.closest.0).is_lt()
@@ -376,12 +401,27 @@ mod tests {
     use crate::harness::env::{ActionEntry, EnvError, GoalSpec, Result as EnvResult, StepResult};
 
     /// A world that is one number: action `a` adds `a + 1` to it, and the goal is reached at
-    /// `goal`. Every instance's number is kept, so clones, restores and leaks can be checked.
+    /// `goal`. Every instance's number is kept, so clones, restores and leaks can be checked,
+    /// and it refuses more than `cap` instances at once, as a server does.
     struct NumberEnv {
         live: HashMap<u64, f32>,
         next: u64,
         goal: f32,
         steps: usize,
+        cap: usize,
+        most_held: usize,
+    }
+
+    impl NumberEnv {
+        fn add(&mut self, x: f32) -> EnvResult<u64> {
+            if self.live.len() >= self.cap {
+                return Err(EnvError::Unsupported(format!("{} instances", self.cap)));
+            }
+            self.next += 1;
+            self.live.insert(self.next, x);
+            self.most_held = self.most_held.max(self.live.len());
+            Ok(self.next)
+        }
     }
 
     fn graph(x: f32) -> pb::SceneGraph {
@@ -396,9 +436,7 @@ mod tests {
             &[]
         }
         fn create(&mut self, _seed: u64) -> EnvResult<(u64, pb::SceneGraph)> {
-            self.next += 1;
-            self.live.insert(self.next, 0.0);
-            Ok((self.next, graph(0.0)))
+            Ok((self.add(0.0)?, graph(0.0)))
         }
         fn step(&mut self, instance: u64, action: u32) -> EnvResult<StepResult> {
             Ok(self.batch_step(&[(instance, action)])?.remove(0))
@@ -428,9 +466,7 @@ mod tests {
         }
         fn clone_instance(&mut self, instance: u64) -> EnvResult<u64> {
             let x = self.live[&instance];
-            self.next += 1;
-            self.live.insert(self.next, x);
-            Ok(self.next)
+            self.add(x)
         }
         fn snapshot(&mut self, _instance: u64) -> EnvResult<Vec<u8>> {
             Ok(Vec::new())
@@ -454,6 +490,9 @@ mod tests {
         }
         fn scene_fingerprint(&self) -> String {
             "00000000".into()
+        }
+        fn max_instances(&self) -> usize {
+            self.cap
         }
         fn connect_another(&self) -> EnvResult<Box<dyn Environment + Send>> {
             Err(EnvError::Unsupported("one connection only".into()))
@@ -496,11 +535,33 @@ mod tests {
     }
 
     fn search(goal: f32, blind: bool, budget: SearchBudget) -> (TaskPlans, NumberEnv) {
+        search_within(goal, blind, budget, 1 << 20)
+    }
+
+    /// The search on a server that hosts at most `cap` instances.
+    fn search_within(
+        goal: f32,
+        blind: bool,
+        budget: SearchBudget,
+        cap: usize,
+    ) -> (TaskPlans, NumberEnv) {
+        let (out, env) = try_search(goal, blind, budget, cap);
+        (out.unwrap(), env)
+    }
+
+    fn try_search(
+        goal: f32,
+        blind: bool,
+        budget: SearchBudget,
+        cap: usize,
+    ) -> (Result<TaskPlans>, NumberEnv) {
         let mut env = NumberEnv {
             live: HashMap::new(),
             next: 0,
             goal,
             steps: 0,
+            cap,
+            most_held: 0,
         };
         let base = env.create(0).unwrap().0;
         let start = graph(0.0);
@@ -511,8 +572,8 @@ mod tests {
             goal_graph: &start,
         };
         let mut guide = NumberGuide { goal, blind };
-        let mut out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60).unwrap();
-        (out.remove(0), env)
+        let out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60, cap);
+        (out.map(|mut o| o.remove(0)), env)
     }
 
     #[test]
@@ -569,5 +630,28 @@ mod tests {
         // Level 1: the root's 2 tries; level 2: 2 + 1 from the closest, 2 from the other.
         assert_eq!(plans.simulated, 7);
         assert_eq!(env.live.len(), 1, "every clone destroyed");
+    }
+
+    #[test]
+    fn a_search_within_few_instances_steps_in_chunks_and_finds_the_same_plan() {
+        let budget = SearchBudget {
+            beam: 4,
+            branch: 5,
+            simulated: 300,
+            fixes: 0,
+            endgame: 1,
+        };
+        let (free, _) = search(61.0, false, budget);
+        assert_eq!(free.outcome, Outcome::Success);
+        // 1 base, 4 beam states, 4 children kept: 3 more for the tries in flight.
+        let (tight, env) = search_within(61.0, false, budget, 12);
+        assert!(env.most_held <= 12, "held {}", env.most_held);
+        assert_eq!(tight.plans[0].actions, free.plans[0].actions);
+        assert_eq!(tight.simulated, free.simulated);
+        assert_eq!(env.live.len(), 1, "every clone destroyed");
+        // The base and the root leave no room for a try: refused, saying what to change.
+        let (refused, _) = try_search(61.0, false, budget, 2);
+        let message = refused.unwrap_err().to_string();
+        assert!(message.contains("--max-instances"), "{message}");
     }
 }

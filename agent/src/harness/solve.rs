@@ -133,7 +133,8 @@ pub fn solve(
                 goal_graph: goal,
             })
             .collect();
-        let planned = plan_tasks(env, method, &bases, &starts, rules)?;
+        let most_live = env.max_instances();
+        let planned = plan_tasks(env, method, &bases, &starts, rules, most_live)?;
         for (&k, plans) in chunk.iter().zip(planned) {
             let plan = chosen_plan(&plans);
             let solution = &mut solutions[k];
