@@ -47,6 +47,14 @@ pub struct SearchBudget {
     pub endgame: usize,
 }
 
+impl SearchBudget {
+    /// Whether a state with these objects wrong by the goal check is in the endgame: at least
+    /// one and at most [`SearchBudget::endgame`].
+    pub fn in_endgame(&self, wrong: &[String]) -> bool {
+        !wrong.is_empty() && wrong.len() <= self.endgame
+    }
+}
+
 impl Default for SearchBudget {
     fn default() -> Self {
         SearchBudget {
@@ -210,7 +218,7 @@ pub fn search_wave(
                     .copied()
                     .collect();
                 // The beam is closest first, so node 0 is the level's closest state.
-                if n == 0 && !node.wrong.is_empty() && node.wrong.len() <= budget.endgame {
+                if n == 0 && budget.in_endgame(&node.wrong) {
                     for &a in &node.assessment.on_wrong {
                         if !mine.contains(&a) {
                             mine.push(a);
@@ -299,13 +307,11 @@ pub fn search_wave(
             } else {
                 guide.assess(&views, budget.branch)?
             };
-            let mut grown = vec![false; tasks.len()];
             for ((k, mut child), assessment) in children.into_iter().zip(assessed) {
                 child.assessment = assessment;
                 next[k].push(child);
-                grown[k] = true;
             }
-            for (level, _) in next.iter_mut().zip(grown).filter(|(_, grown)| *grown) {
+            for level in &mut next {
                 level.sort_by(|a, b| closer(a.rank(), b.rank()));
                 for extra in level.drain(budget.beam.min(level.len())..) {
                     env.destroy(extra.instance)?;

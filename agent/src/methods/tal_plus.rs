@@ -117,7 +117,7 @@ impl Guide for TalPlus {
                 failed_here: &none,
             })
             .collect();
-        let (fixes, endgame) = (self.budget.fixes, self.budget.endgame);
+        let (fixes, budget) = (self.budget.fixes, self.budget);
         let (features, scores) = self.tal.features_and_scores(&views);
         let dim = features.len() / states.len().max(1);
         let pools = self.tal.cag().candidates_many(&features, POOL);
@@ -140,10 +140,10 @@ impl Guide for TalPlus {
                     apn.best_where(row, fixes, head, |a| acts_on(a, wrong))
                 });
                 let f = &features[k * dim..(k + 1) * dim];
-                let on_wrong = if wrong.is_empty() || wrong.len() > endgame {
-                    Vec::new()
-                } else {
+                let on_wrong = if budget.in_endgame(wrong) {
                     apn.best_where(row, usize::MAX, &[], |a| acts_on(a, wrong))
+                } else {
+                    Vec::new()
                 };
                 Assessment {
                     distance: f.iter().map(|x| x * x).sum::<f32>().sqrt(),
