@@ -4,8 +4,9 @@
 //! BatchStep), and with an endgame ([`SearchBudget::endgame`]) the closest state also tries
 //! every action its guide has on the objects still wrong. The states reached are judged by the
 //! server's goal check (how many things do not match yet, which every step reports) and then by
-//! a [`Guide`] (how far from the goal it thinks they are, and which actions it would try from
-//! them), repeated states are dropped, and the closest `beam` become the next beam. A task ends
+//! a [`Guide`]'s distance (how far from the goal it thinks they are), repeated states are
+//! dropped, and the closest `beam` become the next beam; only those are asked for the actions
+//! to try next ([`Guide::tries`]), since the others are dropped untried. A task ends
 //! when a step reaches the goal (the server's check), when its simulation budget or the step
 //! limit is spent, or when nothing is left to try.
 //!
@@ -40,7 +41,7 @@ pub struct SearchBudget {
     pub fixes: usize,
     /// When the closest state of a level has at most this many objects wrong by the server's
     /// goal check (and at least one), it also tries every action its guide has on them
-    /// ([`Assessment::on_wrong`]), within the budget: the goal check is exact, so a state one
+    /// ([`Tries::on_wrong`]), within the budget: the goal check is exact, so a state one
     /// or two facts short is finished by trying them all rather than the few the guide ranks
     /// first. 0: never.
     #[serde(default)]
@@ -67,16 +68,13 @@ impl Default for SearchBudget {
     }
 }
 
-/// What a guide says of one state.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Assessment {
-    /// How far the state is from its task's goal (lower is closer).
-    pub distance: f32,
+/// What a guide would try from one state.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Tries {
     /// The actions to try from it, best first.
     pub actions: Vec<u32>,
     /// Every action the guide has on the objects the goal check found wrong there, best
-    /// first, for a state with at most [`SearchBudget::endgame`] of them; else empty. The
-    /// search tries them from the closest state of a level only.
+    /// first, for a state asked about in the endgame ([`Probe::endgame`]); else empty.
     pub on_wrong: Vec<u32>,
 }
 
@@ -90,14 +88,20 @@ pub struct Probe<'a> {
     /// The objects the server's goal check found not matching the goal there (none known at
     /// a task's start).
     pub wrong: &'a [String],
+    /// Whether the search will also try every action on the `wrong` objects from this state
+    /// (the closest of its level, in the endgame: [`SearchBudget::in_endgame`]).
+    pub endgame: bool,
 }
 
 /// What the search asks of a method's networks.
 pub trait Guide {
     /// A new wave of tasks, given their goal states in task order.
     fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()>;
-    /// Each state's assessment, with at most `actions` actions each.
-    fn assess(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Assessment>>;
+    /// How far each state is from its task's goal (lower is closer).
+    fn distances(&mut self, states: &[Probe]) -> Result<Vec<f32>>;
+    /// What to try from each state: at most `actions` actions each, and the actions on its
+    /// wrong objects where [`Probe::endgame`] asks for them.
+    fn tries(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Tries>>;
 }
 
 /// One state of a beam.
@@ -109,13 +113,16 @@ struct Node {
     mismatches: usize,
     /// The objects of those mismatches.
     wrong: Vec<String>,
-    assessment: Assessment,
+    /// The guide's distance to the goal.
+    distance: f32,
+    /// What to try from it, once it is in a beam.
+    tries: Tries,
 }
 
 impl Node {
     /// How far from the goal: fewer mismatches first, then the guide's distance.
     fn rank(&self) -> (usize, f32) {
-        (self.mismatches, self.assessment.distance)
+        (self.mismatches, self.distance)
     }
 }
 
@@ -180,11 +187,13 @@ pub fn search_wave(
             task,
             graph: t.start_graph,
             wrong: &[],
+            endgame: false,
         })
         .collect();
-    let assessed = guide.assess(&roots, budget.branch)?;
+    let distances = guide.distances(&roots)?;
+    let tries = guide.tries(&roots, budget.branch)?;
     let mut searches: Vec<TaskSearch> = Vec::with_capacity(tasks.len());
-    for ((k, task), assessment) in tasks.iter().enumerate().zip(assessed) {
+    for (((k, task), distance), tries) in tasks.iter().enumerate().zip(distances).zip(tries) {
         env.restore(bases[k], task.start)?;
         env.set_goal(bases[k], task.goal)?;
         let root = Node {
@@ -193,7 +202,8 @@ pub fn search_wave(
             actions: Vec::new(),
             mismatches: usize::MAX,
             wrong: Vec::new(),
-            assessment,
+            distance,
+            tries,
         };
         searches.push(TaskSearch {
             seen: HashSet::from([state_key(&root.graph)]),
@@ -211,18 +221,16 @@ pub fn search_wave(
             let mut left = budget.simulated - s.simulated;
             for (n, node) in s.beam.iter().enumerate() {
                 let mut mine: Vec<u32> = node
-                    .assessment
+                    .tries
                     .actions
                     .iter()
                     .take(budget.branch)
                     .copied()
                     .collect();
-                // The beam is closest first, so node 0 is the level's closest state.
-                if n == 0 && budget.in_endgame(&node.wrong) {
-                    for &a in &node.assessment.on_wrong {
-                        if !mine.contains(&a) {
-                            mine.push(a);
-                        }
+                // Only the level's closest state was asked for them (`Probe::endgame`).
+                for &a in &node.tries.on_wrong {
+                    if !mine.contains(&a) {
+                        mine.push(a);
                     }
                 }
                 for a in mine.into_iter().take(left) {
@@ -283,11 +291,8 @@ pub fn search_wave(
                             actions,
                             mismatches: r.mismatches,
                             wrong: r.mismatched_objects,
-                            assessment: Assessment {
-                                distance: f32::INFINITY,
-                                actions: Vec::new(),
-                                on_wrong: Vec::new(),
-                            },
+                            distance: f32::INFINITY,
+                            tries: Tries::default(),
                         },
                     ));
                 } else {
@@ -300,15 +305,16 @@ pub fn search_wave(
                     task: *task,
                     graph: &c.graph,
                     wrong: &c.wrong,
+                    endgame: false,
                 })
                 .collect();
-            let assessed = if views.is_empty() {
+            let distances = if views.is_empty() {
                 Vec::new()
             } else {
-                guide.assess(&views, budget.branch)?
+                guide.distances(&views)?
             };
-            for ((k, mut child), assessment) in children.into_iter().zip(assessed) {
-                child.assessment = assessment;
+            for ((k, mut child), distance) in children.into_iter().zip(distances) {
+                child.distance = distance;
                 next[k].push(child);
             }
             for level in &mut next {
@@ -340,7 +346,7 @@ pub fn search_wave(
                 simulated = s.simulated,
                 beam = level.len(),
                 best_mismatches = level.first().map(|n| n.mismatches),
-                best_distance = level.first().map(|n| n.assessment.distance),
+                best_distance = level.first().map(|n| n.distance),
                 found = s.found.is_some(),
                 "search level"
             );
@@ -352,6 +358,27 @@ pub fn search_wave(
         }
         if searches.iter().all(|s| s.done) {
             break;
+        }
+        // What the new beams try next, asked of the guide in one call. The beam is closest
+        // first, so node 0 is the level's closest state.
+        let views: Vec<Probe> = searches
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| !s.done)
+            .flat_map(|(task, s)| {
+                s.beam.iter().enumerate().map(move |(n, node)| Probe {
+                    task,
+                    graph: &node.graph,
+                    wrong: &node.wrong,
+                    endgame: n == 0 && budget.in_endgame(&node.wrong),
+                })
+            })
+            .collect();
+        let mut tries = guide.tries(&views, budget.branch)?.into_iter();
+        for s in searches.iter_mut().filter(|s| !s.done) {
+            for node in &mut s.beam {
+                node.tries = tries.next().expect("one Tries per state asked about");
+            }
         }
     }
     let mut out = Vec::with_capacity(tasks.len());
@@ -511,25 +538,38 @@ mod tests {
     struct NumberGuide {
         goal: f32,
         blind: bool,
+        /// How many states each call of `tries` asked about.
+        tries_asked: Vec<usize>,
+        /// How many states `distances` was asked about in all.
+        distances_asked: usize,
     }
 
     impl Guide for NumberGuide {
         fn begin_wave(&mut self, _goals: &[&pb::SceneGraph]) -> Result<()> {
             Ok(())
         }
-        fn assess(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Assessment>> {
+        fn distances(&mut self, states: &[Probe]) -> Result<Vec<f32>> {
+            self.distances_asked += states.len();
             Ok(states
                 .iter()
-                .map(|p| Assessment {
-                    distance: if self.blind {
+                .map(|p| {
+                    if self.blind {
                         1.0
                     } else {
                         (self.goal - p.graph.positions[0]).abs()
-                    },
+                    }
+                })
+                .collect())
+        }
+        fn tries(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Tries>> {
+            self.tries_asked.push(states.len());
+            Ok(states
+                .iter()
+                .map(|p| Tries {
                     actions: (0..actions as u32).collect(),
                     on_wrong: {
                         let jump = self.goal - p.graph.positions[0] - 1.0;
-                        if p.wrong.is_empty() || jump < 0.0 {
+                        if !p.endgame || jump < 0.0 {
                             Vec::new()
                         } else {
                             vec![jump as u32]
@@ -544,6 +584,9 @@ mod tests {
         search_within(goal, blind, budget, 1 << 20)
     }
 
+    /// The search's result, its world and its guide.
+    type Searched = (Result<TaskPlans>, NumberEnv, NumberGuide);
+
     /// The search on a server that hosts at most `cap` instances.
     fn search_within(
         goal: f32,
@@ -551,16 +594,11 @@ mod tests {
         budget: SearchBudget,
         cap: usize,
     ) -> (TaskPlans, NumberEnv) {
-        let (out, env) = try_search(goal, blind, budget, cap);
+        let (out, env, _) = try_search(goal, blind, budget, cap);
         (out.unwrap(), env)
     }
 
-    fn try_search(
-        goal: f32,
-        blind: bool,
-        budget: SearchBudget,
-        cap: usize,
-    ) -> (Result<TaskPlans>, NumberEnv) {
+    fn try_search(goal: f32, blind: bool, budget: SearchBudget, cap: usize) -> Searched {
         let mut env = NumberEnv {
             live: HashMap::new(),
             next: 0,
@@ -577,9 +615,41 @@ mod tests {
             start_graph: &start,
             goal_graph: &start,
         };
-        let mut guide = NumberGuide { goal, blind };
+        let mut guide = NumberGuide {
+            goal,
+            blind,
+            tries_asked: Vec::new(),
+            distances_asked: 0,
+        };
         let out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60, cap);
-        (out.map(|mut o| o.remove(0)), env)
+        (out.map(|mut o| o.remove(0)), env, guide)
+    }
+
+    #[test]
+    fn only_the_states_kept_in_a_beam_are_asked_what_to_try() {
+        let budget = SearchBudget {
+            beam: 2,
+            branch: 4,
+            simulated: 100,
+            fixes: 0,
+            endgame: 0,
+        };
+        let (plans, _, guide) = try_search(-1.0, false, budget, 1 << 20);
+        assert_eq!(plans.unwrap().simulated, 100);
+        // Every new state is judged; of each level's, the two closest are kept and asked.
+        assert_eq!(guide.tries_asked[0], 1, "the root");
+        assert!(guide.tries_asked.len() > 3, "{:?}", guide.tries_asked);
+        assert!(
+            guide.tries_asked[1..].iter().all(|&n| n == 2),
+            "{:?}",
+            guide.tries_asked
+        );
+        let asked: usize = guide.tries_asked.iter().sum();
+        assert!(
+            guide.distances_asked > asked,
+            "{} judged, {asked} asked",
+            guide.distances_asked
+        );
     }
 
     #[test]
@@ -656,7 +726,7 @@ mod tests {
         assert_eq!(tight.simulated, free.simulated);
         assert_eq!(env.live.len(), 1, "every clone destroyed");
         // The base and the root leave no room for a try: refused, saying what to change.
-        let (refused, _) = try_search(61.0, false, budget, 2);
+        let (refused, _, _) = try_search(61.0, false, budget, 2);
         let message = refused.unwrap_err().to_string();
         assert!(message.contains("--max-instances"), "{message}");
     }

@@ -277,12 +277,6 @@ impl Tal {
         }
     }
 
-    /// The task features F_T of these plans (row after row) and the APN's probabilities for
-    /// them ([`ApnPolicy::scores`]), after [`Method::begin_wave`].
-    pub fn features_and_scores(&self, plans: &[PlanView]) -> (Vec<f32>, Vec<f32>) {
-        (self.task_features(plans), self.apn.scores(plans))
-    }
-
     /// The candidate generator.
     pub fn cag(&self) -> &Cag {
         &self.cag
@@ -293,9 +287,10 @@ impl Tal {
         &self.apn
     }
 
-    /// The AFE's task features F_T of these plans, [`Afe::features`]'s width per plan. Plans
-    /// that share a task and a state are computed once ([`SharedStates`]).
-    fn task_features(&self, plans: &[PlanView]) -> Vec<f32> {
+    /// The AFE's task features F_T of these plans (row after row, [`Afe::features`]'s width
+    /// per plan), after [`Method::begin_wave`]. Plans that share a task and a state are
+    /// computed once ([`SharedStates`]).
+    pub fn task_features(&self, plans: &[PlanView]) -> Vec<f32> {
         let device = self.afe.devices()[0].clone();
         let goals = self.goals.clone().expect("begin_wave before next_actions");
         let shared = SharedStates::of(plans);

@@ -20,7 +20,7 @@ use tal_vocab::{Action, ActionKind, ROBOT_NAME};
 use super::bc::ApnPolicy;
 use super::tal::{self, Tal};
 use super::{LoadContext, Method, MethodEntry, MethodOptions, PlanView, Variant};
-use crate::harness::search::{Assessment, Guide, Probe, SearchBudget};
+use crate::harness::search::{Guide, Probe, SearchBudget, Tries};
 use crate::models::parts::score;
 
 /// TAL+ in the registry.
@@ -105,23 +105,25 @@ impl Guide for TalPlus {
         Method::begin_wave(&mut self.tal, goals)
     }
 
-    fn assess(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Assessment>> {
+    /// The norm of each state's task feature ||AFE(s, s_g)||.
+    fn distances(&mut self, states: &[Probe]) -> Result<Vec<f32>> {
         let none = HashSet::new();
-        let views: Vec<PlanView> = states
-            .iter()
-            .enumerate()
-            .map(|(plan, p)| PlanView {
-                plan,
-                task: p.task,
-                current: p.graph,
-                failed_here: &none,
-            })
-            .collect();
-        let (fixes, budget) = (self.budget.fixes, self.budget);
-        let (features, scores) = self.tal.features_and_scores(&views);
+        let features = self.tal.task_features(&views(states, &none));
         let dim = features.len() / states.len().max(1);
+        Ok(features
+            .chunks(dim.max(1))
+            .map(|f| f.iter().map(|x| x * x).sum::<f32>().sqrt())
+            .collect())
+    }
+
+    fn tries(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Tries>> {
+        let none = HashSet::new();
+        let views = views(states, &none);
+        let features = self.tal.task_features(&views);
+        let scores = self.tal.apn().scores(&views);
         let pools = self.tal.cag().candidates_many(&features, POOL);
         let apn = self.tal.apn();
+        let fixes = self.budget.fixes;
         Ok(pools
             .into_iter()
             .enumerate()
@@ -139,20 +141,29 @@ impl Guide for TalPlus {
                 let actions = tries(pool, actions, fixes, |head| {
                     apn.best_where(row, fixes, head, |a| acts_on(a, wrong))
                 });
-                let f = &features[k * dim..(k + 1) * dim];
-                let on_wrong = if budget.in_endgame(wrong) {
+                let on_wrong = if states[k].endgame {
                     apn.best_where(row, usize::MAX, &[], |a| acts_on(a, wrong))
                 } else {
                     Vec::new()
                 };
-                Assessment {
-                    distance: f.iter().map(|x| x * x).sum::<f32>().sqrt(),
-                    actions,
-                    on_wrong,
-                }
+                Tries { actions, on_wrong }
             })
             .collect())
     }
+}
+
+/// The states as the plans TAL's networks take, one per state.
+fn views<'a>(states: &[Probe<'a>], none: &'a HashSet<u32>) -> Vec<PlanView<'a>> {
+    states
+        .iter()
+        .enumerate()
+        .map(|(plan, p)| PlanView {
+            plan,
+            task: p.task,
+            current: p.graph,
+            failed_here: none,
+        })
+        .collect()
 }
 
 /// A state's `actions` tries: the first `actions − fixes` of the ranked `pool`, then what
