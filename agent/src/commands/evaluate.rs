@@ -109,7 +109,8 @@ pub struct EvalArgs {
     pub fixes: usize,
     /// TAL+: when a level's closest state has at most K objects wrong by the server's goal
     /// check, it also tries every executable action on them, the APN's best first (within
-    /// --budget); 0: never. Written as its own variant (`tal-plus-endgameK`).
+    /// --budget); 0: never (TAL+ before 2026-12-22). A K other than the default is written as
+    /// its own variant (`tal-plus-endgameK`).
     #[arg(long, default_value_t = SearchBudget::default().endgame, value_name = "K")]
     pub endgame: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless

@@ -7,9 +7,9 @@
 //! do shrinks as the plan gets there. With `fixes` (`eval --fixes N`), N of a state's tries
 //! are the APN's best actions on the objects the server's goal check found wrong there: a
 //! search one fact short of the goal otherwise keeps trying what the networks rank first,
-//! which is often not an action on that fact's object. With an endgame (`eval --endgame K`),
-//! a level's closest state with at most K objects wrong also tries every executable action on
-//! them, the APN's best first (`harness/search.rs`).
+//! which is often not an action on that fact's object. With an endgame (`eval --endgame K`,
+//! K = 1 by default), a level's closest state with at most K objects wrong also tries every
+//! executable action on them, the APN's best first (`harness/search.rs`).
 
 use std::collections::HashSet;
 
@@ -242,6 +242,15 @@ mod tests {
         assert_eq!(
             name(endgame),
             format!("tal-plus-endgame{}", default.endgame + 2)
+        );
+        let no_endgame = SearchBudget {
+            endgame: 0,
+            ..default
+        };
+        assert_eq!(
+            name(no_endgame),
+            "tal-plus-endgame0",
+            "as TAL+ searched before"
         );
     }
 
