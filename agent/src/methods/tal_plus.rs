@@ -138,7 +138,7 @@ impl Guide for TalPlus {
                 pool.sort_by(|&x, &y| rank(y).total_cmp(&rank(x)).then(x.cmp(&y)));
                 let wrong = states[k].wrong;
                 let fixes = if wrong.is_empty() { 0 } else { fixes };
-                let actions = tries(pool, actions, fixes, |head| {
+                let actions = choose_tries(pool, actions, fixes, |head| {
                     apn.best_where(row, fixes, head, |a| acts_on(a, wrong))
                 });
                 let on_wrong = if states[k].endgame {
@@ -168,7 +168,7 @@ fn views<'a>(states: &[Probe<'a>], none: &'a HashSet<u32>) -> Vec<PlanView<'a>> 
 
 /// A state's `actions` tries: the first `actions − fixes` of the ranked `pool`, then what
 /// `fixing` offers beside those (at most `fixes`), then the rest of the pool, each action once.
-fn tries(
+fn choose_tries(
     pool: Vec<u32>,
     actions: usize,
     fixes: usize,
@@ -258,19 +258,25 @@ mod tests {
     fn fixes_take_the_last_tries_and_the_pool_fills_the_rest() {
         let pool = vec![10, 11, 12, 13, 14];
         // Without fixes: the pool's first, as TAL+ tried before fixes.
-        assert_eq!(tries(pool.clone(), 3, 0, |_| unreachable!()), [10, 11, 12]);
+        assert_eq!(
+            choose_tries(pool.clone(), 3, 0, |_| unreachable!()),
+            [10, 11, 12]
+        );
         // Two fixes: the pool's first one, then the fixes beside it.
         assert_eq!(
-            tries(pool.clone(), 3, 2, |head| {
+            choose_tries(pool.clone(), 3, 2, |head| {
                 assert_eq!(head, [10]);
                 vec![40, 41, 42]
             }),
             [10, 40, 41]
         );
         // Fewer fixes than asked for: the pool fills in, never an action twice.
-        assert_eq!(tries(pool.clone(), 4, 2, |_| vec![12]), [10, 11, 12, 13]);
+        assert_eq!(
+            choose_tries(pool.clone(), 4, 2, |_| vec![12]),
+            [10, 11, 12, 13]
+        );
         // More fixes than tries: all of them fixes.
-        assert_eq!(tries(pool, 2, 5, |_| vec![7, 8, 9]), [7, 8]);
+        assert_eq!(choose_tries(pool, 2, 5, |_| vec![7, 8, 9]), [7, 8]);
     }
 
     #[test]
