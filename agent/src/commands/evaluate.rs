@@ -113,6 +113,17 @@ pub struct EvalArgs {
     /// its own variant (`tal-plus-endgameK`).
     #[arg(long, default_value_t = SearchBudget::default().endgame, value_name = "K")]
     pub endgame: usize,
+    /// TAL+: at most N states of a level's beam with the same objects wrong by the server's
+    /// goal check (0: no limit), so that a stalled search keeps other ways on. An N other
+    /// than the default is written as its own variant (`tal-plus-samewrongN`).
+    #[arg(long, default_value_t = SearchBudget::default().same_wrong, value_name = "N")]
+    pub same_wrong: usize,
+    /// TAL+: N more tries from each state of a beam, on the objects the goal check found wrong
+    /// there: for each in turn, the action (pushTo, pickNplaceAonB, for the robot moveTo) whose
+    /// target stands nearest where the goal has the object. An N other than the default is
+    /// written as its own variant (`tal-plus-nearN`).
+    #[arg(long, default_value_t = SearchBudget::default().near, value_name = "N")]
+    pub near: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -190,6 +201,8 @@ impl EvalArgs {
                     simulated: self.budget,
                     fixes: self.fixes,
                     endgame: self.endgame,
+                    same_wrong: self.same_wrong,
+                    near: self.near,
                 },
                 initial_return: self.initial_return,
             },

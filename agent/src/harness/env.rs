@@ -95,6 +95,36 @@ pub struct StepResult {
     pub mismatched_objects: Vec<String>,
 }
 
+/// What the server's goal check says of a state, after a step or on setting a goal.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GoalCheck {
+    /// The goal is reached.
+    pub reached: bool,
+    /// How many things do not match.
+    pub mismatches: usize,
+    /// The objects those mismatches are of, each once, in the check's order.
+    pub mismatched_objects: Vec<String>,
+    /// For a fact goal, the facts that do not hold yet (canonical text).
+    pub unmet_facts: Vec<String>,
+}
+
+impl From<pb::GoalStatus> for GoalCheck {
+    fn from(status: pb::GoalStatus) -> GoalCheck {
+        let mut objects: Vec<String> = Vec::new();
+        for m in &status.mismatches {
+            if !objects.contains(&m.object) {
+                objects.push(m.object.clone());
+            }
+        }
+        GoalCheck {
+            reached: status.reached,
+            mismatches: status.mismatches.len(),
+            mismatched_objects: objects,
+            unmet_facts: status.unmet_facts,
+        }
+    }
+}
+
 /// What a task must reach, as the server checks it.
 #[derive(Clone, Copy, Debug)]
 pub enum GoalSpec<'a> {
@@ -122,8 +152,9 @@ pub trait Environment {
     fn restore(&mut self, instance: u64, bytes: &[u8]) -> Result<()>;
     /// The instance's current scene graph.
     fn observe(&mut self, instance: u64) -> Result<pb::SceneGraph>;
-    /// Sets the instance's goal (a goal state's task starts from the current state).
-    fn set_goal(&mut self, instance: u64, goal: GoalSpec) -> Result<()>;
+    /// Sets the instance's goal (a goal state's task starts from the current state), and
+    /// checks the current state against it.
+    fn set_goal(&mut self, instance: u64, goal: GoalSpec) -> Result<GoalCheck>;
     /// Frees an instance.
     fn destroy(&mut self, instance: u64) -> Result<()>;
     /// Where it runs, for logs and reports.
@@ -336,7 +367,7 @@ impl Environment for RemoteEnv {
         .ok_or_else(|| self.contract("Observe", "no observation"))
     }
 
-    fn set_goal(&mut self, instance_id: u64, goal: GoalSpec) -> Result<()> {
+    fn set_goal(&mut self, instance_id: u64, goal: GoalSpec) -> Result<GoalCheck> {
         use pb::set_goal_request::Goal;
         let goal = Some(match goal {
             GoalSpec::Snapshot(bytes) => Goal::GoalSnapshotData(bytes.to_vec().into()),
@@ -344,15 +375,18 @@ impl Environment for RemoteEnv {
                 facts: facts.to_vec(),
             }),
         });
-        self.call("SetGoal", async |c| {
-            c.set_goal(pb::SetGoalRequest {
-                instance_id,
-                goal,
-                start_observation: None,
-            })
-            .await
-        })?;
-        Ok(())
+        let status = self
+            .call("SetGoal", async |c| {
+                c.set_goal(pb::SetGoalRequest {
+                    instance_id,
+                    goal,
+                    start_observation: None,
+                })
+                .await
+            })?
+            .status
+            .ok_or_else(|| self.contract("SetGoal", "no status"))?;
+        Ok(status.into())
     }
 
     fn destroy(&mut self, instance_id: u64) -> Result<()> {
@@ -428,22 +462,16 @@ fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
 fn step_result(r: pb::StepResponse) -> Result<StepResult, String> {
     let outcome = r.outcome.ok_or("no outcome")?;
     let observation = r.observation.ok_or("no observation")?;
+    let goal_reached = r.goal.as_ref().map(|g| g.reached);
+    let check = r.goal.map(GoalCheck::from).unwrap_or_default();
     Ok(StepResult {
         ok: outcome.ok,
         failure: outcome.failure_code,
         observation,
-        goal_reached: r.goal.as_ref().map(|g| g.reached),
-        mismatches: r.goal.as_ref().map_or(0, |g| g.mismatches.len()),
-        mismatched_objects: r.goal.as_ref().map_or(Vec::new(), |g| {
-            let mut objects: Vec<String> = Vec::new();
-            for m in &g.mismatches {
-                if !objects.contains(&m.object) {
-                    objects.push(m.object.clone());
-                }
-            }
-            objects
-        }),
-        unmet_facts: r.goal.map(|g| g.unmet_facts).unwrap_or_default(),
+        goal_reached,
+        mismatches: check.mismatches,
+        mismatched_objects: check.mismatched_objects,
+        unmet_facts: check.unmet_facts,
     })
 }
 
@@ -525,7 +553,7 @@ impl Environment for EmbeddedEnv {
     fn observe(&mut self, instance: u64) -> Result<pb::SceneGraph> {
         self.remote().observe(instance)
     }
-    fn set_goal(&mut self, instance: u64, goal: GoalSpec) -> Result<()> {
+    fn set_goal(&mut self, instance: u64, goal: GoalSpec) -> Result<GoalCheck> {
         self.remote().set_goal(instance, goal)
     }
     fn destroy(&mut self, instance: u64) -> Result<()> {

@@ -332,7 +332,7 @@ pub fn plan_wave(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::harness::env::{EnvError, Result as EnvResult};
+    use crate::harness::env::{EnvError, GoalCheck, Result as EnvResult};
 
     #[test]
     fn a_task_succeeds_if_any_plan_does_else_errs_if_any_action_failed() {
@@ -417,8 +417,8 @@ mod tests {
         fn observe(&mut self, _instance: u64) -> EnvResult<pb::SceneGraph> {
             Ok(self.graph.clone())
         }
-        fn set_goal(&mut self, _instance: u64, _goal: GoalSpec) -> EnvResult<()> {
-            Ok(())
+        fn set_goal(&mut self, _instance: u64, _goal: GoalSpec) -> EnvResult<GoalCheck> {
+            Ok(GoalCheck::default())
         }
         fn destroy(&mut self, instance: u64) -> EnvResult<()> {
             self.destroyed.push(instance);

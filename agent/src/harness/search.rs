@@ -47,6 +47,19 @@ pub struct SearchBudget {
     /// reads).
     #[serde(default)]
     pub endgame: usize,
+    /// At most this many states of a beam may have the same objects wrong by the goal check
+    /// (0: no limit, as TAL+ searched before it and as a saved budget without the field reads).
+    /// Without a limit a stalled search fills its beam with one configuration whose robot or
+    /// loose objects stand elsewhere: each is a new state with the fewest mismatches, and none
+    /// is a way round what stalls it.
+    #[serde(default)]
+    pub same_wrong: usize,
+    /// Tries from each state of a beam, beside its `branch`, that its guide gives to the
+    /// objects the goal check found wrong there by where they should be (for TAL+: the actions
+    /// whose target stands nearest an object's goal place), 0: none, as TAL+ searched before
+    /// it and as a saved budget without the field reads.
+    #[serde(default)]
+    pub near: usize,
 }
 
 impl SearchBudget {
@@ -67,6 +80,8 @@ impl Default for SearchBudget {
             // One: on both datasets' validation and test tasks it solved more with fewer
             // simulated actions than none, and two did worse (README, *TAL+*).
             endgame: 1,
+            same_wrong: 0,
+            near: 0,
         }
     }
 }
@@ -76,8 +91,9 @@ impl Default for SearchBudget {
 pub struct Tries {
     /// The actions to try from it, best first.
     pub actions: Vec<u32>,
-    /// Every action the guide has on the objects the goal check found wrong there, best
-    /// first, for a state asked about in the endgame ([`Probe::endgame`]); else empty.
+    /// Actions on the objects the goal check found wrong there, tried beside `actions`: every
+    /// one the guide has, best first, for a state asked about in the endgame
+    /// ([`Probe::endgame`]), else the [`SearchBudget::near`] it gives them (none by default).
     pub on_wrong: Vec<u32>,
 }
 
@@ -88,8 +104,8 @@ pub struct Probe<'a> {
     pub task: usize,
     /// The state.
     pub graph: &'a pb::SceneGraph,
-    /// The objects the server's goal check found not matching the goal there (none known at
-    /// a task's start).
+    /// The objects the server's goal check found not matching the goal there (at a task's
+    /// start, by the check `SetGoal` answers with).
     pub wrong: &'a [String],
     /// Whether the search will also try every action on the `wrong` objects from this state
     /// (the closest of its level, in the endgame: [`SearchBudget::in_endgame`]).
@@ -159,6 +175,28 @@ fn state_key(g: &pb::SceneGraph) -> u64 {
     h.finish()
 }
 
+/// Keeps in `level` the closest `budget.beam` of its states, at most `budget.same_wrong` of
+/// them with the same objects wrong (when that is not 0), closest first; returns the others.
+/// Keeping them from all children at once or from each chunk's survivors and the next chunk
+/// keeps the same states: a state kept from all is kept from any part of them, since fewer
+/// states are ahead of it there.
+fn keep_closest(level: &mut Vec<Node>, budget: &SearchBudget) -> Vec<Node> {
+    level.sort_by(|a, b| closer(a.rank(), b.rank()));
+    let mut per_wrong: std::collections::HashMap<Vec<String>, usize> = Default::default();
+    let (mut kept, mut dropped) = (Vec::new(), Vec::new());
+    for node in level.drain(..) {
+        let same = per_wrong.entry(node.wrong.clone()).or_default();
+        if kept.len() < budget.beam && (budget.same_wrong == 0 || *same < budget.same_wrong) {
+            *same += 1;
+            kept.push(node);
+        } else {
+            dropped.push(node);
+        }
+    }
+    *level = kept;
+    dropped
+}
+
 /// Searches every task of `tasks` with `guide` under `budget` (see the module comment), plans
 /// at most `max_steps` long, on `bases`, one instance per task; destroys the clones it makes
 /// and never holds more than `most_live` instances at once, `bases` included (its share of
@@ -183,28 +221,40 @@ pub fn search_wave(
         "the search's beam, branch, budget and step limit must be at least 1"
     );
     guide.begin_wave(&tasks.iter().map(|t| t.goal_graph).collect::<Vec<_>>())?;
+    // The goal check at each start: what is wrong there, so that the root is ranked and
+    // asked what to try (the endgame included) like every later state.
+    let mut starts = Vec::with_capacity(tasks.len());
+    for (k, task) in tasks.iter().enumerate() {
+        env.restore(bases[k], task.start)?;
+        starts.push(env.set_goal(bases[k], task.goal)?);
+    }
     let roots: Vec<Probe> = tasks
         .iter()
+        .zip(&starts)
         .enumerate()
-        .map(|(task, t)| Probe {
+        .map(|(task, (t, check))| Probe {
             task,
             graph: t.start_graph,
-            wrong: &[],
-            endgame: false,
+            wrong: &check.mismatched_objects,
+            endgame: budget.in_endgame(&check.mismatched_objects),
         })
         .collect();
     let distances = guide.distances(&roots)?;
     let tries = guide.tries(&roots, budget.branch)?;
     let mut searches: Vec<TaskSearch> = Vec::with_capacity(tasks.len());
-    for (((k, task), distance), tries) in tasks.iter().enumerate().zip(distances).zip(tries) {
-        env.restore(bases[k], task.start)?;
-        env.set_goal(bases[k], task.goal)?;
+    for ((((k, task), check), distance), tries) in tasks
+        .iter()
+        .enumerate()
+        .zip(starts)
+        .zip(distances)
+        .zip(tries)
+    {
         let root = Node {
             instance: env.clone_instance(bases[k])?,
             graph: task.start_graph.clone(),
             actions: Vec::new(),
-            mismatches: usize::MAX,
-            wrong: Vec::new(),
+            mismatches: check.mismatches,
+            wrong: check.mismatched_objects,
             distance,
             tries,
         };
@@ -230,7 +280,7 @@ pub fn search_wave(
                     .take(budget.branch)
                     .copied()
                     .collect();
-                // Only the level's closest state was asked for them (`Probe::endgame`).
+                // The endgame's (asked of the level's closest state only) or the `near` ones.
                 for &a in &node.tries.on_wrong {
                     if !mine.contains(&a) {
                         mine.push(a);
@@ -321,8 +371,7 @@ pub fn search_wave(
                 next[k].push(child);
             }
             for level in &mut next {
-                level.sort_by(|a, b| closer(a.rank(), b.rank()));
-                for extra in level.drain(budget.beam.min(level.len())..) {
+                for extra in keep_closest(level, budget) {
                     env.destroy(extra.instance)?;
                 }
             }
@@ -352,6 +401,17 @@ pub fn search_wave(
                 best_distance = level.first().map(|n| n.distance),
                 found = s.found.is_some(),
                 "search level"
+            );
+            // And what the beam holds (`=trace`): each state's mismatches, wrong objects and
+            // last action. A stalled beam shows as one set of wrong objects over and over.
+            tracing::trace!(
+                task = k,
+                depth,
+                beam = ?level
+                    .iter()
+                    .map(|n| (n.mismatches, n.wrong.join("+"), n.actions.last().copied()))
+                    .collect::<Vec<_>>(),
+                "search beam"
             );
             s.beam = level;
             s.done = s.found.is_some()
@@ -434,7 +494,9 @@ mod tests {
     use std::collections::HashMap;
 
     use super::*;
-    use crate::harness::env::{ActionEntry, EnvError, GoalSpec, Result as EnvResult, StepResult};
+    use crate::harness::env::{
+        ActionEntry, EnvError, GoalCheck, GoalSpec, Result as EnvResult, StepResult,
+    };
 
     /// A world that is one number: action `a` adds `a + 1` to it, and the goal is reached at
     /// `goal`. Every instance's number is kept, so clones, restores and leaks can be checked,
@@ -514,8 +576,18 @@ mod tests {
         fn observe(&mut self, instance: u64) -> EnvResult<pb::SceneGraph> {
             Ok(graph(self.live[&instance]))
         }
-        fn set_goal(&mut self, _instance: u64, _goal: GoalSpec) -> EnvResult<()> {
-            Ok(())
+        fn set_goal(&mut self, instance: u64, _goal: GoalSpec) -> EnvResult<GoalCheck> {
+            let x = self.live[&instance];
+            Ok(GoalCheck {
+                reached: x == self.goal,
+                mismatches: usize::from(x != self.goal),
+                mismatched_objects: if x == self.goal {
+                    Vec::new()
+                } else {
+                    vec!["x".into()]
+                },
+                unmet_facts: Vec::new(),
+            })
         }
         fn destroy(&mut self, instance: u64) -> EnvResult<()> {
             self.live.remove(&instance);
@@ -545,6 +617,8 @@ mod tests {
         tries_asked: Vec<usize>,
         /// How many states `distances` was asked about in all.
         distances_asked: usize,
+        /// How many states each call of `tries` asked for the endgame's actions.
+        endgame_asked: Vec<usize>,
     }
 
     impl Guide for NumberGuide {
@@ -566,6 +640,8 @@ mod tests {
         }
         fn tries(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Tries>> {
             self.tries_asked.push(states.len());
+            self.endgame_asked
+                .push(states.iter().filter(|p| p.endgame).count());
             Ok(states
                 .iter()
                 .map(|p| Tries {
@@ -623,6 +699,7 @@ mod tests {
             blind,
             tries_asked: Vec::new(),
             distances_asked: 0,
+            endgame_asked: Vec::new(),
         };
         let out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60, cap);
         (out.map(|mut o| o.remove(0)), env, guide)
@@ -636,6 +713,8 @@ mod tests {
             simulated: 100,
             fixes: 0,
             endgame: 0,
+            same_wrong: 0,
+            near: 0,
         };
         let (plans, _, guide) = try_search(-1.0, false, budget, 1 << 20);
         assert_eq!(plans.unwrap().simulated, 100);
@@ -679,6 +758,8 @@ mod tests {
                 simulated: budget,
                 fixes: 0,
                 endgame: 1,
+                same_wrong: 0,
+                near: 0,
             };
             // Unreachable goal, no guidance: the search spends all it may.
             let (plans, env) = search(-1.0, true, limits);
@@ -698,17 +779,87 @@ mod tests {
             simulated: 40,
             fixes: 0,
             endgame,
+            same_wrong: 0,
+            near: 0,
         };
         // Steps of 1 or 2 cannot reach 500 in 40 tries.
         let (plans, _) = search(500.0, false, limits(0));
         assert_eq!(plans.outcome, Outcome::Incorrect);
-        // Level 1 reaches 1 and 2, both wrong; the closest (2) also tries the guide's jump.
+        // The start's goal check finds `x` wrong, so the root is in the endgame too: its two
+        // tries and the guide's jump.
         let (plans, env) = search(500.0, false, limits(1));
         assert_eq!(plans.outcome, Outcome::Success);
-        assert_eq!(plans.plans[0].actions, vec![1, 497]);
-        // Level 1: the root's 2 tries; level 2: 2 + 1 from the closest, 2 from the other.
-        assert_eq!(plans.simulated, 7);
+        assert_eq!(plans.plans[0].actions, vec![499]);
+        assert_eq!(plans.simulated, 3);
         assert_eq!(env.live.len(), 1, "every clone destroyed");
+        // Where the jump never lands, every level asks it of its closest state alone.
+        let (plans, _, guide) = try_search(-1.0, false, limits(1), 1 << 20);
+        assert_eq!(plans.unwrap().outcome, Outcome::Incorrect);
+        assert!(guide.endgame_asked.len() > 3, "{:?}", guide.endgame_asked);
+        assert!(
+            guide.endgame_asked.iter().all(|&n| n == 1),
+            "the root, then each level's closest: {:?}",
+            guide.endgame_asked
+        );
+        assert!(guide.tries_asked[1..].iter().all(|&n| n == 2));
+    }
+
+    #[test]
+    fn a_beam_keeps_at_most_same_wrong_states_with_the_same_objects_wrong_whatever_the_chunks() {
+        // (instance, mismatches, wrong objects, distance)
+        let states = [
+            (1, 1, "a", 5.0),
+            (2, 1, "a", 3.0),
+            (3, 1, "a", 4.0),
+            (4, 2, "a b", 1.0),
+            (5, 3, "c", 2.0),
+            (6, 3, "c", 1.0),
+        ];
+        let nodes = |which: &[usize]| -> Vec<Node> {
+            which
+                .iter()
+                .map(|&i| {
+                    let (instance, mismatches, wrong, distance) = states[i];
+                    Node {
+                        instance,
+                        graph: graph(0.0),
+                        actions: Vec::new(),
+                        mismatches,
+                        wrong: wrong.split(' ').map(String::from).collect(),
+                        distance,
+                        tries: Tries::default(),
+                    }
+                })
+                .collect()
+        };
+        let instances = |level: &[Node]| level.iter().map(|n| n.instance).collect::<Vec<_>>();
+        let budget = |same_wrong| SearchBudget {
+            beam: 4,
+            same_wrong,
+            ..SearchBudget::default()
+        };
+        let mut level = nodes(&[0, 1, 2, 3, 4, 5]);
+        let dropped = keep_closest(&mut level, &budget(0));
+        assert_eq!(
+            instances(&level),
+            [2, 3, 1, 4],
+            "no limit: the closest four"
+        );
+        assert_eq!(instances(&dropped), [6, 5]);
+        let mut level = nodes(&[0, 1, 2, 3, 4, 5]);
+        let dropped = keep_closest(&mut level, &budget(2));
+        assert_eq!(
+            instances(&level),
+            [2, 3, 4, 6],
+            "two with `a` wrong, then the others"
+        );
+        assert_eq!(instances(&dropped), [1, 5]);
+        // Kept from the first chunk's survivors and the second chunk: the same.
+        let mut first = nodes(&[2, 4, 0]);
+        keep_closest(&mut first, &budget(2));
+        first.extend(nodes(&[5, 1, 3]));
+        keep_closest(&mut first, &budget(2));
+        assert_eq!(instances(&first), [2, 3, 4, 6]);
     }
 
     #[test]
@@ -719,6 +870,8 @@ mod tests {
             simulated: 300,
             fixes: 0,
             endgame: 1,
+            same_wrong: 0,
+            near: 0,
         };
         let (free, _) = search(61.0, false, budget);
         assert_eq!(free.outcome, Outcome::Success);

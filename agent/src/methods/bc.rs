@@ -174,6 +174,17 @@ impl ApnPolicy {
         scored.into_iter().take(n).map(|(_, a)| a).collect()
     }
 
+    /// Every executable action that `wanted` accepts, by ascending id.
+    pub fn executable_where(
+        &self,
+        wanted: impl Fn(&tal_vocab::Action) -> bool,
+    ) -> Vec<(u32, tal_vocab::Action)> {
+        self.executable
+            .iter()
+            .filter_map(|&(a, _)| self.space.get(a).filter(|x| wanted(x)).map(|x| (a, x)))
+            .collect()
+    }
+
     /// Plan `k`'s row of `scores`.
     pub fn row(scores: &[f32], k: usize) -> &[f32] {
         &scores[k * PARTS_LEN..(k + 1) * PARTS_LEN]

@@ -9,13 +9,16 @@
 //! search one fact short of the goal otherwise keeps trying what the networks rank first,
 //! which is often not an action on that fact's object. With an endgame (`eval --endgame K`,
 //! K = 1 by default), a level's closest state with at most K objects wrong also tries every
-//! executable action on them, the APN's best first (`harness/search.rs`).
+//! executable action on them, the APN's best first (`harness/search.rs`). With `near`
+//! (`eval --near N`), every beam state also tries N actions that take its wrong objects next to
+//! the target standing nearest where the goal has them: the networks name an object's action
+//! better than the target a position goal needs.
 
 use std::collections::HashSet;
 
 use anyhow::{Result, bail};
 use tal_proto::v1 as pb;
-use tal_vocab::{Action, ActionKind, ROBOT_NAME};
+use tal_vocab::{Action, ActionKind, Param, ROBOT_NAME};
 
 use super::bc::ApnPolicy;
 use super::tal::{self, Tal};
@@ -41,7 +44,7 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
+            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let (b, default) = (options.search, SearchBudget::default());
@@ -54,6 +57,12 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     }
     if b.endgame != default.endgame {
         name.push_str(&format!("-endgame{}", b.endgame));
+    }
+    if b.same_wrong != default.same_wrong {
+        name.push_str(&format!("-samewrong{}", b.same_wrong));
+    }
+    if b.near != default.near {
+        name.push_str(&format!("-near{}", b.near));
     }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
@@ -68,6 +77,7 @@ fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
     Ok(Box::new(TalPlus {
         tal: tal::load_tal(cx)?,
         budget: cx.options.search,
+        goals: Vec::new(),
     }))
 }
 
@@ -75,6 +85,8 @@ fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
 pub struct TalPlus {
     tal: Tal,
     budget: SearchBudget,
+    /// The wave's goal states, in task order (for `near`: where each object should be).
+    goals: Vec<pb::SceneGraph>,
 }
 
 impl Method for TalPlus {
@@ -102,6 +114,7 @@ impl Method for TalPlus {
 
 impl Guide for TalPlus {
     fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()> {
+        self.goals = goals.iter().map(|&g| g.clone()).collect();
         Method::begin_wave(&mut self.tal, goals)
     }
 
@@ -143,6 +156,13 @@ impl Guide for TalPlus {
                 });
                 let on_wrong = if states[k].endgame {
                     apn.best_where(row, usize::MAX, &[], |a| acts_on(a, wrong))
+                } else if self.budget.near > 0 {
+                    let goal = &self.goals[states[k].task];
+                    let nearest: Vec<Vec<u32>> = wrong
+                        .iter()
+                        .map(|name| nearest_targets(apn, states[k].graph, goal, name))
+                        .collect();
+                    take_in_turn(&nearest, self.budget.near, &actions)
                 } else {
                     Vec::new()
                 };
@@ -186,6 +206,75 @@ fn choose_tries(
         }
         if !chosen.contains(&a) {
             chosen.push(a);
+        }
+    }
+    chosen
+}
+
+/// The executable actions that take `name` (an object, or the robot) somewhere next to a
+/// target, `pushTo` and `pickNplaceAonB` for an object and `moveTo` for the robot, by how near
+/// their target stands in `state` to where `goal` has `name` (across the floor; ties: the
+/// lower id). A push or a placing ends next to its target, so where the networks rank the
+/// object's actions but not the target it needs, the goal place names it.
+fn nearest_targets(
+    apn: &ApnPolicy,
+    state: &pb::SceneGraph,
+    goal: &pb::SceneGraph,
+    name: &str,
+) -> Vec<u32> {
+    let Some(node) = tal_vocab::fact::node_from_name(name) else {
+        return Vec::new();
+    };
+    fn at(g: &pb::SceneGraph, node: usize) -> Option<&[f32]> {
+        g.positions.get(3 * node..3 * node + 2)
+    }
+    let Some(place) = at(goal, node) else {
+        return Vec::new();
+    };
+    let robot = node == tal_vocab::fact::ROBOT_NODE;
+    let mut scored: Vec<(f32, u32)> = apn
+        .executable_where(|a| {
+            if robot {
+                a.kind == ActionKind::MoveTo
+            } else {
+                a.object.index() == node
+                    && matches!(a.kind, ActionKind::PushTo | ActionKind::PickNPlaceAonB)
+            }
+        })
+        .into_iter()
+        .filter_map(|(id, a)| {
+            let target = if robot {
+                a.object.index()
+            } else {
+                match a.second {
+                    Param::Object(t) => t.index(),
+                    _ => return None,
+                }
+            };
+            let t = at(state, target)?;
+            Some(((t[0] - place[0]).hypot(t[1] - place[1]), id))
+        })
+        .collect();
+    scored.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+    scored.into_iter().map(|(_, id)| id).collect()
+}
+
+/// Up to `n` actions from `lists`, the first of each list in turn, then the second of each,
+/// and so on, none of them in `taken` and none twice.
+fn take_in_turn(lists: &[Vec<u32>], n: usize, taken: &[u32]) -> Vec<u32> {
+    let mut chosen: Vec<u32> = Vec::new();
+    let longest = lists.iter().map(Vec::len).max().unwrap_or(0);
+    for rank in 0..longest {
+        for list in lists {
+            if chosen.len() >= n {
+                return chosen;
+            }
+            if let Some(&a) = list.get(rank)
+                && !taken.contains(&a)
+                && !chosen.contains(&a)
+            {
+                chosen.push(a);
+            }
         }
     }
     chosen
@@ -297,6 +386,60 @@ mod tests {
         assert!(acts_on(&act("moveTo(orange)"), &robot));
         assert!(acts_on(&act("climbUp(stool)"), &robot));
         assert!(!acts_on(&act("pushTo(apple, table)"), &robot));
+    }
+
+    #[test]
+    fn the_nearest_targets_are_those_standing_nearest_where_the_goal_has_the_object() {
+        let policy = ApnPolicy::untrained();
+        let space = tal_vocab::ActionSpace::new();
+        let node = |name: &str| tal_vocab::fact::node_from_name(name).unwrap();
+        let nodes = tal_vocab::fact::ROBOT_NODE + 1;
+        // Everything far away at (50, 50), but for the few placed below.
+        let graph = |placed: &[(&str, [f32; 2])]| {
+            let mut positions = vec![50.0; 3 * nodes];
+            for (name, [x, y]) in placed {
+                positions[3 * node(name)] = *x;
+                positions[3 * node(name) + 1] = *y;
+            }
+            pb::SceneGraph {
+                positions,
+                ..Default::default()
+            }
+        };
+        let goal = graph(&[("book", [2.0, 0.0]), ("robot", [-3.0, 0.0])]);
+        let state = graph(&[("table", [2.2, 0.1]), ("chair", [-3.1, 0.0])]);
+        let text = |id: u32| space.get(id).unwrap().to_string();
+        let book = nearest_targets(&policy, &state, &goal, "book");
+        assert!(book.len() > 10, "{} actions", book.len());
+        assert!(
+            book.iter().all(|&a| {
+                let a = space.get(a).unwrap();
+                a.object.name() == "book"
+                    && matches!(a.kind, ActionKind::PushTo | ActionKind::PickNPlaceAonB)
+            }),
+            "only what takes the book next to a target"
+        );
+        let first: Vec<String> = book.iter().take(2).map(|&a| text(a)).collect();
+        assert!(
+            first.iter().all(|t| t.ends_with("(book, table)")),
+            "the table stands by the book's goal place: {first:?}"
+        );
+        let robot = nearest_targets(&policy, &state, &goal, "robot");
+        assert_eq!(text(robot[0]), "moveTo(chair)");
+        assert!(nearest_targets(&policy, &state, &goal, "no-such-thing").is_empty());
+    }
+
+    #[test]
+    fn tries_are_taken_in_turn_from_each_list_leaving_out_what_is_taken() {
+        let lists = [vec![1, 2, 3], vec![4, 5], vec![1, 6]];
+        assert_eq!(take_in_turn(&lists, 4, &[]), [1, 4, 2, 5]);
+        assert_eq!(
+            take_in_turn(&lists, 4, &[4]),
+            [1, 2, 5, 6],
+            "4 is tried already"
+        );
+        assert_eq!(take_in_turn(&lists, 10, &[]), [1, 4, 2, 5, 6, 3]);
+        assert!(take_in_turn(&[], 3, &[]).is_empty());
     }
 
     #[test]
