@@ -120,8 +120,9 @@ pub struct EvalArgs {
     pub same_wrong: usize,
     /// TAL+: N more tries from each state of a beam, on the objects the goal check found wrong
     /// there: for each in turn, the action (pushTo, pickNplaceAonB, for the robot moveTo) whose
-    /// target stands nearest where the goal has the object. An N other than the default is
-    /// written as its own variant (`tal-plus-nearN`).
+    /// target stands nearest where the goal has the object; 0: none (TAL+ before the evening
+    /// of 2026-12-22). An N other than the default is written as its own variant
+    /// (`tal-plus-nearN`).
     #[arg(long, default_value_t = SearchBudget::default().near, value_name = "N")]
     pub near: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless

@@ -93,6 +93,8 @@ pub struct StepResult {
     pub mismatches: usize,
     /// The objects those mismatches are of, each once, in the check's order.
     pub mismatched_objects: Vec<String>,
+    /// What each mismatch is, as the server says it (`glue: 0.68 m from its goal place ...`).
+    pub mismatch_messages: Vec<String>,
 }
 
 /// What the server's goal check says of a state, after a step or on setting a goal.
@@ -106,6 +108,8 @@ pub struct GoalCheck {
     pub mismatched_objects: Vec<String>,
     /// For a fact goal, the facts that do not hold yet (canonical text).
     pub unmet_facts: Vec<String>,
+    /// What each mismatch is, as the server says it.
+    pub messages: Vec<String>,
 }
 
 impl From<pb::GoalStatus> for GoalCheck {
@@ -121,6 +125,7 @@ impl From<pb::GoalStatus> for GoalCheck {
             mismatches: status.mismatches.len(),
             mismatched_objects: objects,
             unmet_facts: status.unmet_facts,
+            messages: status.mismatches.into_iter().map(|m| m.message).collect(),
         }
     }
 }
@@ -472,6 +477,7 @@ fn step_result(r: pb::StepResponse) -> Result<StepResult, String> {
         mismatches: check.mismatches,
         mismatched_objects: check.mismatched_objects,
         unmet_facts: check.unmet_facts,
+        mismatch_messages: check.messages,
     })
 }
 

@@ -398,6 +398,7 @@ mod tests {
                         observation: self.graph.clone(),
                         goal_reached: Some(goal),
                         unmet_facts: Vec::new(),
+                        mismatch_messages: Vec::new(),
                         mismatches: (!goal) as usize,
                         mismatched_objects: Vec::new(),
                     }

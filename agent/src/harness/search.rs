@@ -56,8 +56,8 @@ pub struct SearchBudget {
     pub same_wrong: usize,
     /// Tries from each state of a beam, beside its `branch`, that its guide gives to the
     /// objects the goal check found wrong there by where they should be (for TAL+: the actions
-    /// whose target stands nearest an object's goal place), 0: none, as TAL+ searched before
-    /// it and as a saved budget without the field reads.
+    /// whose target stands nearest an object's goal place). 0: none, as TAL+ searched before
+    /// 2026-12-22 evening (and as a saved budget without the field reads).
     #[serde(default)]
     pub near: usize,
 }
@@ -81,7 +81,10 @@ impl Default for SearchBudget {
             // simulated actions than none, and two did worse (README, *TAL+*).
             endgame: 1,
             same_wrong: 0,
-            near: 0,
+            // Two: on the 70 Dataset-II validation tasks it solved more on each of three
+            // seeds' models, with fewer simulated actions, and four did no better (README,
+            // *TAL+*).
+            near: 2,
         }
     }
 }
@@ -93,7 +96,7 @@ pub struct Tries {
     pub actions: Vec<u32>,
     /// Actions on the objects the goal check found wrong there, tried beside `actions`: every
     /// one the guide has, best first, for a state asked about in the endgame
-    /// ([`Probe::endgame`]), else the [`SearchBudget::near`] it gives them (none by default).
+    /// ([`Probe::endgame`]), else the [`SearchBudget::near`] it gives them.
     pub on_wrong: Vec<u32>,
 }
 
@@ -136,6 +139,8 @@ struct Node {
     distance: f32,
     /// What to try from it, once it is in a beam.
     tries: Tries,
+    /// What the goal check says of those mismatches, for the trace.
+    why: Vec<String>,
 }
 
 impl Node {
@@ -257,6 +262,7 @@ pub fn search_wave(
             wrong: check.mismatched_objects,
             distance,
             tries,
+            why: check.messages,
         };
         searches.push(TaskSearch {
             seen: HashSet::from([state_key(&root.graph)]),
@@ -346,6 +352,7 @@ pub fn search_wave(
                             wrong: r.mismatched_objects,
                             distance: f32::INFINITY,
                             tries: Tries::default(),
+                            why: r.mismatch_messages,
                         },
                     ));
                 } else {
@@ -403,7 +410,8 @@ pub fn search_wave(
                 "search level"
             );
             // And what the beam holds (`=trace`): each state's mismatches, wrong objects and
-            // last action. A stalled beam shows as one set of wrong objects over and over.
+            // last action, and what is wrong in the closest one. A stalled beam shows as one
+            // set of wrong objects over and over.
             tracing::trace!(
                 task = k,
                 depth,
@@ -411,6 +419,7 @@ pub fn search_wave(
                     .iter()
                     .map(|n| (n.mismatches, n.wrong.join("+"), n.actions.last().copied()))
                     .collect::<Vec<_>>(),
+                closest_wrong = ?level.first().map(|n| n.why.join(" | ")),
                 "search beam"
             );
             s.beam = level;
@@ -552,6 +561,7 @@ mod tests {
                         observation: graph(x),
                         goal_reached: Some(x == self.goal),
                         unmet_facts: Vec::new(),
+                        mismatch_messages: Vec::new(),
                         mismatches: usize::from(x != self.goal),
                         mismatched_objects: if x == self.goal {
                             Vec::new()
@@ -587,6 +597,7 @@ mod tests {
                     vec!["x".into()]
                 },
                 unmet_facts: Vec::new(),
+                messages: Vec::new(),
             })
         }
         fn destroy(&mut self, instance: u64) -> EnvResult<()> {
@@ -828,6 +839,7 @@ mod tests {
                         wrong: wrong.split(' ').map(String::from).collect(),
                         distance,
                         tries: Tries::default(),
+                        why: Vec::new(),
                     }
                 })
                 .collect()

@@ -10,7 +10,7 @@
 //! which is often not an action on that fact's object. With an endgame (`eval --endgame K`,
 //! K = 1 by default), a level's closest state with at most K objects wrong also tries every
 //! executable action on them, the APN's best first (`harness/search.rs`). With `near`
-//! (`eval --near N`), every beam state also tries N actions that take its wrong objects next to
+//! (`eval --near N`, N = 2 by default), every beam state also tries N actions that take its wrong objects next to
 //! the target standing nearest where the goal has them: the networks name an object's action
 //! better than the target a position goal needs.
 
@@ -341,6 +341,8 @@ mod tests {
             "tal-plus-endgame0",
             "as TAL+ searched before"
         );
+        let no_near = SearchBudget { near: 0, ..default };
+        assert_eq!(name(no_near), "tal-plus-near0");
     }
 
     #[test]
