@@ -187,11 +187,14 @@ fn state_key(g: &pb::SceneGraph) -> u64 {
 /// states are ahead of it there.
 fn keep_closest(level: &mut Vec<Node>, budget: &SearchBudget) -> Vec<Node> {
     level.sort_by(|a, b| closer(a.rank(), b.rank()));
+    if budget.same_wrong == 0 {
+        return level.split_off(budget.beam.min(level.len()));
+    }
     let mut per_wrong: std::collections::HashMap<Vec<String>, usize> = Default::default();
     let (mut kept, mut dropped) = (Vec::new(), Vec::new());
     for node in level.drain(..) {
         let same = per_wrong.entry(node.wrong.clone()).or_default();
-        if kept.len() < budget.beam && (budget.same_wrong == 0 || *same < budget.same_wrong) {
+        if kept.len() < budget.beam && *same < budget.same_wrong {
             *same += 1;
             kept.push(node);
         } else {
@@ -850,22 +853,18 @@ mod tests {
             same_wrong,
             ..SearchBudget::default()
         };
-        let mut level = nodes(&[0, 1, 2, 3, 4, 5]);
-        let dropped = keep_closest(&mut level, &budget(0));
-        assert_eq!(
-            instances(&level),
-            [2, 3, 1, 4],
-            "no limit: the closest four"
-        );
-        assert_eq!(instances(&dropped), [6, 5]);
-        let mut level = nodes(&[0, 1, 2, 3, 4, 5]);
-        let dropped = keep_closest(&mut level, &budget(2));
-        assert_eq!(
-            instances(&level),
-            [2, 3, 4, 6],
-            "two with `a` wrong, then the others"
-        );
-        assert_eq!(instances(&dropped), [1, 5]);
+        // The instances kept and dropped from all six states.
+        let keep_of_all = |same_wrong| {
+            let mut level = nodes(&[0, 1, 2, 3, 4, 5]);
+            let dropped = keep_closest(&mut level, &budget(same_wrong));
+            (instances(&level), instances(&dropped))
+        };
+        let (kept, dropped) = keep_of_all(0);
+        assert_eq!(kept, [2, 3, 1, 4], "no limit: the closest four");
+        assert_eq!(dropped, [6, 5]);
+        let (kept, dropped) = keep_of_all(2);
+        assert_eq!(kept, [2, 3, 4, 6], "two with `a` wrong, then the others");
+        assert_eq!(dropped, [1, 5]);
         // Kept from the first chunk's survivors and the second chunk: the same.
         let mut first = nodes(&[2, 4, 0]);
         keep_closest(&mut first, &budget(2));
