@@ -125,6 +125,16 @@ pub struct EvalArgs {
     /// (`tal-plus-nearN`).
     #[arg(long, default_value_t = SearchBudget::default().near, value_name = "N")]
     pub near: usize,
+    /// TAL+: when a task's fewest mismatches by the goal check have not fallen for L levels
+    /// (or its search ended short of the goal) and budget is left, search it once more from its
+    /// start, with what was seen forgotten and --restart-near instead of --near; 0: never
+    /// (TAL+ before 2026-12-23). Written, with --restart-near, as its own variant
+    /// (`tal-plus-restartL-nearN`) unless both are the defaults.
+    #[arg(long, default_value_t = SearchBudget::default().restart, value_name = "L")]
+    pub restart: usize,
+    /// TAL+: the --near of the search after a --restart.
+    #[arg(long, default_value_t = SearchBudget::default().restart_near, value_name = "N")]
+    pub restart_near: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -204,6 +214,8 @@ impl EvalArgs {
                     endgame: self.endgame,
                     same_wrong: self.same_wrong,
                     near: self.near,
+                    restart: self.restart,
+                    restart_near: self.restart_near,
                 },
                 initial_return: self.initial_return,
             },

@@ -85,16 +85,15 @@ pub struct StepResult {
     /// The observation after the step (unchanged world when it failed), as the wire message
     /// the knowledge graph stores; `graph_from_proto` gives the scene library's graph.
     pub observation: pb::SceneGraph,
-    /// Whether the goal is reached, when the instance has one.
-    pub goal_reached: Option<bool>,
-    /// For a fact goal, the facts that do not hold yet (canonical text).
-    pub unmet_facts: Vec<String>,
-    /// How many things the goal check found not matching (0 without a goal).
-    pub mismatches: usize,
-    /// The objects those mismatches are of, each once, in the check's order.
-    pub mismatched_objects: Vec<String>,
-    /// What each mismatch is, as the server says it (`glue: 0.68 m from its goal place ...`).
-    pub mismatch_messages: Vec<String>,
+    /// The goal check after the step, when the instance has a goal.
+    pub goal: Option<GoalCheck>,
+}
+
+impl StepResult {
+    /// Whether the step reached the instance's goal (never, without one).
+    pub fn reached(&self) -> bool {
+        self.goal.as_ref().is_some_and(|g| g.reached)
+    }
 }
 
 /// What the server's goal check says of a state, after a step or on setting a goal.
@@ -108,7 +107,7 @@ pub struct GoalCheck {
     pub mismatched_objects: Vec<String>,
     /// For a fact goal, the facts that do not hold yet (canonical text).
     pub unmet_facts: Vec<String>,
-    /// What each mismatch is, as the server says it.
+    /// What each mismatch is, as the server says it (`glue: 0.68 m from its goal place ...`).
     pub messages: Vec<String>,
 }
 
@@ -467,17 +466,11 @@ fn step_request(instance_id: u64, action_id: u32) -> pb::StepRequest {
 fn step_result(r: pb::StepResponse) -> Result<StepResult, String> {
     let outcome = r.outcome.ok_or("no outcome")?;
     let observation = r.observation.ok_or("no observation")?;
-    let goal_reached = r.goal.as_ref().map(|g| g.reached);
-    let check = r.goal.map(GoalCheck::from).unwrap_or_default();
     Ok(StepResult {
         ok: outcome.ok,
         failure: outcome.failure_code,
         observation,
-        goal_reached,
-        mismatches: check.mismatches,
-        mismatched_objects: check.mismatched_objects,
-        unmet_facts: check.unmet_facts,
-        mismatch_messages: check.messages,
+        goal: r.goal.map(GoalCheck::from),
     })
 }
 

@@ -282,7 +282,7 @@ pub fn plan_wave(
                     plan.actions.push(group.action);
                     plan.current = result.observation.clone();
                     plan.failed_here.clear();
-                    if result.goal_reached == Some(true) {
+                    if result.reached() {
                         plan.end = Some((Outcome::Success, None));
                         continue;
                     }
@@ -396,11 +396,11 @@ mod tests {
                         ok,
                         failure: if ok { String::new() } else { "blocked".into() },
                         observation: self.graph.clone(),
-                        goal_reached: Some(goal),
-                        unmet_facts: Vec::new(),
-                        mismatch_messages: Vec::new(),
-                        mismatches: (!goal) as usize,
-                        mismatched_objects: Vec::new(),
+                        goal: Some(crate::harness::env::GoalCheck {
+                            reached: goal,
+                            mismatches: (!goal) as usize,
+                            ..Default::default()
+                        }),
                     }
                 })
                 .collect())

@@ -38,7 +38,7 @@ pub fn replay(
                 failed: Some((text.clone(), step.failure)),
             });
         }
-        reached = step.goal_reached == Some(true);
+        reached = step.reached();
     }
     Ok(Replay {
         id: task.id.clone(),

@@ -60,6 +60,17 @@ pub struct SearchBudget {
     /// 2026-12-22 evening (and as a saved budget without the field reads).
     #[serde(default)]
     pub near: usize,
+    /// When a task's fewest mismatches have not fallen for this many levels (or its search
+    /// ended without the goal) and budget is left, it starts again from its start once, with
+    /// a fresh memory of the states seen and [`SearchBudget::restart_near`] instead of `near`:
+    /// a stalled beam holds one configuration, and a search configured otherwise goes other
+    /// ways. 0: never, as TAL+ searched before 2026-12-23 (and as a saved budget without the
+    /// field reads).
+    #[serde(default)]
+    pub restart: usize,
+    /// `near` after a restart.
+    #[serde(default)]
+    pub restart_near: usize,
 }
 
 impl SearchBudget {
@@ -67,6 +78,15 @@ impl SearchBudget {
     /// one and at most [`SearchBudget::endgame`].
     pub fn in_endgame(&self, wrong: &[String]) -> bool {
         !wrong.is_empty() && wrong.len() <= self.endgame
+    }
+
+    /// The `near` tries of a search before (phase 0) and after its restart (phase 1).
+    pub fn near_in(&self, phase: usize) -> usize {
+        if phase == 0 {
+            self.near
+        } else {
+            self.restart_near
+        }
     }
 }
 
@@ -85,6 +105,8 @@ impl Default for SearchBudget {
             // seeds' models, with fewer simulated actions, and four did no better (README,
             // *TAL+*).
             near: 2,
+            restart: 0,
+            restart_near: 0,
         }
     }
 }
@@ -113,6 +135,9 @@ pub struct Probe<'a> {
     /// Whether the search will also try every action on the `wrong` objects from this state
     /// (the closest of its level, in the endgame: [`SearchBudget::in_endgame`]).
     pub endgame: bool,
+    /// How many tries the guide gives to the `wrong` objects by where they should be (see
+    /// [`SearchBudget::near`]; the search's phase chooses it).
+    pub near: usize,
 }
 
 /// What the search asks of a method's networks.
@@ -127,6 +152,7 @@ pub trait Guide {
 }
 
 /// One state of a beam.
+#[derive(Clone)]
 struct Node {
     instance: u64,
     graph: pb::SceneGraph,
@@ -157,14 +183,45 @@ fn closer(a: (usize, f32), b: (usize, f32)) -> std::cmp::Ordering {
 
 /// One task's search.
 struct TaskSearch {
+    /// Its start, as the root of a beam (the instance is the first root's; a restart clones
+    /// the base again).
+    root: Node,
     beam: Vec<Node>,
     seen: HashSet<u64>,
     simulated: usize,
+    /// 0 before its restart, 1 after ([`SearchBudget::restart`]).
+    phase: usize,
+    /// The beam's depth in this phase.
+    depth: usize,
+    /// The fewest mismatches of this phase, and the levels since they last fell.
+    fewest: usize,
+    stalled: usize,
     /// The plan that reached the goal, once one did.
     found: Option<Vec<u32>>,
     /// The closest state's rank and actions so far, executed when nothing reached the goal.
     closest: ((usize, f32), Vec<u32>),
     done: bool,
+}
+
+impl TaskSearch {
+    /// Starts again from the task's start (`base`), once: the beam and the memory of the
+    /// states seen are dropped; the simulated actions and the closest state so far are kept.
+    fn restart(&mut self, env: &mut dyn Environment, base: u64) -> Result<()> {
+        for old in self.beam.drain(..) {
+            env.destroy(old.instance)?;
+        }
+        let root = Node {
+            instance: env.clone_instance(base)?,
+            ..self.root.clone()
+        };
+        self.seen = HashSet::from([state_key(&root.graph)]);
+        self.fewest = root.mismatches;
+        self.beam = vec![root];
+        self.phase = 1;
+        self.depth = 0;
+        self.stalled = 0;
+        Ok(())
+    }
 }
 
 /// A key for "the same state": facts, states and positions to the centimetre.
@@ -245,6 +302,7 @@ pub fn search_wave(
             graph: t.start_graph,
             wrong: &check.mismatched_objects,
             endgame: budget.in_endgame(&check.mismatched_objects),
+            near: budget.near_in(0),
         })
         .collect();
     let distances = guide.distances(&roots)?;
@@ -270,13 +328,20 @@ pub fn search_wave(
         searches.push(TaskSearch {
             seen: HashSet::from([state_key(&root.graph)]),
             closest: (root.rank(), Vec::new()),
+            fewest: root.mismatches,
+            root: root.clone(),
             beam: vec![root],
             simulated: 0,
+            phase: 0,
+            depth: 0,
+            stalled: 0,
             found: None,
             done: false,
         });
     }
-    for depth in 1..=max_steps {
+    // Every task's beam moves one level per round; a task that restarted is shallower than
+    // the others, so the rounds go on until each task is done.
+    for round in 1.. {
         // Every beam state's next tries, within each task's budget.
         let mut tries: Vec<(usize, usize, u32)> = Vec::new();
         for (k, s) in searches.iter_mut().enumerate().filter(|(_, s)| !s.done) {
@@ -337,7 +402,7 @@ pub fn search_wave(
                 let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
                 failed[k] += usize::from(!r.ok);
                 repeated[k] += usize::from(r.ok && !fresh);
-                if r.ok && r.goal_reached == Some(true) && s.found.is_none() {
+                if r.ok && r.reached() && s.found.is_none() {
                     let mut plan = s.beam[n].actions.clone();
                     plan.push(a);
                     s.found = Some(plan);
@@ -345,17 +410,18 @@ pub fn search_wave(
                 if fresh && s.found.is_none() {
                     let mut actions = s.beam[n].actions.clone();
                     actions.push(a);
+                    let check = r.goal.unwrap_or_default();
                     children.push((
                         k,
                         Node {
                             instance: *instance,
                             graph: r.observation,
                             actions,
-                            mismatches: r.mismatches,
-                            wrong: r.mismatched_objects,
+                            mismatches: check.mismatches,
+                            wrong: check.mismatched_objects,
                             distance: f32::INFINITY,
                             tries: Tries::default(),
-                            why: r.mismatch_messages,
+                            why: check.messages,
                         },
                     ));
                 } else {
@@ -369,6 +435,7 @@ pub fn search_wave(
                     graph: &c.graph,
                     wrong: &c.wrong,
                     endgame: false,
+                    near: 0,
                 })
                 .collect();
             let distances = if views.is_empty() {
@@ -393,16 +460,26 @@ pub fn search_wave(
             for old in s.beam.drain(..) {
                 env.destroy(old.instance)?;
             }
+            s.depth += 1;
             if let Some(best) = level.first()
                 && closer(best.rank(), s.closest.0).is_lt()
             {
                 s.closest = (best.rank(), best.actions.clone());
             }
+            match level.first() {
+                Some(best) if best.mismatches < s.fewest => {
+                    s.fewest = best.mismatches;
+                    s.stalled = 0;
+                }
+                _ => s.stalled += 1,
+            }
             // Where a search stalls (`RUST_LOG=tal_agent::harness::search=debug`): the best
             // state's mismatches level by level, and the tries that failed or led back.
             tracing::debug!(
                 task = k,
-                depth,
+                round,
+                depth = s.depth,
+                phase = s.phase,
                 failed = failed[k],
                 repeated = repeated[k],
                 simulated = s.simulated,
@@ -417,7 +494,7 @@ pub fn search_wave(
             // set of wrong objects over and over.
             tracing::trace!(
                 task = k,
-                depth,
+                depth = s.depth,
                 beam = ?level
                     .iter()
                     .map(|n| (n.mismatches, n.wrong.join("+"), n.actions.last().copied()))
@@ -426,10 +503,23 @@ pub fn search_wave(
                 "search beam"
             );
             s.beam = level;
-            s.done = s.found.is_some()
-                || s.beam.is_empty()
-                || s.simulated >= budget.simulated
-                || depth == max_steps;
+            let ended = s.beam.is_empty() || s.depth == max_steps;
+            let stalled = budget.restart > 0 && s.stalled >= budget.restart;
+            s.done = s.found.is_some() || s.simulated >= budget.simulated;
+            if !s.done && (ended || stalled) {
+                if budget.restart > 0 && s.phase == 0 {
+                    tracing::debug!(
+                        task = k,
+                        depth = s.depth,
+                        simulated = s.simulated,
+                        fewest = s.fewest,
+                        "search restart"
+                    );
+                    s.restart(env, bases[k])?;
+                } else {
+                    s.done = ended;
+                }
+            }
         }
         if searches.iter().all(|s| s.done) {
             break;
@@ -446,6 +536,7 @@ pub fn search_wave(
                     graph: &node.graph,
                     wrong: &node.wrong,
                     endgame: n == 0 && budget.in_endgame(&node.wrong),
+                    near: budget.near_in(s.phase),
                 })
             })
             .collect();
@@ -492,7 +583,7 @@ fn execute(env: &mut dyn Environment, base: u64, plan: &[u32]) -> Result<PlanRec
             break;
         }
         record.actions.push(a);
-        if r.goal_reached == Some(true) {
+        if r.reached() {
             record.outcome = Outcome::Success;
             break;
         }
@@ -532,6 +623,21 @@ mod tests {
             self.most_held = self.most_held.max(self.live.len());
             Ok(self.next)
         }
+
+        /// The goal check of the number `x`: the goal, or one mismatch of the object `x`.
+        fn check(&self, x: f32) -> GoalCheck {
+            let reached = x == self.goal;
+            GoalCheck {
+                reached,
+                mismatches: usize::from(!reached),
+                mismatched_objects: if reached {
+                    Vec::new()
+                } else {
+                    vec!["x".into()]
+                },
+                ..Default::default()
+            }
+        }
     }
 
     fn graph(x: f32) -> pb::SceneGraph {
@@ -562,15 +668,7 @@ mod tests {
                         ok: true,
                         failure: String::new(),
                         observation: graph(x),
-                        goal_reached: Some(x == self.goal),
-                        unmet_facts: Vec::new(),
-                        mismatch_messages: Vec::new(),
-                        mismatches: usize::from(x != self.goal),
-                        mismatched_objects: if x == self.goal {
-                            Vec::new()
-                        } else {
-                            vec!["x".into()]
-                        },
+                        goal: Some(self.check(x)),
                     }
                 })
                 .collect())
@@ -590,18 +688,7 @@ mod tests {
             Ok(graph(self.live[&instance]))
         }
         fn set_goal(&mut self, instance: u64, _goal: GoalSpec) -> EnvResult<GoalCheck> {
-            let x = self.live[&instance];
-            Ok(GoalCheck {
-                reached: x == self.goal,
-                mismatches: usize::from(x != self.goal),
-                mismatched_objects: if x == self.goal {
-                    Vec::new()
-                } else {
-                    vec!["x".into()]
-                },
-                unmet_facts: Vec::new(),
-                messages: Vec::new(),
-            })
+            Ok(self.check(self.live[&instance]))
         }
         fn destroy(&mut self, instance: u64) -> EnvResult<()> {
             self.live.remove(&instance);
@@ -623,7 +710,7 @@ mod tests {
 
     /// Tries actions 0, 1, 2, ...; the distance is how far the number is from `goal` (or, when
     /// `blind`, always the same, so the search learns nothing). On a state found wrong it has
-    /// the one action that lands on the goal, for the endgame.
+    /// the one action that lands on the goal, for the endgame and for `near` tries.
     struct NumberGuide {
         goal: f32,
         blind: bool,
@@ -633,6 +720,8 @@ mod tests {
         distances_asked: usize,
         /// How many states each call of `tries` asked for the endgame's actions.
         endgame_asked: Vec<usize>,
+        /// The `near` each call of `tries` asked for, from its first state.
+        near_asked: Vec<usize>,
     }
 
     impl Guide for NumberGuide {
@@ -656,13 +745,14 @@ mod tests {
             self.tries_asked.push(states.len());
             self.endgame_asked
                 .push(states.iter().filter(|p| p.endgame).count());
+            self.near_asked.push(states[0].near);
             Ok(states
                 .iter()
                 .map(|p| Tries {
                     actions: (0..actions as u32).collect(),
                     on_wrong: {
                         let jump = self.goal - p.graph.positions[0] - 1.0;
-                        if !p.endgame || jump < 0.0 {
+                        if !(p.endgame || p.near > 0) || jump < 0.0 {
                             Vec::new()
                         } else {
                             vec![jump as u32]
@@ -670,6 +760,21 @@ mod tests {
                     },
                 })
                 .collect())
+        }
+    }
+
+    /// A budget with none of the extras (fixes, endgame, same-wrong, near, restart).
+    fn plain(beam: usize, branch: usize, simulated: usize) -> SearchBudget {
+        SearchBudget {
+            beam,
+            branch,
+            simulated,
+            fixes: 0,
+            endgame: 0,
+            same_wrong: 0,
+            near: 0,
+            restart: 0,
+            restart_near: 0,
         }
     }
 
@@ -714,6 +819,7 @@ mod tests {
             tries_asked: Vec::new(),
             distances_asked: 0,
             endgame_asked: Vec::new(),
+            near_asked: Vec::new(),
         };
         let out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60, cap);
         (out.map(|mut o| o.remove(0)), env, guide)
@@ -721,15 +827,7 @@ mod tests {
 
     #[test]
     fn only_the_states_kept_in_a_beam_are_asked_what_to_try() {
-        let budget = SearchBudget {
-            beam: 2,
-            branch: 4,
-            simulated: 100,
-            fixes: 0,
-            endgame: 0,
-            same_wrong: 0,
-            near: 0,
-        };
+        let budget = plain(2, 4, 100);
         let (plans, _, guide) = try_search(-1.0, false, budget, 1 << 20);
         assert_eq!(plans.unwrap().simulated, 100);
         // Every new state is judged; of each level's, the two closest are kept and asked.
@@ -767,13 +865,8 @@ mod tests {
     fn a_search_never_simulates_more_than_its_budget() {
         for budget in [1, 7, 50, 300] {
             let limits = SearchBudget {
-                beam: 4,
-                branch: 3,
-                simulated: budget,
-                fixes: 0,
                 endgame: 1,
-                same_wrong: 0,
-                near: 0,
+                ..plain(4, 3, budget)
             };
             // Unreachable goal, no guidance: the search spends all it may.
             let (plans, env) = search(-1.0, true, limits);
@@ -788,13 +881,8 @@ mod tests {
     #[test]
     fn the_endgame_tries_every_action_on_what_is_wrong_from_the_closest_state_only() {
         let limits = |endgame| SearchBudget {
-            beam: 2,
-            branch: 2,
-            simulated: 40,
-            fixes: 0,
             endgame,
-            same_wrong: 0,
-            near: 0,
+            ..plain(2, 2, 40)
         };
         // Steps of 1 or 2 cannot reach 500 in 40 tries.
         let (plans, _) = search(500.0, false, limits(0));
@@ -876,13 +964,8 @@ mod tests {
     #[test]
     fn a_search_within_few_instances_steps_in_chunks_and_finds_the_same_plan() {
         let budget = SearchBudget {
-            beam: 4,
-            branch: 5,
-            simulated: 300,
-            fixes: 0,
             endgame: 1,
-            same_wrong: 0,
-            near: 0,
+            ..plain(4, 5, 300)
         };
         let (free, _) = search(61.0, false, budget);
         assert_eq!(free.outcome, Outcome::Success);
@@ -896,5 +979,41 @@ mod tests {
         let (refused, _, _) = try_search(61.0, false, budget, 2);
         let message = refused.unwrap_err().to_string();
         assert!(message.contains("--max-instances"), "{message}");
+    }
+
+    #[test]
+    fn a_stalled_search_starts_again_once_with_the_other_near_and_within_its_budget() {
+        let budget = |restart| SearchBudget {
+            restart,
+            restart_near: 1,
+            ..plain(2, 2, 60)
+        };
+        // Steps of 1 or 2 cannot reach 500, and without `near` nothing jumps there.
+        let (plans, _, guide) = try_search(500.0, false, budget(0), 1 << 20);
+        assert_eq!(plans.unwrap().outcome, Outcome::Incorrect);
+        assert!(guide.near_asked.iter().all(|&n| n == 0));
+        // Three levels without fewer mismatches: the root again, asked with `near` 1, jumps.
+        let (plans, env, guide) = try_search(500.0, false, budget(3), 1 << 20);
+        let plans = plans.unwrap();
+        assert_eq!(plans.outcome, Outcome::Success);
+        assert_eq!(plans.plans[0].actions, vec![499]);
+        assert_eq!(guide.near_asked, [0, 0, 0, 1], "{:?}", guide.tries_asked);
+        assert_eq!(
+            guide.tries_asked,
+            [1, 2, 2, 1],
+            "the root, two levels, the root"
+        );
+        // Three levels (the root's two tries, then two states' two and two), then the root's
+        // two and its jump.
+        assert_eq!(plans.simulated, 2 + 4 + 4 + 3);
+        assert_eq!(env.live.len(), 1, "every clone destroyed");
+        // Where the other search stalls too, there is no second restart, and the budget holds.
+        let (plans, env, guide) = try_search(-1.0, false, budget(3), 1 << 20);
+        let plans = plans.unwrap();
+        assert_eq!(plans.outcome, Outcome::Incorrect);
+        assert_eq!(plans.simulated, 60);
+        let roots = guide.tries_asked.iter().filter(|&&n| n == 1).count();
+        assert_eq!(roots, 2, "{:?}", guide.tries_asked);
+        assert_eq!(env.live.len(), 1, "every clone destroyed");
     }
 }

@@ -206,13 +206,14 @@ fn execute(
     let mut steps = Vec::with_capacity(actions.len());
     for &id in actions {
         let r = env.step(instance, id)?;
+        let reached = r.reached();
         steps.push(ExecutedStep {
             action: text(id),
             ok: r.ok,
             failure: r.failure,
-            unmet: r.unmet_facts,
+            unmet: r.goal.map(|g| g.unmet_facts).unwrap_or_default(),
         });
-        if !r.ok || r.goal_reached == Some(true) {
+        if !r.ok || reached {
             break;
         }
     }

@@ -44,7 +44,7 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
+            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near, --restart, --restart-near and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let (b, default) = (options.search, SearchBudget::default());
@@ -63,6 +63,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     }
     if b.near != default.near {
         name.push_str(&format!("-near{}", b.near));
+    }
+    if (b.restart, b.restart_near) != (default.restart, default.restart_near) {
+        name.push_str(&format!("-restart{}-near{}", b.restart, b.restart_near));
     }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
@@ -156,13 +159,13 @@ impl Guide for TalPlus {
                 });
                 let on_wrong = if states[k].endgame {
                     apn.best_where(row, usize::MAX, &[], |a| acts_on(a, wrong))
-                } else if self.budget.near > 0 {
+                } else if states[k].near > 0 {
                     let goal = &self.goals[states[k].task];
                     let nearest: Vec<Vec<u32>> = wrong
                         .iter()
                         .map(|name| nearest_targets(apn, states[k].graph, goal, name))
                         .collect();
-                    take_in_turn(&nearest, self.budget.near, &actions)
+                    take_in_turn(&nearest, states[k].near, &actions)
                 } else {
                     Vec::new()
                 };
@@ -343,6 +346,15 @@ mod tests {
         );
         let no_near = SearchBudget { near: 0, ..default };
         assert_eq!(name(no_near), "tal-plus-near0");
+        let restart = SearchBudget {
+            restart: default.restart + 5,
+            restart_near: 3,
+            ..default
+        };
+        assert_eq!(
+            name(restart),
+            format!("tal-plus-restart{}-near3", default.restart + 5)
+        );
     }
 
     #[test]
