@@ -6,9 +6,11 @@
 //! server's goal check (how many things do not match yet, which every step reports) and then by
 //! a [`Guide`]'s distance (how far from the goal it thinks they are), repeated states are
 //! dropped, and the closest `beam` become the next beam; only those are asked for the actions
-//! to try next ([`Guide::tries`]), since the others are dropped untried. A task ends
-//! when a step reaches the goal (the server's check), when its simulation budget or the step
-//! limit is spent, or when nothing is left to try.
+//! to try next ([`Guide::tries`]), since the others are dropped untried. Where every try of a
+//! level fails or leads back, the beam stays and tries the guide's next actions. A task whose
+//! fewest mismatches stop falling ([`SearchBudget::restart`]) searches once more from its start,
+//! configured otherwise. A task ends when a step reaches the goal (the server's check), when
+//! its simulation budget or the step limit is spent, or when nothing is left to try.
 //!
 //! The plan found is then executed once more from the start in a fresh clone, as one sequence
 //! like the paper's plans, and what that execution does is the task's outcome. The budget counts
@@ -105,7 +107,10 @@ impl Default for SearchBudget {
             // seeds' models, with fewer simulated actions, and four did no better (README,
             // *TAL+*).
             near: 2,
-            restart: 0,
+            // After eight levels without fewer mismatches, once, without the `near` tries: on
+            // seed 0's validation tasks it solved 2 more of 120 (Dataset-I) and of 70
+            // (Dataset-II), and five levels did the same (README, *TAL+*).
+            restart: 8,
             restart_near: 0,
         }
     }
@@ -114,7 +119,8 @@ impl Default for SearchBudget {
 /// What a guide would try from one state.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tries {
-    /// The actions to try from it, best first.
+    /// The actions to try from it, best first: the search tries the first `branch` and, where
+    /// every try of a level failed, the next.
     pub actions: Vec<u32>,
     /// Actions on the objects the goal check found wrong there, tried beside `actions`: every
     /// one the guide has, best first, for a state asked about in the endgame
@@ -146,8 +152,9 @@ pub trait Guide {
     fn begin_wave(&mut self, goals: &[&pb::SceneGraph]) -> Result<()>;
     /// How far each state is from its task's goal (lower is closer).
     fn distances(&mut self, states: &[Probe]) -> Result<Vec<f32>>;
-    /// What to try from each state: at most `actions` actions each, and the actions on its
-    /// wrong objects where [`Probe::endgame`] asks for them.
+    /// What to try from each state: its `actions` best first (more may follow them, ranked,
+    /// for a beam whose every try fails), and the actions on its wrong objects where
+    /// [`Probe::endgame`] or [`Probe::near`] asks for them.
     fn tries(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Tries>>;
 }
 
@@ -165,6 +172,8 @@ struct Node {
     distance: f32,
     /// What to try from it, once it is in a beam.
     tries: Tries,
+    /// How many of `tries.actions` it has tried: `branch` a level, more when its beam widens.
+    tried: usize,
     /// What the goal check says of those mismatches, for the trace.
     why: Vec<String>,
 }
@@ -196,6 +205,8 @@ struct TaskSearch {
     /// The fewest mismatches of this phase, and the levels since they last fell.
     fewest: usize,
     stalled: usize,
+    /// Whether the beam stays this round to try its next actions ([`TaskSearch::widen`]).
+    widened: bool,
     /// The plan that reached the goal, once one did.
     found: Option<Vec<u32>>,
     /// The closest state's rank and actions so far, executed when nothing reached the goal.
@@ -204,6 +215,20 @@ struct TaskSearch {
 }
 
 impl TaskSearch {
+    /// Where every try from the beam failed or led back to a state seen: each of its states
+    /// moves on to its next `branch` actions (the guide ranks more than it asks for), and the
+    /// beam stays. False when none has more to try.
+    fn widen(&mut self, branch: usize) -> bool {
+        let mut more = false;
+        for node in &mut self.beam {
+            node.tried += branch;
+            node.tries.on_wrong.clear();
+            more |= node.tried < node.tries.actions.len();
+        }
+        self.widened = more;
+        more
+    }
+
     /// Starts again from the task's start (`base`), once: the beam and the memory of the
     /// states seen are dropped; the simulated actions and the closest state so far are kept.
     fn restart(&mut self, env: &mut dyn Environment, base: u64) -> Result<()> {
@@ -323,6 +348,7 @@ pub fn search_wave(
             wrong: check.mismatched_objects,
             distance,
             tries,
+            tried: 0,
             why: check.messages,
         };
         searches.push(TaskSearch {
@@ -335,6 +361,7 @@ pub fn search_wave(
             phase: 0,
             depth: 0,
             stalled: 0,
+            widened: false,
             found: None,
             done: false,
         });
@@ -351,6 +378,7 @@ pub fn search_wave(
                     .tries
                     .actions
                     .iter()
+                    .skip(node.tried)
                     .take(budget.branch)
                     .copied()
                     .collect();
@@ -421,6 +449,7 @@ pub fn search_wave(
                             wrong: check.mismatched_objects,
                             distance: f32::INFINITY,
                             tries: Tries::default(),
+                            tried: 0,
                             why: check.messages,
                         },
                     ));
@@ -455,6 +484,19 @@ pub fn search_wave(
         }
         for (k, (s, level)) in searches.iter_mut().zip(next).enumerate() {
             if s.done {
+                continue;
+            }
+            if level.is_empty()
+                && s.found.is_none()
+                && s.simulated < budget.simulated
+                && s.widen(budget.branch)
+            {
+                tracing::debug!(
+                    task = k,
+                    depth = s.depth,
+                    simulated = s.simulated,
+                    "search widens"
+                );
                 continue;
             }
             for old in s.beam.drain(..) {
@@ -526,10 +568,11 @@ pub fn search_wave(
         }
         // What the new beams try next, asked of the guide in one call. The beam is closest
         // first, so node 0 is the level's closest state.
+        let asked = |s: &TaskSearch| !s.done && !s.widened;
         let views: Vec<Probe> = searches
             .iter()
             .enumerate()
-            .filter(|(_, s)| !s.done)
+            .filter(|(_, s)| asked(s))
             .flat_map(|(task, s)| {
                 s.beam.iter().enumerate().map(move |(n, node)| Probe {
                     task,
@@ -540,11 +583,19 @@ pub fn search_wave(
                 })
             })
             .collect();
-        let mut tries = guide.tries(&views, budget.branch)?.into_iter();
-        for s in searches.iter_mut().filter(|s| !s.done) {
-            for node in &mut s.beam {
-                node.tries = tries.next().expect("one Tries per state asked about");
+        let mut tries = if views.is_empty() {
+            Vec::new()
+        } else {
+            guide.tries(&views, budget.branch)?
+        }
+        .into_iter();
+        for s in searches.iter_mut() {
+            if asked(s) {
+                for node in &mut s.beam {
+                    node.tries = tries.next().expect("one Tries per state asked about");
+                }
             }
+            s.widened = false;
         }
     }
     let mut out = Vec::with_capacity(tasks.len());
@@ -611,6 +662,8 @@ mod tests {
         steps: usize,
         cap: usize,
         most_held: usize,
+        /// Actions below this fail, leaving the number as it was.
+        failing: u32,
     }
 
     impl NumberEnv {
@@ -662,6 +715,14 @@ mod tests {
                 .iter()
                 .map(|&(i, a)| {
                     self.steps += 1;
+                    if a < self.failing {
+                        return StepResult {
+                            ok: false,
+                            failure: "blocked".into(),
+                            observation: graph(self.live[&i]),
+                            goal: Some(self.check(self.live[&i])),
+                        };
+                    }
                     let x = self.live[&i] + a as f32 + 1.0;
                     self.live.insert(i, x);
                     StepResult {
@@ -722,6 +783,8 @@ mod tests {
         endgame_asked: Vec<usize>,
         /// The `near` each call of `tries` asked for, from its first state.
         near_asked: Vec<usize>,
+        /// How many actions it ranks for a state, when more than the search asks for.
+        ranked: usize,
     }
 
     impl Guide for NumberGuide {
@@ -749,7 +812,7 @@ mod tests {
             Ok(states
                 .iter()
                 .map(|p| Tries {
-                    actions: (0..actions as u32).collect(),
+                    actions: (0..actions.max(self.ranked) as u32).collect(),
                     on_wrong: {
                         let jump = self.goal - p.graph.positions[0] - 1.0;
                         if !(p.endgame || p.near > 0) || jump < 0.0 {
@@ -797,6 +860,18 @@ mod tests {
     }
 
     fn try_search(goal: f32, blind: bool, budget: SearchBudget, cap: usize) -> Searched {
+        try_search_failing(goal, blind, budget, cap, 0, 0)
+    }
+
+    /// The search where actions below `failing` fail and the guide ranks `ranked` actions.
+    fn try_search_failing(
+        goal: f32,
+        blind: bool,
+        budget: SearchBudget,
+        cap: usize,
+        failing: u32,
+        ranked: usize,
+    ) -> Searched {
         let mut env = NumberEnv {
             live: HashMap::new(),
             next: 0,
@@ -804,6 +879,7 @@ mod tests {
             steps: 0,
             cap,
             most_held: 0,
+            failing,
         };
         let base = env.create(0).unwrap().0;
         let start = graph(0.0);
@@ -820,6 +896,7 @@ mod tests {
             distances_asked: 0,
             endgame_asked: Vec::new(),
             near_asked: Vec::new(),
+            ranked,
         };
         let out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60, cap);
         (out.map(|mut o| o.remove(0)), env, guide)
@@ -930,6 +1007,7 @@ mod tests {
                         wrong: wrong.split(' ').map(String::from).collect(),
                         distance,
                         tries: Tries::default(),
+                        tried: 0,
                         why: Vec::new(),
                     }
                 })
@@ -1014,6 +1092,38 @@ mod tests {
         assert_eq!(plans.simulated, 60);
         let roots = guide.tries_asked.iter().filter(|&&n| n == 1).count();
         assert_eq!(roots, 2, "{:?}", guide.tries_asked);
+        assert_eq!(env.live.len(), 1, "every clone destroyed");
+    }
+
+    #[test]
+    fn a_beam_whose_every_try_fails_tries_its_next_actions_instead_of_ending() {
+        // Actions 0 to 3 fail everywhere; the search tries two a level.
+        let budget = plain(2, 2, 400);
+        let (plans, _, guide) = try_search_failing(23.0, false, budget, 1 << 20, 4, 2);
+        let plans = plans.unwrap();
+        assert_eq!(
+            plans.outcome,
+            Outcome::Incorrect,
+            "nothing beyond the two it tried"
+        );
+        assert_eq!(plans.simulated, 2);
+        assert!(plans.plans[0].actions.is_empty());
+        assert_eq!(guide.tries_asked, [1], "the root, once");
+        // Where the guide ranks eight, each dead level moves on to the next two, then 4 and 5
+        // go on: each state is asked what to try once, whatever its beam tried.
+        let (plans, env, guide) = try_search_failing(23.0, false, budget, 1 << 20, 4, 8);
+        let plans = plans.unwrap();
+        assert_eq!(plans.outcome, Outcome::Success);
+        let plan = &plans.plans[0].actions;
+        assert!(plan.iter().all(|&a| a >= 4), "{plan:?}");
+        assert_eq!(plan.iter().map(|a| a + 1).sum::<u32>(), 23, "{plan:?}");
+        assert!(plans.simulated <= 400);
+        assert_eq!(guide.tries_asked[0], 1);
+        assert!(
+            guide.tries_asked[1..].iter().all(|&n| n == 2),
+            "{:?}",
+            guide.tries_asked
+        );
         assert_eq!(env.live.len(), 1, "every clone destroyed");
     }
 }

@@ -154,9 +154,16 @@ impl Guide for TalPlus {
                 pool.sort_by(|&x, &y| rank(y).total_cmp(&rank(x)).then(x.cmp(&y)));
                 let wrong = states[k].wrong;
                 let fixes = if wrong.is_empty() { 0 } else { fixes };
-                let actions = choose_tries(pool, actions, fixes, |head| {
+                let mut ranked = choose_tries(pool.clone(), actions, fixes, |head| {
                     apn.best_where(row, fixes, head, |a| acts_on(a, wrong))
                 });
+                let first = ranked.len();
+                // The rest of the pool behind them, for a beam whose every try fails.
+                for a in pool {
+                    if !ranked.contains(&a) {
+                        ranked.push(a);
+                    }
+                }
                 let on_wrong = if states[k].endgame {
                     apn.best_where(row, usize::MAX, &[], |a| acts_on(a, wrong))
                 } else if states[k].near > 0 {
@@ -165,11 +172,14 @@ impl Guide for TalPlus {
                         .iter()
                         .map(|name| nearest_targets(apn, states[k].graph, goal, name))
                         .collect();
-                    take_in_turn(&nearest, states[k].near, &actions)
+                    take_in_turn(&nearest, states[k].near, &ranked[..first])
                 } else {
                     Vec::new()
                 };
-                Tries { actions, on_wrong }
+                Tries {
+                    actions: ranked,
+                    on_wrong,
+                }
             })
             .collect())
     }
