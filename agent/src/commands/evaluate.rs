@@ -135,6 +135,12 @@ pub struct EvalArgs {
     /// TAL+: the --near of the search after a --restart.
     #[arg(long, default_value_t = SearchBudget::default().restart_near, value_name = "N")]
     pub restart_near: usize,
+    /// TAL+: with --restart, the first search's share of --budget: after N simulated actions
+    /// without the goal it starts again as if stalled, so that the second search has the rest;
+    /// 0: no share (it restarts only when stalled or ended). Written as its own variant
+    /// (`tal-plus-afterN`) unless the default.
+    #[arg(long, default_value_t = SearchBudget::default().restart_after, value_name = "N")]
+    pub restart_after: usize,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -216,6 +222,7 @@ impl EvalArgs {
                     near: self.near,
                     restart: self.restart,
                     restart_near: self.restart_near,
+                    restart_after: self.restart_after,
                 },
                 initial_return: self.initial_return,
             },

@@ -73,6 +73,13 @@ pub struct SearchBudget {
     /// `near` after a restart.
     #[serde(default)]
     pub restart_near: usize,
+    /// The first search's share of the budget when `restart` is on: after this many simulated
+    /// actions without the goal it restarts as if stalled, so that the second search has the
+    /// rest however long the first went on falling slowly. 0: no share (it restarts only when
+    /// stalled or ended), as TAL+ searched on 2026-12-23 (and as a saved budget without the
+    /// field reads).
+    #[serde(default)]
+    pub restart_after: usize,
 }
 
 impl SearchBudget {
@@ -82,12 +89,12 @@ impl SearchBudget {
         !wrong.is_empty() && wrong.len() <= self.endgame
     }
 
-    /// The `near` tries of a search before (phase 0) and after its restart (phase 1).
-    pub fn near_in(&self, phase: usize) -> usize {
-        if phase == 0 {
-            self.near
-        } else {
+    /// The `near` tries of a search before and after its restart.
+    pub fn near_for(&self, restarted: bool) -> usize {
+        if restarted {
             self.restart_near
+        } else {
+            self.near
         }
     }
 }
@@ -112,6 +119,7 @@ impl Default for SearchBudget {
             // (Dataset-II), and five levels did the same (README, *TAL+*).
             restart: 8,
             restart_near: 0,
+            restart_after: 0,
         }
     }
 }
@@ -142,7 +150,7 @@ pub struct Probe<'a> {
     /// (the closest of its level, in the endgame: [`SearchBudget::in_endgame`]).
     pub endgame: bool,
     /// How many tries the guide gives to the `wrong` objects by where they should be (see
-    /// [`SearchBudget::near`]; the search's phase chooses it).
+    /// [`SearchBudget::near`]; whether the search restarted chooses it).
     pub near: usize,
 }
 
@@ -198,11 +206,11 @@ struct TaskSearch {
     beam: Vec<Node>,
     seen: HashSet<u64>,
     simulated: usize,
-    /// 0 before its restart, 1 after ([`SearchBudget::restart`]).
-    phase: usize,
-    /// The beam's depth in this phase.
+    /// Whether it has started again ([`SearchBudget::restart`]).
+    restarted: bool,
+    /// The beam's depth in this search (since the restart, after one).
     depth: usize,
-    /// The fewest mismatches of this phase, and the levels since they last fell.
+    /// The fewest mismatches of this search, and the levels since they last fell.
     fewest: usize,
     stalled: usize,
     /// Whether the beam stays this round to try its next actions ([`TaskSearch::widen`]).
@@ -242,7 +250,7 @@ impl TaskSearch {
         self.seen = HashSet::from([state_key(&root.graph)]);
         self.fewest = root.mismatches;
         self.beam = vec![root];
-        self.phase = 1;
+        self.restarted = true;
         self.depth = 0;
         self.stalled = 0;
         Ok(())
@@ -327,7 +335,7 @@ pub fn search_wave(
             graph: t.start_graph,
             wrong: &check.mismatched_objects,
             endgame: budget.in_endgame(&check.mismatched_objects),
-            near: budget.near_in(0),
+            near: budget.near_for(false),
         })
         .collect();
     let distances = guide.distances(&roots)?;
@@ -358,7 +366,7 @@ pub fn search_wave(
             root: root.clone(),
             beam: vec![root],
             simulated: 0,
-            phase: 0,
+            restarted: false,
             depth: 0,
             stalled: 0,
             widened: false,
@@ -521,7 +529,7 @@ pub fn search_wave(
                 task = k,
                 round,
                 depth = s.depth,
-                phase = s.phase,
+                restarted = s.restarted,
                 failed = failed[k],
                 repeated = repeated[k],
                 simulated = s.simulated,
@@ -546,10 +554,12 @@ pub fn search_wave(
             );
             s.beam = level;
             let ended = s.beam.is_empty() || s.depth == max_steps;
-            let stalled = budget.restart > 0 && s.stalled >= budget.restart;
+            let stalled = budget.restart > 0
+                && (s.stalled >= budget.restart
+                    || (budget.restart_after > 0 && s.simulated >= budget.restart_after));
             s.done = s.found.is_some() || s.simulated >= budget.simulated;
             if !s.done && (ended || stalled) {
-                if budget.restart > 0 && s.phase == 0 {
+                if budget.restart > 0 && !s.restarted {
                     tracing::debug!(
                         task = k,
                         depth = s.depth,
@@ -579,7 +589,7 @@ pub fn search_wave(
                     graph: &node.graph,
                     wrong: &node.wrong,
                     endgame: n == 0 && budget.in_endgame(&node.wrong),
-                    near: budget.near_in(s.phase),
+                    near: budget.near_for(s.restarted),
                 })
             })
             .collect();
@@ -838,6 +848,7 @@ mod tests {
             near: 0,
             restart: 0,
             restart_near: 0,
+            restart_after: 0,
         }
     }
 
@@ -1093,6 +1104,22 @@ mod tests {
         let roots = guide.tries_asked.iter().filter(|&&n| n == 1).count();
         assert_eq!(roots, 2, "{:?}", guide.tries_asked);
         assert_eq!(env.live.len(), 1, "every clone destroyed");
+        // With a share of the budget, the first search ends at the level that spends its 4
+        // simulated actions, however many idle levels `restart` would wait for.
+        let share = |restart| SearchBudget {
+            restart_after: 4,
+            ..budget(restart)
+        };
+        let (plans, env, guide) = try_search(500.0, false, share(100), 1 << 20);
+        let plans = plans.unwrap();
+        assert_eq!(plans.outcome, Outcome::Success);
+        assert_eq!(plans.plans[0].actions, vec![499]);
+        assert_eq!(guide.near_asked, [0, 0, 1], "{:?}", guide.tries_asked);
+        assert_eq!(plans.simulated, 2 + 4 + 3);
+        assert_eq!(env.live.len(), 1, "every clone destroyed");
+        // The share is of a restart: without one it changes nothing.
+        let (plans, _, _) = try_search(500.0, false, share(0), 1 << 20);
+        assert_eq!(plans.unwrap().outcome, Outcome::Incorrect);
     }
 
     #[test]

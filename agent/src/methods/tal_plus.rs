@@ -44,7 +44,7 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near, --restart, --restart-near and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
+            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near, --restart, --restart-near, --restart-after and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let (b, default) = (options.search, SearchBudget::default());
@@ -66,6 +66,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     }
     if (b.restart, b.restart_near) != (default.restart, default.restart_near) {
         name.push_str(&format!("-restart{}-near{}", b.restart, b.restart_near));
+    }
+    if b.restart_after != default.restart_after {
+        name.push_str(&format!("-after{}", b.restart_after));
     }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
@@ -154,16 +157,10 @@ impl Guide for TalPlus {
                 pool.sort_by(|&x, &y| rank(y).total_cmp(&rank(x)).then(x.cmp(&y)));
                 let wrong = states[k].wrong;
                 let fixes = if wrong.is_empty() { 0 } else { fixes };
-                let mut ranked = choose_tries(pool.clone(), actions, fixes, |head| {
+                let ranked = rank_tries(&pool, actions, fixes, |head| {
                     apn.best_where(row, fixes, head, |a| acts_on(a, wrong))
                 });
-                let first = ranked.len();
-                // The rest of the pool behind them, for a beam whose every try fails.
-                for a in pool {
-                    if !ranked.contains(&a) {
-                        ranked.push(a);
-                    }
-                }
+                let first = actions.min(ranked.len());
                 let on_wrong = if states[k].endgame {
                     apn.best_where(row, usize::MAX, &[], |a| acts_on(a, wrong))
                 } else if states[k].near > 0 {
@@ -199,29 +196,28 @@ fn views<'a>(states: &[Probe<'a>], none: &'a HashSet<u32>) -> Vec<PlanView<'a>> 
         .collect()
 }
 
-/// A state's `actions` tries: the first `actions − fixes` of the ranked `pool`, then what
-/// `fixing` offers beside those (at most `fixes`), then the rest of the pool, each action once.
-fn choose_tries(
-    pool: Vec<u32>,
+/// A state's tries, best first: the first `actions − fixes` of the ranked `pool`, then what
+/// `fixing` offers beside those (at most `fixes`), then the rest of the pool (the first
+/// `actions` are the level's tries; the others wait for a beam whose every try fails), each
+/// action once.
+fn rank_tries(
+    pool: &[u32],
     actions: usize,
     fixes: usize,
     fixing: impl FnOnce(&[u32]) -> Vec<u32>,
 ) -> Vec<u32> {
     let fixes = fixes.min(actions);
-    let mut chosen: Vec<u32> = pool.iter().take(actions - fixes).copied().collect();
+    let mut ranked: Vec<u32> = pool.iter().take(actions - fixes).copied().collect();
     if fixes > 0 {
-        let offered = fixing(&chosen);
-        chosen.extend(offered.into_iter().take(fixes));
+        let offered = fixing(&ranked);
+        ranked.extend(offered.into_iter().take(fixes));
     }
-    for a in pool {
-        if chosen.len() >= actions {
-            break;
-        }
-        if !chosen.contains(&a) {
-            chosen.push(a);
+    for &a in pool {
+        if !ranked.contains(&a) {
+            ranked.push(a);
         }
     }
-    chosen
+    ranked
 }
 
 /// The executable actions that take `name` (an object, or the robot) somewhere next to a
@@ -365,31 +361,36 @@ mod tests {
             name(restart),
             format!("tal-plus-restart{}-near3", default.restart + 5)
         );
+        let share = SearchBudget {
+            restart_after: 1000,
+            ..default
+        };
+        assert_eq!(name(share), "tal-plus-after1000");
     }
 
     #[test]
     fn fixes_take_the_last_tries_and_the_pool_fills_the_rest() {
         let pool = vec![10, 11, 12, 13, 14];
-        // Without fixes: the pool's first, as TAL+ tried before fixes.
+        // Without fixes: the pool as it is ranked, as TAL+ tried before fixes.
         assert_eq!(
-            choose_tries(pool.clone(), 3, 0, |_| unreachable!()),
-            [10, 11, 12]
+            rank_tries(&pool, 3, 0, |_| unreachable!()),
+            [10, 11, 12, 13, 14]
         );
-        // Two fixes: the pool's first one, then the fixes beside it.
+        // Two fixes: the pool's first one, then the fixes beside it, then the rest.
         assert_eq!(
-            choose_tries(pool.clone(), 3, 2, |head| {
+            rank_tries(&pool, 3, 2, |head| {
                 assert_eq!(head, [10]);
                 vec![40, 41, 42]
             }),
-            [10, 40, 41]
+            [10, 40, 41, 11, 12, 13, 14]
         );
         // Fewer fixes than asked for: the pool fills in, never an action twice.
-        assert_eq!(
-            choose_tries(pool.clone(), 4, 2, |_| vec![12]),
-            [10, 11, 12, 13]
-        );
+        assert_eq!(rank_tries(&pool, 4, 2, |_| vec![12]), [10, 11, 12, 13, 14]);
         // More fixes than tries: all of them fixes.
-        assert_eq!(choose_tries(pool, 2, 5, |_| vec![7, 8, 9]), [7, 8]);
+        assert_eq!(
+            rank_tries(&pool, 2, 5, |_| vec![7, 8, 9]),
+            [7, 8, 10, 11, 12, 13, 14]
+        );
     }
 
     #[test]
