@@ -141,6 +141,12 @@ pub struct EvalArgs {
     /// (`tal-plus-afterN`) unless the default.
     #[arg(long, default_value_t = SearchBudget::default().restart_after, value_name = "N")]
     pub restart_after: usize,
+    /// TAL+: leave out the tries known to be wasted: a state's own last action again (it leads
+    /// back to the state), and a push that was blocked from the state's parent when nothing
+    /// has moved near its path since. Written as its own variant (`tal-plus-prune` or
+    /// `tal-plus-noprune`) unless the default.
+    #[arg(long, default_value_t = SearchBudget::default().prune, value_name = "BOOL", action = clap::ArgAction::Set)]
+    pub prune: bool,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -223,6 +229,7 @@ impl EvalArgs {
                     restart: self.restart,
                     restart_near: self.restart_near,
                     restart_after: self.restart_after,
+                    prune: self.prune,
                 },
                 initial_return: self.initial_return,
             },

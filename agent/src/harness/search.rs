@@ -80,6 +80,13 @@ pub struct SearchBudget {
     /// field reads).
     #[serde(default)]
     pub restart_after: usize,
+    /// Whether a state leaves out the tries its guide knows to be wasted there: those that
+    /// lead back to a state seen ([`Guide::leads_back`]) and those that failed from its parent
+    /// and fail again from it ([`Guide::fails_again`]). A third of a stalled search's budget
+    /// went to such tries (README, *TAL+*). False: every try is simulated, as TAL+ searched
+    /// before 2026-12-24 (and as a saved budget without the field reads); true by default.
+    #[serde(default)]
+    pub prune: bool,
 }
 
 impl SearchBudget {
@@ -120,6 +127,10 @@ impl Default for SearchBudget {
             restart: 8,
             restart_near: 0,
             restart_after: 0,
+            // Leave out the tries known to be wasted: on the 120 Dataset-I validation tasks
+            // it solved one more on each of three seeds' models (5 gained, 2 lost), with
+            // fewer simulated actions on two (README, *TAL+*).
+            prune: true,
         }
     }
 }
@@ -164,6 +175,22 @@ pub trait Guide {
     /// for a beam whose every try fails), and the actions on its wrong objects where
     /// [`Probe::endgame`] or [`Probe::near`] asks for them.
     fn tries(&mut self, states: &[Probe], actions: usize) -> Result<Vec<Tries>>;
+    /// Whether trying `action` from a state that `last` reached leads back to a state already
+    /// seen, so that simulating it is wasted (repeating `last`, say). Default: never known.
+    fn leads_back(&self, _last: u32, _action: u32) -> bool {
+        false
+    }
+    /// Whether `action`, which failed with the reason code `failure` from `before`, fails again
+    /// from `after`, one step on (nothing it depends on changed). Default: never known.
+    fn fails_again(
+        &self,
+        _action: u32,
+        _failure: &str,
+        _before: &pb::SceneGraph,
+        _after: &pb::SceneGraph,
+    ) -> bool {
+        false
+    }
 }
 
 /// One state of a beam.
@@ -184,6 +211,25 @@ struct Node {
     tried: usize,
     /// What the goal check says of those mismatches, for the trace.
     why: Vec<String>,
+    /// Its parent's place in the beam it was tried from.
+    parent: usize,
+    /// Actions known to fail from it, with their reason codes ([`SearchBudget::prune`]):
+    /// those that failed from its parent, or were known to fail there, and that its guide
+    /// says fail from it too.
+    fails_here: Vec<(u32, String)>,
+}
+
+impl Node {
+    /// Whether trying `action` from here is worth a simulation: not known to fail or to lead
+    /// back ([`SearchBudget::prune`]).
+    fn worth_trying(&self, action: u32, guide: &dyn Guide, budget: &SearchBudget) -> bool {
+        !budget.prune
+            || !(self.fails_here.iter().any(|(a, _)| *a == action)
+                || self
+                    .actions
+                    .last()
+                    .is_some_and(|&last| guide.leads_back(last, action)))
+    }
 }
 
 impl Node {
@@ -358,6 +404,8 @@ pub fn search_wave(
             tries,
             tried: 0,
             why: check.messages,
+            parent: 0,
+            fails_here: Vec::new(),
         };
         searches.push(TaskSearch {
             seen: HashSet::from([state_key(&root.graph)]),
@@ -382,16 +430,18 @@ pub fn search_wave(
         for (k, s) in searches.iter_mut().enumerate().filter(|(_, s)| !s.done) {
             let mut left = budget.simulated - s.simulated;
             for (n, node) in s.beam.iter().enumerate() {
+                let worth = |&&a: &&u32| node.worth_trying(a, &*guide, budget);
                 let mut mine: Vec<u32> = node
                     .tries
                     .actions
                     .iter()
+                    .filter(worth)
                     .skip(node.tried)
                     .take(budget.branch)
                     .copied()
                     .collect();
                 // The endgame's (asked of the level's closest state only) or the `near` ones.
-                for &a in &node.tries.on_wrong {
+                for &a in node.tries.on_wrong.iter().filter(worth) {
                     if !mine.contains(&a) {
                         mine.push(a);
                     }
@@ -412,6 +462,8 @@ pub fn search_wave(
         let mut next: Vec<Vec<Node>> = (0..tasks.len()).map(|_| Vec::new()).collect();
         // This level's failed tries and repeated states, per task (for the debug log).
         let (mut failed, mut repeated) = (vec![0; tasks.len()], vec![0; tasks.len()]);
+        // Per task, the tries that failed: (the beam state tried from, action, reason code).
+        let mut failures: Vec<Vec<(usize, (u32, String))>> = vec![Vec::new(); tasks.len()];
         let mut tried = 0;
         while tried < tries.len() {
             let live = bases.len()
@@ -438,6 +490,9 @@ pub fn search_wave(
                 let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
                 failed[k] += usize::from(!r.ok);
                 repeated[k] += usize::from(r.ok && !fresh);
+                if !r.ok && budget.prune {
+                    failures[k].push((n, (a, r.failure.clone())));
+                }
                 if r.ok && r.reached() && s.found.is_none() {
                     let mut plan = s.beam[n].actions.clone();
                     plan.push(a);
@@ -459,6 +514,8 @@ pub fn search_wave(
                             tries: Tries::default(),
                             tried: 0,
                             why: check.messages,
+                            parent: n,
+                            fails_here: Vec::new(),
                         },
                     ));
                 } else {
@@ -490,9 +547,21 @@ pub fn search_wave(
                 }
             }
         }
-        for (k, (s, level)) in searches.iter_mut().zip(next).enumerate() {
+        for (k, (s, mut level)) in searches.iter_mut().zip(next).enumerate() {
             if s.done {
                 continue;
+            }
+            for node in &mut level {
+                let parent = &s.beam[node.parent];
+                let failed_there = failures[k]
+                    .iter()
+                    .filter(|(from, _)| *from == node.parent)
+                    .map(|(_, failure)| failure)
+                    .chain(&parent.fails_here);
+                node.fails_here = failed_there
+                    .filter(|(a, why)| guide.fails_again(*a, why, &parent.graph, &node.graph))
+                    .cloned()
+                    .collect();
             }
             if level.is_empty()
                 && s.found.is_none()
@@ -674,6 +743,8 @@ mod tests {
         most_held: usize,
         /// Actions below this fail, leaving the number as it was.
         failing: u32,
+        /// How many steps failed.
+        failed: usize,
     }
 
     impl NumberEnv {
@@ -726,6 +797,7 @@ mod tests {
                 .map(|&(i, a)| {
                     self.steps += 1;
                     if a < self.failing {
+                        self.failed += 1;
                         return StepResult {
                             ok: false,
                             failure: "blocked".into(),
@@ -795,6 +867,9 @@ mod tests {
         near_asked: Vec<usize>,
         /// How many actions it ranks for a state, when more than the search asks for.
         ranked: usize,
+        /// Whether it says that a failed action fails again one step on, and that repeating
+        /// the last action leads back (so that a pruning search leaves them out).
+        knows_waste: bool,
     }
 
     impl Guide for NumberGuide {
@@ -834,6 +909,18 @@ mod tests {
                 })
                 .collect())
         }
+        fn leads_back(&self, last: u32, action: u32) -> bool {
+            self.knows_waste && last == action
+        }
+        fn fails_again(
+            &self,
+            _action: u32,
+            failure: &str,
+            _before: &pb::SceneGraph,
+            _after: &pb::SceneGraph,
+        ) -> bool {
+            self.knows_waste && failure == "blocked"
+        }
     }
 
     /// A budget with none of the extras (fixes, endgame, same-wrong, near, restart).
@@ -849,6 +936,7 @@ mod tests {
             restart: 0,
             restart_near: 0,
             restart_after: 0,
+            prune: false,
         }
     }
 
@@ -874,6 +962,12 @@ mod tests {
         try_search_failing(goal, blind, budget, cap, 0, 0)
     }
 
+    /// The search where actions below `failing` fail, with a guide that ranks eight actions
+    /// and knows the waste.
+    fn try_search_knowing_waste(goal: f32, budget: SearchBudget, failing: u32) -> Searched {
+        try_search_with(goal, false, budget, 1 << 20, failing, 8, true)
+    }
+
     /// The search where actions below `failing` fail and the guide ranks `ranked` actions.
     fn try_search_failing(
         goal: f32,
@@ -883,6 +977,18 @@ mod tests {
         failing: u32,
         ranked: usize,
     ) -> Searched {
+        try_search_with(goal, blind, budget, cap, failing, ranked, false)
+    }
+
+    fn try_search_with(
+        goal: f32,
+        blind: bool,
+        budget: SearchBudget,
+        cap: usize,
+        failing: u32,
+        ranked: usize,
+        knows_waste: bool,
+    ) -> Searched {
         let mut env = NumberEnv {
             live: HashMap::new(),
             next: 0,
@@ -891,6 +997,7 @@ mod tests {
             cap,
             most_held: 0,
             failing,
+            failed: 0,
         };
         let base = env.create(0).unwrap().0;
         let start = graph(0.0);
@@ -908,6 +1015,7 @@ mod tests {
             endgame_asked: Vec::new(),
             near_asked: Vec::new(),
             ranked,
+            knows_waste,
         };
         let out = search_wave(&mut env, &mut guide, &[base], &[task], &budget, 60, cap);
         (out.map(|mut o| o.remove(0)), env, guide)
@@ -1020,6 +1128,8 @@ mod tests {
                         tries: Tries::default(),
                         tried: 0,
                         why: Vec::new(),
+                        parent: 0,
+                        fails_here: Vec::new(),
                     }
                 })
                 .collect()
@@ -1152,5 +1262,41 @@ mod tests {
             guide.tries_asked
         );
         assert_eq!(env.live.len(), 1, "every clone destroyed");
+    }
+
+    #[test]
+    fn a_pruning_search_leaves_out_what_its_guide_knows_wasted_and_finds_the_goal_sooner() {
+        // Actions 0 and 1 fail everywhere; the guide ranks eight, says that those two fail,
+        // and that a repeat leads back.
+        let pruned = SearchBudget {
+            prune: true,
+            ..plain(2, 4, 2000)
+        };
+        let (with, _, _) = try_search_knowing_waste(40.0, pruned, 2);
+        let (without, _, _) = try_search_knowing_waste(40.0, plain(2, 4, 2000), 2);
+        let (with, without) = (with.unwrap(), without.unwrap());
+        assert_eq!(with.outcome, Outcome::Success);
+        assert_eq!(without.outcome, Outcome::Success);
+        let plan = &with.plans[0].actions;
+        assert_eq!(plan.iter().map(|a| a + 1).sum::<u32>(), 40, "{plan:?}");
+        assert!(
+            plan.windows(2).all(|w| w[0] != w[1]),
+            "no step repeats the one before: {plan:?}"
+        );
+        // Only the root tries the two failing actions: below it they are known to fail.
+        let (_, env, _) = try_search_knowing_waste(40.0, pruned, 2);
+        assert_eq!(env.failed, 2);
+        assert_eq!(env.live.len(), 1, "every clone destroyed");
+        let (_, env, _) = try_search_knowing_waste(40.0, plain(2, 4, 2000), 2);
+        assert!(env.failed > 2, "{} failed without pruning", env.failed);
+        assert!(
+            with.simulated < without.simulated,
+            "{} simulated with pruning, {} without",
+            with.simulated,
+            without.simulated
+        );
+        // A guide that knows nothing of waste leaves the pruning search as it was.
+        let (unknowing, _, _) = try_search_failing(40.0, false, pruned, 1 << 20, 2, 8);
+        assert_eq!(unknowing.unwrap(), without);
     }
 }

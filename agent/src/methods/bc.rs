@@ -197,6 +197,11 @@ impl ApnPolicy {
         part_by_part(&self.executable, row, excluded)
     }
 
+    /// The action an id names in the action space (`None` for an id outside it).
+    pub fn action(&self, action: u32) -> Option<tal_vocab::Action> {
+        self.space.get(action)
+    }
+
     /// An action's four parts.
     pub fn parts_of(&self, action: u32) -> [usize; 4] {
         parts(&self.space, action)

@@ -70,6 +70,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     if b.restart_after != default.restart_after {
         name.push_str(&format!("-after{}", b.restart_after));
     }
+    if b.prune != default.prune {
+        name.push_str(if b.prune { "-prune" } else { "-noprune" });
+    }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
     }
@@ -180,6 +183,85 @@ impl Guide for TalPlus {
             })
             .collect())
     }
+
+    /// Doing an action again right after it changes nothing or fails (a push arrived, a move
+    /// made, a pick or a switch done), so it leads back to the state it starts from.
+    fn leads_back(&self, last: u32, action: u32) -> bool {
+        last == action
+    }
+
+    /// A blocked `pushTo` fails again when nothing it depends on changed: no object changed
+    /// a state and none that moved stood, before or after, within [`PATH_CLEARANCE`] of the
+    /// path from the pushed object to its target (the push slides the object straight
+    /// towards the target's centre, and the robot has no collider).
+    fn fails_again(
+        &self,
+        action: u32,
+        failure: &str,
+        before: &pb::SceneGraph,
+        after: &pb::SceneGraph,
+    ) -> bool {
+        let Some(push) = self.tal.apn().action(action) else {
+            return false;
+        };
+        let Param::Object(target) = push.second else {
+            return false;
+        };
+        failure == "blocked"
+            && push.kind == ActionKind::PushTo
+            && nothing_changed_near(
+                before,
+                after,
+                (push.object.index(), target.index()),
+                PATH_CLEARANCE,
+            )
+    }
+}
+
+/// How far from a blocked push's path an object's move must stay for the push to be known
+/// blocked still: half the longest object's footprint (the couch, 2 m) and a margin.
+pub const PATH_CLEARANCE: f32 = 1.5;
+
+/// Whether between `before` and `after` no object (the robot aside) changed a state and
+/// every object that moved more than 2 cm stood, before and after, farther than `clearance`
+/// across the floor from the segment between nodes `from` and `to` as `before` has them.
+fn nothing_changed_near(
+    before: &pb::SceneGraph,
+    after: &pb::SceneGraph,
+    (from, to): (usize, usize),
+    clearance: f32,
+) -> bool {
+    let objects = tal_vocab::fact::ROBOT_NODE;
+    let xy = |g: &pb::SceneGraph, node: usize| -> Option<[f32; 2]> {
+        Some([*g.positions.get(3 * node)?, *g.positions.get(3 * node + 1)?])
+    };
+    let (Some(a), Some(b)) = (xy(before, from), xy(before, to)) else {
+        return false;
+    };
+    if before.state_bits.get(..objects) != after.state_bits.get(..objects) {
+        return false;
+    }
+    (0..objects).all(|node| match (xy(before, node), xy(after, node)) {
+        (Some(p), Some(q)) => {
+            let moved = (p[0] - q[0]).hypot(p[1] - q[1]) > 0.02;
+            !moved
+                || (distance_to_segment(p, a, b) > clearance
+                    && distance_to_segment(q, a, b) > clearance)
+        }
+        _ => false,
+    })
+}
+
+/// The distance across the floor from `p` to the segment from `a` to `b`.
+fn distance_to_segment(p: [f32; 2], a: [f32; 2], b: [f32; 2]) -> f32 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let length2 = dx * dx + dy * dy;
+    let t = if length2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / length2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
 }
 
 /// The states as the plans TAL's networks take, one per state.
@@ -366,6 +448,68 @@ mod tests {
             ..default
         };
         assert_eq!(name(share), "tal-plus-after1000");
+        let pruned = SearchBudget {
+            prune: !default.prune,
+            ..default
+        };
+        let pruned_name = if default.prune {
+            "tal-plus-noprune"
+        } else {
+            "tal-plus-prune"
+        };
+        assert_eq!(name(pruned), pruned_name);
+    }
+
+    #[test]
+    fn a_blocked_push_is_known_blocked_while_nothing_changes_near_its_path() {
+        let nodes = tal_vocab::fact::ROBOT_NODE + 1;
+        let node = |name: &str| tal_vocab::fact::node_from_name(name).unwrap();
+        // Every node far away at (50, 50), the book at (0, 0) and the table at (4, 0).
+        let graph = |placed: &[(&str, [f32; 2])]| {
+            let mut positions = vec![50.0; 3 * nodes];
+            for (name, [x, y]) in [("book", [0.0, 0.0]), ("table", [4.0, 0.0])]
+                .iter()
+                .chain(placed)
+            {
+                positions[3 * node(name)] = *x;
+                positions[3 * node(name) + 1] = *y;
+            }
+            pb::SceneGraph {
+                positions,
+                state_bits: vec![0; nodes],
+                ..Default::default()
+            }
+        };
+        let path = (node("book"), node("table"));
+        let before = graph(&[("chair", [2.0, 0.5])]);
+        let unchanged =
+            |after: &pb::SceneGraph| nothing_changed_near(&before, after, path, PATH_CLEARANCE);
+        assert!(unchanged(&before));
+        assert!(
+            unchanged(&graph(&[("chair", [2.0, 0.5]), ("robot", [1.0, 0.0])])),
+            "the robot has no collider"
+        );
+        assert!(
+            unchanged(&graph(&[("chair", [2.0, 0.5]), ("apple", [20.0, 20.0])])),
+            "far from the path"
+        );
+        assert!(
+            !unchanged(&graph(&[("chair", [2.0, 5.0])])),
+            "what stood by the path moved away"
+        );
+        assert!(
+            !unchanged(&graph(&[("chair", [2.0, 0.5]), ("apple", [5.0, 0.5])])),
+            "moved to beside the target"
+        );
+        assert!(
+            !unchanged(&graph(&[("chair", [2.0, 0.5]), ("book", [0.0, -1.0])])),
+            "the pushed object moved"
+        );
+        let mut switched = before.clone();
+        switched.state_bits[node("light")] = 1;
+        assert!(!unchanged(&switched), "a state changed");
+        assert!((distance_to_segment([2.0, 3.0], [0.0, 0.0], [4.0, 0.0]) - 3.0).abs() < 1e-6);
+        assert!((distance_to_segment([7.0, 4.0], [0.0, 0.0], [4.0, 0.0]) - 5.0).abs() < 1e-6);
     }
 
     #[test]
