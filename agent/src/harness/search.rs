@@ -83,7 +83,8 @@ pub struct SearchBudget {
     /// Whether a state leaves out the tries its guide knows to be wasted there: those that
     /// lead back to a state seen ([`Guide::leads_back`]) and those that failed from its parent
     /// and fail again from it ([`Guide::fails_again`]). A third of a stalled search's budget
-    /// went to such tries (README, *TAL+*). False: every try is simulated, as TAL+ searched
+    /// went to tries that failed or led back, some of which can be told in advance (README,
+    /// *TAL+*). False: every try is simulated, as TAL+ searched
     /// before 2026-12-24 (and as a saved budget without the field reads); true by default.
     #[serde(default)]
     pub prune: bool,

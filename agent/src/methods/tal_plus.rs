@@ -12,7 +12,9 @@
 //! executable action on them, the APN's best first (`harness/search.rs`). With `near`
 //! (`eval --near N`, N = 2 by default), every beam state also tries N actions that take its wrong objects next to
 //! the target standing nearest where the goal has them: the networks name an object's action
-//! better than the target a position goal needs.
+//! better than the target a position goal needs. With pruning (`eval --prune`, on by default)
+//! a state leaves out its own last action and the pushes blocked from its parent while
+//! nothing moved near their path: both are known to be wasted simulations.
 
 use std::collections::HashSet;
 
