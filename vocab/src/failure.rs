@@ -154,6 +154,10 @@ pub enum Failure {
 }
 
 impl Failure {
+    /// The code of [`Failure::Blocked`], the failure planners look for (a push that another
+    /// object stopped).
+    pub const BLOCKED: &'static str = "blocked";
+
     /// A stable snake_case code for counting failures by reason (JSON keys, the wire).
     pub fn code(&self) -> &'static str {
         match self {
@@ -191,7 +195,7 @@ impl Failure {
             Failure::AlreadySticky(_) => "already_sticky",
             Failure::NotSticky(_) => "not_sticky",
             Failure::AlreadyStuck(_) => "already_stuck",
-            Failure::Blocked { .. } => "blocked",
+            Failure::Blocked { .. } => Failure::BLOCKED,
         }
     }
 

@@ -231,9 +231,7 @@ impl Node {
                     .last()
                     .is_some_and(|&last| guide.leads_back(last, action)))
     }
-}
 
-impl Node {
     /// How far from the goal: fewer mismatches first, then the guide's distance.
     fn rank(&self) -> (usize, f32) {
         (self.mismatches, self.distance)
@@ -491,6 +489,19 @@ pub fn search_wave(
                 let fresh = r.ok && s.found.is_none() && s.seen.insert(state_key(&r.observation));
                 failed[k] += usize::from(!r.ok);
                 repeated[k] += usize::from(r.ok && !fresh);
+                // Every simulated try (`=trace`), to count the wasted ones by kind: failed
+                // (and why), or led back to a state seen, and whether it repeated the last
+                // action of the state it was tried from.
+                tracing::trace!(
+                    task = k,
+                    depth = s.depth,
+                    action = a,
+                    last = s.beam[n].actions.last().copied(),
+                    ok = r.ok,
+                    failure = %r.failure,
+                    led_back = r.ok && !fresh && s.found.is_none(),
+                    "search try"
+                );
                 if !r.ok && budget.prune {
                     failures[k].push((n, (a, r.failure.clone())));
                 }
@@ -731,6 +742,7 @@ mod tests {
     use crate::harness::env::{
         ActionEntry, EnvError, GoalCheck, GoalSpec, Result as EnvResult, StepResult,
     };
+    use tal_vocab::Failure;
 
     /// A world that is one number: action `a` adds `a + 1` to it, and the goal is reached at
     /// `goal`. Every instance's number is kept, so clones, restores and leaks can be checked,
@@ -801,7 +813,7 @@ mod tests {
                         self.failed += 1;
                         return StepResult {
                             ok: false,
-                            failure: "blocked".into(),
+                            failure: Failure::BLOCKED.into(),
                             observation: graph(self.live[&i]),
                             goal: Some(self.check(self.live[&i])),
                         };
@@ -920,7 +932,7 @@ mod tests {
             _before: &pb::SceneGraph,
             _after: &pb::SceneGraph,
         ) -> bool {
-            self.knows_waste && failure == "blocked"
+            self.knows_waste && failure == Failure::BLOCKED
         }
     }
 

@@ -20,7 +20,7 @@ use std::collections::HashSet;
 
 use anyhow::{Result, bail};
 use tal_proto::v1 as pb;
-use tal_vocab::{Action, ActionKind, Param, ROBOT_NAME};
+use tal_vocab::{Action, ActionKind, Failure, Param, ROBOT_NAME};
 
 use super::bc::ApnPolicy;
 use super::tal::{self, Tal};
@@ -209,7 +209,7 @@ impl Guide for TalPlus {
         let Param::Object(target) = push.second else {
             return false;
         };
-        failure == "blocked"
+        failure == Failure::BLOCKED
             && push.kind == ActionKind::PushTo
             && nothing_changed_near(
                 before,

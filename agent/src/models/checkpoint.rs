@@ -19,6 +19,7 @@ use super::cql::QNetwork;
 use super::encoder::ModelConfig;
 use super::featurize::{NAMES, NODE_FEATURES, NodeStats};
 use super::metadt::{ContextModel, MetaDt};
+use super::numerics::Numerics;
 use super::parts::PARTS_LEN;
 use super::pt::PlanTransformer;
 use super::tdmpc2::TdMpc2;
@@ -50,6 +51,10 @@ pub struct CheckpointMeta {
     /// SHA-256 of `NAME.bpk`, hex (absent in checkpoints written before it was recorded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights_sha256: Option<String>,
+    /// How the training machine's tensor arithmetic rounded (absent before it was recorded):
+    /// the same seeds give these weights again only where it rounds alike.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub numerics: Option<Numerics>,
 }
 
 fn sha256_of(path: &Path) -> Result<String> {
@@ -182,6 +187,7 @@ pub fn save<M: Checkpointed>(
         inputs: inputs.clone(),
         layout: Layout::current(),
         weights_sha256: Some(sha256_of(&weights)?),
+        numerics: Some(Numerics::this_machine().clone()),
     };
     write_atomic(
         &meta_path::<M>(dir),
@@ -285,7 +291,20 @@ pub fn load<M: Checkpointed>(dir: &Path, device: &Device) -> Result<(M, Checkpoi
                 weights.display()
             )
         })?;
+    warn_if_trained_elsewhere(&meta, &weights);
     Ok((model, meta))
+}
+
+/// Says once per process, as a warning, that a loaded checkpoint was trained on a machine
+/// whose arithmetic rounds otherwise (its figures then do not come out here exactly).
+fn warn_if_trained_elsewhere(meta: &CheckpointMeta, weights: &Path) {
+    static SAID: std::sync::Once = std::sync::Once::new();
+    let Some(recorded) = &meta.numerics else {
+        return;
+    };
+    if let Some(sentence) = Numerics::differs(recorded, &weights.display().to_string()) {
+        SAID.call_once(|| tracing::warn!("{sentence}"));
+    }
 }
 
 #[cfg(test)]

@@ -27,6 +27,8 @@
 //!   mismatches refused.
 //! - `flops.rs`: the matrix-product work of a training step, counted from the shapes (for
 //!   `bench train`'s comparison with what the machine's matrix products can do).
+//! - `numerics.rs`: how this machine's tensor arithmetic rounds, recorded with each checkpoint
+//!   (the same seeds give the same models only where it rounds alike).
 //! - `validate.rs`: the validation figures of saved checkpoints beside their baselines.
 
 pub mod afe;
@@ -40,6 +42,7 @@ pub mod flops;
 pub mod gnn;
 pub mod loss;
 pub mod metadt;
+pub mod numerics;
 pub mod parts;
 pub mod pt;
 pub mod tdmpc2;
