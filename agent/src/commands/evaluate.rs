@@ -147,6 +147,11 @@ pub struct EvalArgs {
     /// `tal-plus-noprune`) unless the default.
     #[arg(long, default_value_t = SearchBudget::default().prune, value_name = "BOOL", action = clap::ArgAction::Set)]
     pub prune: bool,
+    /// TAL+: rank the --near pushes by where each leaves the object (beside its target, on the
+    /// side it comes from) instead of by where the target stands. Written as its own variant
+    /// (`tal-plus-landing` or `tal-plus-nolanding`) unless the default.
+    #[arg(long, default_value_t = SearchBudget::default().landing, value_name = "BOOL", action = clap::ArgAction::Set)]
+    pub landing: bool,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -230,6 +235,7 @@ impl EvalArgs {
                     restart_near: self.restart_near,
                     restart_after: self.restart_after,
                     prune: self.prune,
+                    landing: self.landing,
                 },
                 initial_return: self.initial_return,
             },

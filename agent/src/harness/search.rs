@@ -88,6 +88,12 @@ pub struct SearchBudget {
     /// before 2026-12-24 (and as a saved budget without the field reads); true by default.
     #[serde(default)]
     pub prune: bool,
+    /// Whether the guide's `near` tries rank an object's pushes by where each leaves it (beside
+    /// the target, on the side the object comes from) rather than by where the target stands.
+    /// False: by the target, as TAL+ searched before 2026-12-24 (and as a saved budget without
+    /// the field reads).
+    #[serde(default)]
+    pub landing: bool,
 }
 
 impl SearchBudget {
@@ -132,6 +138,7 @@ impl Default for SearchBudget {
             // it solved one more on each of three seeds' models (5 gained, 2 lost), with
             // fewer simulated actions on two (README, *TAL+*).
             prune: true,
+            landing: false,
         }
     }
 }
@@ -950,6 +957,7 @@ mod tests {
             restart_near: 0,
             restart_after: 0,
             prune: false,
+            landing: false,
         }
     }
 

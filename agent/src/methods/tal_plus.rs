@@ -20,6 +20,7 @@ use std::collections::HashSet;
 
 use anyhow::{Result, bail};
 use tal_proto::v1 as pb;
+use tal_server::scene::PUSH_ARRIVED;
 use tal_vocab::{Action, ActionKind, Failure, Param, ROBOT_NAME};
 
 use super::bc::ApnPolicy;
@@ -46,7 +47,7 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near, --restart, --restart-near, --restart-after and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
+            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near, --restart, --restart-near, --restart-after, --prune, --landing and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let (b, default) = (options.search, SearchBudget::default());
@@ -74,6 +75,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     }
     if b.prune != default.prune {
         name.push_str(if b.prune { "-prune" } else { "-noprune" });
+    }
+    if b.landing != default.landing {
+        name.push_str(if b.landing { "-landing" } else { "-nolanding" });
     }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
@@ -172,7 +176,9 @@ impl Guide for TalPlus {
                     let goal = &self.goals[states[k].task];
                     let nearest: Vec<Vec<u32>> = wrong
                         .iter()
-                        .map(|name| nearest_targets(apn, states[k].graph, goal, name))
+                        .map(|name| {
+                            nearest_targets(apn, states[k].graph, goal, name, self.budget.landing)
+                        })
                         .collect();
                     take_in_turn(&nearest, states[k].near, &ranked[..first])
                 } else {
@@ -308,12 +314,16 @@ fn rank_tries(
 /// target, `pushTo` and `pickNplaceAonB` for an object and `moveTo` for the robot, by how near
 /// their target stands in `state` to where `goal` has `name` (across the floor; ties: the
 /// lower id). A push or a placing ends next to its target, so where the networks rank the
-/// object's actions but not the target it needs, the goal place names it.
+/// object's actions but not the target it needs, the goal place names it. With `landing`, a
+/// push is ranked by where it leaves the object ([`push_landing`]) instead: beside its
+/// target on the side it came from, up to a metre from the target's centre for the larger
+/// furniture.
 fn nearest_targets(
     apn: &ApnPolicy,
     state: &pb::SceneGraph,
     goal: &pb::SceneGraph,
     name: &str,
+    landing: bool,
 ) -> Vec<u32> {
     let Some(node) = tal_vocab::fact::node_from_name(name) else {
         return Vec::new();
@@ -344,12 +354,77 @@ fn nearest_targets(
                     _ => return None,
                 }
             };
-            let t = at(state, target)?;
+            let t = if landing && a.kind == ActionKind::PushTo {
+                push_landing(state, node, target)?
+            } else {
+                let t = at(state, target)?;
+                [t[0], t[1]]
+            };
             Some(((t[0] - place[0]).hypot(t[1] - place[1]), id))
         })
         .collect();
     scored.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
     scored.into_iter().map(|(_, id)| id).collect()
+}
+
+/// Where a `pushTo` of node `object` towards node `target` leaves the object in `state`,
+/// across the floor: the scene slides it straight at the target's centre until their
+/// footprints (axis-aligned boxes) are within [`PUSH_ARRIVED`] of each other, so it stops on
+/// the side of the target it came from. `None` where the graph lacks a pose or a size.
+fn push_landing(state: &pb::SceneGraph, object: usize, target: usize) -> Option<[f32; 2]> {
+    let centre = |node: usize| -> Option<[f32; 2]> {
+        Some([
+            *state.positions.get(3 * node)?,
+            *state.positions.get(3 * node + 1)?,
+        ])
+    };
+    let (p, t) = (centre(object)?, centre(target)?);
+    let (own, theirs) = (footprint(state, object)?, footprint(state, target)?);
+    let reach = [own[0] + theirs[0], own[1] + theirs[1]];
+    let along = |s: f32| [p[0] + s * (t[0] - p[0]), p[1] + s * (t[1] - p[1])];
+    // The gap between the footprints with the object's centre at `along(s)`; it only shrinks
+    // as s grows, so the first s at which it is small enough is found by halving.
+    let gap = |s: f32| {
+        let c = along(s);
+        let dx = ((c[0] - t[0]).abs() - reach[0]).max(0.0);
+        let dy = ((c[1] - t[1]).abs() - reach[1]).max(0.0);
+        dx.hypot(dy)
+    };
+    if gap(0.0) <= PUSH_ARRIVED {
+        return Some(p);
+    }
+    let (mut far, mut near) = (0.0f32, 1.0f32);
+    for _ in 0..24 {
+        let mid = 0.5 * (far + near);
+        if gap(mid) <= PUSH_ARRIVED {
+            near = mid;
+        } else {
+            far = mid;
+        }
+    }
+    Some(along(near))
+}
+
+/// Half the x and y extents, in the world frame, of node's collision box: its axis-aligned
+/// footprint, as the scene measures a push's arrival.
+fn footprint(state: &pb::SceneGraph, node: usize) -> Option<[f32; 2]> {
+    let size = state.sizes.get(3 * node..3 * node + 3)?;
+    let q = state.orientations.get(4 * node..4 * node + 4)?;
+    let (x, y, z, w) = (q[0], q[1], q[2], q[3]);
+    // The first two rows of the rotation matrix of the unit quaternion (x, y, z, w).
+    let rows = [
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+    ];
+    Some(rows.map(|row| (0..3).map(|j| row[j].abs() * size[j] / 2.0).sum()))
 }
 
 /// Up to `n` actions from `lists`, the first of each list in turn, then the second of each,
@@ -450,16 +525,29 @@ mod tests {
             ..default
         };
         assert_eq!(name(share), "tal-plus-after1000");
-        let pruned = SearchBudget {
-            prune: !default.prune,
-            ..default
-        };
-        let pruned_name = if default.prune {
-            "tal-plus-noprune"
-        } else {
-            "tal-plus-prune"
-        };
-        assert_eq!(name(pruned), pruned_name);
+        // A switch is named by its departure from the default, on or off.
+        let switched = [
+            (
+                SearchBudget {
+                    prune: !default.prune,
+                    ..default
+                },
+                default.prune,
+                "prune",
+            ),
+            (
+                SearchBudget {
+                    landing: !default.landing,
+                    ..default
+                },
+                default.landing,
+                "landing",
+            ),
+        ];
+        for (budget, on_by_default, switch) in switched {
+            let departure = if on_by_default { "no" } else { "" };
+            assert_eq!(name(budget), format!("tal-plus-{departure}{switch}"));
+        }
     }
 
     #[test]
@@ -580,7 +668,7 @@ mod tests {
         let goal = graph(&[("book", [2.0, 0.0]), ("robot", [-3.0, 0.0])]);
         let state = graph(&[("table", [2.2, 0.1]), ("chair", [-3.1, 0.0])]);
         let text = |id: u32| space.get(id).unwrap().to_string();
-        let book = nearest_targets(&policy, &state, &goal, "book");
+        let book = nearest_targets(&policy, &state, &goal, "book", false);
         assert!(book.len() > 10, "{} actions", book.len());
         assert!(
             book.iter().all(|&a| {
@@ -595,9 +683,143 @@ mod tests {
             first.iter().all(|t| t.ends_with("(book, table)")),
             "the table stands by the book's goal place: {first:?}"
         );
-        let robot = nearest_targets(&policy, &state, &goal, "robot");
+        let robot = nearest_targets(&policy, &state, &goal, "robot", false);
         assert_eq!(text(robot[0]), "moveTo(chair)");
-        assert!(nearest_targets(&policy, &state, &goal, "no-such-thing").is_empty());
+        assert!(nearest_targets(&policy, &state, &goal, "no-such-thing", false).is_empty());
+    }
+
+    /// A graph with every node far away at (50, 50), a 0.2 m cube facing the axes, but for the
+    /// few placed: (name, centre, size across x and y, turned a quarter about z).
+    fn posed(placed: &[(&str, [f32; 2], [f32; 2], bool)]) -> pb::SceneGraph {
+        let nodes = tal_vocab::fact::ROBOT_NODE + 1;
+        let mut positions = vec![50.0; 3 * nodes];
+        let mut sizes = vec![0.2; 3 * nodes];
+        let mut orientations = [0.0, 0.0, 0.0, 1.0].repeat(nodes);
+        for &(name, [x, y], [sx, sy], turned) in placed {
+            let n = tal_vocab::fact::node_from_name(name).unwrap();
+            positions[3 * n..3 * n + 2].copy_from_slice(&[x, y]);
+            sizes[3 * n..3 * n + 2].copy_from_slice(&[sx, sy]);
+            if turned {
+                let half = std::f32::consts::FRAC_1_SQRT_2;
+                orientations[4 * n..4 * n + 4].copy_from_slice(&[0.0, 0.0, half, half]);
+            }
+        }
+        pb::SceneGraph {
+            positions,
+            sizes,
+            orientations,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_push_lands_beside_its_target_on_the_side_it_comes_from() {
+        let node = |name: &str| tal_vocab::fact::node_from_name(name).unwrap();
+        let (book, table) = (node("book"), node("table"));
+        // The book's footprint reaches 0.1 m from its centre, the table's 0.5 m along x (1 m
+        // along y): it stops 0.6 m short of the table's centre, less the arrival margin.
+        let state = posed(&[
+            ("book", [0.0, 0.0], [0.2, 0.2], false),
+            ("table", [3.0, 0.0], [1.0, 2.0], false),
+        ]);
+        let [x, y] = push_landing(&state, book, table).unwrap();
+        let stop = 3.0 - 0.6 - PUSH_ARRIVED;
+        assert!((x - stop).abs() < 1e-3 && y.abs() < 1e-3, "({x}, {y})");
+        // From the other side it stops on the other side.
+        let state = posed(&[
+            ("book", [6.0, 0.0], [0.2, 0.2], false),
+            ("table", [3.0, 0.0], [1.0, 2.0], false),
+        ]);
+        let [x, _] = push_landing(&state, book, table).unwrap();
+        assert!((x - (3.0 + 0.6 + PUSH_ARRIVED)).abs() < 1e-3, "{x}");
+        // Turned a quarter, the table is 2 m across x.
+        let state = posed(&[
+            ("book", [0.0, 0.0], [0.2, 0.2], false),
+            ("table", [3.0, 0.0], [1.0, 2.0], true),
+        ]);
+        let [x, _] = push_landing(&state, book, table).unwrap();
+        assert!((x - (3.0 - 1.1 - PUSH_ARRIVED)).abs() < 1e-3, "{x}");
+        // Already beside it, the book stays.
+        let state = posed(&[
+            ("book", [2.42, 0.0], [0.2, 0.2], false),
+            ("table", [3.0, 0.0], [1.0, 2.0], false),
+        ]);
+        assert_eq!(push_landing(&state, book, table), Some([2.42, 0.0]));
+        assert_eq!(push_landing(&pb::SceneGraph::default(), book, table), None);
+    }
+
+    #[test]
+    fn in_the_house_a_push_lands_about_where_push_landing_says() {
+        let space = tal_vocab::ActionSpace::new();
+        let house = tal_server::scene::Scene::new(0);
+        let start = tal_server::service::convert::graph_to_proto(&house.observe());
+        let mut by_landing = Vec::new();
+        let mut by_target = Vec::new();
+        let pushes: Vec<Action> = space
+            .executable()
+            .iter()
+            .map(|&id| space.get(id).unwrap())
+            .filter(|a| a.kind == ActionKind::PushTo)
+            .collect();
+        for push in pushes.iter().step_by(3) {
+            let Param::Object(target) = push.second else {
+                continue;
+            };
+            let (o, t) = (push.object.index(), target.index());
+            let mut scene = house.clone();
+            if scene.step(push).result.is_err() {
+                continue;
+            }
+            let after = tal_server::service::convert::graph_to_proto(&scene.observe());
+            let at = |g: &pb::SceneGraph, n: usize| [g.positions[3 * n], g.positions[3 * n + 1]];
+            let (landed, centre) = (at(&after, o), at(&start, t));
+            let predicted = push_landing(&start, o, t).unwrap();
+            by_landing.push((landed[0] - predicted[0]).hypot(landed[1] - predicted[1]));
+            by_target.push((landed[0] - centre[0]).hypot(landed[1] - centre[1]));
+        }
+        let median = |v: &mut Vec<f32>| {
+            v.sort_by(f32::total_cmp);
+            v[v.len() / 2]
+        };
+        let n = by_landing.len();
+        let (l, t) = (median(&mut by_landing), median(&mut by_target));
+        // Measured (2026-12-24): 165 pushes, medians 0.023 against 0.360 m, 90th percentiles
+        // 0.20 against 0.74 m (a push that turns or carries the object lands farther off).
+        eprintln!(
+            "{n} pushes: median error {l:.3} m by landing, {t:.3} m by the target's centre; p90 {:.3} / {:.3}",
+            by_landing[n * 9 / 10],
+            by_target[n * 9 / 10]
+        );
+        assert!(n > 100, "{n} pushes succeeded");
+        assert!(
+            l < 0.1 && l < t / 3.0,
+            "median error {l} m, by the target {t} m"
+        );
+    }
+
+    #[test]
+    fn with_landing_the_nearest_push_is_the_one_that_leaves_the_object_by_its_goal_place() {
+        let policy = ApnPolicy::untrained();
+        let space = tal_vocab::ActionSpace::new();
+        // The book should be at (2, 0). The table's centre stands there, but a push from the
+        // book's side stops 0.95 m short of it; the chair stands 0.6 m beyond, and a push to it
+        // stops by the goal place.
+        let goal = posed(&[("book", [2.0, 0.0], [0.2, 0.2], false)]);
+        let state = posed(&[
+            ("book", [0.0, 0.0], [0.2, 0.2], false),
+            ("table", [2.05, 0.0], [1.6, 1.0], false),
+            ("chair", [2.6, 0.0], [0.8, 0.8], false),
+        ]);
+        let first_push = |landing| {
+            nearest_targets(&policy, &state, &goal, "book", landing)
+                .into_iter()
+                .map(|a| space.get(a).unwrap())
+                .find(|a| a.kind == ActionKind::PushTo)
+                .unwrap()
+                .to_string()
+        };
+        assert_eq!(first_push(false), "pushTo(book, table)");
+        assert_eq!(first_push(true), "pushTo(book, chair)");
     }
 
     #[test]

@@ -25,7 +25,7 @@ mod spawn;
 mod world;
 
 pub use action::{Action, ActionKind, ActionSpace, Param, ParseActionError, TargetState};
-pub use actions::{MAX_ACTION_TICKS, StepOutcome};
+pub use actions::{MAX_ACTION_TICKS, PUSH_ARRIVED, StepOutcome};
 pub use catalog::{ObjectId, ROBOT_NAME};
 pub use failure::Failure;
 pub use goal::{Goal, GoalReport, Mismatch, TaskGoal, goal_reached};

@@ -31,6 +31,8 @@ mod place;
 mod push;
 mod reach;
 
+pub use push::PUSH_ARRIVED;
+
 /// Horizontal reach of the arm from the base, metres.
 pub const REACH: f32 = 2.0;
 /// How far above the base the robot reaches when moving to an object.
