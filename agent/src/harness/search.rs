@@ -138,6 +138,8 @@ impl Default for SearchBudget {
             // it solved one more on each of three seeds' models (5 gained, 2 lost), with
             // fewer simulated actions on two (README, *TAL+*).
             prune: true,
+            // Off: on three seeds' validation tasks it solved 11 more of 360 on Dataset-I but
+            // 4 fewer of 210 on Dataset-II (README, *TAL+*).
             landing: false,
         }
     }

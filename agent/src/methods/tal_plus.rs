@@ -14,7 +14,9 @@
 //! the target standing nearest where the goal has them: the networks name an object's action
 //! better than the target a position goal needs. With pruning (`eval --prune`, on by default)
 //! a state leaves out its own last action and the pushes blocked from its parent while
-//! nothing moved near their path: both are known to be wasted simulations.
+//! nothing moved near their path: both are known to be wasted simulations. With `landing`
+//! (`eval --landing true`, off by default), the `near` tries rank an object's pushes by where
+//! each leaves it rather than by where its target stands.
 
 use std::collections::HashSet;
 
