@@ -7,8 +7,10 @@
 //! - `goal`: the goal check compares task-related objects and names what fails.
 //! - `fuzz`: thousands of random actions from random states.
 //! - `support`: every On fact of random walks has the support's material under the object's.
+//! - `cli`: the `tal-scene` command as a shell uses it.
 
 mod actions;
+mod cli;
 mod fuzz;
 mod goal;
 mod layout;
