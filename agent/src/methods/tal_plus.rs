@@ -242,24 +242,23 @@ fn nothing_changed_near(
     clearance: f32,
 ) -> bool {
     let objects = tal_vocab::fact::ROBOT_NODE;
-    let xy = |g: &pb::SceneGraph, node: usize| -> Option<[f32; 2]> {
-        Some([*g.positions.get(3 * node)?, *g.positions.get(3 * node + 1)?])
-    };
-    let (Some(a), Some(b)) = (xy(before, from), xy(before, to)) else {
+    let (Some(a), Some(b)) = (floor_xy(before, from), floor_xy(before, to)) else {
         return false;
     };
     if before.state_bits.get(..objects) != after.state_bits.get(..objects) {
         return false;
     }
-    (0..objects).all(|node| match (xy(before, node), xy(after, node)) {
-        (Some(p), Some(q)) => {
-            let moved = (p[0] - q[0]).hypot(p[1] - q[1]) > 0.02;
-            !moved
-                || (distance_to_segment(p, a, b) > clearance
-                    && distance_to_segment(q, a, b) > clearance)
-        }
-        _ => false,
-    })
+    (0..objects).all(
+        |node| match (floor_xy(before, node), floor_xy(after, node)) {
+            (Some(p), Some(q)) => {
+                let moved = (p[0] - q[0]).hypot(p[1] - q[1]) > 0.02;
+                !moved
+                    || (distance_to_segment(p, a, b) > clearance
+                        && distance_to_segment(q, a, b) > clearance)
+            }
+            _ => false,
+        },
+    )
 }
 
 /// The distance across the floor from `p` to the segment from `a` to `b`.
@@ -330,10 +329,7 @@ fn nearest_targets(
     let Some(node) = tal_vocab::fact::node_from_name(name) else {
         return Vec::new();
     };
-    fn at(g: &pb::SceneGraph, node: usize) -> Option<&[f32]> {
-        g.positions.get(3 * node..3 * node + 2)
-    }
-    let Some(place) = at(goal, node) else {
+    let Some(place) = floor_xy(goal, node) else {
         return Vec::new();
     };
     let robot = node == tal_vocab::fact::ROBOT_NODE;
@@ -359,8 +355,7 @@ fn nearest_targets(
             let t = if landing && a.kind == ActionKind::PushTo {
                 push_landing(state, node, target)?
             } else {
-                let t = at(state, target)?;
-                [t[0], t[1]]
+                floor_xy(state, target)?
             };
             Some(((t[0] - place[0]).hypot(t[1] - place[1]), id))
         })
@@ -374,13 +369,7 @@ fn nearest_targets(
 /// footprints (axis-aligned boxes) are within [`PUSH_ARRIVED`] of each other, so it stops on
 /// the side of the target it came from. `None` where the graph lacks a pose or a size.
 fn push_landing(state: &pb::SceneGraph, object: usize, target: usize) -> Option<[f32; 2]> {
-    let centre = |node: usize| -> Option<[f32; 2]> {
-        Some([
-            *state.positions.get(3 * node)?,
-            *state.positions.get(3 * node + 1)?,
-        ])
-    };
-    let (p, t) = (centre(object)?, centre(target)?);
+    let (p, t) = (floor_xy(state, object)?, floor_xy(state, target)?);
     let (own, theirs) = (footprint(state, object)?, footprint(state, target)?);
     let reach = [own[0] + theirs[0], own[1] + theirs[1]];
     let along = |s: f32| [p[0] + s * (t[0] - p[0]), p[1] + s * (t[1] - p[1])];
@@ -405,6 +394,11 @@ fn push_landing(state: &pb::SceneGraph, object: usize, target: usize) -> Option<
         }
     }
     Some(along(near))
+}
+
+/// Where node stands across the floor (its centre's x and y), if the graph has it.
+fn floor_xy(g: &pb::SceneGraph, node: usize) -> Option<[f32; 2]> {
+    Some([*g.positions.get(3 * node)?, *g.positions.get(3 * node + 1)?])
 }
 
 /// Half the x and y extents, in the world frame, of node's collision box: its axis-aligned
