@@ -324,3 +324,21 @@ async fn a_remote_server_with_a_token_gives_the_same_graph_as_the_embedded_one()
         std::fs::remove_dir_all(dir).unwrap();
     }
 }
+
+#[test]
+fn output_into_a_pipe_closed_before_the_end_ends_quietly() {
+    // `tal-agent explore … | head -0`: the reader is gone before the first line is printed.
+    let dir = run_dir("closed-pipe");
+    let mut child = agent(&["explore", "--out", dir.to_str().unwrap(), "--rounds", "5"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("tal-agent starts");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    // The work was done and saved before the print that met the closed pipe.
+    assert!(std::fs::metadata(dir.join("stats.json")).unwrap().len() > 0);
+}

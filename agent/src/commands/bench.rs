@@ -10,6 +10,7 @@
 //! time goes; and both of its stages' steps on batches drawn path by path against shuffled
 //! samples, since a step encodes each distinct state once.
 
+use crate::commands::stdout::outln;
 use std::collections::HashSet;
 use std::time::Instant;
 
@@ -418,14 +419,14 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 "mean_edges": edges, "matmul_1024_gflops": peak / 1e9,
             });
             if json {
-                println!("{out}");
+                outln!("{out}");
             } else {
-                println!(
+                outln!(
                     "training samples/s at the default sizes (batch {}; median of {steps} steps):",
                     TrainConfig::default().batch
                 );
                 for (name, m) in [("AFE (triplets)", 0), ("APN (samples) ", 1)] {
-                    println!(
+                    outln!(
                         "  {name}: {:6.1} with 1 shard, {:6.1} with 2 shards ({:.2}x); {:.3} GFLOP of matrix products each, {:.1} GFLOP/s; the same products alone: {:6.1}/s",
                         rates[0][m],
                         rates[1][m],
@@ -435,7 +436,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                         alone[m],
                     );
                 }
-                println!(
+                outln!(
                     "  the machine's matrix products at their best (1024 x 1024 x 1024, median of {steps}): {:.1} GFLOP/s, {:.0} AFE triplets/s and {:.0} APN samples/s at that rate (mean {edges} edges per graph)",
                     peak / 1e9,
                     peak / work[0],
@@ -480,19 +481,19 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 "inferring_secs": n / inferred,
             });
             if json {
-                println!("{out}");
+                outln!("{out}");
             } else {
-                println!(
+                outln!(
                     "Meta-DT's decision transformer, {} training histories of {} (batch {}; median of {steps} steps):",
                     train.len(),
                     data.dataset,
                     config.batch
                 );
-                println!(
+                outln!(
                     "  contexts inferred in every step: {in_step:6.1} samples/s, an epoch {:.0} s",
                     n / in_step
                 );
-                println!(
+                outln!(
                     "  contexts inferred once:          {given:6.1} samples/s ({:.2}x), an epoch {:.0} s, after {:.0} s inferring them ({inferred:.0}/s)",
                     given / in_step,
                     n / given,
@@ -541,7 +542,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             let n = train.len() as f64;
             let mut rows = Vec::new();
             if !json {
-                println!(
+                outln!(
                     "Meta-DT's training steps on {} training histories of {} (batch {}), each order from the same weights: median samples/s of {steps} steps, and the training loss by quarter of the steps",
                     train.len(),
                     data.dataset,
@@ -571,7 +572,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     let loss = block_means(&timed, quarter);
                     if !json {
                         let cells: Vec<String> = loss.iter().map(|l| format!("{l:.2}")).collect();
-                        println!(
+                        outln!(
                             "  {name:<12} {stage:<13} {rate:6.1} samples/s (an epoch {:5.0} s), {states:5.1} distinct states a batch; loss {}",
                             n / rate,
                             cells.join(" ")
@@ -591,7 +592,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                 }));
             }
             if json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::json!({"training_histories": train.len(), "steps": steps, "orders": rows})
                 );
@@ -608,7 +609,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             anyhow::ensure!(steps > 0, "--steps must be at least 1");
             anyhow::ensure!(every > 0, "--every must be at least 1");
             if !json {
-                println!(
+                outln!(
                     "training loss, mean of each {every} steps ({} samples per batch; the Meta-DT variants all see the same batches, PT its own):",
                     TrainConfig::default().batch
                 );
@@ -619,11 +620,11 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     rows.push(serde_json::json!({"variant": name, "mean_loss": losses}));
                 } else {
                     let cells: Vec<String> = losses.iter().map(|l| format!("{l:5.2}")).collect();
-                    println!("  {name:<10} {}", cells.join(" "));
+                    outln!("  {name:<10} {}", cells.join(" "));
                 }
             })?;
             if json {
-                println!(
+                outln!(
                     "{}",
                     serde_json::json!({"steps": steps, "every": every, "variants": rows})
                 );
@@ -694,9 +695,9 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     serde_json::json!(many.tasks_per_minute / timing.tasks_per_minute);
             }
             if json {
-                println!("{out}");
+                outln!("{out}");
             } else {
-                println!(
+                outln!(
                     "{method} on the first {} test tasks of {}, one wave at a time: {:.1} tasks/min, {:.0} simulated actions/s ({:.0} server steps/s, plans sharing a state and an action sharing a step)",
                     summary.tasks,
                     data.dataset,
@@ -704,18 +705,18 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     timing.simulated_actions_per_second,
                     timing.server_steps_per_second
                 );
-                println!(
+                outln!(
                     "one lane of waves per core: {:.1} tasks/min, {:.0} simulated actions/s ({:.2}x; the same plans)",
                     laned_timing.tasks_per_minute,
                     laned_timing.simulated_actions_per_second,
                     laned_timing.tasks_per_minute / timing.tasks_per_minute
                 );
-                println!(
+                outln!(
                     "baseline, the same tasks' dataset plans replayed one step at a time: {:.0} actions/s",
                     out["replay_actions_per_second"].as_f64().unwrap_or(0.0)
                 );
                 if let Some(speedup) = out["side_by_side_speedup"].as_f64() {
-                    println!(
+                    outln!(
                         "seeds {side_by_side:?} side by side: {:.1} tasks/min (a task planned by each seed counts once per seed), {speedup:.2}x one seed alone",
                         out["side_by_side_tasks_per_minute"].as_f64().unwrap_or(0.0)
                     );

@@ -1,5 +1,6 @@
 //! The last stages: evaluating a method on a dataset split, and the run's report.
 
+use crate::commands::stdout::outln;
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -258,31 +259,41 @@ impl EvalArgs {
 /// Prints a summary as a short table (or JSON).
 pub fn print_summary(s: &Summary, timing: &Timing, json: bool) -> Result<()> {
     if json {
-        println!("{}", serde_json::to_string(s)?);
+        outln!("{}", serde_json::to_string(s)?);
         return Ok(());
     }
     let best = s
         .best_set
         .as_ref()
         .map_or(String::new(), |b| format!(" (best single set: {b})"));
-    println!(
+    outln!(
         "{} on {}/{}, seeds {:?}{best}: {} tasks in {:.0} s",
-        s.method, s.dataset, s.split, s.seeds, s.tasks, timing.secs
+        s.method,
+        s.dataset,
+        s.split,
+        s.seeds,
+        s.tasks,
+        timing.secs
     );
-    println!(
+    outln!(
         "  R_S {:6.2} (± {:.2})   R_I {:6.2}   R_E {:6.2}",
-        s.R_S, s.overall.R_S_std, s.R_I, s.R_E
+        s.R_S,
+        s.overall.R_S_std,
+        s.R_I,
+        s.R_E
     );
     for (length, o) in &s.by_length {
-        println!(
+        outln!(
             "  length {length:2}: R_S {:6.2}   R_I {:6.2}   R_E {:6.2}",
-            o.R_S, o.R_I, o.R_E
+            o.R_S,
+            o.R_I,
+            o.R_E
         );
     }
     if let Some(per_task) = s.simulated_actions_per_task {
-        println!("  {per_task:.1} simulated actions per task, over all of its plans");
+        outln!("  {per_task:.1} simulated actions per task, over all of its plans");
     }
-    println!(
+    outln!(
         "  {:.1} tasks/min, {:.0} simulated actions/s ({:.0} server steps/s: plans in one state choosing one action share a step)",
         timing.tasks_per_minute,
         timing.simulated_actions_per_second,
@@ -310,7 +321,7 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
     save_results(&run, &summary, &timing, &lines)?;
     print_summary(&summary, &timing, args.json)?;
     if !args.json {
-        println!(
+        outln!(
             "wrote {}/{}.{{jsonl,summary.json,timing.json}}",
             run.eval(&config.dataset, &config.split).display(),
             summary.method
@@ -338,7 +349,7 @@ pub fn run_summarize(
     );
     for variant in &variants {
         let (earlier, now) = resummarize(&run, dataset, split, variant)?;
-        println!(
+        outln!(
             "{variant}: R_S {:.2}, seeds {:?}, {} lines: {}",
             now.R_S,
             now.seeds,
@@ -377,8 +388,8 @@ fn what_changed(earlier: &Summary, now: &Summary) -> String {
 pub fn run_report(run: PathBuf) -> Result<()> {
     let run = RunDir::new(run);
     let md = tal_agent::harness::report::write_report(&run, &["I", "II"])?;
-    println!("{md}");
-    println!(
+    outln!("{md}");
+    outln!(
         "wrote {} and {}",
         run.report().display(),
         run.report_plot().display()

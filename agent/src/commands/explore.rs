@@ -1,6 +1,7 @@
 //! The first two stages: exploring into a knowledge graph, sampling datasets from it, replaying
 //! them, and exporting the graph and the datasets' paths as episodes.
 
+use crate::commands::stdout::outln;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -135,9 +136,9 @@ pub fn run_explore(args: ExploreArgs) -> Result<()> {
     let stats = ExploreStats::of(&kg)?;
     stats.save(run.stats_dir())?;
     if args.json {
-        println!("{}", serde_json::to_string(&stats)?);
+        outln!("{}", serde_json::to_string(&stats)?);
     } else {
-        println!(
+        outln!(
             "{}\nwrote {}/{{kg.sqlite, stats.json, actions.svg, objects.svg}}",
             stats.summary(),
             args.out.display()
@@ -192,7 +193,7 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
         );
     }
     if args.json {
-        println!("{}", serde_json::to_string(&counts)?);
+        outln!("{}", serde_json::to_string(&counts)?);
     } else {
         for (split, per) in &counts {
             let total: usize = per.values().sum::<usize>();
@@ -202,12 +203,12 @@ pub fn run_dataset(args: DatasetArgs) -> Result<()> {
                 .collect();
             per.sort();
             let cells: Vec<String> = per.iter().map(|(l, n)| format!("{l}:{n}")).collect();
-            println!(
+            outln!(
                 "{split:>5}: {total:5} tasks  (length:count {})",
                 cells.join(" ")
             );
         }
-        println!("wrote {}/{{train,val,test}}.jsonl", dir.display());
+        outln!("wrote {}/{{train,val,test}}.jsonl", dir.display());
     }
     Ok(())
 }
@@ -240,7 +241,7 @@ pub fn run_episodes(run: PathBuf, name: String, split: String) -> Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     write_atomic(&path, &out)?;
-    println!("wrote {} episodes to {}", tasks.len(), path.display());
+    outln!("wrote {} episodes to {}", tasks.len(), path.display());
     Ok(())
 }
 
@@ -263,13 +264,13 @@ pub fn run_check(run: PathBuf, name: String, split: String, server: Option<Strin
     }
     bar.finish_and_clear();
     env.destroy(instance)?;
-    println!(
+    outln!(
         "{}/{} tasks of {name}/{split} reach their goal when replayed",
         tasks.len() - failed.len(),
         tasks.len()
     );
     for r in failed.iter().take(10) {
-        println!(
+        outln!(
             "  {}: {}",
             r.id,
             r.failed.as_ref().map_or(
@@ -298,7 +299,7 @@ pub fn run_kg(command: KgCommand) -> Result<()> {
                 })
             });
             write_atomic(&out, export(&kg, format)?.as_bytes())?;
-            println!("wrote {}", out.display());
+            outln!("wrote {}", out.display());
             Ok(())
         }
     }

@@ -1,6 +1,7 @@
 //! The learning stage: training the AFE and the APN (and the baselines' networks), and measuring
 //! saved checkpoints.
 
+use crate::commands::stdout::outln;
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -209,44 +210,45 @@ impl ModelRun {
 
 pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
     if json {
-        println!("{}", serde_json::to_string(v)?);
+        outln!("{}", serde_json::to_string(v)?);
         return Ok(());
     }
     let pct = |x: Option<f32>| x.map_or("-".to_string(), |x| format!("{:.1}%", 100.0 * x));
     let num = |x: Option<f32>| x.map_or("-".to_string(), |x| format!("{x:.3}"));
-    println!(
+    outln!(
         "validation ({} triplets, {} APN samples):",
-        v.afe_val_samples, v.apn_val_samples
+        v.afe_val_samples,
+        v.apn_val_samples
     );
     // Each model's lines only when its checkpoint was there to measure.
     if v.afe_val_accuracy.is_some() {
-        println!(
+        outln!(
             "  classifier accuracy (all four parts)  {:>7}   majority class {:>7}",
             pct(v.afe_val_accuracy),
             pct(v.afe_val_baseline)
         );
-        println!(
+        outln!(
             "    by part: name {}, object {}, second object {}, state {}",
             pct(v.afe_val_name),
             pct(v.afe_val_object),
             pct(v.afe_val_second),
             pct(v.afe_val_state)
         );
-        println!(
+        outln!(
             "  CAG recall@1 / @5 / @10 / @30          {} / {} / {} / {}",
             pct(v.cag_recall_at_1),
             pct(v.cag_recall_at_5),
             pct(v.cag_recall_at_10),
             pct(v.cag_recall_at_30)
         );
-        println!(
+        outln!(
             "    the paper's bank, one mean per action  {} / {} / {} / {}",
             pct(v.cag_means_recall_at_1),
             pct(v.cag_means_recall_at_5),
             pct(v.cag_means_recall_at_10),
             pct(v.cag_means_recall_at_30)
         );
-        println!(
+        outln!(
             "  additivity cos(F12 + F23, F13)         {:>7}   another F13    {:>7}   (untrained AFE: {})",
             num(v.additivity_cos),
             num(v.additivity_baseline),
@@ -254,12 +256,12 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
         );
     }
     if v.apn_val_top1.is_some() {
-        println!(
+        outln!(
             "  APN top-1 accuracy                     {:>7}   majority class {:>7}",
             pct(v.apn_val_top1),
             pct(v.apn_val_baseline)
         );
-        println!(
+        outln!(
             "    top-5 {}; by part: name {}, object {}, second object {}, state {}",
             pct(v.apn_val_top5),
             pct(v.apn_val_name),
@@ -269,35 +271,35 @@ pub fn print_validation(v: &Validation, json: bool) -> Result<()> {
         );
     }
     if v.cql_val_top1.is_some() {
-        println!(
+        outln!(
             "  CQL top-1 / top-5 (summed values)      {} / {}",
             pct(v.cql_val_top1),
             pct(v.cql_val_top5)
         );
     }
     if v.pt_val_top1.is_some() {
-        println!(
+        outln!(
             "  PT top-1 / top-5                       {} / {}",
             pct(v.pt_val_top1),
             pct(v.pt_val_top5)
         );
     }
     if v.tdmpc2_val_top1.is_some() {
-        println!(
+        outln!(
             "  TD-MPC2 prior top-1 / top-5            {} / {}",
             pct(v.tdmpc2_val_top1),
             pct(v.tdmpc2_val_top5)
         );
     }
     if v.metadt_reward_accuracy.is_some() {
-        println!(
+        outln!(
             "  Meta-DT reward decoder accuracy        {:>7}   majority class {:>7}",
             pct(v.metadt_reward_accuracy),
             pct(v.metadt_reward_baseline)
         );
     }
     if v.metadt_val_top1.is_some() {
-        println!(
+        outln!(
             "  Meta-DT top-1 / top-5                  {} / {}",
             pct(v.metadt_val_top1),
             pct(v.metadt_val_top5)
@@ -445,13 +447,13 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
                 .first()
                 .map(|e| e.terms.iter().map(|t| t.0.as_str()).collect())
                 .unwrap_or_default();
-            println!(
+            outln!(
                 "{name}: epoch  train loss  val loss  val accuracy  {selection}  secs  ({})",
                 terms.join(", ")
             );
             for e in history {
                 let values: Vec<String> = e.terms.iter().map(|t| format!("{:.4}", t.1)).collect();
-                println!(
+                outln!(
                     "{name}: {:5}  {:10.4}  {:8.4}  {:11.1}%  {:8.1}%  {:4.0}  ({})",
                     e.epoch,
                     e.train_loss,
@@ -473,13 +475,13 @@ pub fn run_train(mut args: TrainArgs) -> Result<()> {
             Which::Afe => "afe.{bpk,json}, bank.bin",
             Which::All => "{afe,apn}.{bpk,json}, bank.bin",
         };
-        println!(
+        outln!(
             "trained in {:.0} s; wrote {}/{wrote}, *_history.csv, *_history.svg, validation.json",
             started.elapsed().as_secs_f64(),
             data.models.display()
         );
         if !kept.is_empty() {
-            println!(
+            outln!(
                 "figures of {} kept from the last validation.json (checkpoint and samples unchanged; `tal-agent validate` measures everything)",
                 kept.join(", ")
             );

@@ -8,3 +8,4 @@ pub mod learn;
 pub mod pipeline;
 pub mod progress;
 pub mod solve;
+pub mod stdout;

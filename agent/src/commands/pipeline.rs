@@ -2,6 +2,7 @@
 //! user would type (each printed before it runs), so that every stage of a run can be repeated
 //! or changed by hand.
 
+use crate::commands::stdout::outln;
 use std::path::Path;
 use std::time::Instant;
 
@@ -254,7 +255,7 @@ pub fn run_all(
     let started = Instant::now();
     let mut times: Vec<(String, f64)> = Vec::new();
     for args in stages(out, scale, methods, seeds, stitch) {
-        println!("\n$ tal-agent {}", args.join(" "));
+        outln!("\n$ tal-agent {}", args.join(" "));
         let cli = crate::Cli::try_parse_from(
             std::iter::once("tal-agent".to_string()).chain(args.iter().cloned()),
         )
@@ -264,11 +265,11 @@ pub fn run_all(
             .with_context(|| format!("stage `tal-agent {}`", args.join(" ")))?;
         times.push((stage_name(&args), stage.elapsed().as_secs_f64()));
     }
-    println!("\nstage times:");
+    outln!("\nstage times:");
     for (name, secs) in &times {
-        println!("  {secs:7.1} s  {name}");
+        outln!("  {secs:7.1} s  {name}");
     }
-    println!(
+    outln!(
         "the whole run took {:.0} s; the report is {}/report.md",
         started.elapsed().as_secs_f64(),
         out.display()

@@ -2,6 +2,7 @@
 //! "fridge is Close"`), or a suite of them (`--suite agent/tasks/household.txt`), planned with a
 //! trained method and executed, each step printed with the facts still unmet.
 
+use crate::commands::stdout::outln;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -119,14 +120,14 @@ pub fn run_solve(args: SolveArgs) -> Result<()> {
     )?;
     for s in &solutions {
         if args.json {
-            println!("{}", serde_json::to_string(s)?);
+            outln!("{}", serde_json::to_string(s)?);
         } else {
             print_solution(s);
         }
     }
     if !args.json && solutions.len() > 1 {
         let solved = solutions.iter().filter(|s| s.solved).count();
-        println!(
+        outln!(
             "{} solved {solved} of {} tasks ({:.1} %) with the models of {}/seed-{}",
             args.method,
             solutions.len(),
@@ -139,14 +140,14 @@ pub fn run_solve(args: SolveArgs) -> Result<()> {
 }
 
 fn print_solution(s: &Solution) {
-    println!("{}: {}", s.task, s.facts.join("; "));
+    outln!("{}: {}", s.task, s.facts.join("; "));
     if s.unmet_at_start.is_empty() {
-        println!("  already holds at the start");
+        outln!("  already holds at the start");
         return;
     }
     match &s.goal {
         GoalState::Unknown { facts } => {
-            println!(
+            outln!(
                 "  not solved: exploration never reached a state where {} held, so there is no goal state to plan towards",
                 facts
                     .iter()
@@ -156,7 +157,7 @@ fn print_solution(s: &Solution) {
             );
             return;
         }
-        GoalState::Composed { parts } => println!(
+        GoalState::Composed { parts } => outln!(
             "  planning towards a goal composed of {}; {} actions simulated",
             parts
                 .iter()
@@ -180,15 +181,15 @@ fn print_solution(s: &Solution) {
         } else {
             format!("unmet: {}", step.unmet.join("; "))
         };
-        println!("  {:2}. {:<40} {outcome:<22} {unmet}", i + 1, step.action);
+        outln!("  {:2}. {:<40} {outcome:<22} {unmet}", i + 1, step.action);
     }
     match (&s.solved, &s.plan_ended) {
-        (true, _) => println!(
+        (true, _) => outln!(
             "  solved in {} steps (plan {})",
             s.steps.len(),
             s.chooser.as_deref().unwrap_or("-")
         ),
-        (false, ended) => println!(
+        (false, ended) => outln!(
             "  not solved: no plan reached the facts; the one shown ended with {}",
             ended.as_deref().unwrap_or("its last action")
         ),
