@@ -153,6 +153,12 @@ pub struct EvalArgs {
     /// (`tal-plus-landing` or `tal-plus-nolanding`) unless the default.
     #[arg(long, default_value_t = SearchBudget::default().landing, value_name = "BOOL", action = clap::ArgAction::Set)]
     pub landing: bool,
+    /// TAL+: aim the --near tries at a wrong object's place as the goal check measures it, from
+    /// its reference object (the reference's current place plus the goal's offset from it),
+    /// instead of at its place in the goal state. Written as its own variant
+    /// (`tal-plus-relative` or `tal-plus-norelative`) unless the default.
+    #[arg(long, default_value_t = SearchBudget::default().relative, value_name = "BOOL", action = clap::ArgAction::Set)]
+    pub relative: bool,
     /// Keep this variant's earlier results for the seeds not named in --seeds (refused unless
     /// they were planned from the same tasks, with the same candidate sets and step limit) and
     /// summarize every seed: a seed is added without planning the others again.
@@ -237,6 +243,7 @@ impl EvalArgs {
                     restart_after: self.restart_after,
                     prune: self.prune,
                     landing: self.landing,
+                    relative: self.relative,
                 },
                 initial_return: self.initial_return,
             },

@@ -109,6 +109,9 @@ pub struct GoalCheck {
     pub unmet_facts: Vec<String>,
     /// What each mismatch is, as the server says it (`glue: 0.68 m from its goal place ...`).
     pub messages: Vec<String>,
+    /// (object, reference) for each place that differs: the check measures the object's place
+    /// as its offset from the reference, so the place wanted now moves with the reference.
+    pub measured_from: Vec<(String, String)>,
 }
 
 impl From<pb::GoalStatus> for GoalCheck {
@@ -124,6 +127,12 @@ impl From<pb::GoalStatus> for GoalCheck {
             mismatches: status.mismatches.len(),
             mismatched_objects: objects,
             unmet_facts: status.unmet_facts,
+            measured_from: status
+                .mismatches
+                .iter()
+                .filter(|m| !m.reference.is_empty())
+                .map(|m| (m.object.clone(), m.reference.clone()))
+                .collect(),
             messages: status.mismatches.into_iter().map(|m| m.message).collect(),
         }
     }

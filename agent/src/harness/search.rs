@@ -94,6 +94,13 @@ pub struct SearchBudget {
     /// the field reads).
     #[serde(default)]
     pub landing: bool,
+    /// Whether the guide's `near` tries aim at a wrong object's place as the goal check
+    /// measures it, from its reference ([`Probe::measured_from`]: the reference's current
+    /// place plus the goal's offset from it), rather than at its place in the goal state, which
+    /// is wrong wherever the reference has moved too. False: the goal state's place, as TAL+
+    /// searched before 2026-12-24 (and as a saved budget without the field reads).
+    #[serde(default)]
+    pub relative: bool,
 }
 
 impl SearchBudget {
@@ -141,6 +148,8 @@ impl Default for SearchBudget {
             // Off: on three seeds' validation tasks it solved 11 more of 360 on Dataset-I but
             // 4 fewer of 210 on Dataset-II (README, *TAL+*).
             landing: false,
+            // Off until measured.
+            relative: false,
         }
     }
 }
@@ -173,6 +182,8 @@ pub struct Probe<'a> {
     /// How many tries the guide gives to the `wrong` objects by where they should be (see
     /// [`SearchBudget::near`]; whether the search restarted chooses it).
     pub near: usize,
+    /// Which object each wrong place is measured from there ([`super::env::GoalCheck::measured_from`]).
+    pub measured_from: &'a [(String, String)],
 }
 
 /// What the search asks of a method's networks.
@@ -213,6 +224,8 @@ struct Node {
     mismatches: usize,
     /// The objects of those mismatches.
     wrong: Vec<String>,
+    /// Which object each wrong place is measured from ([`super::env::GoalCheck::measured_from`]).
+    measured_from: Vec<(String, String)>,
     /// The guide's distance to the goal.
     distance: f32,
     /// What to try from it, once it is in a beam.
@@ -390,6 +403,7 @@ pub fn search_wave(
             wrong: &check.mismatched_objects,
             endgame: budget.in_endgame(&check.mismatched_objects),
             near: budget.near_for(false),
+            measured_from: &check.measured_from,
         })
         .collect();
     let distances = guide.distances(&roots)?;
@@ -408,6 +422,7 @@ pub fn search_wave(
             actions: Vec::new(),
             mismatches: check.mismatches,
             wrong: check.mismatched_objects,
+            measured_from: check.measured_from,
             distance,
             tries,
             tried: 0,
@@ -531,6 +546,7 @@ pub fn search_wave(
                             actions,
                             mismatches: check.mismatches,
                             wrong: check.mismatched_objects,
+                            measured_from: check.measured_from,
                             distance: f32::INFINITY,
                             tries: Tries::default(),
                             tried: 0,
@@ -551,6 +567,7 @@ pub fn search_wave(
                     wrong: &c.wrong,
                     endgame: false,
                     near: 0,
+                    measured_from: &c.measured_from,
                 })
                 .collect();
             let distances = if views.is_empty() {
@@ -680,6 +697,7 @@ pub fn search_wave(
                     wrong: &node.wrong,
                     endgame: n == 0 && budget.in_endgame(&node.wrong),
                     near: budget.near_for(s.restarted),
+                    measured_from: &node.measured_from,
                 })
             })
             .collect();
@@ -960,6 +978,7 @@ mod tests {
             restart_after: 0,
             prune: false,
             landing: false,
+            relative: false,
         }
     }
 
@@ -1147,6 +1166,7 @@ mod tests {
                         actions: Vec::new(),
                         mismatches,
                         wrong: wrong.split(' ').map(String::from).collect(),
+                        measured_from: Vec::new(),
                         distance,
                         tries: Tries::default(),
                         tried: 0,

@@ -16,7 +16,10 @@
 //! a state leaves out its own last action and the pushes blocked from its parent while
 //! nothing moved near their path: both are known to be wasted simulations. With `landing`
 //! (`eval --landing true`, off by default), the `near` tries rank an object's pushes by where
-//! each leaves it rather than by where its target stands.
+//! each leaves it rather than by where its target stands. With `relative` (`eval --relative
+//! true`, off by default), they aim at an object's place as the goal check measures it, from
+//! its reference object (which the server names with each place mismatch), rather than at its
+//! place in the goal state: where the reference has moved, the two differ.
 
 use std::collections::HashSet;
 
@@ -49,7 +52,7 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         || options.initial_return.is_some()
     {
         bail!(
-            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near, --restart, --restart-near, --restart-after, --prune, --landing and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
+            "--method tal-plus takes --beam, --branch, --budget, --fixes, --endgame, --same-wrong, --near, --restart, --restart-near, --restart-after, --prune, --landing, --relative and --bank, not TAL's ablations, --mcas or --score, nor Meta-DT's --initial-return"
         );
     }
     let (b, default) = (options.search, SearchBudget::default());
@@ -80,6 +83,13 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     }
     if b.landing != default.landing {
         name.push_str(if b.landing { "-landing" } else { "-nolanding" });
+    }
+    if b.relative != default.relative {
+        name.push_str(if b.relative {
+            "-relative"
+        } else {
+            "-norelative"
+        });
     }
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
@@ -179,7 +189,16 @@ impl Guide for TalPlus {
                     let nearest: Vec<Vec<u32>> = wrong
                         .iter()
                         .map(|name| {
-                            nearest_targets(apn, states[k].graph, goal, name, self.budget.landing)
+                            let reference = self
+                                .budget
+                                .relative
+                                .then(|| reference_of(states[k].measured_from, name))
+                                .flatten();
+                            let aim = Aim {
+                                landing: self.budget.landing,
+                                reference,
+                            };
+                            nearest_targets(apn, states[k].graph, goal, name, aim)
                         })
                         .collect();
                     take_in_turn(&nearest, states[k].near, &ranked[..first])
@@ -324,14 +343,15 @@ fn nearest_targets(
     state: &pb::SceneGraph,
     goal: &pb::SceneGraph,
     name: &str,
-    landing: bool,
+    aim: Aim,
 ) -> Vec<u32> {
     let Some(node) = tal_vocab::fact::node_from_name(name) else {
         return Vec::new();
     };
-    let Some(place) = floor_xy(goal, node) else {
+    let Some(place) = wanted_place(state, goal, node, aim.reference) else {
         return Vec::new();
     };
+    let landing = aim.landing;
     let robot = node == tal_vocab::fact::ROBOT_NODE;
     let mut scored: Vec<(f32, u32)> = apn
         .executable_where(|a| {
@@ -394,6 +414,39 @@ fn push_landing(state: &pb::SceneGraph, object: usize, target: usize) -> Option<
         }
     }
     Some(along(near))
+}
+
+/// How [`nearest_targets`] measures a try against the place an object should reach.
+#[derive(Clone, Copy, Debug, Default)]
+struct Aim {
+    /// Rank a push by where it leaves the object ([`push_landing`]), not by its target.
+    landing: bool,
+    /// The node the object's place is measured from, if it is aimed at as the goal check
+    /// measures it ([`wanted_place`]).
+    reference: Option<usize>,
+}
+
+/// The node that `measured_from` names as `object`'s reference, if any.
+fn reference_of(measured_from: &[(String, String)], object: &str) -> Option<usize> {
+    let (_, reference) = measured_from.iter().find(|(o, _)| o == object)?;
+    tal_vocab::fact::node_from_name(reference)
+}
+
+/// Where node should stand across the floor: its place in `goal`, or, measured from
+/// `reference` as the goal check measures it, the reference's place in `state` plus the
+/// goal's offset of node from it (where the reference has not moved, the same place).
+fn wanted_place(
+    state: &pb::SceneGraph,
+    goal: &pb::SceneGraph,
+    node: usize,
+    reference: Option<usize>,
+) -> Option<[f32; 2]> {
+    let place = floor_xy(goal, node)?;
+    let Some(r) = reference else {
+        return Some(place);
+    };
+    let (was, is) = (floor_xy(goal, r)?, floor_xy(state, r)?);
+    Some([is[0] + place[0] - was[0], is[1] + place[1] - was[1]])
 }
 
 /// Where node stands across the floor (its centre's x and y), if the graph has it.
@@ -539,6 +592,14 @@ mod tests {
                 default.landing,
                 "landing",
             ),
+            (
+                SearchBudget {
+                    relative: !default.relative,
+                    ..default
+                },
+                default.relative,
+                "relative",
+            ),
         ];
         for (budget, on_by_default, switch) in switched {
             let departure = if on_by_default { "no" } else { "" };
@@ -664,7 +725,7 @@ mod tests {
         let goal = graph(&[("book", [2.0, 0.0]), ("robot", [-3.0, 0.0])]);
         let state = graph(&[("table", [2.2, 0.1]), ("chair", [-3.1, 0.0])]);
         let text = |id: u32| space.get(id).unwrap().to_string();
-        let book = nearest_targets(&policy, &state, &goal, "book", false);
+        let book = nearest_targets(&policy, &state, &goal, "book", Aim::default());
         assert!(book.len() > 10, "{} actions", book.len());
         assert!(
             book.iter().all(|&a| {
@@ -679,9 +740,11 @@ mod tests {
             first.iter().all(|t| t.ends_with("(book, table)")),
             "the table stands by the book's goal place: {first:?}"
         );
-        let robot = nearest_targets(&policy, &state, &goal, "robot", false);
+        let robot = nearest_targets(&policy, &state, &goal, "robot", Aim::default());
         assert_eq!(text(robot[0]), "moveTo(chair)");
-        assert!(nearest_targets(&policy, &state, &goal, "no-such-thing", false).is_empty());
+        assert!(
+            nearest_targets(&policy, &state, &goal, "no-such-thing", Aim::default()).is_empty()
+        );
     }
 
     /// A graph with every node far away at (50, 50), a 0.2 m cube facing the axes, but for the
@@ -795,8 +858,6 @@ mod tests {
 
     #[test]
     fn with_landing_the_nearest_push_is_the_one_that_leaves_the_object_by_its_goal_place() {
-        let policy = ApnPolicy::untrained();
-        let space = tal_vocab::ActionSpace::new();
         // The book should be at (2, 0). The table's centre stands there, but a push from the
         // book's side stops 0.95 m short of it; the chair stands 0.6 m beyond, and a push to it
         // stops by the goal place.
@@ -807,15 +868,62 @@ mod tests {
             ("chair", [2.6, 0.0], [0.8, 0.8], false),
         ]);
         let first_push = |landing| {
-            nearest_targets(&policy, &state, &goal, "book", landing)
-                .into_iter()
-                .map(|a| space.get(a).unwrap())
-                .find(|a| a.kind == ActionKind::PushTo)
-                .unwrap()
-                .to_string()
+            let aim = Aim {
+                landing,
+                reference: None,
+            };
+            first_push_of_the_book(&state, &goal, aim)
         };
         assert_eq!(first_push(false), "pushTo(book, table)");
         assert_eq!(first_push(true), "pushTo(book, chair)");
+    }
+
+    /// The first push of the book that [`nearest_targets`] ranks.
+    fn first_push_of_the_book(state: &pb::SceneGraph, goal: &pb::SceneGraph, aim: Aim) -> String {
+        let space = tal_vocab::ActionSpace::new();
+        nearest_targets(&ApnPolicy::untrained(), state, goal, "book", aim)
+            .into_iter()
+            .map(|a| space.get(a).unwrap())
+            .find(|a| a.kind == ActionKind::PushTo)
+            .unwrap()
+            .to_string()
+    }
+
+    #[test]
+    fn measured_from_its_reference_the_wanted_place_moves_with_the_reference() {
+        let node = |name: &str| tal_vocab::fact::node_from_name(name).unwrap();
+        // In the goal the book is 0.5 m beyond the chair, at (2.5, 0); the chair has since gone
+        // to (-3, 0), so the goal check wants the book at (-2.5, 0), by the couch.
+        let goal = posed(&[
+            ("book", [2.5, 0.0], [0.2, 0.2], false),
+            ("chair", [2.0, 0.0], [0.8, 0.8], false),
+        ]);
+        let state = posed(&[
+            ("book", [0.0, 0.0], [0.2, 0.2], false),
+            ("chair", [-3.0, 0.0], [0.8, 0.8], false),
+            ("table", [2.6, 0.0], [1.6, 1.0], false),
+            ("couch", [-2.4, 0.0], [1.6, 0.8], false),
+        ]);
+        let measured_from = [("book".to_string(), "chair".to_string())];
+        assert_eq!(reference_of(&measured_from, "book"), Some(node("chair")));
+        assert_eq!(reference_of(&measured_from, "cup"), None);
+        assert_eq!(
+            wanted_place(&state, &goal, node("book"), Some(node("chair"))),
+            Some([-2.5, 0.0])
+        );
+        assert_eq!(
+            wanted_place(&state, &goal, node("book"), None),
+            Some([2.5, 0.0])
+        );
+        let first_push = |reference| {
+            let aim = Aim {
+                landing: false,
+                reference,
+            };
+            first_push_of_the_book(&state, &goal, aim)
+        };
+        assert_eq!(first_push(None), "pushTo(book, table)");
+        assert_eq!(first_push(Some(node("chair"))), "pushTo(book, couch)");
     }
 
     #[test]

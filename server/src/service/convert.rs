@@ -255,6 +255,10 @@ pub fn goal_status(report: &GoalReport, task_objects: &[String]) -> pb::GoalStat
             .map(|m| pb::Mismatch {
                 object: m.object().to_string(),
                 message: m.to_string(),
+                reference: match m {
+                    Mismatch::Distance { reference, .. } => reference.clone(),
+                    _ => String::new(),
+                },
             })
             .collect(),
         task_objects: task_objects.to_vec(),

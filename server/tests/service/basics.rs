@@ -284,6 +284,16 @@ async fn goals_from_snapshots_and_observations_are_reported_by_every_step() {
         "{:?}",
         set.mismatches
     );
+    // Its place is measured from its support in the goal, and only a place names a reference.
+    for m in set.mismatches.iter().filter(|m| m.object == "book") {
+        let place = m.message.contains("from its goal place");
+        assert_eq!(m.reference, if place { "table2" } else { "" }, "{m:?}");
+    }
+    assert!(
+        set.mismatches.iter().any(|m| m.reference == "table2"),
+        "{:?}",
+        set.mismatches
+    );
 
     let r = step(&mut c, id, "moveTo(couch)").await;
     assert!(

@@ -173,12 +173,14 @@ class Outcome(_message.Message):
     def __init__(self, action_id: _Optional[int] = ..., action_text: _Optional[str] = ..., ok: _Optional[bool] = ..., failure: _Optional[_Union[FailureReason, str]] = ..., failure_code: _Optional[str] = ..., failure_message: _Optional[str] = ..., settle_ticks: _Optional[int] = ..., still: _Optional[bool] = ..., escaped: _Optional[_Iterable[str]] = ...) -> None: ...
 
 class Mismatch(_message.Message):
-    __slots__ = ("object", "message")
+    __slots__ = ("object", "message", "reference")
     OBJECT_FIELD_NUMBER: _ClassVar[int]
     MESSAGE_FIELD_NUMBER: _ClassVar[int]
+    REFERENCE_FIELD_NUMBER: _ClassVar[int]
     object: str
     message: str
-    def __init__(self, object: _Optional[str] = ..., message: _Optional[str] = ...) -> None: ...
+    reference: str
+    def __init__(self, object: _Optional[str] = ..., message: _Optional[str] = ..., reference: _Optional[str] = ...) -> None: ...
 
 class GoalStatus(_message.Message):
     __slots__ = ("reached", "mismatches", "task_objects", "unmet_facts")
