@@ -154,8 +154,8 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = SearchBudget::default().landing, value_name = "BOOL", action = clap::ArgAction::Set)]
     pub landing: bool,
     /// TAL+: aim the --near tries at a wrong object's place as the goal check measures it, from
-    /// its reference object (the reference's current place plus the goal's offset from it),
-    /// instead of at its place in the goal state. Written as its own variant
+    /// its reference object (the reference's current place plus the goal's offset from it)
+    /// where the reference is not wrong itself, instead of at its place in the goal state. Written as its own variant
     /// (`tal-plus-relative` or `tal-plus-norelative`) unless the default.
     #[arg(long, default_value_t = SearchBudget::default().relative, value_name = "BOOL", action = clap::ArgAction::Set)]
     pub relative: bool,

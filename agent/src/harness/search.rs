@@ -96,9 +96,10 @@ pub struct SearchBudget {
     pub landing: bool,
     /// Whether the guide's `near` tries aim at a wrong object's place as the goal check
     /// measures it, from its reference ([`Probe::measured_from`]: the reference's current
-    /// place plus the goal's offset from it), rather than at its place in the goal state, which
-    /// is wrong wherever the reference has moved too. False: the goal state's place, as TAL+
-    /// searched before 2026-12-24 (and as a saved budget without the field reads).
+    /// place plus the goal's offset from it) where the reference is not wrong itself, rather
+    /// than at its place in the goal state, which is wrong wherever the reference has moved for
+    /// good. False: the goal state's place, as TAL+ searched before 2026-12-24 (and as a saved
+    /// budget without the field reads).
     #[serde(default)]
     pub relative: bool,
 }

@@ -18,8 +18,9 @@
 //! (`eval --landing true`, off by default), the `near` tries rank an object's pushes by where
 //! each leaves it rather than by where its target stands. With `relative` (`eval --relative
 //! true`, off by default), they aim at an object's place as the goal check measures it, from
-//! its reference object (which the server names with each place mismatch), rather than at its
-//! place in the goal state: where the reference has moved, the two differ.
+//! its reference object (which the server names with each place mismatch) where that is not
+//! wrong itself, rather than at its place in the goal state: where the reference has moved for
+//! good, the two differ.
 
 use std::collections::HashSet;
 
@@ -192,7 +193,7 @@ impl Guide for TalPlus {
                             let reference = self
                                 .budget
                                 .relative
-                                .then(|| reference_of(states[k].measured_from, name))
+                                .then(|| reference_of(states[k].measured_from, wrong, name))
                                 .flatten();
                             let aim = Aim {
                                 landing: self.budget.landing,
@@ -426,9 +427,21 @@ struct Aim {
     reference: Option<usize>,
 }
 
-/// The node that `measured_from` names as `object`'s reference, if any.
-fn reference_of(measured_from: &[(String, String)], object: &str) -> Option<usize> {
+/// The node that `measured_from` names as `object`'s reference, if any and if it is settled:
+/// not among the `wrong` objects. A reference that is wrong itself has still to move, and the
+/// object is then aimed at its place in the goal, where it will be measured from the reference
+/// once that is where it should be; measured from where the reference stands now, the object
+/// would follow it there and have to move again (on validation that lost more tasks than it
+/// gained: README, *TAL+*).
+fn reference_of(
+    measured_from: &[(String, String)],
+    wrong: &[String],
+    object: &str,
+) -> Option<usize> {
     let (_, reference) = measured_from.iter().find(|(o, _)| o == object)?;
+    if wrong.contains(reference) {
+        return None;
+    }
     tal_vocab::fact::node_from_name(reference)
 }
 
@@ -905,8 +918,17 @@ mod tests {
             ("couch", [-2.4, 0.0], [1.6, 0.8], false),
         ]);
         let measured_from = [("book".to_string(), "chair".to_string())];
-        assert_eq!(reference_of(&measured_from, "book"), Some(node("chair")));
-        assert_eq!(reference_of(&measured_from, "cup"), None);
+        assert_eq!(
+            reference_of(&measured_from, &[], "book"),
+            Some(node("chair"))
+        );
+        assert_eq!(reference_of(&measured_from, &[], "cup"), None);
+        let chair_wrong_too = ["book".to_string(), "chair".to_string()];
+        assert_eq!(
+            reference_of(&measured_from, &chair_wrong_too, "book"),
+            None,
+            "a reference that has still to move is not aimed from"
+        );
         assert_eq!(
             wanted_place(&state, &goal, node("book"), Some(node("chair"))),
             Some([-2.5, 0.0])
