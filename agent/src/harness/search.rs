@@ -149,7 +149,9 @@ impl Default for SearchBudget {
             // Off: on three seeds' validation tasks it solved 11 more of 360 on Dataset-I but
             // 4 fewer of 210 on Dataset-II (README, *TAL+*).
             landing: false,
-            // Off until measured.
+            // Off: on three seeds' validation tasks it changed nothing alone on Dataset-I and
+            // solved 3 fewer of 210 on Dataset-II; beside `landing`, 317 against its 318 of 360
+            // and 187 against its 185 of 210, within the noise (README, *TAL+*).
             relative: false,
         }
     }
