@@ -149,9 +149,10 @@ impl Default for SearchBudget {
             // Off: on three seeds' validation tasks it solved 11 more of 360 on Dataset-I but
             // 4 fewer of 210 on Dataset-II (README, *TAL+*).
             landing: false,
-            // Off: on three seeds' validation tasks it changed nothing alone on Dataset-I and
-            // solved 3 fewer of 210 on Dataset-II; beside `landing`, 317 against its 318 of 360
-            // and 187 against its 185 of 210, within the noise (README, *TAL+*).
+            // Off: on three seeds' validation tasks, aimed from every reference it solved as
+            // many of 360 on Dataset-I and 3 fewer of 210 on Dataset-II; aimed from settled
+            // references only (this rule) beside `landing`, 317 against landing's 318 and 187
+            // against its 185, within the noise; this rule alone is not measured (README, *TAL+*).
             relative: false,
         }
     }
