@@ -10,7 +10,9 @@
   ``truncated``: the step limit (60 by default, the paper's) was reached.
 - ``info``: ``ok``, ``failure`` (the server's reason code, ``""`` when ok), ``message``,
   ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached``, ``mismatches``,
-  ``unmet_facts`` (a fact goal's facts that do not hold yet). Nothing in it changes between
+  ``mismatch_details`` (each mismatch's ``object``, ``message`` and ``reference``: see
+  ``goal_info``), ``unmet_facts`` (a fact goal's facts that do not hold yet); a reset with a goal
+  gives the goal check's entries at the start too. Nothing in it changes between
   identical runs.
 - Seeding: ``reset(seed=s)`` resets the server instance with seed ``s`` (the same world as the
   Rust ``Scene::new(s)``); ``reset()`` draws the server seed from ``self.np_random``.
@@ -34,6 +36,23 @@ from .observation import observation_space, to_arrays
 #: The paper's step limit.
 DEFAULT_STEP_LIMIT = 60
 RESET_OPTIONS = ("goal", "goal_facts", "start", "step_limit", "task")
+
+
+def goal_info(status) -> dict:
+    """What a goal check (a ``GoalStatus``, or None without a goal) says, as ``info`` entries.
+
+    ``mismatches`` are the server's sentences; ``mismatch_details`` the same mismatches as
+    dicts with the ``object``, the ``message`` and, for a place that differs, the ``reference``
+    object it is measured from (``""`` otherwise): the place wanted now is the reference's
+    current place plus the goal's offset, so a planner aims there rather than at the goal
+    state's absolute place. ``unmet_facts`` are a fact goal's facts that do not hold yet.
+    """
+    mismatches = tuple(status.mismatches) if status is not None else ()
+    return {
+        "mismatches": tuple(m.message for m in mismatches),
+        "mismatch_details": tuple({"object": m.object, "message": m.message, "reference": m.reference} for m in mismatches),
+        "unmet_facts": tuple(status.unmet_facts) if status is not None else (),
+    }
 
 
 def draw_server_seed(rng: np.random.Generator) -> int:
@@ -111,7 +130,7 @@ class Episode:
         info = {"has_goal": self.has_goal, "goal_reached": bool(status and status.reached)}
         if status is not None:
             info["task_objects"] = tuple(status.task_objects)
-            info["unmet_facts"] = tuple(status.unmet_facts)
+            info.update(goal_info(status))
         return to_arrays(graph), info
 
     def step_request(self, action_id: int) -> pb.StepRequest:
@@ -133,8 +152,7 @@ class Episode:
             "settle_ticks": o.settle_ticks,
             "has_goal": self.has_goal,
             "goal_reached": reached,
-            "mismatches": tuple(m.message for m in response.goal.mismatches) if response.HasField("goal") else (),
-            "unmet_facts": tuple(response.goal.unmet_facts) if response.HasField("goal") else (),
+            **goal_info(response.goal if response.HasField("goal") else None),
         }
         terminated = reached or (self.terminate_on_failure and not o.ok)
         truncated = not terminated and self.steps >= self.step_limit
@@ -212,7 +230,8 @@ class TalHouseEnv(gymnasium.Env):
 
     ``info`` holds ``ok``, ``failure`` (the server's reason code, ``""`` when ok), ``message``,
     ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached``, ``mismatches`` (what does
-    not match the goal yet) and ``unmet_facts`` (a fact goal's facts that do not hold yet). Nothing in it changes between identical runs.
+    not match the goal yet), ``mismatch_details`` (the same as dicts of ``object``, ``message``
+    and ``reference``, the object a place is measured from) and ``unmet_facts`` (a fact goal's facts that do not hold yet). Nothing in it changes between identical runs.
 
     ## Arguments
 

@@ -102,8 +102,16 @@ def test_a_goal_gives_reward_and_ends_the_episode(server):
     scout.close()
     obs, info = env.reset(seed=4, options={"goal": goal})
     assert info["has_goal"] and not info["goal_reached"] and "book" in info["task_objects"]
+    # The goal check at the start: the book's place is measured from its support in the goal,
+    # and only a place names a reference.
+    books = [d for d in info["mismatch_details"] if d["object"] == "book"]
+    assert books and [d["message"] for d in info["mismatch_details"]] == list(info["mismatches"])
+    for d in books:
+        assert d["reference"] == ("table2" if "from its goal place" in d["message"] else ""), d
+    assert any(d["reference"] == "table2" for d in books), books
     _, reward, terminated, truncated, info = env.step(env.action_id("moveTo(couch)"))
     assert (reward, terminated) == (0.0, False) and info["mismatches"]
+    assert len(info["mismatch_details"]) == len(info["mismatches"])
     _, reward, terminated, truncated, info = env.step(env.action_id("pickNplaceAonB(book, table2)"))
     assert (reward, terminated, truncated) == (1.0, True, False) and info["goal_reached"]
     # The goal may also come base64-encoded (as in JSON task files), with its own step limit.
