@@ -24,7 +24,7 @@ use anyhow::Result;
 use serde::{Deserialize, Serialize};
 use tal_proto::v1 as pb;
 
-use super::env::Environment;
+use super::env::{Environment, GoalCheck};
 use super::lockstep::{Outcome, PlanRecord, TaskPlans, TaskStart};
 
 /// The search's limits.
@@ -224,20 +224,15 @@ struct Node {
     instance: u64,
     graph: pb::SceneGraph,
     actions: Vec<u32>,
-    /// What the server's goal check found not matching.
-    mismatches: usize,
-    /// The objects of those mismatches.
-    wrong: Vec<String>,
-    /// Which object each wrong place is measured from ([`super::env::GoalCheck::measured_from`]).
-    measured_from: Vec<(String, String)>,
+    /// What the server's goal check found there: how much does not match, of which objects,
+    /// measured from where, and why (for the trace).
+    check: GoalCheck,
     /// The guide's distance to the goal.
     distance: f32,
     /// What to try from it, once it is in a beam.
     tries: Tries,
     /// How many of `tries.actions` it has tried: `branch` a level, more when its beam widens.
     tried: usize,
-    /// What the goal check says of those mismatches, for the trace.
-    why: Vec<String>,
     /// Its parent's place in the beam it was tried from.
     parent: usize,
     /// Actions known to fail from it, with their reason codes ([`SearchBudget::prune`]):
@@ -247,6 +242,44 @@ struct Node {
 }
 
 impl Node {
+    /// A state just reached (or a task's start) that the guide has not measured yet.
+    fn new(
+        instance: u64,
+        graph: pb::SceneGraph,
+        actions: Vec<u32>,
+        check: GoalCheck,
+        parent: usize,
+    ) -> Node {
+        Node {
+            instance,
+            graph,
+            actions,
+            check,
+            distance: f32::INFINITY,
+            tries: Tries::default(),
+            tried: 0,
+            parent,
+            fails_here: Vec::new(),
+        }
+    }
+
+    /// What the guide is asked about this state, as `task`'s.
+    fn probe(&self, task: usize, endgame: bool, near: usize) -> Probe<'_> {
+        Probe {
+            task,
+            graph: &self.graph,
+            wrong: &self.check.mismatched_objects,
+            endgame,
+            near,
+            measured_from: &self.check.measured_from,
+        }
+    }
+
+    /// The objects the goal check found not matching here.
+    fn wrong(&self) -> &[String] {
+        &self.check.mismatched_objects
+    }
+
     /// Whether trying `action` from here is worth a simulation: not known to fail or to lead
     /// back ([`SearchBudget::prune`]).
     fn worth_trying(&self, action: u32, guide: &dyn Guide, budget: &SearchBudget) -> bool {
@@ -260,7 +293,7 @@ impl Node {
 
     /// How far from the goal: fewer mismatches first, then the guide's distance.
     fn rank(&self) -> (usize, f32) {
-        (self.mismatches, self.distance)
+        (self.check.mismatches, self.distance)
     }
 }
 
@@ -319,7 +352,7 @@ impl TaskSearch {
             ..self.root.clone()
         };
         self.seen = HashSet::from([state_key(&root.graph)]);
-        self.fewest = root.mismatches;
+        self.fewest = root.check.mismatches;
         self.beam = vec![root];
         self.restarted = true;
         self.depth = 0;
@@ -354,7 +387,7 @@ fn keep_closest(level: &mut Vec<Node>, budget: &SearchBudget) -> Vec<Node> {
     let mut per_wrong: std::collections::HashMap<Vec<String>, usize> = Default::default();
     let (mut kept, mut dropped) = (Vec::new(), Vec::new());
     for node in level.drain(..) {
-        let same = per_wrong.entry(node.wrong.clone()).or_default();
+        let same = per_wrong.entry(node.wrong().to_vec()).or_default();
         if kept.len() < budget.beam && *same < budget.same_wrong {
             *same += 1;
             kept.push(node);
@@ -397,47 +430,38 @@ pub fn search_wave(
         env.restore(bases[k], task.start)?;
         starts.push(env.set_goal(bases[k], task.goal)?);
     }
-    let roots: Vec<Probe> = tasks
+    let mut roots = Vec::with_capacity(tasks.len());
+    for ((k, task), check) in tasks.iter().enumerate().zip(starts) {
+        let instance = env.clone_instance(bases[k])?;
+        roots.push(Node::new(
+            instance,
+            task.start_graph.clone(),
+            Vec::new(),
+            check,
+            0,
+        ));
+    }
+    let probes: Vec<Probe> = roots
         .iter()
-        .zip(&starts)
         .enumerate()
-        .map(|(task, (t, check))| Probe {
-            task,
-            graph: t.start_graph,
-            wrong: &check.mismatched_objects,
-            endgame: budget.in_endgame(&check.mismatched_objects),
-            near: budget.near_for(false),
-            measured_from: &check.measured_from,
+        .map(|(task, root)| {
+            root.probe(
+                task,
+                budget.in_endgame(root.wrong()),
+                budget.near_for(false),
+            )
         })
         .collect();
-    let distances = guide.distances(&roots)?;
-    let tries = guide.tries(&roots, budget.branch)?;
+    let distances = guide.distances(&probes)?;
+    let tries = guide.tries(&probes, budget.branch)?;
     let mut searches: Vec<TaskSearch> = Vec::with_capacity(tasks.len());
-    for ((((k, task), check), distance), tries) in tasks
-        .iter()
-        .enumerate()
-        .zip(starts)
-        .zip(distances)
-        .zip(tries)
-    {
-        let root = Node {
-            instance: env.clone_instance(bases[k])?,
-            graph: task.start_graph.clone(),
-            actions: Vec::new(),
-            mismatches: check.mismatches,
-            wrong: check.mismatched_objects,
-            measured_from: check.measured_from,
-            distance,
-            tries,
-            tried: 0,
-            why: check.messages,
-            parent: 0,
-            fails_here: Vec::new(),
-        };
+    for ((mut root, distance), tries) in roots.into_iter().zip(distances).zip(tries) {
+        root.distance = distance;
+        root.tries = tries;
         searches.push(TaskSearch {
             seen: HashSet::from([state_key(&root.graph)]),
             closest: (root.rank(), Vec::new()),
-            fewest: root.mismatches,
+            fewest: root.check.mismatches,
             root: root.clone(),
             beam: vec![root],
             simulated: 0,
@@ -542,37 +566,14 @@ pub fn search_wave(
                     let mut actions = s.beam[n].actions.clone();
                     actions.push(a);
                     let check = r.goal.unwrap_or_default();
-                    children.push((
-                        k,
-                        Node {
-                            instance: *instance,
-                            graph: r.observation,
-                            actions,
-                            mismatches: check.mismatches,
-                            wrong: check.mismatched_objects,
-                            measured_from: check.measured_from,
-                            distance: f32::INFINITY,
-                            tries: Tries::default(),
-                            tried: 0,
-                            why: check.messages,
-                            parent: n,
-                            fails_here: Vec::new(),
-                        },
-                    ));
+                    children.push((k, Node::new(*instance, r.observation, actions, check, n)));
                 } else {
                     env.destroy(*instance)?;
                 }
             }
             let views: Vec<Probe> = children
                 .iter()
-                .map(|(task, c)| Probe {
-                    task: *task,
-                    graph: &c.graph,
-                    wrong: &c.wrong,
-                    endgame: false,
-                    near: 0,
-                    measured_from: &c.measured_from,
-                })
+                .map(|(task, c)| c.probe(*task, false, 0))
                 .collect();
             let distances = if views.is_empty() {
                 Vec::new()
@@ -628,8 +629,8 @@ pub fn search_wave(
                 s.closest = (best.rank(), best.actions.clone());
             }
             match level.first() {
-                Some(best) if best.mismatches < s.fewest => {
-                    s.fewest = best.mismatches;
+                Some(best) if best.check.mismatches < s.fewest => {
+                    s.fewest = best.check.mismatches;
                     s.stalled = 0;
                 }
                 _ => s.stalled += 1,
@@ -645,7 +646,7 @@ pub fn search_wave(
                 repeated = repeated[k],
                 simulated = s.simulated,
                 beam = level.len(),
-                best_mismatches = level.first().map(|n| n.mismatches),
+                best_mismatches = level.first().map(|n| n.check.mismatches),
                 best_distance = level.first().map(|n| n.distance),
                 found = s.found.is_some(),
                 "search level"
@@ -658,9 +659,9 @@ pub fn search_wave(
                 depth = s.depth,
                 beam = ?level
                     .iter()
-                    .map(|n| (n.mismatches, n.wrong.join("+"), n.actions.last().copied()))
+                    .map(|n| (n.check.mismatches, n.wrong().join("+"), n.actions.last().copied()))
                     .collect::<Vec<_>>(),
-                closest_wrong = ?level.first().map(|n| n.why.join(" | ")),
+                closest_wrong = ?level.first().map(|n| n.check.messages.join(" | ")),
                 "search beam"
             );
             s.beam = level;
@@ -695,13 +696,12 @@ pub fn search_wave(
             .enumerate()
             .filter(|(_, s)| asked(s))
             .flat_map(|(task, s)| {
-                s.beam.iter().enumerate().map(move |(n, node)| Probe {
-                    task,
-                    graph: &node.graph,
-                    wrong: &node.wrong,
-                    endgame: n == 0 && budget.in_endgame(&node.wrong),
-                    near: budget.near_for(s.restarted),
-                    measured_from: &node.measured_from,
+                s.beam.iter().enumerate().map(move |(n, node)| {
+                    node.probe(
+                        task,
+                        n == 0 && budget.in_endgame(node.wrong()),
+                        budget.near_for(s.restarted),
+                    )
                 })
             })
             .collect();
@@ -1164,19 +1164,14 @@ mod tests {
                 .iter()
                 .map(|&i| {
                     let (instance, mismatches, wrong, distance) = states[i];
-                    Node {
-                        instance,
-                        graph: graph(0.0),
-                        actions: Vec::new(),
+                    let check = GoalCheck {
                         mismatches,
-                        wrong: wrong.split(' ').map(String::from).collect(),
-                        measured_from: Vec::new(),
+                        mismatched_objects: wrong.split(' ').map(String::from).collect(),
+                        ..GoalCheck::default()
+                    };
+                    Node {
                         distance,
-                        tries: Tries::default(),
-                        tried: 0,
-                        why: Vec::new(),
-                        parent: 0,
-                        fails_here: Vec::new(),
+                        ..Node::new(instance, graph(0.0), Vec::new(), check, 0)
                     }
                 })
                 .collect()

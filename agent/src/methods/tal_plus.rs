@@ -79,19 +79,9 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
     if b.restart_after != default.restart_after {
         name.push_str(&format!("-after{}", b.restart_after));
     }
-    if b.prune != default.prune {
-        name.push_str(if b.prune { "-prune" } else { "-noprune" });
-    }
-    if b.landing != default.landing {
-        name.push_str(if b.landing { "-landing" } else { "-nolanding" });
-    }
-    if b.relative != default.relative {
-        name.push_str(if b.relative {
-            "-relative"
-        } else {
-            "-norelative"
-        });
-    }
+    push_switch(&mut name, "prune", b.prune, default.prune);
+    push_switch(&mut name, "landing", b.landing, default.landing);
+    push_switch(&mut name, "relative", b.relative, default.relative);
     if options.bank == tal::cag::BankReading::Means {
         name.push_str("-bank-means");
     }
@@ -99,6 +89,15 @@ fn variant(options: &MethodOptions) -> Result<Variant> {
         name,
         best_single_plan: false,
     })
+}
+
+/// Names an on/off switch in the variant only where it departs from the default: `-x` when
+/// turned on, `-nox` when turned off, so that each departure gets its own results file.
+fn push_switch(name: &mut String, switch: &str, value: bool, default: bool) {
+    if value != default {
+        name.push_str(if value { "-" } else { "-no" });
+        name.push_str(switch);
+    }
 }
 
 fn load(cx: &LoadContext) -> Result<Box<dyn Method>> {
