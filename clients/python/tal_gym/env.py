@@ -231,7 +231,8 @@ class TalHouseEnv(gymnasium.Env):
     ``info`` holds ``ok``, ``failure`` (the server's reason code, ``""`` when ok), ``message``,
     ``action`` (text), ``settle_ticks``, ``has_goal``, ``goal_reached``, ``mismatches`` (what does
     not match the goal yet), ``mismatch_details`` (the same as dicts of ``object``, ``message``
-    and ``reference``, the object a place is measured from) and ``unmet_facts`` (a fact goal's facts that do not hold yet). Nothing in it changes between identical runs.
+    and ``reference``, the object a place is measured from) and ``unmet_facts`` (a fact goal's
+    facts that do not hold yet). Nothing in it changes between identical runs.
 
     ## Arguments
 
