@@ -57,11 +57,15 @@ pub struct TrainConfig {
     /// Passes of the Plan Transformer over its samples (the same paths as the APN's).
     pub pt_epochs: usize,
     /// Passes of TD-MPC2 over its segments (one starting at each of CQL's transitions; one pass
-    /// over Dataset-I's 39 600 takes about 25 minutes here).
+    /// over Dataset-I's 39 600 takes about 4.5 minutes here). Three: after one, a seed's prior
+    /// can still sit on the plateau (validation top-1 0.9 %; 30.8 % after three).
     pub tdmpc2_epochs: usize,
     /// Passes of Meta-DT's context model over its transitions (CQL's, each with those before it).
+    /// Two: on Dataset-I the second lifts the reward decoder's validation accuracy from 60.4 to
+    /// 63.7 % (about 4 minutes an epoch here).
     pub metadt_context_epochs: usize,
-    /// Passes of Meta-DT's decision transformer over the same samples.
+    /// Passes of Meta-DT's decision transformer over the same samples. Two, as PT's: on
+    /// Dataset-I the second lifts validation top-1 from 47.9 to 66.3 % (about 8 minutes an epoch).
     pub metadt_epochs: usize,
     /// Beyond the official Meta-DT: the training paths each of Meta-DT's batches (both stages')
     /// draws its samples from, so that a step encodes fewer distinct states
@@ -92,9 +96,9 @@ impl Default for TrainConfig {
             gamma: 0.99,
             target_update: 100,
             pt_epochs: 2,
-            tdmpc2_epochs: 1,
-            metadt_context_epochs: 1,
-            metadt_epochs: 1,
+            tdmpc2_epochs: 3,
+            metadt_context_epochs: 2,
+            metadt_epochs: 2,
             metadt_paths_per_batch: 0,
         }
     }
