@@ -129,6 +129,10 @@ pub struct PlanLine {
     pub steps: usize,
     /// The failure's reason code, when an action failed.
     pub failure: Option<String>,
+    /// The action that failed, as text (absent when none failed, and in lines written before
+    /// 2026-12-24, which recorded only the reason).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub failed_action: Option<String>,
 }
 
 /// One seed's planner of one lane: its method with that seed's models, its own connection to the
@@ -430,6 +434,7 @@ fn task_line(
     result: &TaskPlans,
     space: &ActionSpace,
 ) -> TaskLine {
+    let text = |a: u32| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text());
     let shown = result
         .plans
         .iter()
@@ -441,11 +446,7 @@ fn task_line(
         seed,
         length: task.length,
         outcome: result.outcome,
-        plan: shown
-            .actions
-            .iter()
-            .map(|&a| space.get(a).map_or_else(|| format!("#{a}"), |x| x.text()))
-            .collect(),
+        plan: shown.actions.iter().map(|&a| text(a)).collect(),
         executed_steps: shown.actions.len(),
         simulated_actions: result.simulated,
         max_steps: Some(max_steps),
@@ -458,6 +459,7 @@ fn task_line(
                 outcome: p.outcome,
                 steps: p.actions.len(),
                 failure: p.failure.clone(),
+                failed_action: p.failed_action.map(text),
             })
             .collect(),
     }
@@ -565,10 +567,33 @@ pub fn solved(lines: &[TaskLine], only_plan: Option<&str>) -> BTreeMap<(u64, Str
 /// where a variant is scored by one plan alone (`only_plan`, the best set without MCAS), over
 /// that plan where it failed, since a task another set solved still counts as failed there.
 pub fn failure_reasons(lines: &[TaskLine], only_plan: Option<usize>) -> BTreeMap<String, usize> {
+    failed_plans_by(lines, only_plan, |p| p.failure.clone())
+}
+
+/// The same failed plans as [`failure_reasons`], counted by the kind of the action the house
+/// refused (`pushTo`, `open`, ...): which of the method's choices the scene turns down. Plans
+/// of lines written before the action was recorded are not counted.
+pub fn failed_action_kinds(
+    lines: &[TaskLine],
+    only_plan: Option<usize>,
+) -> BTreeMap<String, usize> {
+    failed_plans_by(lines, only_plan, |p| {
+        let text = p.failed_action.as_deref()?;
+        Some(text.split('(').next().unwrap_or(text).to_string())
+    })
+}
+
+/// Failed plans (of unsolved tasks, or the one scored plan) counted by `key`, those without one
+/// left out.
+fn failed_plans_by(
+    lines: &[TaskLine],
+    only_plan: Option<usize>,
+    key: impl Fn(&PlanLine) -> Option<String>,
+) -> BTreeMap<String, usize> {
     let mut counts = BTreeMap::new();
     let mut count = |plan: &PlanLine| {
-        if let Some(reason) = &plan.failure {
-            *counts.entry(reason.clone()).or_default() += 1;
+        if let Some(k) = key(plan) {
+            *counts.entry(k).or_default() += 1;
         }
     };
     match only_plan {
@@ -664,6 +689,7 @@ pub fn summary_of(
         by_length,
         best_set: best_set.and_then(|k| labels.get(k).cloned()),
         failure_reasons: failure_reasons(lines, best_set),
+        failed_action_kinds: failed_action_kinds(lines, best_set),
         tasks: lines.len(),
         simulated_actions_per_task: Some(
             lines.iter().map(|l| l.simulated_actions).sum::<usize>() as f64
@@ -773,6 +799,7 @@ pub fn load_summary_of(
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::harness::lockstep::PlanRecord;
 
     /// A line of task `t{seed}{length}` with no plans.
     pub(crate) fn line(seed: u64, length: usize, outcome: Outcome) -> TaskLine {
@@ -798,7 +825,62 @@ pub(crate) mod tests {
             outcome,
             steps: 1,
             failure: None,
+            failed_action: None,
         }
+    }
+
+    #[test]
+    fn a_line_names_the_action_that_failed_beside_its_reason_and_shows_the_plan_that_succeeded() {
+        let space = ActionSpace::new();
+        let ids = space.executable();
+        let (done, refused, reached) = (ids[0], ids[1], ids[2]);
+        let text = |a: u32| space.get(a).unwrap().text();
+        let task = Task {
+            id: "I-test-2-0000".into(),
+            length: 2,
+            start_node: 1,
+            goal_node: 3,
+            nodes: vec![1, 2, 3],
+            action_ids: vec![done, reached],
+            actions: vec![text(done), text(reached)],
+        };
+        let record = |outcome, actions: Vec<u32>, failed: Option<u32>| PlanRecord {
+            chooser: "5/2".into(),
+            outcome,
+            actions,
+            failure: failed.map(|_| "blocked".to_string()),
+            failed_action: failed,
+        };
+        let result = TaskPlans {
+            outcome: Outcome::Success,
+            plans: vec![
+                record(Outcome::Error, vec![done], Some(refused)),
+                record(Outcome::Success, vec![done, reached], None),
+            ],
+            simulated: 4,
+            stepped: 3,
+        };
+        let l = task_line(&task, "tal", 0, 60, None, &result, &space);
+        assert_eq!(
+            l.plan,
+            vec![text(done), text(reached)],
+            "the plan that succeeded"
+        );
+        assert_eq!(l.plans[0].failed_action, Some(text(refused)));
+        assert_eq!(l.plans[0].failure.as_deref(), Some("blocked"));
+        assert_eq!(l.plans[1].failed_action, None);
+        let json = serde_json::to_string(&l).unwrap();
+        assert_eq!(json.matches("failed_action").count(), 1, "{json}");
+        let mut old: serde_json::Value = serde_json::from_str(&json).unwrap();
+        old["plans"][0]
+            .as_object_mut()
+            .unwrap()
+            .remove("failed_action");
+        let read: TaskLine = serde_json::from_value(old).unwrap();
+        assert_eq!(
+            read.plans[0].failed_action, None,
+            "lines written before it still read"
+        );
     }
 
     #[test]
@@ -813,11 +895,19 @@ pub(crate) mod tests {
 
     #[test]
     fn failure_reasons_count_the_failed_plans_of_unsolved_tasks() {
+        // A blocked plan failed at a push, the hand_full one at a pick (as the house refuses).
         let plan = |outcome, failure: Option<&str>| PlanLine {
             chooser: "5/2".into(),
             outcome,
             steps: 1,
             failure: failure.map(String::from),
+            failed_action: failure.map(|f| {
+                if f == "blocked" {
+                    "pushTo(chair, table)".to_string()
+                } else {
+                    "pickNplaceAonB(apple, table)".to_string()
+                }
+            }),
         };
         let mut solved = line(0, 1, Outcome::Success);
         solved.plans = vec![
@@ -840,6 +930,21 @@ pub(crate) mod tests {
         assert_eq!(
             failure_reasons(&lines, Some(0)),
             BTreeMap::from([("blocked".to_string(), 3)])
+        );
+        assert_eq!(
+            failed_action_kinds(&lines, None),
+            BTreeMap::from([("pickNplaceAonB".to_string(), 2), ("pushTo".to_string(), 2)])
+        );
+        assert_eq!(
+            failed_action_kinds(&lines, Some(0)),
+            BTreeMap::from([("pushTo".to_string(), 3)])
+        );
+        let mut unrecorded = lines.clone();
+        unrecorded[1].plans[0].failed_action = None;
+        assert_eq!(
+            failed_action_kinds(&unrecorded, None)["pushTo"],
+            1,
+            "a plan whose line predates the field is not counted"
         );
     }
 

@@ -321,28 +321,21 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
         }
         writeln!(
             md,
-            "\nWhy unsolved tasks failed: their plans that ended with a failed action, by reason (all seeds):\n"
+            "\nWhy unsolved tasks failed: their plans that ended with a failed action, by reason and by the kind of action refused (all seeds; `-` where the lines predate the action's record):\n"
         )?;
-        writeln!(md, "| Method | Failed plans | Reasons, most common first |")?;
-        writeln!(md, "|---|---|---|")?;
+        writeln!(
+            md,
+            "| Method | Failed plans | Reasons, most common first | Refused actions, by kind |"
+        )?;
+        writeln!(md, "|---|---|---|---|")?;
         for s in &summaries {
-            let mut reasons: Vec<(&String, &usize)> = s.failure_reasons.iter().collect();
-            reasons.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-            let total: usize = reasons.iter().map(|r| *r.1).sum();
-            let listed: Vec<String> = reasons
-                .iter()
-                .take(6)
-                .map(|(r, n)| format!("{r} {n}"))
-                .collect();
+            let total: usize = s.failure_reasons.values().sum();
             writeln!(
                 md,
-                "| {} | {total} | {} |",
+                "| {} | {total} | {} | {} |",
                 s.method.to_uppercase(),
-                if listed.is_empty() {
-                    "-".to_string()
-                } else {
-                    listed.join(", ")
-                }
+                most_common(&s.failure_reasons),
+                most_common(&s.failed_action_kinds)
             )?;
         }
         ablation_table(&mut md, run, dataset)?;
@@ -386,6 +379,22 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
     writeln!(md, "![R_S by plan length](report_success_by_length.svg)")?;
     write_atomic(&run.report(), md.as_bytes())?;
     Ok(md)
+}
+
+/// The six largest counts, most common first (ties by name), as `name count, ...`; `-` if none.
+fn most_common(counts: &BTreeMap<String, usize>) -> String {
+    let mut sorted: Vec<(&String, &usize)> = counts.iter().collect();
+    sorted.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+    let listed: Vec<String> = sorted
+        .iter()
+        .take(6)
+        .map(|(name, n)| format!("{name} {n}"))
+        .collect();
+    if listed.is_empty() {
+        "-".to_string()
+    } else {
+        listed.join(", ")
+    }
 }
 
 /// R_S against plan length, one line per method and dataset.
@@ -541,7 +550,7 @@ fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Resul
 mod tests {
     use super::*;
     use crate::harness::evaluate::tests::line;
-    use crate::harness::evaluate::{TaskLine, save_results, summary_of};
+    use crate::harness::evaluate::{PlanLine, TaskLine, save_results, summary_of};
     use crate::harness::lockstep::Outcome::{Error, Success};
     use crate::harness::metrics::Timing;
 
@@ -594,6 +603,34 @@ mod tests {
             md.contains("| 30.00 | 38.50 | - |"),
             "a summary from before simulated actions were recorded shows none: {md}"
         );
+        std::fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn the_failure_table_names_reasons_and_refused_action_kinds_and_marks_lines_without_them() {
+        let root = std::env::temp_dir().join(format!("tal-report-failed-{}", std::process::id()));
+        let run = RunDir::new(&root);
+        let failed = |reason: &str, action: Option<&str>| PlanLine {
+            chooser: "all".into(),
+            outcome: Error,
+            steps: 0,
+            failure: Some(reason.into()),
+            failed_action: action.map(String::from),
+        };
+        let mut bc = lines(3, 0);
+        bc[0].plans = vec![failed("blocked", Some("pushTo(chair, table)"))];
+        bc[1].plans = vec![failed("blocked", Some("pushTo(tray2, stick)"))];
+        bc[2].plans = vec![failed("hand_full", Some("pickNplaceAonB(apple, table)"))];
+        save_variant(&run, "bc", &mut bc);
+        let mut old = lines(1, 0);
+        old[0].plans = vec![failed("too_far", None)];
+        save_variant(&run, "tal", &mut old);
+        let md = write_report(&run, &["I"]).unwrap();
+        assert!(
+            md.contains("| BC | 3 | blocked 2, hand_full 1 | pushTo 2, pickNplaceAonB 1 |"),
+            "{md}"
+        );
+        assert!(md.contains("| TAL | 1 | too_far 1 | - |"), "{md}");
         std::fs::remove_dir_all(root).unwrap();
     }
 
