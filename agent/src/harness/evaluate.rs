@@ -572,14 +572,17 @@ pub fn failure_reasons(lines: &[TaskLine], only_plan: Option<usize>) -> BTreeMap
 
 /// The same failed plans as [`failure_reasons`], counted by the kind of the action the house
 /// refused (`pushTo`, `open`, ...): which of the method's choices the scene turns down. Plans
-/// of lines written before the action was recorded are not counted.
+/// of lines written before the action was recorded count as `unrecorded`, so that a summary
+/// over old and new lines says how much it does not know; a plan of `--skip-failed` that ran
+/// out of choices (`every_choice_failed`) had no one action refused and is left out.
 pub fn failed_action_kinds(
     lines: &[TaskLine],
     only_plan: Option<usize>,
 ) -> BTreeMap<String, usize> {
-    failed_plans_by(lines, only_plan, |p| {
-        let text = p.failed_action.as_deref()?;
-        Some(text.split('(').next().unwrap_or(text).to_string())
+    failed_plans_by(lines, only_plan, |p| match (&p.failed_action, &p.failure) {
+        (Some(text), _) => Some(text.split('(').next().unwrap_or(text).to_string()),
+        (None, Some(reason)) if reason != "every_choice_failed" => Some("unrecorded".to_string()),
+        (None, _) => None,
     })
 }
 
@@ -939,12 +942,18 @@ pub(crate) mod tests {
             failed_action_kinds(&lines, Some(0)),
             BTreeMap::from([("pushTo".to_string(), 3)])
         );
-        let mut unrecorded = lines.clone();
-        unrecorded[1].plans[0].failed_action = None;
+        let mut older = lines.clone();
+        older[1].plans[0].failed_action = None;
+        older[2].plans[1].failure = Some("every_choice_failed".into());
+        older[2].plans[1].failed_action = None;
         assert_eq!(
-            failed_action_kinds(&unrecorded, None)["pushTo"],
-            1,
-            "a plan whose line predates the field is not counted"
+            failed_action_kinds(&older, None),
+            BTreeMap::from([
+                ("pickNplaceAonB".to_string(), 1),
+                ("pushTo".to_string(), 1),
+                ("unrecorded".to_string(), 1)
+            ]),
+            "a plan whose line predates the field is counted as such; one out of choices is not"
         );
     }
 

@@ -111,8 +111,9 @@ pub struct Summary {
     /// failure's reason code (all seeds together).
     #[serde(default)]
     pub failure_reasons: BTreeMap<String, usize>,
-    /// The same plans by the kind of the action that failed (`pushTo`, `open`, ...); empty in
-    /// summaries of lines written before 2026-12-24, which did not record the action.
+    /// The same plans by the kind of the action that failed (`pushTo`, `open`, ...), with
+    /// `unrecorded` for plans of lines written before 2026-12-24, which did not record the
+    /// action; absent in summaries written before then.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub failed_action_kinds: BTreeMap<String, usize>,
     /// Lines summarized: tasks times seeds.

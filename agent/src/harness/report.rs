@@ -321,7 +321,7 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
         }
         writeln!(
             md,
-            "\nWhy unsolved tasks failed: their plans that ended with a failed action, by reason and by the kind of action refused (all seeds; `-` where the lines predate the action's record):\n"
+            "\nWhy unsolved tasks failed: their plans that ended with a failed action, by reason and by the kind of action refused (all seeds; `unrecorded` counts plans of lines written before the action was recorded, `-` a summary written before):\n"
         )?;
         writeln!(
             md,
@@ -624,13 +624,21 @@ mod tests {
         save_variant(&run, "bc", &mut bc);
         let mut old = lines(1, 0);
         old[0].plans = vec![failed("too_far", None)];
-        save_variant(&run, "tal", &mut old);
+        save_variant(&run, "tal", &mut old.clone());
+        // A summary written before the kinds were counted.
+        let mut before = save_variant(&run, "cql", &mut old);
+        before.failed_action_kinds.clear();
+        save_results(&run, &before, &Timing::default(), &old).unwrap();
         let md = write_report(&run, &["I"]).unwrap();
         assert!(
             md.contains("| BC | 3 | blocked 2, hand_full 1 | pushTo 2, pickNplaceAonB 1 |"),
             "{md}"
         );
-        assert!(md.contains("| TAL | 1 | too_far 1 | - |"), "{md}");
+        assert!(
+            md.contains("| TAL | 1 | too_far 1 | unrecorded 1 |"),
+            "{md}"
+        );
+        assert!(md.contains("| CQL | 1 | too_far 1 | - |"), "{md}");
         std::fs::remove_dir_all(root).unwrap();
     }
 
