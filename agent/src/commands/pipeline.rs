@@ -95,7 +95,9 @@ pub fn stages(
     // (2400 short paths), so at the paper's scale its networks take more passes over it in
     // about the same time. Its APN takes ten: on validation its top-1 rose from 36.0 and 35.2 %
     // with five to 38.6 and 38.2 % (seeds 0 and 1), and the whole training still took 1133 and
-    // 1067 s of issue 14's 1200 here (README, *Learning*).
+    // 1067 s of issue 14's 1200 here (README, *Learning*). TD-MPC2 takes ten: after five
+    // its prior's validation top-1 was 7.9 % and still rising (seed 0, the whole split), after
+    // ten 23.1 %, at about a minute an epoch alone (README, *TD-MPC2*).
     let flags = match scale {
         Scale::Smoke => StageFlags {
             explore: &["--rounds", "60"],
@@ -164,7 +166,7 @@ pub fn stages(
                         "--pt-epochs",
                         "5",
                         "--tdmpc2-epochs",
-                        "5",
+                        "10",
                         "--metadt-context-epochs",
                         "3",
                         "--metadt-epochs",
