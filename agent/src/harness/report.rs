@@ -397,7 +397,6 @@ fn most_common(counts: &BTreeMap<String, usize>) -> String {
     }
 }
 
-/// R_S against plan length, one line per method and dataset.
 /// The ablation table in the paper's layout (Table III, or V for Dataset-II), when any
 /// ablation was evaluated: which components each row keeps, R_S ours beside the paper's, R_I
 /// and R_E, and R_S per plan length as "ours (paper)".
@@ -498,6 +497,7 @@ fn ablation_table(md: &mut String, run: &RunDir, dataset: &str) -> Result<()> {
     Ok(())
 }
 
+/// R_S against plan length, one line per method and dataset.
 fn success_plot(path: &Path, curves: &[(String, BTreeMap<usize, f64>)]) -> Result<()> {
     let longest = curves
         .iter()
