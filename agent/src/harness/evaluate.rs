@@ -20,7 +20,7 @@ use super::dataset::{self, Task};
 use super::env::{Environment, GoalSpec};
 use super::files::write_atomic;
 use super::kg::KnowledgeGraph;
-use super::lockstep::{Outcome, PlanRules, TaskPlans, TaskStart, plan_tasks};
+use super::lockstep::{EVERY_CHOICE_FAILED, Outcome, PlanRules, TaskPlans, TaskStart, plan_tasks};
 use super::metrics::{OverSeeds, Summary, Timing, summarize};
 use super::run_dir::RunDir;
 use crate::methods::{self, LoadContext, Method, MethodOptions, Variant};
@@ -574,14 +574,14 @@ pub fn failure_reasons(lines: &[TaskLine], only_plan: Option<usize>) -> BTreeMap
 /// refused (`pushTo`, `open`, ...): which of the method's choices the scene turns down. Plans
 /// of lines written before the action was recorded count as `unrecorded`, so that a summary
 /// over old and new lines says how much it does not know; a plan of `--skip-failed` that ran
-/// out of choices (`every_choice_failed`) had no one action refused and is left out.
+/// out of choices ([`EVERY_CHOICE_FAILED`]) had no one action refused and is left out.
 pub fn failed_action_kinds(
     lines: &[TaskLine],
     only_plan: Option<usize>,
 ) -> BTreeMap<String, usize> {
     failed_plans_by(lines, only_plan, |p| match (&p.failed_action, &p.failure) {
         (Some(text), _) => Some(text.split('(').next().unwrap_or(text).to_string()),
-        (None, Some(reason)) if reason != "every_choice_failed" => Some("unrecorded".to_string()),
+        (None, Some(reason)) if reason != EVERY_CHOICE_FAILED => Some("unrecorded".to_string()),
         (None, _) => None,
     })
 }
@@ -944,7 +944,7 @@ pub(crate) mod tests {
         );
         let mut older = lines.clone();
         older[1].plans[0].failed_action = None;
-        older[2].plans[1].failure = Some("every_choice_failed".into());
+        older[2].plans[1].failure = Some(EVERY_CHOICE_FAILED.into());
         older[2].plans[1].failed_action = None;
         assert_eq!(
             failed_action_kinds(&older, None),

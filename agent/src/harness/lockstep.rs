@@ -81,6 +81,10 @@ pub struct TaskStart<'a> {
     pub goal_graph: &'a pb::SceneGraph,
 }
 
+/// The failure code of a `skip_failed` plan whose every choice in its state has failed: its
+/// end, though no one action was refused.
+pub const EVERY_CHOICE_FAILED: &str = "every_choice_failed";
+
 /// What one plan did.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PlanRecord {
@@ -266,7 +270,7 @@ pub fn plan_wave(
                 Some(action) => StepGroup::join(&mut groups, plans[p].instance, action, p),
                 // Only with skip_failed: every choice left here has failed.
                 None => {
-                    plans[p].end = Some((Outcome::Error, Some("every_choice_failed".to_string())))
+                    plans[p].end = Some((Outcome::Error, Some(EVERY_CHOICE_FAILED.to_string())))
                 }
             }
         }
