@@ -330,6 +330,74 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         "seed 0 kept, seed 1 planned again the same"
     );
 
+    // An evaluation cut off goes on from its journal: stopped after each lane's first wave,
+    // then resumed, it writes the lines of one that never stopped, and the journal goes.
+    let bc = |extra: &[&str]| {
+        let base = ["eval", "--run", run, "--dataset", "I", "--method", "bc"];
+        let lanes = ["--seeds", "0,1", "--lanes", "1"];
+        Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+            .args([&base[..], &lanes, extra].concat())
+            .output()
+            .unwrap()
+    };
+    let stderr = |out: &std::process::Output| String::from_utf8_lossy(&out.stderr).to_string();
+    let whole = bc(&["--wave", "2"]);
+    assert!(whole.status.success(), "{}", stderr(&whole));
+    let results = dir.join("eval/I/bc.jsonl");
+    let uninterrupted = std::fs::read(&results).unwrap();
+    let journal = dir.join("eval/I/bc.journal.jsonl");
+    assert!(
+        !journal.exists(),
+        "an evaluation that ends deletes its journal"
+    );
+    let stopped = bc(&["--wave", "2", "--stop-after", "0"]);
+    assert!(
+        !stopped.status.success() && stderr(&stopped).contains("with 4 of 12 task plans done"),
+        "{}",
+        stderr(&stopped)
+    );
+    assert_eq!(
+        std::fs::read_to_string(&journal).unwrap().lines().count(),
+        3,
+        "the header and one wave of each seed's lane"
+    );
+    assert!(
+        std::fs::read(&results).unwrap() == uninterrupted,
+        "a stopped evaluation writes no results"
+    );
+    for (extra, says) in [
+        (&["--wave", "2"][..], "add --resume to go on"),
+        (&["--wave", "3", "--resume"][..], "--wave 2, not 3"),
+        (
+            &["--wave", "2", "--resume", "--max-steps", "9"][..],
+            "--max-steps 60",
+        ),
+    ] {
+        let out = bc(extra);
+        assert!(
+            !out.status.success() && stderr(&out).contains(says),
+            "{extra:?}: {}",
+            stderr(&out)
+        );
+    }
+    let resumed = bc(&["--wave", "2", "--resume"]);
+    assert!(resumed.status.success(), "{}", stderr(&resumed));
+    assert!(
+        String::from_utf8_lossy(&resumed.stdout)
+            .contains("4 of the task plans came from the journal"),
+        "{}",
+        String::from_utf8_lossy(&resumed.stdout)
+    );
+    assert!(
+        std::fs::read(&results).unwrap() == uninterrupted,
+        "the resumed evaluation's lines are the uninterrupted one's"
+    );
+    assert!(!journal.exists());
+    let timing: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("eval/I/bc.timing.json")).unwrap()).unwrap();
+    assert_eq!(timing["resumed_tasks"], 4, "{timing}");
+    assert_eq!(timing["tasks_planned"], 12, "{timing}");
+
     // Bad flags are refused by name and write nothing.
     let every_method = format!(
         "[possible values: {}]",

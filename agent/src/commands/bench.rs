@@ -18,7 +18,7 @@ use anyhow::{Context, Result};
 use burn::module::Module;
 use burn::optim::AdamWConfig;
 use clap::Subcommand;
-use tal_agent::harness::evaluate::{EvalConfig, evaluate};
+use tal_agent::harness::evaluate::{EvalConfig, Evaluation, evaluate};
 use tal_agent::harness::kg::KnowledgeGraph;
 use tal_agent::harness::replay::replay;
 use tal_agent::harness::run_dir::RunDir;
@@ -660,12 +660,21 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
             env.destroy(instance)?;
             let replayed: usize = test.iter().map(|t| t.length).sum();
             // A bench's results are not the run's: they are not saved.
-            let (summary, timing, lines) = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
+            let Evaluation {
+                summary,
+                timing,
+                lines,
+                ..
+            } = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
             let laned = EvalConfig {
                 lanes: 0,
                 ..config.clone()
             };
-            let (_, laned_timing, laned_lines) = evaluate(env.as_ref(), &run, &laned, |_, _| {})?;
+            let Evaluation {
+                timing: laned_timing,
+                lines: laned_lines,
+                ..
+            } = evaluate(env.as_ref(), &run, &laned, |_, _| {})?;
             anyhow::ensure!(
                 laned_lines == lines,
                 "planning in lanes changed the plans: a wave's plans depend on the others"
@@ -688,7 +697,7 @@ pub fn run_bench(command: BenchCommand) -> Result<()> {
                     lanes: 1,
                     ..config
                 };
-                let (_, many, _) = evaluate(env.as_ref(), &run, &config, |_, _| {})?;
+                let many = evaluate(env.as_ref(), &run, &config, |_, _| {})?.timing;
                 out["side_by_side_seeds"] = serde_json::json!(side_by_side);
                 out["side_by_side_tasks_per_minute"] = serde_json::json!(many.tasks_per_minute);
                 out["side_by_side_speedup"] =

@@ -5,9 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use tal_agent::harness::evaluate::{
-    EvalConfig, evaluate, resummarize, save_results, summarized_variants,
-};
+use tal_agent::harness::evaluate::{EvalConfig, evaluate, resummarize, summarized_variants};
 use tal_agent::harness::lockstep::PlanRules;
 use tal_agent::harness::metrics::{Summary, Timing};
 use tal_agent::harness::run_dir::RunDir;
@@ -164,6 +162,19 @@ pub struct EvalArgs {
     /// summarize every seed: a seed is added without planning the others again.
     #[arg(long)]
     pub keep_seeds: bool,
+    /// Go on from the journal an evaluation of this variant left when it was cut off (killed,
+    /// its server lost, or --stop-after), planning only the waves it does not hold; refused
+    /// unless it was begun with the same tasks, --wave, step limit, candidate sets, seeds and
+    /// models. The results are the lines an uninterrupted evaluation writes. Without a journal it
+    /// plans from the start. (Every evaluation journals its waves in
+    /// RUN_DIR/eval/DATASET/VARIANT.journal.jsonl as they end, and deletes it once done.)
+    #[arg(long)]
+    pub resume: bool,
+    /// Once this many seconds of planning have passed, stop after the waves under way: they
+    /// are journalled, nothing else is written, and the command fails saying how to --resume.
+    /// For machines lent in slots.
+    #[arg(long, value_name = "SECS")]
+    pub stop_after: Option<u64>,
     /// Beyond the paper: a failed action does not end its plan; the plan makes its next choice
     /// from the unchanged state (never an action that already failed there), and every attempt
     /// counts toward --max-steps. Written as its own variant (`tal-skip-failed`, `bc-skip-failed`).
@@ -256,6 +267,9 @@ impl EvalArgs {
             limit: self.limit,
             per_length: self.per_length,
             keep_seeds: self.keep_seeds,
+            journal: true,
+            resume: self.resume,
+            stop_after: self.stop_after.map(std::time::Duration::from_secs),
             ..EvalConfig::new(&self.dataset, &self.split, &self.method, self.seeds.clone())
         };
         config.variant()?;
@@ -320,13 +334,21 @@ pub fn run_eval(args: EvalArgs) -> Result<Summary> {
         config.dataset,
         config.split
     ));
-    let (summary, timing, lines) = evaluate(env.as_ref(), &run, &config, |done, total| {
+    let evaluation = evaluate(env.as_ref(), &run, &config, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
-    })?;
+    });
     bar.finish_and_clear();
-    save_results(&run, &summary, &timing, &lines)?;
+    let evaluation = evaluation?;
+    let (summary, timing) = (evaluation.summary.clone(), evaluation.timing.clone());
+    evaluation.save(&run)?;
     print_summary(&summary, &timing, args.json)?;
+    if timing.resumed_tasks > 0 && !args.json {
+        outln!(
+            "  {} of the task plans came from the journal of the evaluation cut off before",
+            timing.resumed_tasks
+        );
+    }
     if !args.json {
         outln!(
             "wrote {}/{}.{{jsonl,summary.json,timing.json}}",

@@ -6,12 +6,14 @@
 //! and `VARIANT.timing.json` (each atomically; another split than test in `eval/DATASET/SPLIT/`),
 //! where VARIANT names the method, its options and the planning rules (`tal`, `bc`,
 //! `tal-no-apn`, `bc-skip-failed`).
+//! While it plans, each wave that ends goes to the variant's journal (`journal.rs`), so that
+//! an evaluation cut off goes on with `--resume`; [`Evaluation::save`] deletes it.
 
 use std::collections::BTreeMap;
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
@@ -19,6 +21,7 @@ use serde::{Deserialize, Serialize};
 use super::dataset::{self, Task};
 use super::env::{Environment, GoalSpec};
 use super::files::write_atomic;
+use super::journal::{self, Journal, WaveRecord};
 use super::kg::KnowledgeGraph;
 use super::lockstep::{EVERY_CHOICE_FAILED, Outcome, PlanRules, TaskPlans, TaskStart, plan_tasks};
 use super::metrics::{OverSeeds, Summary, Timing, summarize};
@@ -56,6 +59,13 @@ pub struct EvalConfig {
     pub per_length: usize,
     /// Keep the earlier results of seeds not in `seeds` and summarize them too.
     pub keep_seeds: bool,
+    /// Journal each planned wave (`journal.rs`), so that a cut-off evaluation can go on.
+    pub journal: bool,
+    /// Go on from the journal of an evaluation that was cut off (begin afresh where none is).
+    pub resume: bool,
+    /// Once this much planning time has passed, each lane stops after its wave; the waves
+    /// planned are journalled, and the evaluation ends with an error that says how to resume.
+    pub stop_after: Option<Duration>,
 }
 
 impl EvalConfig {
@@ -73,6 +83,9 @@ impl EvalConfig {
             limit: 0,
             per_length: 0,
             keep_seeds: false,
+            journal: false,
+            resume: false,
+            stop_after: None,
         }
     }
 
@@ -144,16 +157,36 @@ struct SeedPlanner {
     bases: Vec<u64>,
 }
 
+/// An evaluation's results: the summary, the timing and the lines (with `keep_seeds`, the
+/// earlier lines of the other seeds too), and its journal, which goes once they are saved.
+pub struct Evaluation {
+    /// The rates, by length and over seeds.
+    pub summary: Summary,
+    /// How long it took.
+    pub timing: Timing,
+    /// One per task and seed, by seed, each seed's in task order.
+    pub lines: Vec<TaskLine>,
+    journal: Option<Journal>,
+}
+
+impl Evaluation {
+    /// Writes the results ([`save_results`]), then deletes the journal they make redundant.
+    pub fn save(self, run: &RunDir) -> Result<()> {
+        save_results(run, &self.summary, &self.timing, &self.lines)?;
+        self.journal.map_or(Ok(()), Journal::finish)
+    }
+}
+
 /// Evaluates `config` on `run`'s dataset split on `server`'s instances, every seed and lane on
-/// its own connection and thread; `progress(done, total)` after every wave. Returns the summary, the
-/// timing and the lines (with `keep_seeds`, the earlier lines of the other seeds too), for
-/// [`save_results`].
+/// its own connection and thread; `progress(done, total)` after every wave. With
+/// `config.journal`, every wave planned is journalled as it ends, and `config.resume` plans only
+/// the waves the journal does not hold.
 pub fn evaluate(
     server: &dyn Environment,
     run: &RunDir,
     config: &EvalConfig,
     mut progress: impl FnMut(usize, usize),
-) -> Result<(Summary, Timing, Vec<TaskLine>)> {
+) -> Result<Evaluation> {
     anyhow::ensure!(!config.seeds.is_empty(), "no seeds to evaluate");
     anyhow::ensure!(
         config
@@ -223,6 +256,58 @@ pub fn evaluate(
     } else {
         Vec::new()
     };
+    let waves: Vec<&[Task]> = tasks.chunks(config.wave).collect();
+    let (journal, mut resumed) = if config.journal {
+        let header = journal::Header {
+            format: journal::JOURNAL_FORMAT,
+            variant: variant.name.clone(),
+            wave: config.wave,
+            task_count: tasks.len(),
+            tasks_sha256: journal::tasks_sha256(tasks.iter().map(|t| t.id.as_str())),
+            max_steps: config.rules.max_steps,
+            labels: labels.clone(),
+            bank_version,
+            models: config
+                .seeds
+                .iter()
+                .map(|&s| {
+                    Ok((
+                        s,
+                        journal::models_fingerprint(&run.models(&config.dataset, s))?,
+                    ))
+                })
+                .collect::<Result<_>>()?,
+        };
+        let path = run.eval_journal(&config.dataset, &config.split, &variant.name);
+        let (journal, earlier) = Journal::open(&path, &header, config.resume)?;
+        let resumed = resumed_waves(&path, earlier, &config.seeds, &waves)?;
+        (Some(journal), resumed)
+    } else {
+        anyhow::ensure!(
+            config.stop_after.is_none() && !config.resume,
+            "--stop-after and --resume need the evaluation's journal"
+        );
+        (None, config.seeds.iter().map(|_| BTreeMap::new()).collect())
+    };
+    // Each seed's waves still to plan, and how many seeds still need each wave.
+    let todo: Vec<Vec<usize>> = resumed
+        .iter()
+        .map(|done| (0..waves.len()).filter(|w| !done.contains_key(w)).collect())
+        .collect();
+    let mut needed: HashMap<usize, usize> = HashMap::new();
+    for &w in todo.iter().flatten() {
+        *needed.entry(w).or_default() += 1;
+    }
+    let earlier_secs = resumed
+        .iter()
+        .flat_map(|done| done.values())
+        .map(|w| w.secs)
+        .fold(0.0, f64::max);
+    let resumed_tasks: usize = resumed
+        .iter()
+        .flat_map(|d| d.values())
+        .map(|w| w.lines.len())
+        .sum();
     for planner in lanes.iter_mut().flatten() {
         for _ in 0..config.wave.min(tasks.len()) {
             let base = planner.env.create(0)?.0;
@@ -233,29 +318,31 @@ pub fn evaluate(
     let most_live = server.max_instances() / (lanes.len() * config.seeds.len());
     let started = Instant::now();
     let total = tasks.len() * config.seeds.len();
-    let waves: Vec<&[Task]> = tasks.chunks(config.wave).collect();
     // Each seed's lanes take its waves in turn as they come free (a wave of long tasks keeps
     // one lane while the others go on), and the lines are put back in wave order. A lane that
     // fails stops the others before their next wave.
     let next_wave: Vec<AtomicUsize> = config.seeds.iter().map(|_| AtomicUsize::new(0)).collect();
-    let shared = Mutex::new(SharedWaves::new(kg, config.seeds.len()));
+    let shared = Mutex::new(SharedWaves::new(kg, needed));
     let failed = AtomicBool::new(false);
     let (done_tx, done_rx) = std::sync::mpsc::channel::<usize>();
-    let planned: Vec<PlannedWaves> = std::thread::scope(|scope| {
+    let planned: Result<Vec<Vec<WaveRecord>>> = std::thread::scope(|scope| {
         let running: Vec<_> = lanes
             .iter_mut()
             .flat_map(|lane| lane.iter_mut().enumerate())
             .map(|(seed, planner)| {
-                let (waves, next, done) = (&waves, &next_wave[seed], done_tx.clone());
+                let (waves, todo, next, done) =
+                    (&waves, &todo[seed], &next_wave[seed], done_tx.clone());
                 let (shared, failed, rules) = (&shared, &failed, &config.rules);
-                scope.spawn(move || -> Result<(usize, PlannedWaves)> {
+                let (journal, space, variant) = (journal.as_ref(), &space, variant.name.as_str());
+                let seed_value = config.seeds[seed];
+                scope.spawn(move || -> Result<(usize, Vec<WaveRecord>)> {
                     let mut planned = Vec::new();
                     let mut lane = || -> Result<()> {
                         while !failed.load(Ordering::Relaxed) {
-                            let w = next.fetch_add(1, Ordering::Relaxed);
-                            let Some(wave) = waves.get(w) else {
+                            let Some(&w) = todo.get(next.fetch_add(1, Ordering::Relaxed)) else {
                                 break;
                             };
+                            let wave = waves[w];
                             let states = shared
                                 .lock()
                                 .unwrap_or_else(|e| e.into_inner())
@@ -268,8 +355,38 @@ pub fn evaluate(
                                 rules,
                                 most_live,
                             )?;
-                            planned.push((w, results));
+                            let record = WaveRecord {
+                                seed: seed_value,
+                                wave: w,
+                                secs: earlier_secs + started.elapsed().as_secs_f64(),
+                                stepped: results.iter().map(|r| r.stepped).sum(),
+                                lines: wave
+                                    .iter()
+                                    .zip(&results)
+                                    .map(|(task, result)| {
+                                        task_line(
+                                            task,
+                                            variant,
+                                            seed_value,
+                                            rules.max_steps,
+                                            bank_version,
+                                            result,
+                                            space,
+                                        )
+                                    })
+                                    .collect(),
+                            };
+                            if let Some(journal) = journal {
+                                journal.record(&record)?;
+                            }
+                            planned.push(record);
                             let _ = done.send(wave.len());
+                            if config
+                                .stop_after
+                                .is_some_and(|limit| started.elapsed() >= limit)
+                            {
+                                break;
+                            }
                         }
                         Ok(())
                     };
@@ -282,45 +399,60 @@ pub fn evaluate(
             })
             .collect();
         drop(done_tx);
-        let mut done = 0;
+        let mut done = resumed_tasks;
+        progress(done, total);
         for n in done_rx {
             done += n;
             progress(done, total);
         }
-        let mut by_seed: Vec<PlannedWaves> = config.seeds.iter().map(|_| Vec::new()).collect();
+        let mut by_seed: Vec<Vec<WaveRecord>> = config.seeds.iter().map(|_| Vec::new()).collect();
         for r in running {
             let (seed, planned) = r
                 .join()
                 .unwrap_or_else(|_| Err(anyhow::anyhow!("a planning thread panicked")))?;
             by_seed[seed].extend(planned);
         }
-        Ok::<_, anyhow::Error>(by_seed)
-    })?;
-    let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
-    let mut stepped = 0;
-    for (seed, mut results) in config.seeds.iter().zip(planned) {
-        results.sort_by_key(|r| r.0);
-        for (w, plans) in results {
-            for (task, result) in waves[w].iter().zip(plans) {
-                stepped += result.stepped;
-                lines.push(task_line(
-                    task,
-                    &variant.name,
-                    *seed,
-                    config.rules.max_steps,
-                    bank_version,
-                    &result,
-                    &space,
-                ));
-            }
-        }
-    }
+        Ok(by_seed)
+    });
+    // The bases go whatever happened; a planning error is the one to report.
+    let mut cleanup = Ok(());
     for planner in lanes.iter_mut().flatten() {
         for &b in &planner.bases {
-            planner.env.destroy(b)?;
+            cleanup = cleanup.and(planner.env.destroy(b));
         }
     }
-    let secs = started.elapsed().as_secs_f64();
+    let how_to_resume = |journal: &Journal| {
+        format!(
+            "the waves planned are in {}: run the same command with --resume to plan the rest",
+            journal.path().display()
+        )
+    };
+    let planned = match (planned, &journal) {
+        (Err(e), Some(journal)) => return Err(e.context(how_to_resume(journal))),
+        (planned, _) => planned?,
+    };
+    cleanup?;
+    let mut lines: Vec<TaskLine> = Vec::with_capacity(total);
+    let mut stepped = 0;
+    for (done, records) in resumed.iter_mut().zip(planned) {
+        done.extend(records.into_iter().map(|r| (r.wave, r)));
+        for record in std::mem::take(done).into_values() {
+            stepped += record.stepped;
+            lines.extend(record.lines);
+        }
+    }
+    if let (Some(limit), Some(journal)) = (config.stop_after, &journal)
+        && lines.len() < total
+    {
+        anyhow::bail!(
+            "stopped by --stop-after {} with {} of {} task plans done; {}",
+            limit.as_secs(),
+            lines.len(),
+            total,
+            how_to_resume(journal)
+        );
+    }
+    let secs = earlier_secs + started.elapsed().as_secs_f64();
     let simulated: usize = lines.iter().map(|l| l.simulated_actions).sum();
     let planned = lines.len();
     lines.extend(kept);
@@ -338,27 +470,63 @@ pub fn evaluate(
         tasks_per_minute: planned as f64 / secs * 60.0,
         simulated_actions_per_second: simulated as f64 / secs,
         server_steps_per_second: stepped as f64 / secs,
+        resumed_tasks,
     };
-    Ok((summary, timing, lines))
+    Ok(Evaluation {
+        summary,
+        timing,
+        lines,
+        journal,
+    })
 }
 
-/// One seed's planned waves, each with its index in the evaluation's order of waves.
-type PlannedWaves = Vec<(usize, Vec<TaskPlans>)>;
+/// The journal's waves by seed (in `seeds`' order) and wave index, each checked against the
+/// tasks of its wave.
+fn resumed_waves(
+    path: &std::path::Path,
+    earlier: Vec<WaveRecord>,
+    seeds: &[u64],
+    waves: &[&[Task]],
+) -> Result<Vec<BTreeMap<usize, WaveRecord>>> {
+    let mut resumed: Vec<BTreeMap<usize, WaveRecord>> =
+        seeds.iter().map(|_| BTreeMap::new()).collect();
+    for record in earlier {
+        let seed = seeds.iter().position(|&s| s == record.seed);
+        let fits = waves.get(record.wave).is_some_and(|wave| {
+            wave.iter()
+                .map(|t| &t.id)
+                .eq(record.lines.iter().map(|l| &l.task))
+        });
+        match seed {
+            Some(seed) if fits => {
+                resumed[seed].insert(record.wave, record);
+            }
+            _ => anyhow::bail!(
+                "{}: its wave {} of seed {} is not one of this evaluation's; delete the file to plan every task again",
+                path.display(),
+                record.wave,
+                record.seed
+            ),
+        }
+    }
+    Ok(resumed)
+}
 
 /// The knowledge graph the lanes read their waves' states from, and the waves read but not yet
-/// taken by every seed: each wave is read once, whichever seed reaches it first.
+/// taken by every seed that plans them: each wave is read once, whichever seed reaches it first.
 struct SharedWaves {
     kg: KnowledgeGraph,
-    seeds: usize,
+    /// Wave index → how many seeds plan it (all, unless a journal holds some seeds' plans).
+    needed: HashMap<usize, usize>,
     /// Wave index → its states and how many seeds have still to take them.
     waiting: HashMap<usize, (Arc<WaveStates>, usize)>,
 }
 
 impl SharedWaves {
-    fn new(kg: KnowledgeGraph, seeds: usize) -> SharedWaves {
+    fn new(kg: KnowledgeGraph, needed: HashMap<usize, usize>) -> SharedWaves {
         SharedWaves {
             kg,
-            seeds,
+            needed,
             waiting: HashMap::new(),
         }
     }
@@ -374,8 +542,9 @@ impl SharedWaves {
             return Ok(states);
         }
         let states = Arc::new(WaveStates::read(&self.kg, wave)?);
-        if self.seeds > 1 {
-            self.waiting.insert(w, (states.clone(), self.seeds - 1));
+        let seeds = self.needed.get(&w).copied().unwrap_or(1);
+        if seeds > 1 {
+            self.waiting.insert(w, (states.clone(), seeds - 1));
         }
         Ok(states)
     }

@@ -142,6 +142,14 @@ pub struct Timing {
     /// (`lockstep.rs`), so this is at most the figure above (absent from older files).
     #[serde(default)]
     pub server_steps_per_second: f64,
+    /// Of `tasks_planned`, those whose plans an earlier attempt journalled (`eval --resume`);
+    /// `secs` counts that attempt's planning time up to its last journalled wave.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub resumed_tasks: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// The rates of outcomes keyed by (seed, plan length): overall and per plan length, each per

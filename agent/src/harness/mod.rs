@@ -11,6 +11,7 @@
 //!   `episodes.rs`: a split's paths as rewarded offline-RL episodes for other tools (Minari).
 //! - `lockstep.rs`: the plans of a wave of tasks, side by side in clones, one BatchStep a round.
 //! - `evaluate.rs`: a method over a dataset split, seed by seed, into JSON lines;
+//!   `journal.rs`: its waves as they end, so that one cut off goes on (`eval --resume`);
 //!   `metrics.rs`: R_S, R_I, R_E per plan length and over seeds.
 //! - `search.rs`: a beam search in clones, guided by a method's networks (TAL+).
 //! - `solve.rs`: fact tasks planned from one start and the plan found executed step by step.
@@ -27,6 +28,7 @@ pub mod explore;
 pub mod export;
 pub mod fact_goal;
 pub mod files;
+pub mod journal;
 pub mod kg;
 pub mod lockstep;
 pub mod metrics;

@@ -257,6 +257,12 @@ impl RunDir {
             .join(format!("{variant}.summary.json"))
     }
 
+    /// The journal of a variant's evaluation under way (`journal.rs`), gone once it ends.
+    pub fn eval_journal(&self, dataset: &str, split: &str, variant: &str) -> PathBuf {
+        self.eval(dataset, split)
+            .join(format!("{variant}.journal.jsonl"))
+    }
+
     /// How long a variant's evaluation took.
     pub fn eval_timing(&self, dataset: &str, split: &str, variant: &str) -> PathBuf {
         self.eval(dataset, split)
