@@ -124,6 +124,12 @@ enum Command {
         /// stitched from the training split"). 0: off
         #[arg(long, default_value_t = 0, value_name = "N")]
         stitch: usize,
+        /// Go on with a run that was cut off: skip the stages OUT/stages.jsonl records as
+        /// finished with the same command lines (up to the first that differs: everything after
+        /// it runs again), and let each evaluation go on from its journal (`eval --resume`).
+        /// Exploration goes on from its finished rounds either way.
+        #[arg(long)]
+        resume: bool,
     },
     /// Benchmarks: training samples per second, evaluation throughput.
     Bench {
@@ -189,7 +195,8 @@ fn dispatch(command: Command) -> Result<()> {
             methods,
             seeds,
             stitch,
-        } => run_all(&out, scale, methods, &seeds, stitch),
+            resume,
+        } => run_all(&out, scale, methods, &seeds, stitch, resume),
         Command::Bench { command } => run_bench(command),
         Command::Kg { command } => run_kg(command),
     }

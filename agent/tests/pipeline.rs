@@ -35,6 +35,31 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     ] {
         assert!(text.contains(stage), "{stage} missing from:\n{text}");
     }
+    // The run records its finished stages; --resume skips them and runs the rest.
+    let log = dir.join("stages.jsonl");
+    let finished = std::fs::read_to_string(&log).unwrap();
+    let stages = finished.lines().count();
+    assert_eq!(stages, text.matches("$ tal-agent ").count(), "{finished}");
+    let out = agent(&["run", "--out", run, "--scale", "smoke", "--resume"]);
+    let again = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(again.matches(": skipped)").count(), stages, "{again}");
+    let kept: String = finished
+        .lines()
+        .take(stages - 2)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&log, &kept).unwrap();
+    let out = agent(&["run", "--out", run, "--scale", "smoke", "--resume"]);
+    let again = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(again.matches(": skipped)").count(), stages - 2, "{again}");
+    assert!(
+        again.contains("finished before and skipped)") && again.contains("wrote "),
+        "the last two stages ran again: {again}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&log).unwrap().lines().count(),
+        stages
+    );
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
         report.contains("## Dataset-I")

@@ -1,6 +1,6 @@
 //! `tal-agent run`: the whole method on an embedded server, as the sequence of the commands a
 //! user would type (each printed before it runs), so that every stage of a run can be repeated
-//! or changed by hand.
+//! or changed by hand; a run cut off goes on with `--resume` from the stages it finished.
 
 use crate::commands::stdout::outln;
 use std::path::Path;
@@ -8,6 +8,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
+use serde::{Deserialize, Serialize};
+use tal_agent::harness::files::write_atomic;
+use tal_agent::harness::run_dir::RunDir;
 
 /// How big a run is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -245,34 +248,119 @@ pub fn stages(
     lines
 }
 
+/// A stage that ended, as `OUT/stages.jsonl` records it for `run --resume`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct FinishedStage {
+    /// Its command line, without `tal-agent`.
+    args: Vec<String>,
+    /// How long it took.
+    secs: f64,
+}
+
+/// How many of `stages`, from the first, `finished` holds in the same order with the same
+/// command lines: the stages a resumed run skips. After the first that differs everything runs
+/// again, since its inputs may have changed.
+fn finished_prefix(stages: &[Vec<String>], finished: &[FinishedStage]) -> usize {
+    stages
+        .iter()
+        .zip(finished)
+        .take_while(|(args, done)| **args == done.args)
+        .count()
+}
+
+/// The stages a run into `path` records as finished (none where there is no record).
+fn read_finished(path: &Path) -> Result<Vec<FinishedStage>> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    text.lines()
+        .enumerate()
+        .map(|(n, line)| {
+            serde_json::from_str(line).with_context(|| {
+                format!(
+                    "{}:{}: not a finished stage; delete the file to run every stage again",
+                    path.display(),
+                    n + 1
+                )
+            })
+        })
+        .collect()
+}
+
+fn write_finished(path: &Path, finished: &[FinishedStage]) -> Result<()> {
+    let mut text = String::new();
+    for stage in finished {
+        text.push_str(&serde_json::to_string(stage)?);
+        text.push('\n');
+    }
+    write_atomic(path, text.as_bytes())
+}
+
 /// Runs every stage in order, stopping at the first that fails, and prints each stage's time.
+/// Each stage that ends is recorded in `OUT/stages.jsonl`; with `resume`, the stages recorded
+/// there with today's command lines are skipped, and the evaluations go on from their journals
+/// (`eval --resume`), so that a run cut off goes on from where it stopped.
 pub fn run_all(
     out: &Path,
     scale: Scale,
     methods: Methods,
     seeds: &[u64],
     stitch: usize,
+    resume: bool,
 ) -> Result<()> {
     anyhow::ensure!(!seeds.is_empty(), "--seeds must name at least one seed");
     let started = Instant::now();
-    let mut times: Vec<(String, f64)> = Vec::new();
-    for args in stages(out, scale, methods, seeds, stitch) {
+    let stages = stages(out, scale, methods, seeds, stitch);
+    let log = RunDir::new(out).stages_log();
+    let mut finished = if resume {
+        read_finished(&log)?
+    } else {
+        Vec::new()
+    };
+    let skipped = finished_prefix(&stages, &finished);
+    finished.truncate(skipped);
+    let mut times: Vec<(String, f64, bool)> = Vec::new();
+    for (i, args) in stages.iter().enumerate() {
         outln!("\n$ tal-agent {}", args.join(" "));
-        let cli = crate::Cli::try_parse_from(
-            std::iter::once("tal-agent".to_string()).chain(args.iter().cloned()),
-        )
-        .with_context(|| format!("the {} stage's command line", args[0]))?;
+        if i < skipped {
+            outln!("(finished before, in {:.1} s: skipped)", finished[i].secs);
+            times.push((stage_name(args), finished[i].secs, true));
+            continue;
+        }
+        let resumed = resume && args[0] == "eval";
+        let command = args
+            .iter()
+            .cloned()
+            .chain(resumed.then(|| "--resume".to_string()));
+        let cli =
+            crate::Cli::try_parse_from(std::iter::once("tal-agent".to_string()).chain(command))
+                .with_context(|| format!("the {} stage's command line", args[0]))?;
         let stage = Instant::now();
         crate::dispatch(cli.command)
             .with_context(|| format!("stage `tal-agent {}`", args.join(" ")))?;
-        times.push((stage_name(&args), stage.elapsed().as_secs_f64()));
+        let secs = stage.elapsed().as_secs_f64();
+        times.push((stage_name(args), secs, false));
+        finished.push(FinishedStage {
+            args: args.clone(),
+            secs,
+        });
+        write_finished(&log, &finished)?;
     }
     outln!("\nstage times:");
-    for (name, secs) in &times {
-        outln!("  {secs:7.1} s  {name}");
+    for (name, secs, earlier) in &times {
+        let when = if *earlier { " (an earlier run)" } else { "" };
+        outln!("  {secs:7.1} s  {name}{when}");
     }
+    let earlier: f64 = times.iter().filter(|t| t.2).map(|t| t.1).sum();
+    let before = if skipped > 0 {
+        format!(" ({skipped} stages, {earlier:.0} s, finished before and skipped)")
+    } else {
+        String::new()
+    };
     outln!(
-        "the whole run took {:.0} s; the report is {}/report.md",
+        "the whole run took {:.0} s{before}; the report is {}/report.md",
         started.elapsed().as_secs_f64(),
         out.display()
     );
@@ -298,6 +386,32 @@ fn stage_name(args: &[String]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_resumed_run_skips_the_finished_stages_up_to_the_first_that_differs() {
+        let stages = stages(Path::new("r"), Scale::Smoke, Methods::Scale, &[0], 0);
+        let done = |args: &Vec<String>| FinishedStage {
+            args: args.clone(),
+            secs: 1.0,
+        };
+        let all: Vec<FinishedStage> = stages.iter().map(done).collect();
+        assert_eq!(finished_prefix(&stages, &all), stages.len());
+        assert_eq!(finished_prefix(&stages, &all[..3]), 3);
+        assert_eq!(finished_prefix(&stages, &[]), 0);
+        let mut changed = all.clone();
+        changed[2].args.push("--epochs".into());
+        assert_eq!(
+            finished_prefix(&stages, &changed),
+            2,
+            "a stage whose command changed runs again, and every one after it"
+        );
+        let other_scale = self::stages(Path::new("r"), Scale::Demo, Methods::Scale, &[0], 0);
+        let demo: Vec<FinishedStage> = other_scale.iter().map(done).collect();
+        assert!(
+            finished_prefix(&stages, &demo) < 2,
+            "another scale's stages are not these"
+        );
+    }
 
     #[test]
     fn each_scale_runs_its_datasets_and_ends_with_the_report() {

@@ -269,6 +269,11 @@ impl RunDir {
             .join(format!("{variant}.timing.json"))
     }
 
+    /// The stages of `tal-agent run` that ended, for `run --resume`.
+    pub fn stages_log(&self) -> PathBuf {
+        self.root.join("stages.jsonl")
+    }
+
     /// The report.
     pub fn report(&self) -> PathBuf {
         self.root.join("report.md")
