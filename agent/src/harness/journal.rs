@@ -151,6 +151,7 @@ impl Journal {
                 .write(true)
                 .open(path)
                 .with_context(|| format!("opening {}", path.display()))?;
+            lock(&file, path)?;
             if file.metadata()?.len() > good_bytes {
                 tracing::warn!(path = %path.display(), "the journal's last line was cut short (the evaluation was killed while writing it): dropped, its wave is planned again");
                 file.set_len(good_bytes)?;
@@ -165,8 +166,9 @@ impl Journal {
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         }
-        let file =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let file = std::fs::File::create_new(path)
+            .with_context(|| format!("creating {}", path.display()))?;
+        lock(&file, path)?;
         let journal = Journal {
             path: path.to_path_buf(),
             file: Mutex::new(file),
@@ -200,6 +202,21 @@ impl Journal {
         std::fs::remove_file(&self.path)
             .with_context(|| format!("removing {}", self.path.display()))?;
         sync_folder(&self.path)
+    }
+}
+
+/// Holds `file` for this process alone while the journal is open, so that two evaluations of
+/// one variant never append to one journal.
+fn lock(file: &std::fs::File, path: &Path) -> Result<()> {
+    match file.try_lock() {
+        Ok(()) => Ok(()),
+        Err(std::fs::TryLockError::WouldBlock) => bail!(
+            "{}: another tal-agent is evaluating this variant now (it holds the journal); wait for it, or stop it and go on with --resume",
+            path.display()
+        ),
+        Err(std::fs::TryLockError::Error(e)) => {
+            Err(e).with_context(|| format!("locking {}", path.display()))
+        }
     }
 }
 
@@ -360,6 +377,11 @@ mod tests {
         );
         let (journal, earlier) = Journal::open(&path, &header(), true).unwrap();
         assert_eq!(earlier, vec![wave(0, 0), wave(1, 0)]);
+        let err = Journal::open(&path, &header(), true).err().unwrap();
+        assert!(
+            err.to_string().contains("another tal-agent is evaluating"),
+            "{err}"
+        );
         journal.record(&wave(0, 1)).unwrap();
         drop(journal);
         let (journal, earlier) = Journal::open(&path, &header(), true).unwrap();
