@@ -26,6 +26,9 @@ use super::files::sync_folder;
 /// The journal's format, in its header.
 pub const JOURNAL_FORMAT: u32 = 1;
 
+/// How a journal's file name ends, after the variant's name.
+pub const JOURNAL_SUFFIX: &str = ".journal.jsonl";
+
 /// What an evaluation's lines depend on beyond its waves: a resume must match it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Header {
@@ -203,6 +206,29 @@ impl Journal {
             .with_context(|| format!("removing {}", self.path.display()))?;
         sync_folder(&self.path)
     }
+}
+
+/// An evaluation that has not finished, from its journal: its header and how many task plans
+/// it holds (for the report; a last line cut short is not counted).
+pub fn unfinished(path: &Path) -> Result<(Header, usize)> {
+    let ((header, waves), _) = read(path)?;
+    Ok((header, waves.iter().map(|w| w.lines.len()).sum()))
+}
+
+/// The journals in an evaluation folder (`RunDir::eval`), by file name.
+pub fn journals_in(dir: &Path) -> Result<Vec<PathBuf>> {
+    if !dir.is_dir() {
+        return Ok(Vec::new());
+    }
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
+        let path = entry?.path();
+        if path.to_string_lossy().ends_with(JOURNAL_SUFFIX) {
+            found.push(path);
+        }
+    }
+    found.sort();
+    Ok(found)
 }
 
 /// Holds `file` for this process alone while the journal is open, so that two evaluations of

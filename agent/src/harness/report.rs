@@ -12,6 +12,7 @@ use plotters::prelude::*;
 
 use crate::harness::evaluate::{load_lines, load_summary, solved};
 use crate::harness::files::{write_atomic, write_atomic_with};
+use crate::harness::journal;
 use crate::harness::metrics::{OverSeeds, Summary, paired_loss};
 use crate::harness::run_dir::RunDir;
 
@@ -367,6 +368,7 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
                 )?;
             }
         }
+        unfinished_table(&mut md, run, dataset)?;
         writeln!(md)?;
     }
     anyhow::ensure!(
@@ -379,6 +381,33 @@ pub fn write_report(run: &RunDir, datasets: &[&str]) -> Result<String> {
     writeln!(md, "![R_S by plan length](report_success_by_length.svg)")?;
     write_atomic(&run.report(), md.as_bytes())?;
     Ok(md)
+}
+
+/// The evaluations of the test split that were cut off or are under way, from their journals,
+/// so that a row above is not taken for the whole split when a longer evaluation is pending.
+fn unfinished_table(md: &mut String, run: &RunDir, dataset: &str) -> Result<()> {
+    let journals = journal::journals_in(&run.eval(dataset, "test"))?;
+    if journals.is_empty() {
+        return Ok(());
+    }
+    writeln!(
+        md,
+        "\nEvaluations not finished (their journals; `tal-agent eval` with the same flags and `--resume` plans the rest, and only then replaces the variant's row above, if it has one):\n"
+    )?;
+    writeln!(md, "| Variant | Seeds | Task plans journalled |")?;
+    writeln!(md, "|---|---|---|")?;
+    for path in journals {
+        let (header, planned) = journal::unfinished(&path)?;
+        let seeds: Vec<u64> = header.models.keys().copied().collect();
+        writeln!(
+            md,
+            "| {} | {} | {planned} of {} |",
+            header.variant,
+            seed_list(&seeds),
+            header.task_count * seeds.len()
+        )?;
+    }
+    Ok(())
 }
 
 /// The six largest counts, most common first (ties by name), as `name count, ...`; `-` if none.
@@ -639,6 +668,39 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("| CQL | 1 | too_far 1 | - |"), "{md}");
+        std::fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn an_evaluation_cut_off_is_listed_with_what_its_journal_holds() {
+        use crate::harness::journal::{Header, JOURNAL_FORMAT, Journal, WaveRecord};
+        let root = std::env::temp_dir().join(format!("tal-report-journal-{}", std::process::id()));
+        let run = RunDir::new(&root);
+        save_variant(&run, "tal", &mut lines(4, 2));
+        let header = Header {
+            format: JOURNAL_FORMAT,
+            variant: "tdmpc2".into(),
+            wave: 2,
+            task_count: 4,
+            tasks_sha256: String::new(),
+            max_steps: 60,
+            labels: vec!["all".into()],
+            bank_version: None,
+            models: BTreeMap::from([(0, String::new()), (1, String::new())]),
+        };
+        let (journal, _) =
+            Journal::open(&run.eval_journal("I", "test", "tdmpc2"), &header, false).unwrap();
+        journal
+            .record(&WaveRecord {
+                seed: 1,
+                wave: 0,
+                secs: 3.0,
+                stepped: 4,
+                lines: lines(2, 0),
+            })
+            .unwrap();
+        let md = write_report(&run, &["I"]).unwrap();
+        assert!(md.contains("| tdmpc2 | 0,1 | 2 of 8 |"), "{md}");
         std::fs::remove_dir_all(root).unwrap();
     }
 

@@ -260,7 +260,7 @@ impl RunDir {
     /// The journal of a variant's evaluation under way (`journal.rs`), gone once it ends.
     pub fn eval_journal(&self, dataset: &str, split: &str, variant: &str) -> PathBuf {
         self.eval(dataset, split)
-            .join(format!("{variant}.journal.jsonl"))
+            .join(format!("{variant}{}", super::journal::JOURNAL_SUFFIX))
     }
 
     /// How long a variant's evaluation took.
