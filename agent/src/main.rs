@@ -130,6 +130,12 @@ enum Command {
         /// Exploration goes on from its finished rounds either way.
         #[arg(long)]
         resume: bool,
+        /// Start no stage once this many seconds have passed, and stop an evaluation under
+        /// way then after its waves under way (`eval --stop-after`); a training or other stage
+        /// under way runs to its end. The run then fails saying how to go on (--resume). For
+        /// machines lent in slots.
+        #[arg(long, value_name = "SECS")]
+        stop_after: Option<u64>,
     },
     /// Benchmarks: training samples per second, evaluation throughput.
     Bench {
@@ -196,7 +202,8 @@ fn dispatch(command: Command) -> Result<()> {
             seeds,
             stitch,
             resume,
-        } => run_all(&out, scale, methods, &seeds, stitch, resume),
+            stop_after,
+        } => run_all(&out, scale, methods, &seeds, stitch, resume, stop_after),
         Command::Bench { command } => run_bench(command),
         Command::Kg { command } => run_kg(command),
     }

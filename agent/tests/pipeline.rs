@@ -49,6 +49,27 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         .map(|l| format!("{l}\n"))
         .collect();
     std::fs::write(&log, &kept).unwrap();
+    let stopped = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
+        .args([
+            "run",
+            "--out",
+            run,
+            "--scale",
+            "smoke",
+            "--resume",
+            "--stop-after",
+            "0",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&stopped.stderr);
+    assert!(
+        !stopped.status.success()
+            && err.contains(&format!("with {} of {stages} stages finished", stages - 2))
+            && err.contains("--resume to go on"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&log).unwrap(), kept, "nothing ran");
     let out = agent(&["run", "--out", run, "--scale", "smoke", "--resume"]);
     let again = String::from_utf8_lossy(&out.stdout);
     assert_eq!(again.matches(": skipped)").count(), stages - 2, "{again}");

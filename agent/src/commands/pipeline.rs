@@ -301,7 +301,9 @@ fn write_finished(path: &Path, finished: &[FinishedStage]) -> Result<()> {
 /// Runs every stage in order, stopping at the first that fails, and prints each stage's time.
 /// Each stage that ends is recorded in `OUT/stages.jsonl`; with `resume`, the stages recorded
 /// there with today's command lines are skipped, and the evaluations go on from their journals
-/// (`eval --resume`), so that a run cut off goes on from where it stopped.
+/// (`eval --resume`), so that a run cut off goes on from where it stopped. With `stop_after`,
+/// no stage starts once that many seconds have passed, and an evaluation under way then stops
+/// after its waves under way (`eval --stop-after`); other stages run to their end.
 pub fn run_all(
     out: &Path,
     scale: Scale,
@@ -309,6 +311,7 @@ pub fn run_all(
     seeds: &[u64],
     stitch: usize,
     resume: bool,
+    stop_after: Option<u64>,
 ) -> Result<()> {
     anyhow::ensure!(!seeds.is_empty(), "--seeds must name at least one seed");
     let started = Instant::now();
@@ -329,11 +332,24 @@ pub fn run_all(
             times.push((stage_name(args), finished[i].secs, true));
             continue;
         }
-        let resumed = resume && args[0] == "eval";
-        let command = args
-            .iter()
-            .cloned()
-            .chain(resumed.then(|| "--resume".to_string()));
+        let is_eval = args[0] == "eval";
+        let left = stop_after.map(|limit| limit.saturating_sub(started.elapsed().as_secs()));
+        if left == Some(0) {
+            anyhow::bail!(
+                "stopped by --stop-after {} s before `tal-agent {}`, with {i} of {} stages finished (in {}): run the same command with --resume to go on",
+                stop_after.unwrap_or_default(),
+                args.join(" "),
+                stages.len(),
+                log.display()
+            );
+        }
+        let mut command = args.clone();
+        if is_eval && resume {
+            command.push("--resume".into());
+        }
+        if let (true, Some(left)) = (is_eval, left) {
+            command.extend(["--stop-after".to_string(), left.to_string()]);
+        }
         let cli =
             crate::Cli::try_parse_from(std::iter::once("tal-agent".to_string()).chain(command))
                 .with_context(|| format!("the {} stage's command line", args[0]))?;
