@@ -2,22 +2,16 @@
 //! the counts as JSON, every test task replaying to its goal, and bad inputs refused clearly.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
+mod support;
+
+use support::{agent, agent_output, fresh_dir};
 use tal_agent::harness::dataset;
 use tal_agent::harness::run_dir::RunDir;
 
-fn agent<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args(args)
-        .output()
-        .unwrap()
-}
-
 fn explored(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tal-dataset-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let out = agent(&[
+    let dir = fresh_dir(name);
+    agent(&[
         "explore",
         "--out",
         dir.to_str().unwrap(),
@@ -25,11 +19,6 @@ fn explored(name: &str) -> PathBuf {
         "80",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     dir
 }
 
@@ -49,7 +38,7 @@ fn run(dir: &Path) -> &str {
 #[test]
 fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
     let dir = explored("kinds");
-    let counts = json(&agent(&[
+    let counts = json(&agent_output(&[
         "dataset",
         "--run",
         run(&dir),
@@ -84,7 +73,7 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
             (t.start_node, t.goal_node)
         );
     }
-    let check = agent(&[
+    let check = agent_output(&[
         "check-dataset",
         "--run",
         run(&dir),
@@ -121,7 +110,7 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
             .map(|s| s.to_string())
             .collect()
     };
-    let counts = json(&agent(&with(&["--json"])));
+    let counts = json(&agent_output(&with(&["--json"])));
     assert_eq!(
         counts["train"]
             .as_object()
@@ -139,7 +128,7 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
             .all(|t| t.id != v.id && (t.start_node, t.goal_node) != (v.start_node, v.goal_node))
     }));
     // The same flags sample the same dataset.
-    let again = agent(&with(&["--name", "II-again"]));
+    let again = agent_output(&with(&["--name", "II-again"]));
     assert!(again.status.success());
     assert_eq!(
         dataset::load(&RunDir::new(&dir), "II-again", "val")
@@ -154,7 +143,7 @@ fn both_kinds_are_sampled_counted_and_replay_to_their_goals() {
 
 #[test]
 fn bad_inputs_are_clear_errors() {
-    let missing = agent(&["dataset", "--run", "/nonexistent/run", "--kind", "1"]);
+    let missing = agent_output(&["dataset", "--run", "/nonexistent/run", "--kind", "1"]);
     assert_eq!(missing.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&missing.stderr);
     assert!(
@@ -163,13 +152,13 @@ fn bad_inputs_are_clear_errors() {
         "{stderr}"
     );
 
-    let foreign = std::env::temp_dir().join(format!("tal-dataset-foreign-{}", std::process::id()));
+    let foreign = fresh_dir("foreign");
     std::fs::create_dir_all(&foreign).unwrap();
     rusqlite::Connection::open(foreign.join("kg.sqlite"))
         .unwrap()
         .execute_batch("CREATE TABLE x (y INTEGER);")
         .unwrap();
-    let out = agent(&["dataset", "--run", run(&foreign), "--kind", "1"]);
+    let out = agent_output(&["dataset", "--run", run(&foreign), "--kind", "1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&out.stderr)
@@ -187,7 +176,7 @@ fn bad_inputs_are_clear_errors() {
             [],
         )
         .unwrap();
-    let out = agent(&["dataset", "--run", run(&dir), "--kind", "1"]);
+    let out = agent_output(&["dataset", "--run", run(&dir), "--kind", "1"]);
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("format version 1 (found 99)"),
         "{}",
@@ -201,7 +190,7 @@ fn bad_inputs_are_clear_errors() {
         )
         .unwrap();
 
-    let out = agent(&[
+    let out = agent_output(&[
         "dataset",
         "--run",
         run(&dir),
@@ -216,10 +205,10 @@ fn bad_inputs_are_clear_errors() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let out = agent(&["dataset", "--run", run(&dir), "--kind", "3"]);
+    let out = agent_output(&["dataset", "--run", run(&dir), "--kind", "3"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--kind"));
-    let out = agent(&["check-dataset", "--run", run(&dir), "--dataset", "nope"]);
+    let out = agent_output(&["check-dataset", "--run", run(&dir), "--dataset", "nope"]);
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("is missing; `tal-agent dataset --run "),
         "{}",

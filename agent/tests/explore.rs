@@ -2,23 +2,14 @@
 //! flags give the same knowledge graph; a run killed at any moment and started again ends
 //! exactly like an uninterrupted one; a resume with other settings is refused; exports parse.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::path::Path;
+use std::process::Stdio;
 use std::time::Duration;
 
+mod support;
+
+use support::{agent, agent_command, agent_output, fresh_dir};
 use tal_agent::harness::kg::KnowledgeGraph;
-
-fn agent(args: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_tal-agent"));
-    c.args(args);
-    c
-}
-
-fn run_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("tal-agent-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
-}
 
 fn explore(dir: &Path, rounds: u32) -> serde_json::Value {
     let out = agent(&[
@@ -30,14 +21,7 @@ fn explore(dir: &Path, rounds: u32) -> serde_json::Value {
         "--seed",
         "3",
         "--json",
-    ])
-    .output()
-    .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ]);
     serde_json::from_slice(&out.stdout).expect("one JSON object on stdout")
 }
 
@@ -49,7 +33,7 @@ fn contents(dir: &Path) -> (Vec<tal_agent::harness::kg::Edge>, Vec<String>) {
 
 #[test]
 fn the_same_flags_give_the_same_knowledge_graph_and_stats_add_up() {
-    let (a, b) = (run_dir("same-a"), run_dir("same-b"));
+    let (a, b) = (fresh_dir("same-a"), fresh_dir("same-b"));
     let stats = explore(&a, 25);
     explore(&b, 25);
     assert_eq!(contents(&a), contents(&b));
@@ -88,11 +72,11 @@ fn the_same_flags_give_the_same_knowledge_graph_and_stats_add_up() {
 
 #[test]
 fn a_killed_run_resumes_to_the_same_knowledge_graph() {
-    let (whole, killed) = (run_dir("whole"), run_dir("killed"));
+    let (whole, killed) = (fresh_dir("whole"), fresh_dir("killed"));
     explore(&whole, 120);
     // Kill it a few times at arbitrary moments, then let it finish.
     for delay_ms in [300, 500, 700] {
-        let mut child = agent(&[
+        let mut child = agent_command(&[
             "explore",
             "--out",
             killed.to_str().unwrap(),
@@ -129,9 +113,9 @@ fn a_killed_run_resumes_to_the_same_knowledge_graph() {
 
 #[test]
 fn resuming_with_other_settings_is_refused_and_exports_are_written() {
-    let dir = run_dir("refuse");
+    let dir = fresh_dir("refuse");
     explore(&dir, 5);
-    let out = agent(&[
+    let out = agent_output(&[
         "explore",
         "--out",
         dir.to_str().unwrap(),
@@ -139,9 +123,7 @@ fn resuming_with_other_settings_is_refused_and_exports_are_written() {
         "5",
         "--seed",
         "4",
-    ])
-    .output()
-    .unwrap();
+    ]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -152,16 +134,14 @@ fn resuming_with_other_settings_is_refused_and_exports_are_written() {
         ("dot", "kg.dot", "digraph"),
         ("graphml", "kg.graphml", "<graphml"),
     ] {
-        let out = agent(&[
+        let out = agent_output(&[
             "kg",
             "export",
             "--run",
             dir.to_str().unwrap(),
             "--format",
             format,
-        ])
-        .output()
-        .unwrap();
+        ]);
         assert!(
             out.status.success(),
             "{}",
@@ -174,16 +154,14 @@ fn resuming_with_other_settings_is_refused_and_exports_are_written() {
         );
         assert!(text.contains("n0"), "{format} names the initial node");
     }
-    let out = agent(&[
+    let out = agent_output(&[
         "kg",
         "export",
         "--run",
         "/nonexistent/run",
         "--format",
         "dot",
-    ])
-    .output()
-    .unwrap();
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
         String::from_utf8_lossy(&out.stderr)
@@ -194,7 +172,7 @@ fn resuming_with_other_settings_is_refused_and_exports_are_written() {
 
 #[test]
 fn a_run_of_another_house_is_refused_on_resume() {
-    let dir = run_dir("house");
+    let dir = fresh_dir("house");
     explore(&dir, 2);
     let info: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
@@ -202,7 +180,7 @@ fn a_run_of_another_house_is_refused_on_resume() {
     assert_eq!(ours.len(), 8, "8 hex digits from GetServerInfo: {info}");
     assert_eq!(info["format_version"], 1);
     let resume = || {
-        let out = agent(&[
+        let out = agent_output(&[
             "explore",
             "--out",
             dir.to_str().unwrap(),
@@ -210,9 +188,7 @@ fn a_run_of_another_house_is_refused_on_resume() {
             "3",
             "--seed",
             "3",
-        ])
-        .output()
-        .unwrap();
+        ]);
         (
             out.status.code(),
             String::from_utf8_lossy(&out.stderr).to_string(),
@@ -259,11 +235,11 @@ async fn a_remote_server_with_a_token_gives_the_same_graph_as_the_embedded_one()
     })
     .await
     .unwrap();
-    let (remote, embedded) = (run_dir("remote"), run_dir("embedded"));
+    let (remote, embedded) = (fresh_dir("remote"), fresh_dir("embedded"));
     let url = server.url();
     let r = remote.clone();
     let out = tokio::task::spawn_blocking(move || {
-        agent(&[
+        agent_command(&[
             "explore",
             "--out",
             r.to_str().unwrap(),
@@ -288,7 +264,7 @@ async fn a_remote_server_with_a_token_gives_the_same_graph_as_the_embedded_one()
     );
     let url = server.url();
     let refused = tokio::task::spawn_blocking(move || {
-        agent(&[
+        agent_command(&[
             "explore",
             "--out",
             "/tmp/never",
@@ -328,8 +304,8 @@ async fn a_remote_server_with_a_token_gives_the_same_graph_as_the_embedded_one()
 #[test]
 fn output_into_a_pipe_closed_before_the_end_ends_quietly() {
     // `tal-agent explore … | head -0`: the reader is gone before the first line is printed.
-    let dir = run_dir("closed-pipe");
-    let mut child = agent(&["explore", "--out", dir.to_str().unwrap(), "--rounds", "5"])
+    let dir = fresh_dir("closed-pipe");
+    let mut child = agent_command(&["explore", "--out", dir.to_str().unwrap(), "--rounds", "5"])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()

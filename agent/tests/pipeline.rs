@@ -2,27 +2,15 @@
 //! writes its artifacts, evaluation lines and summaries have the promised fields, the same
 //! seed gives the same plans, and bad evaluation flags are refused by name.
 
-use std::process::Command;
+mod support;
+
+use support::{agent, agent_output, fresh_dir};
 
 use tal_agent::methods::tal::bank::BANK_VERSION;
 
-fn agent(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
 #[test]
 fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
-    let dir = std::env::temp_dir().join(format!("tal-pipeline-test-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir("pipeline");
     let run = dir.to_str().unwrap();
     let out = agent(&["run", "--out", run, "--scale", "smoke"]);
     let text = String::from_utf8_lossy(&out.stdout);
@@ -49,19 +37,16 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         .map(|l| format!("{l}\n"))
         .collect();
     std::fs::write(&log, &kept).unwrap();
-    let stopped = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args([
-            "run",
-            "--out",
-            run,
-            "--scale",
-            "smoke",
-            "--resume",
-            "--stop-after",
-            "0",
-        ])
-        .output()
-        .unwrap();
+    let stopped = agent_output(&[
+        "run",
+        "--out",
+        run,
+        "--scale",
+        "smoke",
+        "--resume",
+        "--stop-after",
+        "0",
+    ]);
     let err = String::from_utf8_lossy(&stopped.stderr);
     assert!(
         !stopped.status.success()
@@ -314,10 +299,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     let lines = String::from_utf8_lossy(&out.stdout).lines().count();
     let tasks = tal_agent::harness::fact_goal::load_suite(std::path::Path::new(suite)).unwrap();
     assert_eq!(lines, tasks.len(), "one line per suite task");
-    let bad = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args(["solve", "--run", run, "--goal", "book Onn table2"])
-        .output()
-        .unwrap();
+    let bad = agent_output(&["solve", "--run", run, "--goal", "book Onn table2"]);
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(
         !bad.status.success() && err.contains("--goal") && err.contains("`Onn`"),
@@ -381,10 +363,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
     let bc = |extra: &[&str]| {
         let base = ["eval", "--run", run, "--dataset", "I", "--method", "bc"];
         let lanes = ["--seeds", "0,1", "--lanes", "1"];
-        Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-            .args([&base[..], &lanes, extra].concat())
-            .output()
-            .unwrap()
+        agent_output(&[&base[..], &lanes, extra].concat())
     };
     let stderr = |out: &std::process::Output| String::from_utf8_lossy(&out.stderr).to_string();
     let whole = bc(&["--wave", "2"]);
@@ -480,10 +459,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         (vec!["--seeds", "7"], "`tal-agent train --run"),
         (vec!["--max-steps", "0"], "--max-steps"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-            .args([&["eval", "--run", run, "--dataset", "I"][..], &args].concat())
-            .output()
-            .unwrap();
+        let out = agent_output(&[&["eval", "--run", run, "--dataset", "I"][..], &args].concat());
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
             !out.status.success() && err.contains(says),
@@ -509,10 +485,7 @@ fn the_smoke_run_goes_end_to_end_and_plans_reproducibly() {
         })
         .collect();
     std::fs::write(dir.join("eval/I/tal.jsonl"), &old_bank).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args(plan_1_keep_0)
-        .output()
-        .unwrap();
+    let out = agent_output(&plan_1_keep_0);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success()

@@ -3,25 +3,13 @@
 //! action-feature bank are written, and the checkpoints give the same validation figures when
 //! loaded by a fresh process.
 
-use std::process::Command;
+mod support;
 
-fn agent(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use support::{agent, agent_output, fresh_dir};
 
 #[test]
 fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figures() {
-    let dir = std::env::temp_dir().join(format!("tal-train-test-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = fresh_dir("train");
     let run = dir.to_str().unwrap();
     agent(&["explore", "--out", run, "--rounds", "60", "--json"]);
     agent(&[
@@ -134,20 +122,17 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     let mut old = bank.clone();
     old[0] = 2; // the format version, bincode's first varint
     std::fs::write(models.join("bank.bin"), &old).unwrap();
-    let refused = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args([
-            "eval",
-            "--run",
-            run,
-            "--dataset",
-            "I",
-            "--seeds",
-            "3",
-            "--limit",
-            "1",
-        ])
-        .output()
-        .unwrap();
+    let refused = agent_output(&[
+        "eval",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--seeds",
+        "3",
+        "--limit",
+        "1",
+    ]);
     let stderr = String::from_utf8_lossy(&refused.stderr);
     assert!(
         !refused.status.success() && stderr.contains("`tal-agent validate`"),
@@ -430,21 +415,18 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
     ]);
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(summary["method"], "tal-cls-only");
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args([
-            "eval",
-            "--run",
-            run,
-            "--dataset",
-            "I",
-            "--seeds",
-            "3",
-            "--split",
-            "val",
-            "--mlp",
-        ])
-        .output()
-        .unwrap();
+    let out = agent_output(&[
+        "eval",
+        "--run",
+        run,
+        "--dataset",
+        "I",
+        "--seeds",
+        "3",
+        "--split",
+        "val",
+        "--mlp",
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && err.contains("seed-3/mlp") && err.contains("--mlp"),
@@ -457,10 +439,7 @@ fn a_small_model_trains_keeps_its_best_checkpoint_and_reloads_to_the_same_figure
         .unwrap()
         .replace("\"format_version\": 3", "\"format_version\": 1");
     std::fs::write(&meta, text).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_tal-agent"))
-        .args(["validate", "--run", run, "--dataset", "I", "--seed", "3"])
-        .output()
-        .unwrap();
+    let out = agent_output(&["validate", "--run", run, "--dataset", "I", "--seed", "3"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success() && err.contains("checkpoint format 1") && err.contains("retrain"),
