@@ -250,6 +250,8 @@ impl TdMpcPolicy {
             discount *= self.gamma;
         }
         let action = block_softmax(self.model.policy_logits(z.clone(), g.clone()));
+        // The mean of the whole ensemble: the official planner averages two members drawn at
+        // random per call, the same expectation with noise (and a draw to seed) added.
         let q = self.model.q_logits(z, g, action);
         let members = q.len() as f32;
         for logits in q {
