@@ -270,7 +270,9 @@ fn read(path: &Path) -> Result<((Header, Vec<WaveRecord>), u64)> {
                 "{}:{number}: the header must be the first line, and only it",
                 path.display()
             ),
-            Err(_) if rest.is_empty() => break,
+            // Only a line without its newline can be a write cut short: each line is written
+            // whole and synced, so a bad line that ends is damage, not a kill.
+            Err(_) if !complete => break,
             Err(e) => bail!(
                 "{}:{number}: not a journal line ({e}); delete the file to plan every task again",
                 path.display()
@@ -449,6 +451,14 @@ mod tests {
         let err = Journal::open(&path, &header(), true).err().unwrap();
         assert!(err.to_string().contains(":3: not a journal line"), "{err}");
         assert_eq!(std::fs::read(&path).unwrap(), bad);
+
+        // Nor is a bad last line that ends with its newline.
+        let mut bad_last = whole.clone();
+        bad_last.extend_from_slice(b"garbage\n");
+        std::fs::write(&path, &bad_last).unwrap();
+        let err = Journal::open(&path, &header(), true).err().unwrap();
+        assert!(err.to_string().contains(":3: not a journal line"), "{err}");
+        assert_eq!(std::fs::read(&path).unwrap(), bad_last);
         std::fs::remove_dir_all(path.ancestors().nth(3).unwrap()).unwrap();
     }
 
