@@ -250,35 +250,28 @@ fn lock(file: &std::fs::File, path: &Path) -> Result<()> {
 /// short is left out; any other bad line is an error).
 fn read(path: &Path) -> Result<((Header, Vec<WaveRecord>), u64)> {
     let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    // Only the bytes after the last newline can be a write cut short: each line is written
+    // whole and synced, so a bad line that ends is damage, not a kill.
+    let good = text
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map_or(0, |end| end + 1);
     let mut header = None;
     let mut waves = Vec::new();
-    let mut good = 0;
-    let mut rest = &text[..];
-    let mut number = 0;
-    while !rest.is_empty() {
-        number += 1;
-        let (line, complete) = match rest.iter().position(|&b| b == b'\n') {
-            Some(end) => (&rest[..end], true),
-            None => (rest, false),
-        };
-        rest = &rest[(line.len() + 1).min(rest.len())..];
-        match serde_json::from_slice::<Read>(line) {
-            Ok(_) if !complete => break,
+    for (index, line) in text[..good].split_inclusive(|&b| b == b'\n').enumerate() {
+        let number = index + 1;
+        match serde_json::from_slice::<Read>(&line[..line.len() - 1]) {
             Ok(Entry::Header(h)) if number == 1 => header = Some(h),
             Ok(Entry::Wave(w)) if number > 1 => waves.push(w),
             Ok(_) => bail!(
                 "{}:{number}: the header must be the first line, and only it",
                 path.display()
             ),
-            // Only a line without its newline can be a write cut short: each line is written
-            // whole and synced, so a bad line that ends is damage, not a kill.
-            Err(_) if !complete => break,
             Err(e) => bail!(
                 "{}:{number}: not a journal line ({e}); delete the file to plan every task again",
                 path.display()
             ),
         }
-        good += line.len() as u64 + 1;
     }
     let header = header.with_context(|| {
         format!(
@@ -286,7 +279,7 @@ fn read(path: &Path) -> Result<((Header, Vec<WaveRecord>), u64)> {
             path.display()
         )
     })?;
-    Ok(((header, waves), good))
+    Ok(((header, waves), good as u64))
 }
 
 /// Refuses a resume whose evaluation differs from the journal's, naming what differs.
